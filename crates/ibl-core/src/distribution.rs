@@ -1,0 +1,276 @@
+//! Piecewise-constant distributions in 1D and 2D (pbrt's `Distribution1D/2D`), the workhorse
+//! of environment-map and tabulated-BRDF importance sampling.
+//!
+//! A distribution over `n` equal bins of [0, 1) with bin weights `f[i] ≥ 0` has the density
+//! `p(x) = f[i] / (Σf / n)` on bin `i`. Sampling inverts the CDF with a binary search
+//! (O(log n)); the density of any point is O(1), and the two agree exactly, which multiple
+//! importance sampling relies on.
+
+use glam::Vec2;
+
+/// A piecewise-constant density over [0, 1) with `n` equal bins.
+#[derive(Clone, Debug)]
+pub struct Distribution1D {
+    func: Vec<f32>,
+    /// `cdf[0] = 0`, `cdf[n] = 1`, non-decreasing.
+    cdf: Vec<f32>,
+    /// ∫₀¹ f = Σf / n.
+    integral: f64,
+}
+
+impl Distribution1D {
+    /// Builds the distribution of the given non-negative weights. Non-finite or negative
+    /// weights count as 0. If every weight is 0, the distribution is uniform (so a sampler
+    /// built from an all-black map still returns valid directions) and [`Self::integral`]
+    /// reports 0.
+    ///
+    /// # Panics
+    /// If `func` is empty.
+    pub fn new(func: &[f32]) -> Self {
+        assert!(!func.is_empty(), "Distribution1D needs at least one bin");
+        let n = func.len();
+        let func: Vec<f32> = func
+            .iter()
+            .map(|&f| if f.is_finite() && f > 0.0 { f } else { 0.0 })
+            .collect();
+        let mut cdf = Vec::with_capacity(n + 1);
+        cdf.push(0.0f32);
+        let mut acc = 0.0f64;
+        for &f in &func {
+            acc += f as f64;
+            cdf.push(acc as f32);
+        }
+        let total = acc;
+        if total > 0.0 {
+            let inv = 1.0 / total;
+            let mut acc = 0.0f64;
+            for (i, &f) in func.iter().enumerate() {
+                acc += f as f64;
+                cdf[i + 1] = (acc * inv) as f32;
+            }
+        } else {
+            for (i, c) in cdf.iter_mut().enumerate() {
+                *c = i as f32 / n as f32;
+            }
+        }
+        cdf[n] = 1.0;
+        Distribution1D {
+            func,
+            cdf,
+            integral: total / n as f64,
+        }
+    }
+
+    /// Number of bins.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.func.len()
+    }
+
+    /// Always false: a distribution has at least one bin.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// ∫₀¹ f(x) dx (0 for an all-zero function).
+    #[inline]
+    pub fn integral(&self) -> f64 {
+        self.integral
+    }
+
+    /// The (sanitized) bin weights.
+    #[inline]
+    pub fn func(&self) -> &[f32] {
+        &self.func
+    }
+
+    /// The bin containing `u`: the `i` with `cdf[i] ≤ u < cdf[i+1]`, skipping empty bins.
+    #[inline]
+    fn find(&self, u: f32) -> usize {
+        let i = self.cdf.partition_point(|&c| c <= u);
+        i.saturating_sub(1).min(self.func.len() - 1)
+    }
+
+    /// Probability of bin `i` (discrete sampling).
+    #[inline]
+    pub fn pmf(&self, i: usize) -> f32 {
+        self.cdf[i + 1] - self.cdf[i]
+    }
+
+    /// Samples a bin: returns `(index, pmf, u_remapped)` where `u_remapped` in [0, 1) is the
+    /// position of `u` inside the chosen bin's CDF step, reusable as a fresh uniform sample.
+    #[inline]
+    pub fn sample_discrete(&self, u: f32) -> (usize, f32, f32) {
+        let i = self.find(u);
+        let pmf = self.pmf(i);
+        let du = if pmf > 0.0 {
+            ((u - self.cdf[i]) / pmf).clamp(0.0, crate::ONE_MINUS_EPSILON)
+        } else {
+            0.5
+        };
+        (i, pmf, du)
+    }
+
+    /// Samples a point of [0, 1): returns `(x, pdf(x), bin)`.
+    #[inline]
+    pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
+        let (i, _, du) = self.sample_discrete(u);
+        let x = ((i as f32 + du) / self.func.len() as f32).min(crate::ONE_MINUS_EPSILON);
+        (x, self.pdf_bin(i), i)
+    }
+
+    /// Density of bin `i` with respect to x ∈ [0, 1).
+    #[inline]
+    pub fn pdf_bin(&self, i: usize) -> f32 {
+        self.pmf(i) * self.func.len() as f32
+    }
+
+    /// Density at `x` ∈ [0, 1) (points outside are clamped to the end bins).
+    #[inline]
+    pub fn pdf(&self, x: f32) -> f32 {
+        let n = self.func.len();
+        let i = ((x * n as f32) as isize).clamp(0, n as isize - 1) as usize;
+        self.pdf_bin(i)
+    }
+}
+
+/// A piecewise-constant density over [0, 1)², row by row: a marginal distribution over rows
+/// `v` and one conditional distribution over columns `u` per row.
+#[derive(Clone, Debug)]
+pub struct Distribution2D {
+    conditional: Vec<Distribution1D>,
+    marginal: Distribution1D,
+}
+
+impl Distribution2D {
+    /// Builds the distribution of a `width × height` grid of weights stored row-major
+    /// (`func[v * width + u]`).
+    ///
+    /// # Panics
+    /// If `width` or `height` is 0 or `func.len() != width * height`.
+    pub fn new(func: &[f32], width: usize, height: usize) -> Self {
+        assert!(
+            width > 0 && height > 0 && func.len() == width * height,
+            "bad Distribution2D size"
+        );
+        let conditional: Vec<Distribution1D> =
+            func.chunks_exact(width).map(Distribution1D::new).collect();
+        let row_weights: Vec<f32> = conditional.iter().map(|c| c.integral() as f32).collect();
+        let marginal = Distribution1D::new(&row_weights);
+        Distribution2D {
+            conditional,
+            marginal,
+        }
+    }
+
+    /// Grid width (bins along u).
+    pub fn width(&self) -> usize {
+        self.conditional[0].len()
+    }
+
+    /// Grid height (bins along v).
+    pub fn height(&self) -> usize {
+        self.marginal.len()
+    }
+
+    /// ∫∫ f over the unit square.
+    pub fn integral(&self) -> f64 {
+        self.marginal.integral()
+    }
+
+    /// Samples a point of [0, 1)²: returns `(point, pdf(point))`.
+    #[inline]
+    pub fn sample(&self, u: Vec2) -> (Vec2, f32) {
+        let (v, pdf_v, row) = self.marginal.sample_continuous(u.y);
+        let (x, pdf_u, _) = self.conditional[row].sample_continuous(u.x);
+        (Vec2::new(x, v), pdf_v * pdf_u)
+    }
+
+    /// Samples a grid cell: returns `(column, row, probability of the cell)`.
+    #[inline]
+    pub fn sample_cell(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
+        let (row, pv, dv) = self.marginal.sample_discrete(u.y);
+        let (col, pu, du) = self.conditional[row].sample_discrete(u.x);
+        (col, row, pv * pu, Vec2::new(du, dv))
+    }
+
+    /// Density at a point of [0, 1)².
+    #[inline]
+    pub fn pdf(&self, p: Vec2) -> f32 {
+        let h = self.height();
+        let row = ((p.y * h as f32) as isize).clamp(0, h as isize - 1) as usize;
+        self.marginal.pdf_bin(row) * self.conditional[row].pdf(p.x)
+    }
+
+    /// Probability of cell `(column, row)`.
+    #[inline]
+    pub fn cell_pmf(&self, col: usize, row: usize) -> f32 {
+        self.marginal.pmf(row) * self.conditional[row].pmf(col)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::SampleStream;
+
+    #[test]
+    fn one_d_pdf_matches_histogram_and_skips_empty_bins() {
+        let f = [0.0, 1.0, 0.0, 0.0, 3.0, 0.0];
+        let d = Distribution1D::new(&f);
+        assert!((d.integral() - 4.0 / 6.0).abs() < 1e-9);
+        let n = 40_000;
+        let mut hist = [0u32; 6];
+        for i in 0..n {
+            let (x, pdf, bin) = d.sample_continuous(SampleStream::from_seed(0, i).next_1d());
+            assert!(f[bin] > 0.0, "sampled an empty bin");
+            assert_eq!((x * 6.0) as usize, bin);
+            assert!((pdf - d.pdf(x)).abs() < 1e-6);
+            hist[bin] += 1;
+        }
+        assert!((hist[1] as f64 / n as f64 - 0.25).abs() < 0.01);
+        assert!((hist[4] as f64 / n as f64 - 0.75).abs() < 0.01);
+        // The pdf integrates to one.
+        let total: f32 = (0..6).map(|i| d.pdf_bin(i) / 6.0).sum();
+        assert!((total - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn all_zero_is_uniform() {
+        let d = Distribution1D::new(&[0.0; 4]);
+        assert_eq!(d.integral(), 0.0);
+        assert!((d.pdf(0.3) - 1.0).abs() < 1e-6);
+        let (i, _, _) = d.sample_discrete(0.8);
+        assert_eq!(i, 3);
+    }
+
+    #[test]
+    fn two_d_single_cell() {
+        let mut f = vec![0.0f32; 8 * 4];
+        f[2 * 8 + 5] = 2.0;
+        let d = Distribution2D::new(&f, 8, 4);
+        for i in 0..256 {
+            let (p, pdf) = d.sample(SampleStream::from_seed(9, i).next_2d());
+            assert_eq!(((p.x * 8.0) as usize, (p.y * 4.0) as usize), (5, 2));
+            assert!((pdf - 32.0).abs() < 1e-3);
+            assert!((d.pdf(p) - pdf).abs() < 1e-4);
+        }
+        assert!((d.cell_pmf(5, 2) - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn two_d_pdf_matches_weights() {
+        let (w, h) = (5, 3);
+        let f: Vec<f32> = (0..w * h).map(|i| (i % 4) as f32 + 0.5).collect();
+        let d = Distribution2D::new(&f, w, h);
+        let total: f32 = f.iter().sum();
+        for r in 0..h {
+            for c in 0..w {
+                let p = Vec2::new((c as f32 + 0.5) / w as f32, (r as f32 + 0.5) / h as f32);
+                let expected = f[r * w + c] / total * (w * h) as f32;
+                assert!((d.pdf(p) - expected).abs() < 1e-4);
+            }
+        }
+    }
+}
