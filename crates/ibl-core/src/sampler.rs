@@ -127,8 +127,8 @@ mod tests {
             let h = n / w;
             let mut seen = vec![false; n as usize];
             for i in 0..n {
-                let x = (sobol0(i) as u64 * w as u64 >> 32) as u32;
-                let y = (sobol1(i) as u64 * h as u64 >> 32) as u32;
+                let x = ((sobol0(i) as u64 * w as u64) >> 32) as u32;
+                let y = ((sobol1(i) as u64 * h as u64) >> 32) as u32;
                 let cell = (y * w + x) as usize;
                 assert!(!seen[cell], "two points in one {w}x{h} cell");
                 seen[cell] = true;
