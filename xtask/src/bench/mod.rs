@@ -1,0 +1,52 @@
+//! `cargo xtask bench`: one module per area; each prints its own table.
+
+use clap::Args;
+
+/// Options shared by every benchmark group.
+#[derive(Args, Clone, Debug)]
+pub struct BenchArgs {
+    /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render).
+    pub filter: Vec<String>,
+    /// Fewer repetitions and smaller inputs, for a quick look.
+    #[arg(long)]
+    pub quick: bool,
+    /// Repetitions per measurement (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub reps: usize,
+}
+
+impl BenchArgs {
+    /// Whether the group `name` was asked for.
+    pub fn wants(&self, name: &str) -> bool {
+        self.filter.is_empty() || self.filter.iter().any(|f| name.contains(f.as_str()))
+    }
+}
+
+/// Median of a list of measurements (seconds, rates, ...).
+pub fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
+}
+
+/// Runs `f` `reps` times and returns the median wall-clock seconds.
+pub fn time_median(reps: usize, mut f: impl FnMut()) -> f64 {
+    median(
+        (0..reps.max(1))
+            .map(|_| {
+                let t = std::time::Instant::now();
+                f();
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    )
+}
+
+/// Runs every benchmark group that was asked for.
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    let _ = args;
+    Ok(())
+}

@@ -1,0 +1,25 @@
+//! `cargo xtask`: benchmarks, asset generation and reports, in the manner of rust-analyzer's
+//! xtask — plain Rust instead of shell scripts, so it runs wherever cargo does.
+
+mod bench;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "cargo xtask", about = "ibl project automation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Runs the benchmarks and prints figures (medians over repeated runs) and ratios.
+    Bench(bench::BenchArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Bench(args) => bench::run(&args),
+    }
+}
