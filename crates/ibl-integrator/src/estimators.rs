@@ -1,0 +1,87 @@
+//! Per-camera-sample estimators.
+//!
+//! Each takes the surface point a camera ray found and the sample stream of that camera
+//! sample, and returns an unbiased single-sample estimate plus the number of rays it traced.
+
+use crate::RenderOptions;
+use ibl_core::ray::offset_origin;
+use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
+use ibl_scene::{Mode, Scene, SurfacePoint};
+
+/// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
+/// attempts (a practically impossible event: at least ~half of any lobe around a mirror
+/// direction lies above the surface) the sample counts as unoccluded along the mirror
+/// direction itself.
+const MAX_LOBE_ATTEMPTS: u32 = 64;
+
+/// The estimator of one render mode, with what it needs precomputed.
+pub struct Estimator<'a> {
+    scene: &'a Scene,
+    mode: Mode,
+    max_distance: f32,
+    ro_exponent: f32,
+    eps: f32,
+}
+
+impl<'a> Estimator<'a> {
+    /// The estimator for `opts.mode` over `scene`.
+    pub fn new(scene: &'a Scene, opts: &RenderOptions) -> anyhow::Result<Self> {
+        if opts.mode == Mode::Direct {
+            anyhow::bail!("mode `direct` needs the environment and BRDF crates, which have not landed yet");
+        }
+        Ok(Estimator { scene, mode: opts.mode, max_distance: opts.max_distance, ro_exponent: opts.ro_exponent, eps: scene.ray_epsilon() })
+    }
+
+    /// The value a camera ray that hits nothing contributes.
+    #[inline]
+    pub fn miss(&self, _ray: &Ray) -> Rgb {
+        Rgb::ZERO
+    }
+
+    /// Estimate at a hit; returns (value, rays traced).
+    #[inline]
+    pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+        match self.mode {
+            Mode::Ao => self.ambient_occlusion(sp, s),
+            Mode::Ro => self.reflection_occlusion(sp, wo, s),
+            Mode::Direct => unreachable!("rejected in Estimator::new"),
+        }
+    }
+
+    /// V = 1 when nothing within `max_distance` blocks `d` from `sp`; directions into the
+    /// geometric surface are blocked by the surface itself.
+    #[inline]
+    fn visible(&self, sp: &SurfacePoint, d: Vec3) -> (bool, u32) {
+        if d.dot(sp.ng) <= 0.0 {
+            return (false, 0);
+        }
+        let o = offset_origin(sp.p, sp.ng, d, self.eps);
+        (!self.scene.occluded(&Ray::new(o, d, self.max_distance)), 1)
+    }
+
+    /// AO(x) = (1/π)∫ V cos θ dω: with cosine-weighted directions the estimate is just V.
+    fn ambient_occlusion(&self, sp: &SurfacePoint, s: &mut SampleStream) -> (Rgb, u32) {
+        let f = Frame::from_normal(sp.ns);
+        let d = f.to_world(warp::square_to_cosine_hemisphere(s.next_2d()));
+        let (v, rays) = self.visible(sp, d);
+        (Rgb::splat(v as u32 as f32), rays)
+    }
+
+    /// RO(x) = ∫ V cosⁿ(R·ω) dω / ∫ cosⁿ(R·ω) dω over the upper hemisphere: drawing from the
+    /// lobe restricted to the hemisphere (rejection) makes the estimate just V.
+    fn reflection_occlusion(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+        let n = self.scene.materials[sp.material as usize].phong_exponent().unwrap_or(self.ro_exponent);
+        let r = (2.0 * sp.ns.dot(wo) * sp.ns - wo).normalize();
+        let f = Frame::from_normal(r);
+        let mut d = r;
+        for _ in 0..MAX_LOBE_ATTEMPTS {
+            let c = f.to_world(warp::square_to_phong_lobe(s.next_2d(), n));
+            if c.dot(sp.ns) > 0.0 {
+                d = c;
+                break;
+            }
+        }
+        let (v, rays) = self.visible(sp, d);
+        (Rgb::splat(v as u32 as f32), rays)
+    }
+}

@@ -1,0 +1,52 @@
+//! The integrator: per-pixel Monte Carlo estimators over a [`Scene`], the film they write,
+//! and the parallel tiling that runs them.
+//!
+//! Determinism is structural: every pixel's value is a pure function of (scene, seed, spp,
+//! pixel), because each camera sample draws from its own [`ibl_core::SampleStream`] and
+//! accumulates in a fixed order. Threads only decide *when* a tile is computed, never *what*
+//! it contains, so images are bit-identical for any thread count.
+
+mod estimators;
+mod film;
+mod tiles;
+
+pub use estimators::Estimator;
+pub use film::Film;
+pub use tiles::{RenderStats, render};
+
+use ibl_scene::{Mode, Scene};
+
+/// Everything that decides a render's result, after command-line overrides.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    /// What to compute.
+    pub mode: Mode,
+    /// Camera samples per pixel.
+    pub spp: u32,
+    /// Seed of the sample streams.
+    pub seed: u64,
+    /// Occlusion rays ignore hits beyond this distance.
+    pub max_distance: f32,
+    /// Reflection-occlusion exponent for materials without a Phong exponent.
+    pub ro_exponent: f32,
+    /// Worker threads (`None` = all cores). Does not change the result.
+    pub threads: Option<usize>,
+    /// Draw a progress bar on stderr (only when it is a terminal).
+    pub progress: bool,
+}
+
+impl RenderOptions {
+    /// The options a scene file asks for.
+    pub fn from_scene(scene: &Scene) -> RenderOptions {
+        let s = &scene.settings;
+        RenderOptions {
+            mode: s.mode,
+            spp: s.spp,
+            seed: s.seed,
+            max_distance: s.max_distance,
+            ro_exponent: s.ro_exponent,
+            threads: None,
+            progress: true,
+        }
+    }
+}

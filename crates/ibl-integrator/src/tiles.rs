@@ -1,0 +1,118 @@
+//! Parallel, deterministic tiling of the image over rayon.
+
+use crate::estimators::Estimator;
+use crate::film::Film;
+use crate::RenderOptions;
+use anyhow::{Context, Result};
+use ibl_core::{SampleStream, Vec4};
+use ibl_scene::Scene;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::time::Instant;
+
+/// Tile edge in pixels: small enough to balance load across threads, large enough that
+/// scheduling costs nothing.
+const TILE: u32 = 16;
+
+/// What a render did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RenderStats {
+    /// Camera rays traced.
+    pub camera_rays: u64,
+    /// Occlusion (shadow, AO, RO) rays traced.
+    pub shadow_rays: u64,
+    /// Wall-clock seconds of the render loop.
+    pub seconds: f64,
+    /// Threads used.
+    pub threads: usize,
+}
+
+impl RenderStats {
+    /// All rays traced.
+    pub fn rays(&self) -> u64 {
+        self.camera_rays + self.shadow_rays
+    }
+
+    /// Millions of rays per second of wall clock.
+    pub fn mrays_per_second(&self) -> f64 {
+        self.rays() as f64 / self.seconds.max(1e-9) / 1e6
+    }
+}
+
+/// Renders the scene's camera view.
+pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)> {
+    let est = Estimator::new(scene, opts)?;
+    let cam = &scene.camera;
+    let (w, h) = (cam.width, cam.height);
+    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE)).flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty))).collect();
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = opts.threads {
+        builder = builder.num_threads(t.max(1));
+    }
+    let pool = builder.build().context("cannot start the worker threads")?;
+    let bar = if opts.progress && std::io::stderr().is_terminal() {
+        let b = ProgressBar::with_draw_target(Some(tiles.len() as u64), ProgressDrawTarget::stderr());
+        b.set_style(ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}").expect("static template"));
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let start = Instant::now();
+    let results: Vec<(Vec<Vec4>, u64, u64)> = pool.install(|| {
+        tiles
+            .par_iter()
+            .map(|&(tx, ty)| {
+                let r = render_tile(&est, scene, opts, tx, ty);
+                bar.inc(1);
+                r
+            })
+            .collect()
+    });
+    let seconds = start.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let mut film = Film { width: w, height: h, pixels: vec![Vec4::ZERO; w as usize * h as usize] };
+    let mut stats = RenderStats { seconds, threads: pool.current_num_threads(), ..Default::default() };
+    for (&(tx, ty), (px, cam_rays, shadow_rays)) in tiles.iter().zip(results) {
+        stats.camera_rays += cam_rays;
+        stats.shadow_rays += shadow_rays;
+        let (x0, y0) = (tx * TILE, ty * TILE);
+        let tw = TILE.min(w - x0);
+        for (k, v) in px.into_iter().enumerate() {
+            let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
+            film.pixels[(y * w + x) as usize] = v;
+        }
+    }
+    Ok((film, stats))
+}
+
+fn render_tile(est: &Estimator, scene: &Scene, opts: &RenderOptions, tx: u32, ty: u32) -> (Vec<Vec4>, u64, u64) {
+    let cam = &scene.camera;
+    let (x0, y0) = (tx * TILE, ty * TILE);
+    let (x1, y1) = ((x0 + TILE).min(cam.width), (y0 + TILE).min(cam.height));
+    let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+    let mut shadow_rays = 0u64;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let mut rgb = ibl_core::Rgb::ZERO;
+            let mut hits = 0u32;
+            for i in 0..opts.spp {
+                let mut s = SampleStream::new(opts.seed, x, y, i);
+                let ray = cam.ray(x, y, s.next_2d());
+                match scene.intersect(&ray) {
+                    Some(sp) => {
+                        hits += 1;
+                        let (v, rays) = est.shade(&sp, -ray.d, &mut s);
+                        rgb += v;
+                        shadow_rays += rays as u64;
+                    }
+                    None => rgb += est.miss(&ray),
+                }
+            }
+            let inv = 1.0 / opts.spp as f32;
+            out.push((rgb * inv).extend(hits as f32 * inv));
+        }
+    }
+    let camera_rays = out.len() as u64 * opts.spp as u64;
+    (out, camera_rays, shadow_rays)
+}

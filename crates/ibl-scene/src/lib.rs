@@ -1,0 +1,154 @@
+//! Scene import and ray queries for the ibl renderer.
+//!
+//! A [`Scene`] is everything a render needs besides the light and the materials' measured
+//! data: world-space geometry (meshes from glTF and OBJ, analytic spheres, planes), the
+//! camera, per-object materials and textures, render settings, and the *descriptions* of the
+//! environment and analytic lights (the integrator turns those into light sources). It answers
+//! ray queries through [`ibl_accel::Accel`] and turns a hit into a [`SurfacePoint`].
+//!
+//! Inputs are untrusted: every loader reports malformed files, NaNs, bad indices and unknown
+//! keys as errors that name the file, never as panics.
+
+mod camera;
+mod file;
+mod gltf_import;
+mod material;
+mod mesh;
+mod obj_import;
+mod settings;
+mod shapes;
+mod texture;
+
+pub use camera::Camera;
+pub use file::{EnvironmentDesc, EnvironmentSource, LightDesc};
+pub use material::{Material, MaterialId};
+pub use mesh::Mesh;
+pub use settings::{Mode, RenderSettings, Strategy};
+pub use shapes::{Plane, SphereShape};
+pub use texture::{Texture, TextureId};
+
+use anyhow::{Context, Result};
+use ibl_accel::{Accel, Hit, PrimRef};
+use ibl_core::{Ray, Vec2, Vec3};
+use std::path::{Path, PathBuf};
+
+/// A loaded scene: geometry in world space, camera, materials, settings and light
+/// descriptions, plus the acceleration structure over the geometry.
+pub struct Scene {
+    /// The camera rays start from.
+    pub camera: Camera,
+    /// Render settings from the scene file (command-line flags override them later).
+    pub settings: RenderSettings,
+    /// Triangle meshes, in world space.
+    pub meshes: Vec<Mesh>,
+    /// Analytic spheres, in world space.
+    pub spheres: Vec<SphereShape>,
+    /// Materials; meshes and spheres refer to them by index.
+    pub materials: Vec<Material>,
+    /// Textures referred to by materials.
+    pub textures: Vec<Texture>,
+    /// The environment light (a uniform white sky unless the file says otherwise).
+    pub environment: EnvironmentDesc,
+    /// Analytic point and directional lights.
+    pub lights: Vec<LightDesc>,
+    /// The file the scene came from (error messages, relative paths).
+    pub source: PathBuf,
+    /// Every file the scene reads (the scene file, meshes, textures, environment, BRDF
+    /// packs): outputs must never overwrite one of them.
+    pub inputs: Vec<PathBuf>,
+    accel: Accel,
+    /// For each accel triangle: (mesh index, triangle index within the mesh).
+    tri_owner: Vec<(u32, u32)>,
+    /// World-space bounding sphere (centre, radius) of all geometry.
+    bounding_sphere: (Vec3, f32),
+}
+
+/// What a ray hit, ready for shading.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePoint {
+    /// Hit position.
+    pub p: Vec3,
+    /// Geometric normal, facing the side the ray came from.
+    pub ng: Vec3,
+    /// Shading normal (interpolated or exact), on the same side as `ng`.
+    pub ns: Vec3,
+    /// Texture coordinates (0 when the geometry has none).
+    pub uv: Vec2,
+    /// The material at the hit.
+    pub material: MaterialId,
+    /// Distance along the ray.
+    pub t: f32,
+}
+
+impl Scene {
+    /// Loads a scene: a `.toml` scene file, or a `.gltf`/`.glb`/`.obj` model rendered with
+    /// default settings (its first camera if it has one, else the automatic camera).
+    pub fn load(path: &Path) -> Result<Scene> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+        let builder = match ext.as_str() {
+            "toml" => file::load_scene_file(path)?,
+            "gltf" | "glb" | "obj" => file::SceneBuilder::from_model(path)?,
+            _ => anyhow::bail!(
+                "{}: unknown scene type (expected a .toml scene file or a .gltf, .glb or .obj model)",
+                path.display()
+            ),
+        };
+        builder.finish(path).with_context(|| format!("{}: cannot build the scene", path.display()))
+    }
+
+    /// The acceleration structure (for statistics and benchmarks).
+    pub fn accel(&self) -> &Accel {
+        &self.accel
+    }
+
+    /// World-space bounding sphere of the geometry.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        self.bounding_sphere
+    }
+
+    /// The floor of the self-intersection offset: a small fraction of the scene's size.
+    pub fn ray_epsilon(&self) -> f32 {
+        let (c, r) = self.bounding_sphere;
+        (r.max(c.abs().max_element()) * 2e-6).max(1e-6)
+    }
+
+    /// Number of triangles in the scene.
+    pub fn triangle_count(&self) -> usize {
+        self.tri_owner.len()
+    }
+
+    /// The closest hit along `ray`, as a shading point.
+    pub fn intersect(&self, ray: &Ray) -> Option<SurfacePoint> {
+        let hit = self.accel.intersect(ray)?;
+        Some(self.surface_point(ray, &hit))
+    }
+
+    /// Whether anything blocks `ray` within `[tmin, tmax]`.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.accel.occluded(ray)
+    }
+
+    fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
+        let p = ray.at(hit.t);
+        let (mut ng, mut ns, uv, material) = match hit.prim {
+            PrimRef::Triangle(i) => {
+                let (m, t) = self.tri_owner[i as usize];
+                self.meshes[m as usize].shading(t as usize, hit.b1, hit.b2)
+            }
+            PrimRef::Sphere(i) => {
+                let s = &self.spheres[i as usize];
+                let n = ((p - s.center) / s.radius).normalize();
+                (n, n, s.uv(n), s.material)
+            }
+        };
+        // Surfaces are two-sided: face the normals toward the incoming ray.
+        if ng.dot(ray.d) > 0.0 {
+            ng = -ng;
+        }
+        if ns.dot(ng) < 0.0 {
+            ns = -ns;
+        }
+        SurfacePoint { p, ng, ns, uv, material, t: hit.t }
+    }
+}

@@ -1,0 +1,157 @@
+//! Ambient and reflection occlusion against closed forms.
+
+use ibl_core::{SampleStream, Vec3};
+use ibl_integrator::{Estimator, RenderOptions, render};
+use ibl_scene::{Mode, Scene, SurfacePoint};
+use ibl_tests::write_file;
+
+fn scene(text: &str) -> (tempfile::TempDir, Scene) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write_file(dir.path(), "scene.toml", text);
+    let s = Scene::load(&p).unwrap();
+    (dir, s)
+}
+
+/// Mean of `n` single-sample estimates at a surface point, and its standard error.
+fn estimate(scene: &Scene, mode: Mode, p: Vec3, n_: Vec3, wo: Vec3, n: u32) -> (f64, f64) {
+    let mut opts = RenderOptions::from_scene(scene);
+    opts.mode = mode;
+    let est = Estimator::new(scene, &opts).unwrap();
+    let sp = SurfacePoint { p, ng: n_, ns: n_, uv: Default::default(), material: 0, t: 1.0 };
+    let (mut s1, mut s2) = (0.0f64, 0.0f64);
+    for i in 0..n {
+        // One stream per sample, as the renderer uses per camera sample (dimension 0 skipped
+        // like the camera jitter).
+        let mut s = SampleStream::new(11, 0, 0, i);
+        s.next_2d();
+        let v = est.shade(&sp, wo, &mut s).0.x as f64;
+        s1 += v;
+        s2 += v * v;
+    }
+    let mean = s1 / n as f64;
+    let var = (s2 / n as f64 - mean * mean).max(0.0);
+    (mean, (var / n as f64).sqrt())
+}
+
+const GROUND: &str = r#"
+[[object]]
+plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 1000.0 }
+"#;
+
+#[test]
+fn open_plane_is_fully_unoccluded_in_every_pixel() {
+    // Far from the origin and seen at a grazing angle, to exercise the ray offsets.
+    let (_d, s) = scene(
+        r#"
+[camera]
+from = [10000.0, 10000.5, 10000.0]
+to = [10030.0, 10000.0, 10000.0]
+width = 48
+height = 32
+[render]
+spp = 8
+[[object]]
+plane = { point = [10000.0, 10000.0, 10000.0], normal = [0.0, 1.0, 0.0], size = 20000.0 }
+"#,
+    );
+    for mode in [Mode::Ao, Mode::Ro] {
+        let mut opts = RenderOptions::from_scene(&s);
+        opts.mode = mode;
+        opts.progress = false;
+        let (film, stats) = render(&s, &opts).unwrap();
+        let below_horizon = film.pixels.iter().filter(|p| p.w > 0.0).count();
+        assert!(below_horizon > 0);
+        for p in &film.pixels {
+            // Every sample that hit the plane is unoccluded: RGB equals coverage exactly.
+            assert_eq!(p.x, p.w, "{mode:?}: {p}");
+        }
+        assert!(stats.shadow_rays > 0);
+    }
+}
+
+#[test]
+fn sphere_on_plane_matches_the_closed_form() {
+    // A sphere of radius r resting on the plane. From a ground point at distance L from the
+    // sphere's centre the sphere subtends a cap with sin α = r/L whose axis is at cos β = r/L
+    // from the normal, wholly above the horizon, so its projected solid angle is
+    // π sin²α cos β and AO = 1 − r³/L³ (L² = D² + r² for distance D to the contact point).
+    let r = 0.5f32;
+    let (_d, s) = scene(&format!("{GROUND}\n[[object]]\nsphere = {{ center = [0.0, {r}, 0.0], radius = {r} }}\n"));
+    for dist in [0.3f32, 0.7, 1.5, 4.0] {
+        let p = Vec3::new(dist, 0.0, 0.0);
+        let l = (dist * dist + r * r).sqrt() as f64;
+        let exact = 1.0 - (r as f64 / l).powi(3);
+        let (m, se) = estimate(&s, Mode::Ao, p, Vec3::Y, Vec3::Y, 1 << 16);
+        let tol = 4.0 * se.max(1e-4) + 1e-3;
+        assert!((m - exact).abs() < tol, "D = {dist}: AO {m} vs {exact} (se {se})");
+    }
+}
+
+#[test]
+fn base_of_a_tall_wall_is_half_occluded() {
+    let (_d, s) = scene(&format!(
+        "{GROUND}\n[[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0], size = 100000.0 }}\n"
+    ));
+    let (m, se) = estimate(&s, Mode::Ao, Vec3::new(1e-3, 0.0, 0.0), Vec3::Y, Vec3::Y, 1 << 16);
+    assert!((m - 0.5).abs() < 4.0 * se + 2e-3, "AO {m} (se {se})");
+}
+
+#[test]
+fn max_distance_ignores_far_occluders() {
+    // The same wall, but only hits within 1e-4 count: nothing is that close along the
+    // directions that matter, so the point is (almost) open.
+    let (_d, mut s) = scene(&format!(
+        "{GROUND}\n[[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0], size = 100000.0 }}\n"
+    ));
+    s.settings.max_distance = 1e-2;
+    let (m, _) = estimate(&s, Mode::Ao, Vec3::new(1.0, 0.0, 0.0), Vec3::Y, Vec3::Y, 1 << 12);
+    assert_eq!(m, 1.0);
+}
+
+#[test]
+fn reflection_occlusion_open_and_facing_a_wall() {
+    let (_d, s) = scene(&format!(
+        "{GROUND}\n[render]\nro_exponent = 10000\n[[object]]\nplane = {{ point = [2.0, 0.0, 0.0], normal = [-1.0, 0.0, 0.0], size = 1000.0 }}\n"
+    ));
+    // Looking at the ground from the −X side at 45°: the mirror direction heads toward +X
+    // and up, straight into the wall at x = 2.
+    let wo = Vec3::new(-1.0, 1.0, 0.0).normalize();
+    let (m, _) = estimate(&s, Mode::Ro, Vec3::ZERO, Vec3::Y, wo, 1 << 12);
+    assert!(m < 1e-3, "RO facing the wall: {m}");
+    // Looking the other way, the mirror lobe sees open sky for any exponent.
+    let wo = Vec3::new(1.0, 1.0, 0.0).normalize();
+    for n in [1.0f32, 50.0, 10000.0] {
+        let mut s2 = Scene::load(&s.source).unwrap();
+        s2.settings.ro_exponent = n;
+        let (m, _) = estimate(&s2, Mode::Ro, Vec3::new(-5.0, 0.0, 0.0), Vec3::Y, wo, 1 << 12);
+        // Low exponents reach the wall 7 units away at low angles; only the sharp lobes are
+        // fully open.
+        if n >= 50.0 {
+            assert_eq!(m, 1.0, "n = {n}");
+        } else {
+            assert!(m > 0.8, "n = {n}: {m}");
+        }
+    }
+}
+
+#[test]
+fn images_are_identical_for_any_thread_count() {
+    let (_d, s) = scene(&format!(
+        "[camera]\nfrom = [0.0, 1.5, 3.0]\nto = [0.0, 0.3, 0.0]\nwidth = 40\nheight = 24\n[render]\nspp = 5\n{GROUND}\n[[object]]\nsphere = {{ center = [0.0, 0.5, 0.0], radius = 0.5 }}\n"
+    ));
+    for mode in [Mode::Ao, Mode::Ro] {
+        let mut opts = RenderOptions::from_scene(&s);
+        opts.mode = mode;
+        opts.progress = false;
+        opts.threads = Some(1);
+        let (a, _) = render(&s, &opts).unwrap();
+        opts.threads = Some(2);
+        let (b, _) = render(&s, &opts).unwrap();
+        opts.threads = Some(5);
+        let (c, _) = render(&s, &opts).unwrap();
+        assert!(a.pixels.iter().zip(&b.pixels).all(|(x, y)| x.to_array().map(f32::to_bits) == y.to_array().map(f32::to_bits)));
+        assert_eq!(a, c);
+        // And the image is not trivially uniform: the sphere occludes the ground.
+        assert!(a.pixels.iter().any(|p| p.x < 0.5 * p.w));
+    }
+}
