@@ -1,0 +1,320 @@
+//! Ray queries for the ibl renderer: closest hit and occlusion (any hit) against triangle
+//! meshes and analytic spheres.
+//!
+//! [`Accel::build`] takes world-space triangles and spheres and builds two compressed 8-wide
+//! BVHs (CWBVH, Ylitie et al. 2017) with `obvhs`: one over the triangles, one over the
+//! spheres. Traversal uses obvhs' `traverse!` macro with our own node and triangle tests:
+//!
+//! * the node test clamps to the ray's `tmin` instead of obvhs' absolute 1e-4, so scenes in
+//!   small units are traced exactly;
+//! * triangles use the watertight test of Woop et al. (no cracks along shared edges);
+//! * spheres are exact (Ray Tracing Gems ch. 7 quadratic), because the AO tests compare
+//!   against closed forms;
+//! * degenerate triangles (zero area, non-finite vertices) and invalid spheres are left out of
+//!   the BVH, so they are never hit and never produce NaNs.
+//!
+//! See `docs/accel.md` for the design and measured speed against Embree.
+
+mod node;
+mod query_ray;
+mod sphere;
+mod triangle;
+
+pub use sphere::Sphere;
+
+use glam::{UVec2, Vec3, Vec3A};
+use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, triangle::Triangle};
+use query_ray::QueryRay;
+use std::time::Duration;
+
+/// Which input primitive a hit refers to: an index into the slices given to [`Accel::build`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PrimRef {
+    /// Index into the `triangles` slice.
+    Triangle(u32),
+    /// Index into the `spheres` slice.
+    Sphere(u32),
+}
+
+/// The closest hit of a ray.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    /// Distance along the ray (the ray's direction is unit, so also the Euclidean distance).
+    pub t: f32,
+    /// The primitive hit.
+    pub prim: PrimRef,
+    /// Barycentric weight of the triangle's v1 (0 for spheres).
+    pub b1: f32,
+    /// Barycentric weight of the triangle's v2 (0 for spheres); v0's weight is 1 − b1 − b2.
+    pub b2: f32,
+}
+
+/// One BVH with its primitives stored in BVH leaf order, plus the map back to input indices.
+struct Blas<P> {
+    bvh: CwBvh,
+    /// Primitive data in BVH order (`bvh.primitive_indices` already applied).
+    prims: Vec<P>,
+    /// Input index of each BVH-order primitive.
+    ids: Vec<u32>,
+}
+
+/// A triangle in BVH order: its three vertices (16-byte aligned for SIMD loads).
+#[derive(Clone, Copy)]
+struct TriVerts {
+    v: [Vec3A; 3],
+}
+
+/// A sphere in BVH order.
+#[derive(Clone, Copy)]
+struct SphereData {
+    center: Vec3A,
+    radius: f32,
+}
+
+/// The ray-query engine over one scene; immutable after [`Accel::build`], shared by all
+/// render threads (`Send + Sync`).
+pub struct Accel {
+    tris: Option<Blas<TriVerts>>,
+    spheres: Option<Blas<SphereData>>,
+    triangle_count: usize,
+    sphere_count: usize,
+    bounds: (Vec3, Vec3),
+}
+
+fn build_params() -> BvhBuildParams {
+    // The sweep in shared/tools/raybench: presets beyond `medium` trace ≤ 10 % faster for
+    // 2–6× the build time.
+    BvhBuildParams::medium_build()
+}
+
+impl Accel {
+    /// Builds the acceleration structure. Empty scenes are allowed (every ray misses);
+    /// degenerate triangles and spheres with a non-positive or non-finite radius are never hit.
+    /// The build runs on the current rayon pool.
+    pub fn build(triangles: &[[Vec3; 3]], spheres: &[Sphere]) -> Accel {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+
+        let mut tri_in = Vec::new();
+        let mut tri_ids = Vec::new();
+        for (i, t) in triangles.iter().enumerate() {
+            if triangle::is_valid_triangle(t) {
+                tri_in.push(Triangle {
+                    v0: t[0].into(),
+                    v1: t[1].into(),
+                    v2: t[2].into(),
+                });
+                tri_ids.push(i as u32);
+                for p in t {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
+                }
+            }
+        }
+        let tris = (!tri_in.is_empty()).then(|| {
+            let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+                &tri_in,
+                build_params(),
+                &mut Duration::default(),
+            );
+            let prims = bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| {
+                    let t = &tri_in[i as usize];
+                    TriVerts {
+                        v: [t.v0, t.v1, t.v2],
+                    }
+                })
+                .collect();
+            let ids = bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| tri_ids[i as usize])
+                .collect();
+            Blas { bvh, prims, ids }
+        });
+
+        let mut sph_in = Vec::new();
+        let mut sph_boxes = Vec::new();
+        let mut sph_ids = Vec::new();
+        for (i, s) in spheres.iter().enumerate() {
+            if s.is_valid() {
+                let r = Vec3::splat(s.radius);
+                lo = lo.min(s.center - r);
+                hi = hi.max(s.center + r);
+                sph_boxes.push(Aabb::new((s.center - r).into(), (s.center + r).into()));
+                sph_in.push(SphereData {
+                    center: s.center.into(),
+                    radius: s.radius,
+                });
+                sph_ids.push(i as u32);
+            }
+        }
+        let spheres_blas = (!sph_in.is_empty()).then(|| {
+            let bvh = obvhs::cwbvh::builder::build_cwbvh(
+                &sph_boxes,
+                build_params(),
+                &mut Duration::default(),
+            );
+            let prims = bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| sph_in[i as usize])
+                .collect();
+            let ids = bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| sph_ids[i as usize])
+                .collect();
+            Blas { bvh, prims, ids }
+        });
+
+        let bounds = if lo.cmple(hi).all() {
+            (lo, hi)
+        } else {
+            (Vec3::ZERO, Vec3::ZERO)
+        };
+        Accel {
+            tris,
+            spheres: spheres_blas,
+            triangle_count: triangles.len(),
+            sphere_count: spheres.len(),
+            bounds,
+        }
+    }
+
+    /// The closest hit with `t` in `[ray.tmin, ray.tmax]`, if any.
+    pub fn intersect(&self, ray: &ibl_core::Ray) -> Option<Hit> {
+        let r = QueryRay::new(ray);
+        if !r.is_traceable() {
+            return None;
+        }
+        let mut best: Option<Hit> = None;
+        let mut tmax = r.tmax;
+        if let Some(b) = &self.spheres {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            obvhs::traverse!(
+                b.bvh,
+                node,
+                state,
+                node::intersect_node_scalar(node, &r, tmax, state.oct_inv4),
+                {
+                    let id = state.primitive_id as usize;
+                    let s = &b.prims[id];
+                    if let Some(t) =
+                        sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
+                    {
+                        tmax = t;
+                        best = Some(Hit {
+                            t,
+                            prim: PrimRef::Sphere(b.ids[id]),
+                            b1: 0.0,
+                            b2: 0.0,
+                        });
+                    }
+                }
+            );
+        }
+        if let Some(b) = &self.tris {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            obvhs::traverse!(
+                b.bvh,
+                node,
+                state,
+                node::intersect_node_scalar(node, &r, tmax, state.oct_inv4),
+                {
+                    let id = state.primitive_id as usize;
+                    let v = &b.prims[id].v;
+                    if let Some(h) = triangle::intersect_triangle(&r, v[0], v[1], v[2], tmax) {
+                        tmax = h.t;
+                        best = Some(Hit {
+                            t: h.t,
+                            prim: PrimRef::Triangle(b.ids[id]),
+                            b1: h.b1,
+                            b2: h.b2,
+                        });
+                    }
+                }
+            );
+        }
+        best
+    }
+
+    /// Whether anything is hit with `t` in `[ray.tmin, ray.tmax]`; stops at the first hit found.
+    pub fn occluded(&self, ray: &ibl_core::Ray) -> bool {
+        let r = QueryRay::new(ray);
+        if !r.is_traceable() {
+            return false;
+        }
+        // Spheres first: there are few of them and they are cheap to test.
+        if let Some(b) = &self.spheres {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            let mut hit = false;
+            'spheres: {
+                obvhs::traverse!(
+                    b.bvh,
+                    node,
+                    state,
+                    node::intersect_node_scalar(node, &r, r.tmax, state.oct_inv4),
+                    {
+                        let s = &b.prims[state.primitive_id as usize];
+                        if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
+                            .is_some()
+                        {
+                            hit = true;
+                            break 'spheres;
+                        }
+                    }
+                );
+            }
+            if hit {
+                return true;
+            }
+        }
+        if let Some(b) = &self.tris {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            let mut hit = false;
+            'tris: {
+                obvhs::traverse!(
+                    b.bvh,
+                    node,
+                    state,
+                    node::intersect_node_scalar(node, &r, r.tmax, state.oct_inv4),
+                    {
+                        let v = &b.prims[state.primitive_id as usize].v;
+                        if triangle::intersect_triangle(&r, v[0], v[1], v[2], r.tmax).is_some() {
+                            hit = true;
+                            break 'tris;
+                        }
+                    }
+                );
+            }
+            if hit {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Axis-aligned bounds of every primitive that can be hit, as (min, max); a zero box at
+    /// the origin for an empty scene.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.bounds
+    }
+
+    /// Number of triangles given to [`Accel::build`] (degenerate ones included, so every
+    /// [`PrimRef::Triangle`] index is below it).
+    pub fn triangle_count(&self) -> usize {
+        self.triangle_count
+    }
+
+    /// Number of spheres given to [`Accel::build`].
+    pub fn sphere_count(&self) -> usize {
+        self.sphere_count
+    }
+}

@@ -1,0 +1,77 @@
+//! The per-ray constants every node and triangle test shares, computed once per query.
+
+use glam::Vec3A;
+
+/// Smallest direction component magnitude used for the slab reciprocal. Replacing exact zeros
+/// by this (sign kept) keeps every product in the node test finite (no `0·∞ = NaN`), while
+/// being far smaller than any direction a renderer produces, so no box is culled wrongly.
+const MIN_DIR: f32 = 1e-20;
+
+/// A ray prepared for traversal: reciprocal direction for the slab tests and the shear
+/// constants of the watertight triangle test (Woop, Benthin, Wald 2013).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct QueryRay {
+    pub o: Vec3A,
+    pub d: Vec3A,
+    /// 1/d with zeros replaced by ±1/MIN_DIR (sign of the zero kept).
+    pub inv_d: Vec3A,
+    pub tmin: f32,
+    pub tmax: f32,
+    /// Axis permutation: kz is the dominant axis of `d`; (kx, ky) keep the winding.
+    pub kx: usize,
+    pub ky: usize,
+    pub kz: usize,
+    /// Shear constants: x' = x − sx·z, y' = y − sy·z, z' = sz·z.
+    pub sx: f32,
+    pub sy: f32,
+    pub sz: f32,
+}
+
+impl QueryRay {
+    #[inline]
+    pub fn new(ray: &ibl_core::Ray) -> Self {
+        let o = Vec3A::from(ray.o);
+        let d = Vec3A::from(ray.d);
+        let inv = |x: f32| {
+            1.0 / if x.abs() < MIN_DIR {
+                MIN_DIR.copysign(x)
+            } else {
+                x
+            }
+        };
+        let inv_d = Vec3A::new(inv(d.x), inv(d.y), inv(d.z));
+        let a = d.abs();
+        let kz = if a.x >= a.y && a.x >= a.z {
+            0
+        } else if a.y >= a.z {
+            1
+        } else {
+            2
+        };
+        let mut kx = (kz + 1) % 3;
+        let mut ky = (kx + 1) % 3;
+        if d[kz] < 0.0 {
+            std::mem::swap(&mut kx, &mut ky);
+        }
+        let sz = 1.0 / d[kz];
+        QueryRay {
+            o,
+            d,
+            inv_d,
+            tmin: ray.tmin.max(0.0),
+            tmax: ray.tmax,
+            kx,
+            ky,
+            kz,
+            sx: d[kx] * sz,
+            sy: d[ky] * sz,
+            sz,
+        }
+    }
+
+    /// Whether the ray can hit anything at all (finite origin and direction, non-empty range).
+    #[inline]
+    pub fn is_traceable(&self) -> bool {
+        self.o.is_finite() && self.d.is_finite() && self.d != Vec3A::ZERO && self.tmin <= self.tmax
+    }
+}
