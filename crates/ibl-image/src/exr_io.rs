@@ -1,0 +1,138 @@
+//! OpenEXR through the `exr` crate: any compression it supports (including Blender's DWAB),
+//! scanline or tiled, the largest level of mip/rip-mapped files, half/float/uint channels in
+//! any order, and the `envmap` attribute.
+
+use crate::buffer::{Image, check_size};
+use crate::{EnvmapAttr, Loaded};
+use anyhow::{Context, Result, bail};
+use exr::meta::attribute::EnvironmentMap;
+use exr::prelude::{
+    AnyChannels, Encoding, FlatSamples, Layer, LayerAttributes, ReadChannels, ReadLayers,
+    SpecificChannels, WritableImage,
+};
+use glam::Vec4;
+use std::io::{Seek, Write};
+use std::path::Path;
+
+fn to_f32(s: &FlatSamples) -> Vec<f32> {
+    match s {
+        FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),
+        FlatSamples::F32(v) => v.clone(),
+        FlatSamples::U32(v) => v.iter().map(|&u| u as f32).collect(),
+    }
+}
+
+/// Reads the first layer of an EXR file (its largest resolution level).
+pub(crate) fn read(path: &Path) -> Result<Loaded> {
+    // Headers first: check the sizes before any pixel memory is allocated.
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .context("cannot parse the EXR header")?;
+    let header = meta.headers.first().context("the EXR file has no layers")?;
+    let size = header.layer_size;
+    check_size(size.0, size.1).context("bad EXR data window")?;
+    if header.deep {
+        bail!("deep EXR images are not supported");
+    }
+    let compression = header.compression;
+    let exr_image = exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .with_context(|| {
+            format!(
+                "cannot decode the EXR pixels ({compression:?} compression, {}×{}{})",
+                size.0,
+                size.1,
+                if header.blocks.has_tiles() {
+                    ", tiled"
+                } else {
+                    ""
+                }
+            )
+        })?;
+    let layer = exr_image.layer_data;
+    let (w, h) = (layer.size.0, layer.size.1);
+    check_size(w, h)?;
+    let envmap = layer.attributes.environment_map.map(|e| match e {
+        EnvironmentMap::LatitudeLongitude => EnvmapAttr::LatLong,
+        EnvironmentMap::Cube => EnvmapAttr::Cube,
+    });
+    let channels: &AnyChannels<FlatSamples> = &layer.channel_data;
+    // Channel names may carry a layer prefix ("diffuse.R"); match on the last component.
+    let find = |names: &[&str]| {
+        channels.list.iter().find(|c| {
+            let n = c.name.to_string();
+            let base = n.rsplit('.').next().unwrap_or("").to_string();
+            names.contains(&base.as_str())
+        })
+    };
+    let (r, g, b) = match (find(&["R", "r"]), find(&["G", "g"]), find(&["B", "b"])) {
+        (Some(r), Some(g), Some(b)) => (
+            to_f32(&r.sample_data),
+            to_f32(&g.sample_data),
+            to_f32(&b.sample_data),
+        ),
+        _ => match find(&["Y", "y"]).or(if channels.list.len() == 1 {
+            channels.list.first()
+        } else {
+            None
+        }) {
+            Some(y) => {
+                let y = to_f32(&y.sample_data);
+                (y.clone(), y.clone(), y)
+            }
+            None => {
+                let names: Vec<String> = channels.list.iter().map(|c| c.name.to_string()).collect();
+                bail!("the EXR layer has no R, G, B (or Y) channels; it has {names:?}")
+            }
+        },
+    };
+    let a = find(&["A", "a"]).map(|c| to_f32(&c.sample_data));
+    let n = w * h;
+    if r.len() != n || g.len() != n || b.len() != n || a.as_ref().is_some_and(|a| a.len() != n) {
+        bail!("EXR channel sizes do not match the {w}×{h} data window");
+    }
+    let pixels = (0..n)
+        .map(|i| Vec4::new(r[i], g[i], b[i], a.as_ref().map_or(1.0, |a| a[i])))
+        .collect();
+    Ok(Loaded {
+        image: Image::from_pixels(w, h, pixels)?,
+        envmap,
+    })
+}
+
+/// Writes linear f32 R, G, B, A scanlines (ZIP), with the `envmap` attribute when given.
+pub(crate) fn write(
+    out: &mut (impl Write + Seek),
+    img: &Image,
+    envmap: Option<EnvmapAttr>,
+) -> Result<()> {
+    let w = img.width;
+    let channels = SpecificChannels::rgba(|pos: exr::math::Vec2<usize>| {
+        let p = img.pixels[pos.1 * w + pos.0];
+        (p.x, p.y, p.z, p.w)
+    });
+    let attributes = LayerAttributes {
+        environment_map: envmap.map(|e| match e {
+            EnvmapAttr::LatLong => EnvironmentMap::LatitudeLongitude,
+            EnvmapAttr::Cube => EnvironmentMap::Cube,
+        }),
+        ..LayerAttributes::default()
+    };
+    let layer = Layer::new(
+        (img.width, img.height),
+        attributes,
+        Encoding::SMALL_LOSSLESS,
+        channels,
+    );
+    exr::prelude::Image::from_layer(layer)
+        .write()
+        .to_buffered(out)
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .context("EXR encoder failed")
+}

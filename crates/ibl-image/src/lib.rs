@@ -1,0 +1,111 @@
+//! Float RGBA image buffers and their file formats.
+//!
+//! Everything the renderer reads or writes as a picture goes through this crate: environment
+//! maps, textures, mirror-ball photos and rendered images. In memory an [`Image`] is always
+//! linear RGBA `f32`, row-major with the top row first, whatever the file held; the
+//! conversions (sRGB decoding of 8/16-bit files, PFM's bottom-up rows, half floats, EXR channel
+//! order) happen once, here.
+//!
+//! - [`read`] picks the decoder from the file's content (magic bytes), falling back to the
+//!   extension: `.exr` (largest level of tiled/mip-mapped files, any channel order, half or
+//!   float; OpenEXR's `envmap` attribute is returned in [`Loaded::envmap`]), `.hdr` (Radiance
+//!   RGBE), `.pfm` (1 or 3 channels, either endianness), `.png`/`.jpg`/`.jpeg` (8-bit and
+//!   16-bit, sRGB-decoded to linear; alpha kept, else 1).
+//! - [`write`] picks the encoder from the extension and writes atomically (a temporary file in
+//!   the same directory, renamed over the target), so a failed write never leaves a partial
+//!   file.
+//!
+//! Untrusted header dimensions are checked against [`MAX_SIDE`] and [`MAX_PIXELS`] before any
+//! pixel memory is allocated. See `docs/images.md`.
+
+mod atomic;
+mod buffer;
+mod exr_io;
+mod format;
+mod ldr;
+mod pfm;
+mod radiance;
+
+pub use buffer::{Image, MAX_PIXELS, MAX_SIDE, check_size};
+pub use format::Format;
+
+use anyhow::{Context, Result};
+use std::path::Path;
+
+/// OpenEXR's standard `envmap` header attribute: how an environment map is laid out in the
+/// image (see OpenEXR's ImfEnvmap.h).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EnvmapAttr {
+    /// Latitude-longitude (equirectangular) map.
+    LatLong,
+    /// Six cube faces stacked vertically in one image of width w and height 6w.
+    Cube,
+}
+
+/// A decoded file: the pixels and the EXR `envmap` attribute if the file carried one.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    /// The pixels, linear RGBA.
+    pub image: Image,
+    /// OpenEXR's `envmap` attribute (always `None` for non-EXR files).
+    pub envmap: Option<EnvmapAttr>,
+}
+
+/// Options for [`write`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct WriteOptions {
+    /// Exposure in stops (the pixels are multiplied by 2^exposure), applied to PNG output only:
+    /// PNG is a preview, the float formats keep the radiometric values.
+    pub exposure: f32,
+    /// Written as OpenEXR's `envmap` attribute (EXR output only).
+    pub envmap: Option<EnvmapAttr>,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        WriteOptions {
+            exposure: 0.0,
+            envmap: None,
+        }
+    }
+}
+
+/// Reads an image file, choosing the decoder from its content (or, failing that, its
+/// extension). Errors name the file and say what is wrong with it.
+pub fn read(path: &Path) -> Result<Loaded> {
+    let fmt =
+        format::detect(path).with_context(|| format!("cannot read image {}", path.display()))?;
+    let loaded = match fmt {
+        Format::Exr => exr_io::read(path),
+        Format::Hdr => radiance::read(path).map(|image| Loaded {
+            image,
+            envmap: None,
+        }),
+        Format::Pfm => pfm::read(path).map(|image| Loaded {
+            image,
+            envmap: None,
+        }),
+        Format::Png | Format::Jpeg => ldr::read(path, fmt).map(|image| Loaded {
+            image,
+            envmap: None,
+        }),
+    };
+    loaded.with_context(|| format!("cannot read {} image {}", fmt.name(), path.display()))
+}
+
+/// Writes an image, choosing the encoder from the extension: `.exr` = linear f32 R, G, B, A
+/// (with the `envmap` attribute if given), `.png` = 8-bit sRGB RGB after `opts.exposure`,
+/// `.hdr` = Radiance RGBE, `.pfm` = 3-channel little-endian f32. The file appears atomically
+/// or not at all.
+pub fn write(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
+    let fmt = Format::from_extension(path)
+        .with_context(|| format!("cannot write image {}", path.display()))?;
+    let result = atomic::write_atomically(path, |file| match fmt {
+        Format::Exr => exr_io::write(file, img, opts.envmap),
+        Format::Hdr => radiance::write(file, img),
+        Format::Pfm => pfm::write(file, img),
+        Format::Png => ldr::write_png(file, img, opts.exposure),
+        Format::Jpeg => anyhow::bail!("JPEG output is not supported (lossy); use .png"),
+    });
+    result.with_context(|| format!("cannot write {} image {}", fmt.name(), path.display()))
+}
