@@ -62,7 +62,7 @@ fn test_gltf(buffer_uri: Option<&str>) -> TestGltf {
 
 fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let total = 12 + 8 + j.len() + 8 + bin.len();
@@ -153,7 +153,7 @@ fn shared_gltf_models_load() {
     if let Some(p) = shared_asset("models/gltf/Duck/Duck.gltf") {
         let s = Scene::load(&p).unwrap();
         assert!(s.triangle_count() > 4000);
-        assert!((s.camera.fov_y_deg - 0.66f32.to_degrees()).abs() < 1e-3);
+        assert!((s.camera.fov_y_deg - 0.660_592_6f32.to_degrees()).abs() < 1e-3);
         assert_eq!(s.textures.len(), 1);
     }
 }

@@ -53,7 +53,7 @@ impl Camera {
         if forward == Vec3::ZERO || right == Vec3::ZERO {
             bail!("camera: the up vector {up} is zero or parallel to the viewing direction");
         }
-        if !(fov_y_deg > 0.0 && fov_y_deg < 180.0) {
+        if !(0.0..180.0).contains(&fov_y_deg) || fov_y_deg == 0.0 {
             bail!("camera: fov_y = {fov_y_deg} is not in (0, 180) degrees");
         }
         if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {

@@ -298,7 +298,7 @@ impl SceneBuilder {
         if s.spp == 0 {
             bail!("render.spp must be at least 1");
         }
-        if !(s.max_distance > 0.0) {
+        if s.max_distance.is_nan() || s.max_distance <= 0.0 {
             bail!("render.max_distance = {} must be positive", s.max_distance);
         }
         if !(s.ro_exponent.is_finite() && s.ro_exponent >= 0.0) {

@@ -105,7 +105,7 @@ fn run(args: Args) -> Result<()> {
         opts.seed = seed;
     }
     if let Some(d) = args.max_distance {
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             bail!("--max-distance must be positive");
         }
         opts.max_distance = d;
