@@ -18,11 +18,12 @@
 mod node;
 mod query_ray;
 mod sphere;
+mod traversal;
 mod triangle;
 
 pub use sphere::Sphere;
 
-use glam::{UVec2, Vec3, Vec3A};
+use glam::{Vec3, Vec3A};
 use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, triangle::Triangle};
 use query_ray::QueryRay;
 use std::time::Duration;
@@ -49,36 +50,72 @@ pub struct Hit {
     pub b2: f32,
 }
 
+/// The instruction-set variant of the node and primitive tests.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kernel {
+    /// Portable code, one BVH child at a time.
+    Scalar,
+    /// x86-64 AVX2 + FMA: all 8 children of a node in one pass.
+    Avx2,
+}
+
+impl Kernel {
+    /// The fastest kernel this CPU supports (runtime detection, not compile-time flags, so one
+    /// binary runs everywhere).
+    pub fn best() -> Kernel {
+        if Kernel::Avx2.is_supported() {
+            Kernel::Avx2
+        } else {
+            Kernel::Scalar
+        }
+    }
+
+    /// Whether this CPU can run the kernel.
+    pub fn is_supported(self) -> bool {
+        match self {
+            Kernel::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            Kernel::Avx2 => false,
+        }
+    }
+}
+
 /// One BVH with its primitives stored in BVH leaf order, plus the map back to input indices.
-struct Blas<P> {
-    bvh: CwBvh,
+pub(crate) struct Blas<P> {
+    pub(crate) bvh: CwBvh,
     /// Primitive data in BVH order (`bvh.primitive_indices` already applied).
-    prims: Vec<P>,
+    pub(crate) prims: Vec<P>,
     /// Input index of each BVH-order primitive.
-    ids: Vec<u32>,
+    pub(crate) ids: Vec<u32>,
 }
 
 /// A triangle in BVH order: its three vertices (16-byte aligned for SIMD loads).
 #[derive(Clone, Copy)]
-struct TriVerts {
-    v: [Vec3A; 3],
+pub(crate) struct TriVerts {
+    pub(crate) v: [Vec3A; 3],
 }
 
 /// A sphere in BVH order.
 #[derive(Clone, Copy)]
-struct SphereData {
-    center: Vec3A,
-    radius: f32,
+pub(crate) struct SphereData {
+    pub(crate) center: Vec3A,
+    pub(crate) radius: f32,
 }
 
 /// The ray-query engine over one scene; immutable after [`Accel::build`], shared by all
 /// render threads (`Send + Sync`).
 pub struct Accel {
-    tris: Option<Blas<TriVerts>>,
-    spheres: Option<Blas<SphereData>>,
+    pub(crate) tris: Option<Blas<TriVerts>>,
+    pub(crate) spheres: Option<Blas<SphereData>>,
     triangle_count: usize,
     sphere_count: usize,
     bounds: (Vec3, Vec3),
+    kernel: Kernel,
 }
 
 fn build_params() -> BvhBuildParams {
@@ -181,124 +218,54 @@ impl Accel {
             triangle_count: triangles.len(),
             sphere_count: spheres.len(),
             bounds,
+            kernel: Kernel::best(),
         }
     }
 
     /// The closest hit with `t` in `[ray.tmin, ray.tmax]`, if any.
+    #[inline]
     pub fn intersect(&self, ray: &ibl_core::Ray) -> Option<Hit> {
         let r = QueryRay::new(ray);
         if !r.is_traceable() {
             return None;
         }
-        let mut best: Option<Hit> = None;
-        let mut tmax = r.tmax;
-        if let Some(b) = &self.spheres {
-            let mut state = b.bvh.new_traversal(r.d);
-            let mut node;
-            obvhs::traverse!(
-                b.bvh,
-                node,
-                state,
-                node::intersect_node_scalar(node, &r, tmax, state.oct_inv4),
-                {
-                    let id = state.primitive_id as usize;
-                    let s = &b.prims[id];
-                    if let Some(t) =
-                        sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
-                    {
-                        tmax = t;
-                        best = Some(Hit {
-                            t,
-                            prim: PrimRef::Sphere(b.ids[id]),
-                            b1: 0.0,
-                            b2: 0.0,
-                        });
-                    }
-                }
-            );
+        match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx2` is only ever set after detecting AVX2 and FMA.
+            Kernel::Avx2 => unsafe { self.closest_avx2(&r) },
+            _ => self.closest_impl::<false>(&r),
         }
-        if let Some(b) = &self.tris {
-            let mut state = b.bvh.new_traversal(r.d);
-            let mut node;
-            obvhs::traverse!(
-                b.bvh,
-                node,
-                state,
-                node::intersect_node_scalar(node, &r, tmax, state.oct_inv4),
-                {
-                    let id = state.primitive_id as usize;
-                    let v = &b.prims[id].v;
-                    if let Some(h) = triangle::intersect_triangle(&r, v[0], v[1], v[2], tmax) {
-                        tmax = h.t;
-                        best = Some(Hit {
-                            t: h.t,
-                            prim: PrimRef::Triangle(b.ids[id]),
-                            b1: h.b1,
-                            b2: h.b2,
-                        });
-                    }
-                }
-            );
-        }
-        best
     }
 
     /// Whether anything is hit with `t` in `[ray.tmin, ray.tmax]`; stops at the first hit found.
+    #[inline]
     pub fn occluded(&self, ray: &ibl_core::Ray) -> bool {
         let r = QueryRay::new(ray);
         if !r.is_traceable() {
             return false;
         }
-        // Spheres first: there are few of them and they are cheap to test.
-        if let Some(b) = &self.spheres {
-            let mut state = b.bvh.new_traversal(r.d);
-            let mut node;
-            let mut hit = false;
-            'spheres: {
-                obvhs::traverse!(
-                    b.bvh,
-                    node,
-                    state,
-                    node::intersect_node_scalar(node, &r, r.tmax, state.oct_inv4),
-                    {
-                        let s = &b.prims[state.primitive_id as usize];
-                        if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
-                            .is_some()
-                        {
-                            hit = true;
-                            break 'spheres;
-                        }
-                    }
-                );
-            }
-            if hit {
-                return true;
-            }
+        match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx2` is only ever set after detecting AVX2 and FMA.
+            Kernel::Avx2 => unsafe { self.occluded_avx2(&r) },
+            _ => self.occluded_impl::<false>(&r),
         }
-        if let Some(b) = &self.tris {
-            let mut state = b.bvh.new_traversal(r.d);
-            let mut node;
-            let mut hit = false;
-            'tris: {
-                obvhs::traverse!(
-                    b.bvh,
-                    node,
-                    state,
-                    node::intersect_node_scalar(node, &r, r.tmax, state.oct_inv4),
-                    {
-                        let v = &b.prims[state.primitive_id as usize].v;
-                        if triangle::intersect_triangle(&r, v[0], v[1], v[2], r.tmax).is_some() {
-                            hit = true;
-                            break 'tris;
-                        }
-                    }
-                );
-            }
-            if hit {
-                return true;
-            }
+    }
+
+    /// The SIMD kernel in use (chosen at build time from the CPU's features).
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Selects the SIMD kernel; returns false (and keeps the current one) when the CPU lacks
+    /// the features it needs. For tests and benchmarks: every kernel gives the same answers.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
+        if kernel.is_supported() {
+            self.kernel = kernel;
+            true
+        } else {
+            false
         }
-        false
     }
 
     /// Axis-aligned bounds of every primitive that can be hit, as (min, max); a zero box at

@@ -17,9 +17,7 @@ pub(crate) struct QueryRay {
     pub inv_d: Vec3A,
     pub tmin: f32,
     pub tmax: f32,
-    /// Axis permutation: kz is the dominant axis of `d`; (kx, ky) keep the winding.
-    pub kx: usize,
-    pub ky: usize,
+    /// The dominant axis of `d`; the shear uses kx = kz+1, ky = kz+2 (mod 3).
     pub kz: usize,
     /// Shear constants: x' = x − sx·z, y' = y − sy·z, z' = sz·z.
     pub sx: f32,
@@ -48,11 +46,8 @@ impl QueryRay {
         } else {
             2
         };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        if d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
+        let kx = (kz + 1) % 3;
+        let ky = (kz + 2) % 3;
         let sz = 1.0 / d[kz];
         QueryRay {
             o,
@@ -60,8 +55,6 @@ impl QueryRay {
             inv_d,
             tmin: ray.tmin.max(0.0),
             tmax: ray.tmax,
-            kx,
-            ky,
             kz,
             sx: d[kx] * sz,
             sy: d[ky] * sz,

@@ -27,8 +27,13 @@ pub(crate) fn is_valid_triangle(v: &[glam::Vec3; 3]) -> bool {
 }
 
 /// The watertight test of one triangle against `r`, accepting `t` in `[r.tmin, tmax]`.
+///
+/// `KZ` is the ray's dominant axis (`r.kz`), a constant so that the axis permutation compiles
+/// to plain field accesses; callers dispatch on it once per ray. The test is two-sided, so the
+/// paper's kx/ky swap (which only preserves the winding sign) is not needed: `(kx, ky)` is
+/// always `(KZ+1, KZ+2) mod 3`, and a flipped winding just flips the signs of U, V, W, det.
 #[inline(always)]
-pub(crate) fn intersect_triangle(
+pub(crate) fn intersect_triangle<const KZ: usize>(
     r: &QueryRay,
     v0: Vec3A,
     v1: Vec3A,
@@ -38,7 +43,7 @@ pub(crate) fn intersect_triangle(
     let a = v0 - r.o;
     let b = v1 - r.o;
     let c = v2 - r.o;
-    let (kx, ky, kz) = (r.kx, r.ky, r.kz);
+    let (kx, ky, kz) = ((KZ + 1) % 3, (KZ + 2) % 3, KZ);
     let ax = a[kx] - r.sx * a[kz];
     let ay = a[ky] - r.sy * a[kz];
     let bx = b[kx] - r.sx * b[kz];

@@ -2,7 +2,7 @@
 //! triangles, f64 quadratic for spheres) over random scenes and rays.
 
 use glam::{DVec3, Vec3};
-use ibl_accel::{Accel, Hit, PrimRef, Sphere};
+use ibl_accel::{Accel, Hit, Kernel, PrimRef, Sphere};
 use ibl_core::Ray;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -112,8 +112,33 @@ fn hit_point(tris: &[[Vec3; 3]], h: &Hit) -> Option<DVec3> {
     }
 }
 
+/// Runs `f` once per kernel this CPU supports (scalar always, AVX2 where available).
+fn each_kernel(accel: &mut Accel, mut f: impl FnMut(&Accel)) {
+    for k in [Kernel::Scalar, Kernel::Avx2] {
+        if accel.set_kernel(k) {
+            assert_eq!(accel.kernel(), k);
+            f(accel);
+        }
+    }
+    accel.set_kernel(Kernel::best());
+}
+
 /// Compares the engine with the reference over `rays`; returns the number of tie mismatches.
 fn check_against_reference(
+    accel: &mut Accel,
+    tris: &[[Vec3; 3]],
+    sph: &[Sphere],
+    rays: &[Ray],
+    scale: f64,
+) -> usize {
+    let mut ties = 0;
+    each_kernel(accel, |accel| {
+        ties = ties.max(check_kernel(accel, tris, sph, rays, scale))
+    });
+    ties
+}
+
+fn check_kernel(
     accel: &Accel,
     tris: &[[Vec3; 3]],
     sph: &[Sphere],
@@ -183,11 +208,11 @@ fn closest_hit_matches_brute_force_on_random_soups_and_spheres() {
     for round in 0..4 {
         let tris = soup(&mut r, 400, 1.0, Vec3::ZERO);
         let sph = spheres(&mut r, 25, 1.0, Vec3::ZERO);
-        let accel = Accel::build(&tris, &sph);
+        let mut accel = Accel::build(&tris, &sph);
         assert_eq!(accel.triangle_count(), 400);
         assert_eq!(accel.sphere_count(), 25);
         let rays = random_rays(&mut r, 1500, 1.0, Vec3::ZERO, round % 2 == 1);
-        let ties = check_against_reference(&accel, &tris, &sph, &rays, 1.0);
+        let ties = check_against_reference(&mut accel, &tris, &sph, &rays, 1.0);
         assert!(ties <= 2, "{ties} different primitives at equal distance");
     }
 }
@@ -206,9 +231,9 @@ fn larger_mesh_matches_brute_force() {
             ]
         })
         .collect();
-    let accel = Accel::build(&tris, &[]);
+    let mut accel = Accel::build(&tris, &[]);
     let rays = random_rays(&mut r, 300, 1.0, Vec3::ZERO, false);
-    let ties = check_against_reference(&accel, &tris, &[], &rays, 1.0);
+    let ties = check_against_reference(&mut accel, &tris, &[], &rays, 1.0);
     assert!(ties <= 1);
 }
 
@@ -221,12 +246,12 @@ fn tiny_scale_scene_is_traced_exactly() {
     let shift = Vec3::new(3.0, -2.0, 1.0);
     let tris = soup(&mut r, 200, s, shift);
     let sph = spheres(&mut r, 10, s, shift);
-    let accel = Accel::build(&tris, &sph);
+    let mut accel = Accel::build(&tris, &sph);
     let rays = random_rays(&mut r, 1000, s, shift, false);
     let hits = rays.iter().filter(|ray| accel.occluded(ray)).count();
     assert!(hits > 100, "only {hits} of 1000 rays hit");
     // Coordinates ~3 carry an absolute rounding error ~3e-7, i.e. ~3 % of the scene size.
-    let ties = check_against_reference(&accel, &tris, &sph, &rays, 1e-5);
+    let ties = check_against_reference(&mut accel, &tris, &sph, &rays, 1e-5);
     assert!(ties <= 10, "{ties}");
 }
 
@@ -405,7 +430,11 @@ fn grid(w: usize) -> Vec<[Vec3; 3]> {
 fn shared_edges_and_vertices_have_no_cracks() {
     let w = 16;
     let tris = grid(w);
-    let accel = Accel::build(&tris, &[]);
+    let mut accel = Accel::build(&tris, &[]);
+    each_kernel(&mut accel, |accel| no_cracks(accel, w));
+}
+
+fn no_cracks(accel: &Accel, w: usize) {
     let mut r = rng(6);
     let mut n = 0;
     // Aim at grid vertices, at points on the grid lines and on the quad diagonals.
@@ -447,7 +476,11 @@ fn offset_origins_with_zero_tmin_do_not_hit_their_own_surface() {
         .into_iter()
         .map(|t| t.map(|p| rot * p + shift))
         .collect();
-    let accel = Accel::build(&tris, &[]);
+    let mut accel = Accel::build(&tris, &[]);
+    each_kernel(&mut accel, |accel| no_self_hits(accel, rot, shift));
+}
+
+fn no_self_hits(accel: &Accel, rot: glam::Quat, shift: Vec3) {
     let n = rot * Vec3::Y;
     let frame = ibl_core::Frame::from_normal(n);
     for k in 0..2000 {

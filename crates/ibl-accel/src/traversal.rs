@@ -1,0 +1,182 @@
+//! CWBVH traversal for closest-hit and occlusion queries, monomorphised per kernel.
+//!
+//! The loops are obvhs' `traverse!` macro (its stack and child ordering by ray octant) with our
+//! node and primitive tests plugged in. The `AVX2 = true` instances are only reachable through
+//! the `#[target_feature]` entry points below, which `Accel` calls only after runtime detection.
+
+use crate::query_ray::QueryRay;
+use crate::{Accel, Hit, PrimRef, node, sphere, triangle};
+use glam::UVec2;
+use obvhs::cwbvh::node::CwBvhNode;
+
+#[inline(always)]
+fn node_test<const AVX2: bool>(node: &CwBvhNode, r: &QueryRay, tmax: f32, oct_inv4: u32) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: AVX2 = true is only instantiated inside `#[target_feature(enable = "avx2,fma")]`
+        // functions, which are only called after detecting both features.
+        return unsafe { node::intersect_node_avx2(node, r, tmax, oct_inv4) };
+    }
+    node::intersect_node_scalar(node, r, tmax, oct_inv4)
+}
+
+impl Accel {
+    /// Closest hit: spheres first (few, cheap, and a hit shortens the triangle search), then
+    /// triangles with `tmax` shrunk to the best hit so far.
+    #[inline(always)]
+    pub(crate) fn closest_kz<const AVX2: bool, const KZ: usize>(
+        &self,
+        r: &QueryRay,
+    ) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut tmax = r.tmax;
+        if let Some(b) = &self.spheres {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            obvhs::traverse!(
+                b.bvh,
+                node,
+                state,
+                node_test::<AVX2>(node, r, tmax, state.oct_inv4),
+                {
+                    let id = state.primitive_id as usize;
+                    let s = &b.prims[id];
+                    if let Some(t) =
+                        sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
+                    {
+                        tmax = t;
+                        best = Some(Hit {
+                            t,
+                            prim: PrimRef::Sphere(b.ids[id]),
+                            b1: 0.0,
+                            b2: 0.0,
+                        });
+                    }
+                }
+            );
+        }
+        if let Some(b) = &self.tris {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            let mut best_id = usize::MAX;
+            let mut best_b = (0.0, 0.0);
+            obvhs::traverse!(
+                b.bvh,
+                node,
+                state,
+                node_test::<AVX2>(node, r, tmax, state.oct_inv4),
+                {
+                    let id = state.primitive_id as usize;
+                    // SAFETY: primitive ids from the BVH index its own primitive array.
+                    let v = &unsafe { b.prims.get_unchecked(id) }.v;
+                    if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], tmax) {
+                        tmax = h.t;
+                        best_id = id;
+                        best_b = (h.b1, h.b2);
+                    }
+                }
+            );
+            if best_id != usize::MAX {
+                best = Some(Hit {
+                    t: tmax,
+                    prim: PrimRef::Triangle(b.ids[best_id]),
+                    b1: best_b.0,
+                    b2: best_b.1,
+                });
+            }
+        }
+        best
+    }
+
+    /// Any hit, with early exit: spheres first, then triangles.
+    #[inline(always)]
+    pub(crate) fn occluded_kz<const AVX2: bool, const KZ: usize>(&self, r: &QueryRay) -> bool {
+        if let Some(b) = &self.spheres {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            let mut hit = false;
+            'spheres: {
+                obvhs::traverse!(
+                    b.bvh,
+                    node,
+                    state,
+                    node_test::<AVX2>(node, r, r.tmax, state.oct_inv4),
+                    {
+                        let s = &b.prims[state.primitive_id as usize];
+                        if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
+                            .is_some()
+                        {
+                            hit = true;
+                            break 'spheres;
+                        }
+                    }
+                );
+            }
+            if hit {
+                return true;
+            }
+        }
+        if let Some(b) = &self.tris {
+            let mut state = b.bvh.new_traversal(r.d);
+            let mut node;
+            let mut hit = false;
+            'tris: {
+                obvhs::traverse!(
+                    b.bvh,
+                    node,
+                    state,
+                    node_test::<AVX2>(node, r, r.tmax, state.oct_inv4),
+                    {
+                        // SAFETY: primitive ids from the BVH index its own primitive array.
+                        let v = &unsafe { b.prims.get_unchecked(state.primitive_id as usize) }.v;
+                        if triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
+                        {
+                            hit = true;
+                            break 'tris;
+                        }
+                    }
+                );
+            }
+            if hit {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Closest hit, dispatched once per ray on its dominant axis.
+    #[inline(always)]
+    pub(crate) fn closest_impl<const AVX2: bool>(&self, r: &QueryRay) -> Option<Hit> {
+        match r.kz {
+            0 => self.closest_kz::<AVX2, 0>(r),
+            1 => self.closest_kz::<AVX2, 1>(r),
+            _ => self.closest_kz::<AVX2, 2>(r),
+        }
+    }
+
+    /// Occlusion, dispatched once per ray on its dominant axis.
+    #[inline(always)]
+    pub(crate) fn occluded_impl<const AVX2: bool>(&self, r: &QueryRay) -> bool {
+        match r.kz {
+            0 => self.occluded_kz::<AVX2, 0>(r),
+            1 => self.occluded_kz::<AVX2, 1>(r),
+            _ => self.occluded_kz::<AVX2, 2>(r),
+        }
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn closest_avx2(&self, r: &QueryRay) -> Option<Hit> {
+        self.closest_impl::<true>(r)
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn occluded_avx2(&self, r: &QueryRay) -> bool {
+        self.occluded_impl::<true>(r)
+    }
+}
