@@ -15,6 +15,7 @@
 //!
 //! See `docs/accel.md` for the design and measured speed against Embree.
 
+mod huge_pages;
 mod node;
 mod query_ray;
 mod sphere;
@@ -24,7 +25,8 @@ mod triangle;
 pub use sphere::Sphere;
 
 use glam::{Vec3, Vec3A};
-use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, triangle::Triangle};
+use huge_pages::HugeSlice;
+use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, cwbvh::node::CwBvhNode, triangle::Triangle};
 use query_ray::QueryRay;
 use std::time::Duration;
 
@@ -86,12 +88,30 @@ impl Kernel {
 }
 
 /// One BVH with its primitives stored in BVH leaf order, plus the map back to input indices.
-pub(crate) struct Blas<P> {
-    pub(crate) bvh: CwBvh,
+pub(crate) struct Blas<P: Copy> {
+    /// obvhs' CWBVH nodes, copied into huge pages (the field name is what `traverse!` uses).
+    pub(crate) nodes: HugeSlice<CwBvhNode>,
     /// Primitive data in BVH order (`bvh.primitive_indices` already applied).
-    pub(crate) prims: Vec<P>,
+    pub(crate) prims: HugeSlice<P>,
     /// Input index of each BVH-order primitive.
     pub(crate) ids: Vec<u32>,
+}
+
+impl<P: Copy> Blas<P> {
+    /// Takes over `bvh`'s nodes; `prims` are in BVH order, `input_ids` map the builder's
+    /// primitive numbers to the caller's indices.
+    fn new(bvh: &CwBvh, prims: impl Iterator<Item = P>, input_ids: &[u32]) -> Self {
+        let n = bvh.primitive_indices.len();
+        Blas {
+            nodes: HugeSlice::from_iter(bvh.nodes.len(), bvh.nodes.iter().copied()),
+            prims: HugeSlice::from_iter(n, prims),
+            ids: bvh
+                .primitive_indices
+                .iter()
+                .map(|&i| input_ids[i as usize])
+                .collect(),
+        }
+    }
 }
 
 /// A triangle in BVH order: its three vertices (16-byte aligned for SIMD loads).
@@ -154,22 +174,13 @@ impl Accel {
                 build_params(),
                 &mut Duration::default(),
             );
-            let prims = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| {
-                    let t = &tri_in[i as usize];
-                    TriVerts {
-                        v: [t.v0, t.v1, t.v2],
-                    }
-                })
-                .collect();
-            let ids = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| tri_ids[i as usize])
-                .collect();
-            Blas { bvh, prims, ids }
+            let prims = bvh.primitive_indices.iter().map(|&i| {
+                let t = &tri_in[i as usize];
+                TriVerts {
+                    v: [t.v0, t.v1, t.v2],
+                }
+            });
+            Blas::new(&bvh, prims, &tri_ids)
         });
 
         let mut sph_in = Vec::new();
@@ -194,17 +205,8 @@ impl Accel {
                 build_params(),
                 &mut Duration::default(),
             );
-            let prims = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| sph_in[i as usize])
-                .collect();
-            let ids = bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| sph_ids[i as usize])
-                .collect();
-            Blas { bvh, prims, ids }
+            let prims = bvh.primitive_indices.iter().map(|&i| sph_in[i as usize]);
+            Blas::new(&bvh, prims, &sph_ids)
         });
 
         let bounds = if lo.cmple(hi).all() {

@@ -7,7 +7,15 @@
 use crate::query_ray::QueryRay;
 use crate::{Accel, Hit, PrimRef, node, sphere, triangle};
 use glam::UVec2;
-use obvhs::cwbvh::node::CwBvhNode;
+use obvhs::cwbvh::{Traversal, node::CwBvhNode};
+
+/// Fresh traversal state at the root (only called for non-empty BVHs).
+#[inline(always)]
+fn new_traversal(r: &QueryRay) -> Traversal {
+    let mut t = Traversal::default();
+    t.reinit(r.d);
+    t
+}
 
 #[inline(always)]
 fn node_test<const AVX2: bool>(node: &CwBvhNode, r: &QueryRay, tmax: f32, oct_inv4: u32) -> u32 {
@@ -18,6 +26,51 @@ fn node_test<const AVX2: bool>(node: &CwBvhNode, r: &QueryRay, tmax: f32, oct_in
         return unsafe { node::intersect_node_avx2(node, r, tmax, oct_inv4) };
     }
     node::intersect_node_scalar(node, r, tmax, oct_inv4)
+}
+
+/// Asks the memory system for the nodes of the hit inner children and the triangles of the
+/// hit leaves right after a node test, so that their loads overlap instead of each one waiting
+/// for the traversal decision before it (incoherent rays are bound by memory latency).
+#[inline(always)]
+fn prefetch_hits<P: Copy>(b: &crate::Blas<P>, node: &CwBvhNode, hitmask: u32, oct_inv4: u32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let mut inner = hitmask >> 24;
+        while inner != 0 {
+            let bit = inner.trailing_zeros();
+            inner &= inner - 1;
+            let slot = bit ^ (oct_inv4 & 0x7);
+            let rel = (node.imask as u32 & !(u32::MAX << slot)).count_ones();
+            let p = b
+                .nodes
+                .as_ptr()
+                .wrapping_add((node.child_base_idx + rel) as usize)
+                as *const i8;
+            // SAFETY: prefetching is a hint and never faults, whatever the address.
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(p);
+                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
+            }
+        }
+        let prims = hitmask & 0x00ff_ffff;
+        if prims != 0 {
+            let lo = prims.trailing_zeros();
+            let hi = 31 - prims.leading_zeros();
+            let base = b
+                .prims
+                .as_ptr()
+                .wrapping_add((node.primitive_base_idx + lo) as usize)
+                as *const i8;
+            let bytes = (hi - lo + 1) as usize * size_of::<P>();
+            let mut off = 0;
+            while off < bytes {
+                // SAFETY: as above.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(off)) };
+                off += 64;
+            }
+        }
+    }
 }
 
 impl Accel {
@@ -31,13 +84,17 @@ impl Accel {
         let mut best: Option<Hit> = None;
         let mut tmax = r.tmax;
         if let Some(b) = &self.spheres {
-            let mut state = b.bvh.new_traversal(r.d);
+            let mut state = new_traversal(r);
             let mut node;
             obvhs::traverse!(
-                b.bvh,
+                b,
                 node,
                 state,
-                node_test::<AVX2>(node, r, tmax, state.oct_inv4),
+                {
+                    let m = node_test::<AVX2>(node, r, tmax, state.oct_inv4);
+                    prefetch_hits(b, node, m, state.oct_inv4);
+                    m
+                },
                 {
                     let id = state.primitive_id as usize;
                     let s = &b.prims[id];
@@ -56,15 +113,19 @@ impl Accel {
             );
         }
         if let Some(b) = &self.tris {
-            let mut state = b.bvh.new_traversal(r.d);
+            let mut state = new_traversal(r);
             let mut node;
             let mut best_id = usize::MAX;
             let mut best_b = (0.0, 0.0);
             obvhs::traverse!(
-                b.bvh,
+                b,
                 node,
                 state,
-                node_test::<AVX2>(node, r, tmax, state.oct_inv4),
+                {
+                    let m = node_test::<AVX2>(node, r, tmax, state.oct_inv4);
+                    prefetch_hits(b, node, m, state.oct_inv4);
+                    m
+                },
                 {
                     let id = state.primitive_id as usize;
                     // SAFETY: primitive ids from the BVH index its own primitive array.
@@ -92,15 +153,19 @@ impl Accel {
     #[inline(always)]
     pub(crate) fn occluded_kz<const AVX2: bool, const KZ: usize>(&self, r: &QueryRay) -> bool {
         if let Some(b) = &self.spheres {
-            let mut state = b.bvh.new_traversal(r.d);
+            let mut state = new_traversal(r);
             let mut node;
             let mut hit = false;
             'spheres: {
                 obvhs::traverse!(
-                    b.bvh,
+                    b,
                     node,
                     state,
-                    node_test::<AVX2>(node, r, r.tmax, state.oct_inv4),
+                    {
+                        let m = node_test::<AVX2>(node, r, r.tmax, state.oct_inv4);
+                        prefetch_hits(b, node, m, state.oct_inv4);
+                        m
+                    },
                     {
                         let s = &b.prims[state.primitive_id as usize];
                         if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
@@ -117,15 +182,19 @@ impl Accel {
             }
         }
         if let Some(b) = &self.tris {
-            let mut state = b.bvh.new_traversal(r.d);
+            let mut state = new_traversal(r);
             let mut node;
             let mut hit = false;
             'tris: {
                 obvhs::traverse!(
-                    b.bvh,
+                    b,
                     node,
                     state,
-                    node_test::<AVX2>(node, r, r.tmax, state.oct_inv4),
+                    {
+                        let m = node_test::<AVX2>(node, r, r.tmax, state.oct_inv4);
+                        prefetch_hits(b, node, m, state.oct_inv4);
+                        m
+                    },
                     {
                         // SAFETY: primitive ids from the BVH index its own primitive array.
                         let v = &unsafe { b.prims.get_unchecked(state.primitive_id as usize) }.v;

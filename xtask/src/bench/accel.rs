@@ -1,0 +1,212 @@
+//! `cargo xtask bench accel`: the ray-query engine on a generated ~1M-triangle mesh.
+//!
+//! Reports BVH build time and closest-hit / occlusion throughput for coherent (pinhole camera,
+//! row-major) and incoherent (cosine-hemisphere rays leaving random surface points, in random
+//! order: AO/shadow-like) rays, on rayon pools of 1 and N threads. Every figure is a median
+//! over `--reps` runs; the ratios show the parallel speed-up and what the runtime-selected SIMD
+//! kernel gains over the portable one. The mesh and rays are deterministic (no files, no RNG
+//! state shared with anything else), so runs are comparable across commits.
+//!
+//! Speed against Embree is measured with shared/tools/raybench (same meshes and rays for
+//! both); the ratios are in docs/accel.md.
+
+use super::{BenchArgs, median, time_median};
+use ibl_accel::{Accel, Kernel};
+use ibl_core::{Frame, Ray, Vec2, Vec3, hash::hash_u32, warp};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Uniform float in [0, 1) from a counter-based hash (deterministic, no RNG state).
+fn unit(i: u32, salt: u32) -> f32 {
+    (hash_u32(i.wrapping_mul(0x9E37_79B9) ^ hash_u32(salt)) >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// Smooth deterministic displacement: a few octaves of products of sines.
+fn displacement(p: Vec3) -> f32 {
+    let mut d = 0.0;
+    let mut f = 2.5;
+    let mut a = 0.3;
+    for o in 0..6 {
+        let q = p * f + Vec3::splat(o as f32 * 1.7);
+        d += a * (q.x.sin() * q.y.cos() + q.y.sin() * q.z.cos() + q.z.sin() * q.x.cos()) / 3.0;
+        f *= 2.03;
+        a *= 0.5;
+    }
+    d
+}
+
+/// A cube-sphere of 6·n²·2 triangles, radially displaced ("blob", as in raybench).
+fn blob(n: usize) -> Vec<[Vec3; 3]> {
+    let mut tris = Vec::with_capacity(6 * n * n * 2);
+    let faces = [
+        (Vec3::X, Vec3::Y, Vec3::Z),
+        (-Vec3::X, Vec3::Z, Vec3::Y),
+        (Vec3::Y, Vec3::Z, Vec3::X),
+        (-Vec3::Y, Vec3::X, Vec3::Z),
+        (Vec3::Z, Vec3::X, Vec3::Y),
+        (-Vec3::Z, Vec3::Y, Vec3::X),
+    ];
+    for (normal, u, v) in faces {
+        let vert = |i: usize, j: usize| {
+            let a = 2.0 * i as f32 / n as f32 - 1.0;
+            let b = 2.0 * j as f32 / n as f32 - 1.0;
+            let s = (normal + u * a + v * b).normalize();
+            s * (1.0 + displacement(s))
+        };
+        let grid: Vec<Vec3> = (0..=n)
+            .flat_map(|i| (0..=n).map(move |j| (i, j)))
+            .map(|(i, j)| vert(i, j))
+            .collect();
+        let at = |i: usize, j: usize| grid[i * (n + 1) + j];
+        for i in 0..n {
+            for j in 0..n {
+                tris.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                tris.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+    }
+    tris
+}
+
+/// One ray per pixel centre of a w×w pinhole camera looking at the blob from +Z.
+fn camera_rays(w: usize) -> Vec<Ray> {
+    let from = Vec3::new(0.3, 0.4, 3.2);
+    let fwd = (Vec3::ZERO - from).normalize();
+    let right = fwd.cross(Vec3::Y).normalize();
+    let up = right.cross(fwd);
+    let tan = (40f32.to_radians() * 0.5).tan();
+    (0..w * w)
+        .map(|k| {
+            let (x, y) = ((k % w) as f32 + 0.5, (k / w) as f32 + 0.5);
+            let sx = (2.0 * x / w as f32 - 1.0) * tan;
+            let sy = (1.0 - 2.0 * y / w as f32) * tan;
+            Ray::new(
+                from,
+                (fwd + right * sx + up * sy).normalize(),
+                f32::INFINITY,
+            )
+        })
+        .collect()
+}
+
+/// Cosine-distributed rays leaving random surface points (offset along the normal), in
+/// random order: what AO and shadow rays look like to the BVH.
+fn surface_rays(tris: &[[Vec3; 3]], n: usize) -> Vec<Ray> {
+    (0..n as u32)
+        .map(|k| {
+            let t = &tris[(hash_u32(k ^ 0xA5A5_1234) as usize) % tris.len()];
+            let (mut b1, mut b2) = (unit(k, 1), unit(k, 2));
+            if b1 + b2 > 1.0 {
+                (b1, b2) = (1.0 - b1, 1.0 - b2);
+            }
+            let p = t[0] * (1.0 - b1 - b2) + t[1] * b1 + t[2] * b2;
+            let ng = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
+            let ng = if ng.dot(p) < 0.0 { -ng } else { ng }; // outward
+            let d = Frame::from_normal(ng).to_world(warp::square_to_cosine_hemisphere(Vec2::new(
+                unit(k, 3),
+                unit(k, 4),
+            )));
+            Ray::new(
+                ibl_core::ray::offset_origin(p, ng, d, 1e-4),
+                d,
+                f32::INFINITY,
+            )
+        })
+        .collect()
+}
+
+#[derive(Clone, Copy)]
+enum Query {
+    Closest,
+    Occluded,
+}
+
+/// Traces all rays once, returns the number of hits (so the work cannot be optimised away).
+fn trace(accel: &Accel, rays: &[Ray], q: Query, parallel: bool) -> usize {
+    let one = |r: &Ray| match q {
+        Query::Closest => accel.intersect(r).is_some() as usize,
+        Query::Occluded => accel.occluded(r) as usize,
+    };
+    if parallel {
+        rays.par_chunks(1024)
+            .map(|c| c.iter().map(one).sum::<usize>())
+            .sum()
+    } else {
+        rays.iter().map(one).sum()
+    }
+}
+
+/// Median Mrays/s over `reps` passes.
+fn rate(accel: &Accel, rays: &[Ray], q: Query, parallel: bool, reps: usize) -> (f64, usize) {
+    let mut hits = 0;
+    let times: Vec<f64> = (0..reps.max(1))
+        .map(|_| {
+            let t = Instant::now();
+            hits = std::hint::black_box(trace(accel, rays, q, parallel));
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    (rays.len() as f64 / median(times) / 1e6, hits)
+}
+
+/// Runs the accel benchmark group.
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    let (n, w, n_inc, reps) = if args.quick {
+        (91, 256, 65_536, args.reps.min(3))
+    } else {
+        (289, 1024, 1 << 20, args.reps)
+    };
+    let tris = blob(n);
+    let cam = camera_rays(w);
+    let inc = surface_rays(&tris, n_inc);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "\n## accel: {} triangles (displaced cube-sphere), {} camera rays, {} surface rays, kernel {:?}",
+        tris.len(),
+        cam.len(),
+        inc.len(),
+        Kernel::best()
+    );
+
+    let mut builds = Vec::new();
+    let mut accel = None;
+    for &th in &[1, threads] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(th).build()?;
+        let s = time_median(reps, || {
+            drop(accel.take());
+            accel = Some(pool.install(|| Accel::build(&tris, &[])));
+        });
+        builds.push((th, s));
+    }
+    let mut accel = accel.expect("built");
+    for (th, s) in &builds {
+        println!("BVH build, {th} thread(s): {s:.3} s (median of {reps})");
+    }
+
+    println!(
+        "\n| rays | query | 1 thread Mrays/s | {threads} threads Mrays/s | speed-up | scalar kernel, 1 thread | SIMD / scalar | hit fraction |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let best = accel.kernel();
+    for (name, rays) in [("coherent", &cam), ("incoherent", &inc)] {
+        for (qname, q) in [("closest", Query::Closest), ("occluded", Query::Occluded)] {
+            accel.set_kernel(best);
+            let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+            let pooln = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let (r1, hits) = pool1.install(|| rate(&accel, rays, q, false, reps));
+            let (rn, _) = pooln.install(|| rate(&accel, rays, q, true, reps));
+            accel.set_kernel(Kernel::Scalar);
+            let (rs, _) = pool1.install(|| rate(&accel, rays, q, false, reps));
+            accel.set_kernel(best);
+            println!(
+                "| {name} | {qname} | {r1:.2} | {rn:.2} | {:.2}x | {rs:.2} | {:.2}x | {:.3} |",
+                rn / r1,
+                r1 / rs,
+                hits as f64 / rays.len() as f64
+            );
+        }
+    }
+    Ok(())
+}
