@@ -15,6 +15,7 @@
 //!
 //! See `docs/accel.md` for the design and measured speed against Embree.
 
+mod batch;
 mod huge_pages;
 mod node;
 mod query_ray;

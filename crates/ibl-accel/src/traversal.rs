@@ -18,7 +18,12 @@ fn new_traversal(r: &QueryRay) -> Traversal {
 }
 
 #[inline(always)]
-fn node_test<const AVX2: bool>(node: &CwBvhNode, r: &QueryRay, tmax: f32, oct_inv4: u32) -> u32 {
+pub(crate) fn node_test<const AVX2: bool>(
+    node: &CwBvhNode,
+    r: &QueryRay,
+    tmax: f32,
+    oct_inv4: u32,
+) -> u32 {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: AVX2 = true is only instantiated inside `#[target_feature(enable = "avx2,fma")]`
@@ -32,7 +37,12 @@ fn node_test<const AVX2: bool>(node: &CwBvhNode, r: &QueryRay, tmax: f32, oct_in
 /// hit leaves right after a node test, so that their loads overlap instead of each one waiting
 /// for the traversal decision before it (incoherent rays are bound by memory latency).
 #[inline(always)]
-fn prefetch_hits<P: Copy>(b: &crate::Blas<P>, node: &CwBvhNode, hitmask: u32, oct_inv4: u32) {
+pub(crate) fn prefetch_hits<P: Copy>(
+    b: &crate::Blas<P>,
+    node: &CwBvhNode,
+    hitmask: u32,
+    oct_inv4: u32,
+) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
@@ -152,34 +162,8 @@ impl Accel {
     /// Any hit, with early exit: spheres first, then triangles.
     #[inline(always)]
     pub(crate) fn occluded_kz<const AVX2: bool, const KZ: usize>(&self, r: &QueryRay) -> bool {
-        if let Some(b) = &self.spheres {
-            let mut state = new_traversal(r);
-            let mut node;
-            let mut hit = false;
-            'spheres: {
-                obvhs::traverse!(
-                    b,
-                    node,
-                    state,
-                    {
-                        let m = node_test::<AVX2>(node, r, r.tmax, state.oct_inv4);
-                        prefetch_hits(b, node, m, state.oct_inv4);
-                        m
-                    },
-                    {
-                        let s = &b.prims[state.primitive_id as usize];
-                        if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
-                            .is_some()
-                        {
-                            hit = true;
-                            break 'spheres;
-                        }
-                    }
-                );
-            }
-            if hit {
-                return true;
-            }
+        if self.spheres.is_some() && self.occluded_spheres(r) {
+            return true;
         }
         if let Some(b) = &self.tris {
             let mut state = new_traversal(r);
@@ -211,6 +195,34 @@ impl Accel {
             }
         }
         false
+    }
+
+    /// Whether any sphere is hit (scalar node test: sphere BVHs are tiny).
+    pub(crate) fn occluded_spheres(&self, r: &QueryRay) -> bool {
+        let Some(b) = &self.spheres else {
+            return false;
+        };
+        let mut state = new_traversal(r);
+        let mut node;
+        let mut hit = false;
+        'spheres: {
+            obvhs::traverse!(
+                b,
+                node,
+                state,
+                node_test::<false>(node, r, r.tmax, state.oct_inv4),
+                {
+                    let s = &b.prims[state.primitive_id as usize];
+                    if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
+                        .is_some()
+                    {
+                        hit = true;
+                        break 'spheres;
+                    }
+                }
+            );
+        }
+        hit
     }
 
     /// Closest hit, dispatched once per ray on its dominant axis.

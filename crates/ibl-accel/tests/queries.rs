@@ -530,3 +530,30 @@ fn accel_is_shared_between_threads() {
     });
     assert_eq!(serial, parallel);
 }
+
+#[test]
+fn batched_occlusion_equals_single_ray_occlusion() {
+    let mut r = rng(9);
+    let tris = soup(&mut r, 3000, 1.0, Vec3::ZERO);
+    let sph = spheres(&mut r, 5, 1.0, Vec3::ZERO);
+    let mut rays = random_rays(&mut r, 3000, 1.0, Vec3::ZERO, true);
+    rays.push(Ray::new(Vec3::ZERO, Vec3::ZERO, 1.0)); // untraceable
+    for (t, s) in [
+        (&tris[..], &sph[..]),
+        (&tris[..], &[][..]),
+        (&[][..], &sph[..]),
+    ] {
+        let mut accel = Accel::build(t, s);
+        each_kernel(&mut accel, |accel| {
+            let mut out = vec![false; rays.len()];
+            accel.occluded_batch(&rays, &mut out);
+            let single: Vec<bool> = rays.iter().map(|ray| accel.occluded(ray)).collect();
+            assert_eq!(out, single);
+            assert!(single.iter().any(|&o| o) && single.iter().any(|&o| !o));
+        });
+    }
+    let accel = Accel::build(&[], &[]);
+    let mut out = vec![true; 3];
+    accel.occluded_batch(&rays[..3], &mut out);
+    assert_eq!(out, [false; 3]);
+}
