@@ -1,0 +1,263 @@
+//! CWBVH traversal for closest-hit and occlusion queries, monomorphised per kernel.
+//!
+//! The loops are obvhs' `traverse!` macro (its stack and child ordering by ray octant) with our
+//! node and primitive tests plugged in. The `AVX2 = true` instances are only reachable through
+//! the `#[target_feature]` entry points below, which `Accel` calls only after runtime detection.
+
+use crate::query_ray::QueryRay;
+use crate::{Accel, Hit, PrimRef, node, sphere, triangle};
+use glam::UVec2;
+use obvhs::cwbvh::{Traversal, node::CwBvhNode};
+
+/// Fresh traversal state at the root (only called for non-empty BVHs).
+#[inline(always)]
+fn new_traversal(r: &QueryRay) -> Traversal {
+    let mut t = Traversal::default();
+    t.reinit(r.d);
+    t
+}
+
+#[inline(always)]
+pub(crate) fn node_test<const AVX2: bool>(
+    node: &CwBvhNode,
+    r: &QueryRay,
+    tmax: f32,
+    oct_inv4: u32,
+) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: AVX2 = true is only instantiated inside `#[target_feature(enable = "avx2,fma")]`
+        // functions, which are only called after detecting both features.
+        return unsafe { node::intersect_node_avx2(node, r, tmax, oct_inv4) };
+    }
+    node::intersect_node_scalar(node, r, tmax, oct_inv4)
+}
+
+/// Asks the memory system for the nodes of the hit inner children and the triangles of the
+/// hit leaves right after a node test, so that their loads overlap instead of each one waiting
+/// for the traversal decision before it (incoherent rays are bound by memory latency).
+#[inline(always)]
+pub(crate) fn prefetch_hits<P: Copy>(
+    b: &crate::Blas<P>,
+    node: &CwBvhNode,
+    hitmask: u32,
+    oct_inv4: u32,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let mut inner = hitmask >> 24;
+        while inner != 0 {
+            let bit = inner.trailing_zeros();
+            inner &= inner - 1;
+            let slot = bit ^ (oct_inv4 & 0x7);
+            let rel = (node.imask as u32 & !(u32::MAX << slot)).count_ones();
+            let p = b
+                .nodes
+                .as_ptr()
+                .wrapping_add((node.child_base_idx + rel) as usize)
+                as *const i8;
+            // SAFETY: prefetching is a hint and never faults, whatever the address.
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(p);
+                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
+            }
+        }
+        let prims = hitmask & 0x00ff_ffff;
+        if prims != 0 {
+            let lo = prims.trailing_zeros();
+            let hi = 31 - prims.leading_zeros();
+            let base = b
+                .prims
+                .as_ptr()
+                .wrapping_add((node.primitive_base_idx + lo) as usize)
+                as *const i8;
+            let bytes = (hi - lo + 1) as usize * size_of::<P>();
+            let mut off = 0;
+            while off < bytes {
+                // SAFETY: as above.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(off)) };
+                off += 64;
+            }
+        }
+    }
+}
+
+impl Accel {
+    /// Closest hit: spheres first (few, cheap, and a hit shortens the triangle search), then
+    /// triangles with `tmax` shrunk to the best hit so far.
+    #[inline(always)]
+    pub(crate) fn closest_kz<const AVX2: bool, const KZ: usize>(
+        &self,
+        r: &QueryRay,
+    ) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut tmax = r.tmax;
+        if let Some(b) = &self.spheres {
+            let mut state = new_traversal(r);
+            let mut node;
+            obvhs::traverse!(
+                b,
+                node,
+                state,
+                {
+                    let m = node_test::<AVX2>(node, r, tmax, state.oct_inv4);
+                    prefetch_hits(b, node, m, state.oct_inv4);
+                    m
+                },
+                {
+                    let id = state.primitive_id as usize;
+                    let s = &b.prims[id];
+                    if let Some(t) =
+                        sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
+                    {
+                        tmax = t;
+                        best = Some(Hit {
+                            t,
+                            prim: PrimRef::Sphere(b.ids[id]),
+                            b1: 0.0,
+                            b2: 0.0,
+                        });
+                    }
+                }
+            );
+        }
+        if let Some(b) = &self.tris {
+            let mut state = new_traversal(r);
+            let mut node;
+            let mut best_id = usize::MAX;
+            let mut best_b = (0.0, 0.0);
+            obvhs::traverse!(
+                b,
+                node,
+                state,
+                {
+                    let m = node_test::<AVX2>(node, r, tmax, state.oct_inv4);
+                    prefetch_hits(b, node, m, state.oct_inv4);
+                    m
+                },
+                {
+                    let id = state.primitive_id as usize;
+                    // SAFETY: primitive ids from the BVH index its own primitive array.
+                    let v = &unsafe { b.prims.get_unchecked(id) }.v;
+                    if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], tmax) {
+                        tmax = h.t;
+                        best_id = id;
+                        best_b = (h.b1, h.b2);
+                    }
+                }
+            );
+            if best_id != usize::MAX {
+                best = Some(Hit {
+                    t: tmax,
+                    prim: PrimRef::Triangle(b.ids[best_id]),
+                    b1: best_b.0,
+                    b2: best_b.1,
+                });
+            }
+        }
+        best
+    }
+
+    /// Any hit, with early exit: spheres first, then triangles.
+    #[inline(always)]
+    pub(crate) fn occluded_kz<const AVX2: bool, const KZ: usize>(&self, r: &QueryRay) -> bool {
+        if self.spheres.is_some() && self.occluded_spheres(r) {
+            return true;
+        }
+        if let Some(b) = &self.tris {
+            let mut state = new_traversal(r);
+            let mut node;
+            let mut hit = false;
+            'tris: {
+                obvhs::traverse!(
+                    b,
+                    node,
+                    state,
+                    {
+                        let m = node_test::<AVX2>(node, r, r.tmax, state.oct_inv4);
+                        prefetch_hits(b, node, m, state.oct_inv4);
+                        m
+                    },
+                    {
+                        // SAFETY: primitive ids from the BVH index its own primitive array.
+                        let v = &unsafe { b.prims.get_unchecked(state.primitive_id as usize) }.v;
+                        if triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
+                        {
+                            hit = true;
+                            break 'tris;
+                        }
+                    }
+                );
+            }
+            if hit {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Whether any sphere is hit (scalar node test: sphere BVHs are tiny).
+    pub(crate) fn occluded_spheres(&self, r: &QueryRay) -> bool {
+        let Some(b) = &self.spheres else {
+            return false;
+        };
+        let mut state = new_traversal(r);
+        let mut node;
+        let mut hit = false;
+        'spheres: {
+            obvhs::traverse!(
+                b,
+                node,
+                state,
+                node_test::<false>(node, r, r.tmax, state.oct_inv4),
+                {
+                    let s = &b.prims[state.primitive_id as usize];
+                    if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
+                        .is_some()
+                    {
+                        hit = true;
+                        break 'spheres;
+                    }
+                }
+            );
+        }
+        hit
+    }
+
+    /// Closest hit, dispatched once per ray on its dominant axis.
+    #[inline(always)]
+    pub(crate) fn closest_impl<const AVX2: bool>(&self, r: &QueryRay) -> Option<Hit> {
+        match r.kz {
+            0 => self.closest_kz::<AVX2, 0>(r),
+            1 => self.closest_kz::<AVX2, 1>(r),
+            _ => self.closest_kz::<AVX2, 2>(r),
+        }
+    }
+
+    /// Occlusion, dispatched once per ray on its dominant axis.
+    #[inline(always)]
+    pub(crate) fn occluded_impl<const AVX2: bool>(&self, r: &QueryRay) -> bool {
+        match r.kz {
+            0 => self.occluded_kz::<AVX2, 0>(r),
+            1 => self.occluded_kz::<AVX2, 1>(r),
+            _ => self.occluded_kz::<AVX2, 2>(r),
+        }
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn closest_avx2(&self, r: &QueryRay) -> Option<Hit> {
+        self.closest_impl::<true>(r)
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn occluded_avx2(&self, r: &QueryRay) -> bool {
+        self.occluded_impl::<true>(r)
+    }
+}
