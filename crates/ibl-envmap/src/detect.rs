@@ -1,0 +1,128 @@
+//! Finding a chrome ball in a photograph: the circle along which the image has the strongest,
+//! most consistent radial edge.
+//!
+//! The photo is reduced to a small grey image (perceptual, so that dark and bright rims weigh
+//! alike), its gradient is computed, and every candidate circle is scored by the mean of the
+//! clipped radial gradient magnitude around it — clipping keeps a few very strong reflections
+//! crossing the circle from outvoting a rim that is visible all the way round. A coarse search
+//! over centre and radius is refined at two finer scales.
+
+use anyhow::{Result, bail};
+use glam::Vec2;
+use ibl_image::Image;
+use rayon::prelude::*;
+
+/// A grey image with its gradient.
+struct Edges {
+    w: usize,
+    h: usize,
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+    clip: f32,
+}
+
+fn downsample(img: &Image, max_side: usize) -> (Vec<f32>, usize, usize, f32) {
+    let f = img.width.max(img.height).div_ceil(max_side).max(1);
+    let (w, h) = (img.width / f, img.height / f);
+    let mut g = vec![0.0f32; w * h];
+    g.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, v) in row.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for dy in 0..f {
+                for dx in 0..f {
+                    let p = img.get(x * f + dx, y * f + dy);
+                    acc += ibl_core::luminance(p.truncate()).max(0.0);
+                }
+            }
+            *v = (acc / (f * f) as f32).powf(1.0 / 2.2);
+        }
+    });
+    (g, w, h, f as f32)
+}
+
+impl Edges {
+    fn new(g: &[f32], w: usize, h: usize) -> Edges {
+        let mut gx = vec![0.0f32; w * h];
+        let mut gy = vec![0.0f32; w * h];
+        for y in 1..h - 1 {
+            for x in 1..w - 1 {
+                let p = |dx: isize, dy: isize| g[(y as isize + dy) as usize * w + (x as isize + dx) as usize];
+                gx[y * w + x] = (p(1, -1) + 2.0 * p(1, 0) + p(1, 1)) - (p(-1, -1) + 2.0 * p(-1, 0) + p(-1, 1));
+                gy[y * w + x] = (p(-1, 1) + 2.0 * p(0, 1) + p(1, 1)) - (p(-1, -1) + 2.0 * p(0, -1) + p(1, -1));
+            }
+        }
+        let mut mags: Vec<f32> = gx.iter().zip(&gy).map(|(a, b)| (a * a + b * b).sqrt()).collect();
+        let k = mags.len() * 95 / 100;
+        let clip = *mags.select_nth_unstable_by(k, f32::total_cmp).1;
+        Edges { w, h, gx, gy, clip: clip.max(1e-6) }
+    }
+
+    /// Mean clipped radial gradient around the circle (centre `c`, radius `r`, pixels).
+    fn score(&self, c: Vec2, r: f32) -> f32 {
+        let n = ((r * std::f32::consts::TAU) as usize).clamp(32, 720);
+        let mut acc = 0.0;
+        let mut used = 0;
+        for k in 0..n {
+            let a = k as f32 / n as f32 * std::f32::consts::TAU;
+            let dir = Vec2::new(a.cos(), a.sin());
+            let p = c + dir * r;
+            let (x, y) = (p.x as isize, p.y as isize);
+            if x < 1 || y < 1 || x >= self.w as isize - 1 || y >= self.h as isize - 1 {
+                continue;
+            }
+            let i = y as usize * self.w + x as usize;
+            let radial = (self.gx[i] * dir.x + self.gy[i] * dir.y).abs();
+            acc += radial.min(self.clip);
+            used += 1;
+        }
+        if used < n / 2 { 0.0 } else { acc / n as f32 }
+    }
+
+    /// The best circle with centre within `c ± dc` and radius in `r0..=r1`, on a `step` grid.
+    fn search(&self, c: Vec2, dc: f32, r0: f32, r1: f32, step: f32) -> (Vec2, f32, f32) {
+        let nc = (dc / step).ceil() as i32;
+        let nr = ((r1 - r0) / step).ceil().max(0.0) as i32;
+        let cands: Vec<(Vec2, f32)> = (-nc..=nc)
+            .flat_map(|a| (-nc..=nc).map(move |b| (a, b)))
+            .flat_map(|(a, b)| {
+                (0..=nr).map(move |k| (c + Vec2::new(a as f32, b as f32) * step, r0 + k as f32 * step))
+            })
+            .collect();
+        cands
+            .par_iter()
+            .map(|&(c, r)| (c, r, self.score(c, r)))
+            .reduce(|| (c, r0, -1.0), |a, b| if b.2 > a.2 { b } else { a })
+    }
+}
+
+/// Finds the ball's circle: returns (centre, radius) in pixels of `img`.
+pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
+    if img.width < 32 || img.height < 32 {
+        bail!("image {}×{} is too small to find a ball in", img.width, img.height);
+    }
+    let half = img.width.min(img.height) as f32 * 0.5;
+    let centre = Vec2::new(img.width as f32, img.height as f32) * 0.5;
+    // Coarse: the ball is at least a quarter of the frame and roughly centred.
+    let (g, w, h, f) = downsample(img, 160);
+    let e = Edges::new(&g, w, h);
+    let (c, r, _) = e.search(centre / f, 0.3 * half / f, 0.25 * half / f, 1.05 * half / f, 1.0);
+    let (mut c, mut r) = (c * f, r * f);
+    for side in [512, 1536] {
+        let (g, w, h, f) = downsample(img, side);
+        if f <= 1.0 && side > img.width.max(img.height) {
+            break;
+        }
+        let e = Edges::new(&g, w, h);
+        let span = 3.0 * (img.width.max(img.height) as f32 / side as f32).max(1.0) * 160.0 / side as f32 * 4.0;
+        let (c2, r2, s) = e.search(c / f, span, r / f - span, r / f + span, 1.0);
+        if s <= 0.0 {
+            break;
+        }
+        c = c2 * f + Vec2::splat(0.5 * (f - 1.0));
+        r = r2 * f;
+    }
+    if r < 8.0 {
+        bail!("no ball found (best circle radius {r:.1} px)");
+    }
+    Ok((c, r))
+}

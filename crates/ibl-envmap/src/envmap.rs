@@ -1,0 +1,373 @@
+//! [`EnvMap`]: a loaded, placed, importance-sampled environment.
+
+use crate::chart::Chart;
+use crate::cross;
+use crate::cube::Cube;
+use crate::disc::{Disc, Radial};
+use crate::faces;
+use crate::grid::{Grid, Placement};
+use crate::latlong::LatLong;
+use crate::mapping::Mapping;
+use crate::mirror_ball;
+use crate::sampling::{Sampler, SamplerKind};
+use crate::transform::Transform;
+use anyhow::{Context, Result, bail};
+use glam::{Mat3, Vec2, Vec3};
+use ibl_core::{INV_4PI, Rgb, warp};
+use ibl_image::{EnvmapAttr, Image};
+use std::path::Path;
+
+/// A direction drawn by [`EnvMap::sample`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnvSample {
+    /// World direction toward the environment (unit).
+    pub dir: Vec3,
+    /// Radiance arriving from `dir` (already scaled).
+    pub radiance: Rgb,
+    /// Solid-angle density of `dir`; 0 marks a failed draw (skip it).
+    pub pdf: f32,
+}
+
+/// Where a mirror ball sits in a photograph and how it was seen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallView {
+    /// Disc centre in pixels (pixel i spans [i, i + 1]).
+    pub centre: Vec2,
+    /// Disc radius in pixels.
+    pub radius: f32,
+    /// The full angle the ball subtends from the camera (perspective correction); `None` for
+    /// an orthographic view.
+    pub fov_deg: Option<f32>,
+}
+
+impl BallView {
+    /// The disc inscribed in a `w × h` image, orthographic.
+    pub fn inscribed(w: usize, h: usize) -> BallView {
+        BallView {
+            centre: Vec2::new(w as f32 * 0.5, h as f32 * 0.5),
+            radius: w.min(h) as f32 * 0.5,
+            fov_deg: None,
+        }
+    }
+}
+
+enum Source {
+    Constant(Rgb),
+    Chart(Chart),
+}
+
+/// An environment map: radiance arriving from every world direction, placed by a
+/// [`Transform`], with an exact importance sampler. `Send + Sync`; read-only after
+/// construction. Conventions: `docs/envmap.md`.
+pub struct EnvMap {
+    source: Source,
+    mapping: Option<Mapping>,
+    world_from_map: Mat3,
+    map_from_world: Mat3,
+    scale: f32,
+    sampler: Option<Sampler>,
+    bad_texels: usize,
+}
+
+/// Sanitizes a grid, warning once with the count of bad texels.
+fn sanitize(g: &mut Grid, what: &str) -> usize {
+    let bad = g.sanitize();
+    if bad > 0 {
+        eprintln!(
+            "warning: {what}: {bad} texel(s) with NaN, infinite or negative values; treated as 0"
+        );
+    }
+    bad
+}
+
+/// The mapping an image's size, name and EXR attribute imply.
+pub fn infer_mapping(path: Option<&Path>, img: &Image, attr: Option<EnvmapAttr>) -> Result<Mapping> {
+    match attr {
+        Some(EnvmapAttr::LatLong) => return Ok(Mapping::LatLong),
+        Some(EnvmapAttr::Cube) => return Ok(Mapping::Cube),
+        None => {}
+    }
+    let (w, h) = (img.width, img.height);
+    if let Some(p) = path {
+        if w == h && faces::has_face_token(p) {
+            return Ok(Mapping::Faces);
+        }
+    }
+    if w == 2 * h {
+        Ok(Mapping::LatLong)
+    } else if h == 6 * w {
+        Ok(Mapping::Cube)
+    } else if cross::CrossLayout::of_size(w, h).is_some() {
+        Ok(Mapping::Cross)
+    } else if w == h {
+        let name = path
+            .and_then(|p| p.file_name())
+            .map(|n| n.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        if name.contains("angular") || name.contains("angmap") || name.contains("probe") {
+            Ok(Mapping::Angular)
+        } else {
+            Ok(Mapping::MirrorBall)
+        }
+    } else {
+        bail!(
+            "cannot tell the parameterization of a {w}×{h} image (not 2:1, 1:6, a cross, a strip or square); name it explicitly"
+        )
+    }
+}
+
+impl EnvMap {
+    /// Loads a map from a file. `mapping` is inferred when `None` (EXR `envmap` attribute,
+    /// face token in the name, aspect ratio; square images are mirror balls unless the name
+    /// says `angular`/`angmap`/`probe`). For [`Mapping::Faces`], `path` names any one face.
+    pub fn load(path: &Path, mapping: Option<Mapping>, t: &Transform) -> Result<EnvMap> {
+        let loaded = ibl_image::read(path)?;
+        let mapping = match mapping {
+            Some(m) => m,
+            None => infer_mapping(Some(path), &loaded.image, loaded.envmap)
+                .with_context(|| format!("environment map {}", path.display()))?,
+        };
+        if mapping == Mapping::Faces {
+            let paths = faces::face_paths(path)?;
+            let mut imgs = Vec::with_capacity(6);
+            for p in &paths {
+                if !p.exists() {
+                    bail!("cube face file {} is missing (the set of {})", p.display(), path.display());
+                }
+                imgs.push(ibl_image::read(p)?.image);
+            }
+            return EnvMap::from_faces(&imgs, t)
+                .with_context(|| format!("cube faces {} …", paths[0].display()));
+        }
+        EnvMap::from_image(&loaded.image, loaded.envmap, mapping, t)
+            .with_context(|| format!("environment map {}", path.display()))
+    }
+
+    /// A map from an image in memory. `attr` is the EXR `envmap` attribute: when it names
+    /// the mapping, OpenEXR's texel placement is used.
+    pub fn from_image(img: &Image, attr: Option<EnvmapAttr>, mapping: Mapping, t: &Transform) -> Result<EnvMap> {
+        let (w, h) = (img.width, img.height);
+        let whole = |img: &Image| Grid::from_image_rect(img, 0, 0, img.width, img.height);
+        let (chart, bad) = match mapping {
+            Mapping::LatLong => {
+                if w != 2 * h {
+                    bail!("wrong aspect ratio for a lat-long map: {w}×{h}, expected width = 2 × height");
+                }
+                let mut grid = whole(img);
+                let bad = sanitize(&mut grid, "lat-long map");
+                let placement = if attr == Some(EnvmapAttr::LatLong) { Placement::Endpoints } else { Placement::Centred };
+                (Chart::LatLong(LatLong { grid, placement }), bad)
+            }
+            Mapping::Cube => {
+                if h != 6 * w {
+                    bail!("wrong aspect ratio for an OpenEXR cube map: {w}×{h}, expected height = 6 × width");
+                }
+                let mut grid = whole(img);
+                let bad = sanitize(&mut grid, "cube map");
+                let placement = if attr == Some(EnvmapAttr::Cube) { Placement::Endpoints } else { Placement::Centred };
+                (Chart::Cube(Cube::from_openexr(&grid, placement)), bad)
+            }
+            Mapping::Cross => {
+                let mut faces = cross::split(img)?;
+                let bad = faces.iter_mut().map(|f| sanitize(f, "cube cross")).sum();
+                (Chart::Cube(Cube::new(faces, Placement::Centred)), bad)
+            }
+            Mapping::Faces => bail!("the faces mapping needs six images: use EnvMap::load or EnvMap::from_faces"),
+            Mapping::MirrorBall | Mapping::Angular => {
+                if w != h {
+                    bail!("wrong aspect ratio for a {mapping} image: {w}×{h}, expected a square cropped to the disc");
+                }
+                return EnvMap::from_disc(img, mapping, BallView::inscribed(w, h), t);
+            }
+        };
+        Ok(EnvMap::from_chart(chart, Some(mapping), t, bad))
+    }
+
+    /// A cube map from six OpenGL-oriented face images, +X −X +Y −Y +Z −Z.
+    pub fn from_faces(imgs: &[Image], t: &Transform) -> Result<EnvMap> {
+        if imgs.len() != 6 {
+            bail!("a cube needs 6 faces, got {}", imgs.len());
+        }
+        let n = imgs[0].width;
+        let mut bad = 0;
+        let mut faces = Vec::with_capacity(6);
+        for (f, img) in imgs.iter().enumerate() {
+            if img.width != n || img.height != n {
+                bail!(
+                    "cube face {} is {}×{}, expected {n}×{n} like the +X face",
+                    crate::cube::FACE_NAMES[f],
+                    img.width,
+                    img.height
+                );
+            }
+            let mut g = Grid::from_image_rect(img, 0, 0, n, n);
+            bad += sanitize(&mut g, "cube face");
+            faces.push(g);
+        }
+        Ok(EnvMap::from_chart(Chart::Cube(Cube::new(faces, Placement::Centred)), Some(Mapping::Faces), t, bad))
+    }
+
+    /// A mirror-ball or angular map from a photo, the disc where `view` says.
+    pub fn from_disc(img: &Image, mapping: Mapping, view: BallView, t: &Transform) -> Result<EnvMap> {
+        if !(view.radius >= 1.0 && view.radius.is_finite() && view.centre.is_finite()) {
+            bail!("bad disc: centre {:?}, radius {}", view.centre, view.radius);
+        }
+        let radial = match (mapping, view.fov_deg) {
+            (Mapping::MirrorBall, None) => Radial::MirrorBall,
+            (Mapping::MirrorBall, Some(fov)) => {
+                if !(fov > 0.0 && fov < 179.0) {
+                    bail!("ball field of view {fov}° is outside (0°, 179°)");
+                }
+                Radial::Table(mirror_ball::perspective_table(fov, 4096))
+            }
+            (Mapping::Angular, None) => Radial::Angular,
+            (Mapping::Angular, Some(_)) => bail!("--ball-fov applies to mirror balls, not angular maps"),
+            _ => bail!("{mapping} is not a disc mapping"),
+        };
+        let mut grid = Grid::from_image_rect(img, 0, 0, img.width, img.height);
+        let bad = sanitize(&mut grid, "disc image");
+        let disc = Disc {
+            grid,
+            centre: view.centre,
+            radius: view.radius,
+            radial,
+        };
+        Ok(EnvMap::from_chart(Chart::Disc(disc), Some(mapping), t, bad))
+    }
+
+    /// A uniform environment (sampled uniformly over the sphere).
+    pub fn constant(radiance: Rgb) -> EnvMap {
+        EnvMap {
+            source: Source::Constant(radiance),
+            mapping: None,
+            world_from_map: Mat3::IDENTITY,
+            map_from_world: Mat3::IDENTITY,
+            scale: 1.0,
+            sampler: None,
+            bad_texels: 0,
+        }
+    }
+
+    fn from_chart(chart: Chart, mapping: Option<Mapping>, t: &Transform, bad: usize) -> EnvMap {
+        let world_from_map = t.world_from_map();
+        let sampler = Sampler::new(&chart, SamplerKind::default(), false);
+        EnvMap {
+            source: Source::Chart(chart),
+            mapping,
+            world_from_map,
+            map_from_world: world_from_map.inverse(),
+            scale: t.scale,
+            sampler: Some(sampler),
+            bad_texels: bad,
+        }
+    }
+
+    /// Rebuilds the sampler with the MIS-compensated density max(0, L − mean L) (Karlík et al.
+    /// 2019) when `on`, or the plain one. Use the compensated sampler only together with BSDF
+    /// sampling under MIS: alone it never samples the map's dimmer-than-average part.
+    pub fn with_compensated_sampling(self, on: bool) -> EnvMap {
+        let kind = self.sampler.as_ref().map_or(SamplerKind::default(), |s| s.kind());
+        self.with_sampler(kind, on)
+    }
+
+    /// Rebuilds the sampler with the given discrete sampler (alias tables or CDF inversion).
+    pub fn with_sampler(mut self, kind: SamplerKind, compensated: bool) -> EnvMap {
+        if let Source::Chart(c) = &self.source {
+            self.sampler = Some(Sampler::new(c, kind, compensated));
+        }
+        self
+    }
+
+    /// Whether sampling follows the MIS-compensated density.
+    pub fn compensated(&self) -> bool {
+        self.sampler.as_ref().is_some_and(|s| s.compensated())
+    }
+
+    /// The parameterization the map was loaded from (`None` for constants).
+    pub fn mapping(&self) -> Option<Mapping> {
+        self.mapping
+    }
+
+    /// Number of texels that were NaN, infinite or negative (and are treated as 0).
+    pub fn bad_texels(&self) -> usize {
+        self.bad_texels
+    }
+
+    /// The stored chart (crate-internal access for conversion and statistics).
+    pub(crate) fn chart(&self) -> Option<&Chart> {
+        match &self.source {
+            Source::Chart(c) => Some(c),
+            Source::Constant(_) => None,
+        }
+    }
+
+    /// Map direction → world direction.
+    pub fn to_world(&self, d_map: Vec3) -> Vec3 {
+        self.world_from_map * d_map
+    }
+
+    /// World direction → map direction.
+    pub fn to_map(&self, d_world: Vec3) -> Vec3 {
+        self.map_from_world * d_world
+    }
+
+    /// The radiance scale of the transform.
+    pub fn scale(&self) -> f32 {
+        self.scale
+    }
+
+    /// Radiance arriving from world direction `dir` (need not be normalized).
+    #[inline]
+    pub fn eval(&self, dir: Vec3) -> Rgb {
+        match &self.source {
+            Source::Constant(c) => *c,
+            Source::Chart(chart) => {
+                let d = (self.map_from_world * dir).normalize_or(Vec3::Z);
+                chart.lookup(d) * self.scale
+            }
+        }
+    }
+
+    /// Draws a world direction with density ∝ luminance × solid angle; `pdf` is exactly
+    /// [`Self::pdf`] of the returned direction (0 marks a failed draw: skip it).
+    #[inline]
+    pub fn sample(&self, u: Vec2) -> EnvSample {
+        match (&self.source, &self.sampler) {
+            (Source::Chart(chart), Some(s)) => match s.sample(chart, u) {
+                Some((d, pdf)) => EnvSample {
+                    dir: (self.world_from_map * d).normalize(),
+                    radiance: chart.lookup(d) * self.scale,
+                    pdf,
+                },
+                None => EnvSample {
+                    dir: Vec3::Y,
+                    radiance: Rgb::ZERO,
+                    pdf: 0.0,
+                },
+            },
+            _ => {
+                let c = match &self.source {
+                    Source::Constant(c) => *c,
+                    _ => Rgb::ZERO,
+                };
+                EnvSample {
+                    dir: warp::square_to_uniform_sphere(u),
+                    radiance: c,
+                    pdf: INV_4PI,
+                }
+            }
+        }
+    }
+
+    /// The solid-angle density with which [`Self::sample`] draws world direction `dir`.
+    #[inline]
+    pub fn pdf(&self, dir: Vec3) -> f32 {
+        match (&self.source, &self.sampler) {
+            (Source::Chart(chart), Some(s)) => {
+                let d = (self.map_from_world * dir).normalize_or(Vec3::Z);
+                s.pdf(chart, d)
+            }
+            _ => INV_4PI,
+        }
+    }
+}

@@ -1,0 +1,118 @@
+//! A plain RGB texel grid, the storage of every parameterization, and where texel centres sit
+//! (the one place where OpenEXR's convention differs from ours).
+
+use glam::Vec3;
+
+/// Where the texel centres of an `n`-texel axis sit in the normalized coordinate s ∈ [0, 1].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Placement {
+    /// Ours: texel i covers [i/n, (i+1)/n], its centre at (i + 0.5)/n.
+    Centred,
+    /// OpenEXR's (ImfEnvmap): texel i has its centre at i/(n − 1), so the first and last
+    /// texels sit exactly on the ends of the range (duplicated seam/edge texels).
+    Endpoints,
+}
+
+impl Placement {
+    /// Continuous texel coordinate of `s` (texel i's centre at coordinate i).
+    #[inline]
+    pub fn texel_coord(self, s: f32, n: usize) -> f32 {
+        match self {
+            Placement::Centred => s * n as f32 - 0.5,
+            Placement::Endpoints => s * (n.max(2) - 1) as f32,
+        }
+    }
+
+    /// The normalized coordinate of texel coordinate `x` (inverse of [`Self::texel_coord`]).
+    #[inline]
+    pub fn coord_to_s(self, x: f32, n: usize) -> f32 {
+        match self {
+            Placement::Centred => (x + 0.5) / n as f32,
+            Placement::Endpoints => x / (n.max(2) - 1) as f32,
+        }
+    }
+}
+
+/// A row-major RGB grid (row 0 at the top).
+#[derive(Clone, Debug)]
+pub struct Grid {
+    /// Width in texels.
+    pub w: usize,
+    /// Height in texels.
+    pub h: usize,
+    /// `w * h` linear RGB values.
+    pub data: Vec<Vec3>,
+}
+
+impl Grid {
+    /// A black grid.
+    pub fn new(w: usize, h: usize) -> Grid {
+        Grid {
+            w,
+            h,
+            data: vec![Vec3::ZERO; w * h],
+        }
+    }
+
+    /// The texel at column `x`, row `y`.
+    #[inline]
+    pub fn at(&self, x: usize, y: usize) -> Vec3 {
+        self.data[y * self.w + x]
+    }
+
+    /// The `w × h` block at (`x0`, `y0`) of an image, RGB only.
+    pub fn from_image_rect(img: &ibl_image::Image, x0: usize, y0: usize, w: usize, h: usize) -> Grid {
+        let mut g = Grid::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                g.data[y * w + x] = img.get(x0 + x, y0 + y).truncate();
+            }
+        }
+        g
+    }
+
+    /// Replaces NaN, ±Inf and negative channels by 0 and returns how many texels had any.
+    pub fn sanitize(&mut self) -> usize {
+        let mut bad = 0;
+        for t in &mut self.data {
+            if !(t.is_finite() && t.min_element() >= 0.0) {
+                bad += 1;
+                *t = Vec3::select(t.is_finite_mask() & t.cmpge(Vec3::ZERO), *t, Vec3::ZERO);
+            }
+        }
+        bad
+    }
+
+    /// The same texels flipped left-right.
+    pub fn flipped_h(&self) -> Grid {
+        let mut g = Grid::new(self.w, self.h);
+        for y in 0..self.h {
+            for x in 0..self.w {
+                g.data[y * self.w + x] = self.at(self.w - 1 - x, y);
+            }
+        }
+        g
+    }
+
+    /// The same texels flipped top-bottom.
+    pub fn flipped_v(&self) -> Grid {
+        let mut g = Grid::new(self.w, self.h);
+        for y in 0..self.h {
+            g.data[y * self.w..(y + 1) * self.w]
+                .copy_from_slice(&self.data[(self.h - 1 - y) * self.w..][..self.w]);
+        }
+        g
+    }
+
+    /// Bilinear interpolation at continuous texel coordinates (texel centres at integers),
+    /// with `fetch` resolving out-of-range neighbours (wrapping, clamping, other faces).
+    #[inline]
+    pub fn bilinear(&self, x: f32, y: f32, fetch: impl Fn(isize, isize) -> Vec3) -> Vec3 {
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (i, j) = (x0 as isize, y0 as isize);
+        let a = fetch(i, j) * (1.0 - fx) + fetch(i + 1, j) * fx;
+        let b = fetch(i, j + 1) * (1.0 - fx) + fetch(i + 1, j + 1) * fx;
+        a * (1.0 - fy) + b * fy
+    }
+}

@@ -1,0 +1,97 @@
+//! Latitude-longitude (equirectangular) maps, as OpenEXR defines them.
+//!
+//! φ = atan2(d.x, d.z), u = 0.5 − φ/(2π), v = acos(d.y)/π: the image centre is +Z, u = 1/4 is
+//! +X, u = 3/4 is −X, the top row is +Y. Lookups wrap in φ and continue across the poles (the
+//! neighbour of a pole row is the same row half a turn away), so no seam or pole pinch shows.
+
+use crate::grid::{Grid, Placement};
+use glam::{Vec2, Vec3};
+use ibl_core::PI;
+use std::f32::consts::TAU;
+
+/// Normalized lat-long coordinates (u, v) ∈ [0, 1)×[0, 1] of a unit direction.
+#[inline]
+pub fn dir_to_uv(d: Vec3) -> Vec2 {
+    let phi = d.x.atan2(d.z);
+    let mut u = 0.5 - phi / TAU;
+    if u >= 1.0 {
+        u -= 1.0;
+    }
+    if u < 0.0 {
+        u += 1.0;
+    }
+    Vec2::new(u.min(ibl_core::ONE_MINUS_EPSILON), d.y.clamp(-1.0, 1.0).acos() / PI)
+}
+
+/// The unit direction of lat-long coordinates (u, v).
+#[inline]
+pub fn uv_to_dir(uv: Vec2) -> Vec3 {
+    let phi = (0.5 - uv.x) * TAU;
+    let theta = uv.y * PI;
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    Vec3::new(st * sp, ct, st * cp)
+}
+
+/// dω / d(u, v) = 2π² sin θ.
+#[inline]
+pub fn jacobian(uv: Vec2) -> f32 {
+    2.0 * PI * PI * (uv.y * PI).sin()
+}
+
+/// Exact solid angle of the cell [u0, u1] × [v0, v1].
+#[inline]
+pub fn cell_solid_angle(u0: f32, u1: f32, v0: f32, v1: f32) -> f32 {
+    let (v0, v1) = (v0 as f64, v1 as f64);
+    (std::f64::consts::TAU * (u1 - u0) as f64 * ((std::f64::consts::PI * v0).cos() - (std::f64::consts::PI * v1).cos())) as f32
+}
+
+/// A lat-long map: a 2:1 grid and its texel placement.
+#[derive(Clone, Debug)]
+pub struct LatLong {
+    /// The texels.
+    pub grid: Grid,
+    /// Ours or OpenEXR's texel centres.
+    pub placement: Placement,
+}
+
+impl LatLong {
+    /// The texel at (i, j) with i wrapped in φ and j reflected across the poles.
+    #[inline]
+    fn fetch(&self, i: isize, j: isize) -> Vec3 {
+        let (w, h) = (self.grid.w as isize, self.grid.h as isize);
+        match self.placement {
+            Placement::Centred => {
+                let (mut i, mut j) = (i, j);
+                if j < 0 {
+                    j = -1 - j;
+                    i += w / 2;
+                } else if j >= h {
+                    j = 2 * h - 1 - j;
+                    i += w / 2;
+                }
+                let i = i.rem_euclid(w);
+                self.grid.at(i as usize, j.clamp(0, h - 1) as usize)
+            }
+            // The first and last columns coincide and the end rows are the poles: clamping
+            // is exact.
+            Placement::Endpoints => self
+                .grid
+                .at(i.clamp(0, w - 1) as usize, j.clamp(0, h - 1) as usize),
+        }
+    }
+
+    /// Bilinearly filtered radiance arriving from map direction `d`.
+    #[inline]
+    pub fn lookup(&self, d: Vec3) -> Vec3 {
+        self.lookup_uv(dir_to_uv(d))
+    }
+
+    /// Bilinearly filtered radiance at lat-long coordinates `uv`.
+    #[inline]
+    pub fn lookup_uv(&self, uv: Vec2) -> Vec3 {
+        let x = self.placement.texel_coord(uv.x, self.grid.w);
+        let y = self.placement.texel_coord(uv.y, self.grid.h);
+        self.grid.bilinear(x, y, |i, j| self.fetch(i, j))
+    }
+}

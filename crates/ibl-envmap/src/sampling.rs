@@ -1,0 +1,249 @@
+//! Importance sampling of a chart: directions drawn with density proportional to luminance ×
+//! cell solid angle, with the exact solid-angle pdf of any direction.
+//!
+//! A cell is chosen from a two-level discrete distribution (rows, then the column within the
+//! row) built in parallel, then a point uniformly inside the cell's valid part (the disc part
+//! of rim cells, by rejection), which the chart maps to a direction. Hence
+//! pdf(ω) = P(cell) / area(cell) / |dω/d(st)|, exact for the same cell in `sample` and `pdf`.
+//!
+//! Two discrete samplers are provided — CDF inversion ([`Distribution1D`], O(log n), keeps the
+//! stratification of the input sample) and Walker alias tables ([`AliasTable`], O(1)); the
+//! benchmark compares them. The MIS-compensated variant (Karlík et al. 2019, "MIS compensation:
+//! optimizing sampling techniques in multiple importance sampling") samples
+//! max(0, L − mean L) instead of L, leaving the flat part of the map to BSDF sampling.
+
+use crate::chart::Chart;
+use glam::{Vec2, Vec3};
+use ibl_core::alias::AliasTable;
+use ibl_core::distribution::Distribution1D;
+use ibl_core::hash::hash_words;
+use ibl_core::{INV_4PI, ONE_MINUS_EPSILON, warp};
+use rayon::prelude::*;
+
+/// Which discrete sampler picks the cells.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SamplerKind {
+    /// Two-level alias tables (O(1) per sample).
+    #[default]
+    Alias,
+    /// Two-level CDF inversion (O(log n) per sample, stratification-preserving).
+    Cdf,
+}
+
+#[derive(Clone, Debug)]
+enum Table {
+    Cdf {
+        marginal: Distribution1D,
+        rows: Vec<Distribution1D>,
+    },
+    Alias {
+        marginal: AliasTable,
+        rows: Vec<AliasTable>,
+    },
+}
+
+impl Table {
+    #[inline]
+    fn sample(&self, u: Vec2) -> (usize, usize, f32, Vec2) {
+        match self {
+            Table::Cdf { marginal, rows } => {
+                let (r, pr, dv) = marginal.sample_discrete(u.y);
+                let (c, pc, du) = rows[r].sample_discrete(u.x);
+                (r, c, pr * pc, Vec2::new(du, dv))
+            }
+            Table::Alias { marginal, rows } => {
+                let (r, pr, dv) = marginal.sample(u.y);
+                let (c, pc, du) = rows[r].sample(u.x);
+                (r, c, pr * pc, Vec2::new(du, dv))
+            }
+        }
+    }
+
+    #[inline]
+    fn pmf(&self, r: usize, c: usize) -> f32 {
+        match self {
+            Table::Cdf { marginal, rows } => marginal.pmf(r) * rows[r].pmf(c),
+            Table::Alias { marginal, rows } => marginal.pmf(r) * rows[r].pmf(c),
+        }
+    }
+}
+
+/// The importance sampler of one chart.
+#[derive(Clone, Debug)]
+pub struct Sampler {
+    w: usize,
+    h: usize,
+    table: Table,
+    /// st-area of each cell's valid part, for charts with partial (rim) cells.
+    areas: Option<Vec<f32>>,
+    full_area: f32,
+    /// No cell has weight: sample the sphere uniformly.
+    uniform: bool,
+    kind: SamplerKind,
+    compensated: bool,
+}
+
+/// Per-cell luminance and solid angle of a chart, computed in parallel.
+pub(crate) fn cell_terms(chart: &Chart) -> (Vec<f32>, Vec<f32>) {
+    let (w, h, sheets) = chart.grid_dims();
+    let mut lum = vec![0.0f32; w * h * sheets];
+    let mut omega = vec![0.0f32; w * h * sheets];
+    lum.par_chunks_mut(w)
+        .zip(omega.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(row, (l, o))| {
+            let (sheet, j) = (row / h, row % h);
+            for i in 0..w {
+                o[i] = chart.cell_solid_angle(sheet, i, j);
+                l[i] = if o[i] > 0.0 { chart.cell_luminance(sheet, i, j) } else { 0.0 };
+            }
+        });
+    (lum, omega)
+}
+
+impl Sampler {
+    /// Builds the sampler of `chart`.
+    pub fn new(chart: &Chart, kind: SamplerKind, compensated: bool) -> Sampler {
+        let (w, h, sheets) = chart.grid_dims();
+        let (lum, omega) = cell_terms(chart);
+        let mut weights: Vec<f32> = lum.par_iter().zip(&omega).map(|(&l, &o)| l * o).collect();
+        if compensated {
+            let (num, den) = lum
+                .par_iter()
+                .zip(&omega)
+                .map(|(&l, &o)| (l as f64 * o as f64, o as f64))
+                .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+            let mean = if den > 0.0 { (num / den) as f32 } else { 0.0 };
+            let comp: Vec<f32> = lum
+                .par_iter()
+                .zip(&omega)
+                .map(|(&l, &o)| (l - mean).max(0.0) * o)
+                .collect();
+            // A constant map compensates to nothing: keep the plain weights then.
+            if comp.par_iter().any(|&x| x > 0.0) {
+                weights = comp;
+            }
+        }
+        let uniform = !weights.par_iter().any(|&x| x > 0.0 && x.is_finite());
+        let rows = h * sheets;
+        let row_sums: Vec<f32> = weights
+            .par_chunks(w)
+            .map(|r| r.iter().map(|&x| x as f64).sum::<f64>() as f32)
+            .collect();
+        let table = match kind {
+            SamplerKind::Cdf => Table::Cdf {
+                marginal: Distribution1D::new(&row_sums),
+                rows: weights.par_chunks(w).map(Distribution1D::new).collect(),
+            },
+            SamplerKind::Alias => Table::Alias {
+                marginal: AliasTable::new(&row_sums),
+                rows: weights.par_chunks(w).map(AliasTable::new).collect(),
+            },
+        };
+        debug_assert_eq!(row_sums.len(), rows);
+        let areas = chart.has_partial_cells().then(|| {
+            let mut a = vec![0.0f32; w * h * sheets];
+            a.par_chunks_mut(w).enumerate().for_each(|(row, r)| {
+                for (i, x) in r.iter_mut().enumerate() {
+                    *x = chart.cell_area(i, row % h);
+                }
+            });
+            a
+        });
+        Sampler {
+            w,
+            h,
+            table,
+            areas,
+            full_area: 1.0 / (w * h) as f32,
+            uniform,
+            kind,
+            compensated,
+        }
+    }
+
+    /// Which discrete sampler this is.
+    pub fn kind(&self) -> SamplerKind {
+        self.kind
+    }
+
+    /// Whether this is the MIS-compensated density.
+    pub fn compensated(&self) -> bool {
+        self.compensated
+    }
+
+    #[inline]
+    fn area(&self, row: usize, col: usize) -> f32 {
+        match &self.areas {
+            Some(a) => a[row * self.w + col],
+            None => self.full_area,
+        }
+    }
+
+    /// Draws a map direction and its solid-angle pdf (`None` only if the chart cannot map the
+    /// chosen point, which a valid cell never produces).
+    #[inline]
+    pub fn sample(&self, chart: &Chart, u: Vec2) -> Option<(Vec3, f32)> {
+        if self.uniform {
+            return Some((warp::square_to_uniform_sphere(u), INV_4PI));
+        }
+        let (row, col, pmf, mut du) = self.table.sample(u);
+        let (sheet, j) = (row / self.h, row % self.h);
+        let area = self.area(row, col);
+        if area <= 0.0 || pmf <= 0.0 {
+            return None;
+        }
+        let cell = |du: Vec2| {
+            Vec2::new(
+                ((col as f32 + du.x) / self.w as f32).min(ONE_MINUS_EPSILON),
+                ((j as f32 + du.y) / self.h as f32).min(ONE_MINUS_EPSILON),
+            )
+        };
+        let mut st = cell(du);
+        if self.areas.is_some() && area < self.full_area && !chart.st_valid(st) {
+            // A rim cell: uniform on its part inside the disc, by rejection with fresh
+            // numbers derived from the sample.
+            let seed = [u.x.to_bits(), u.y.to_bits()];
+            let mut found = false;
+            for k in 0..256u32 {
+                let a = hash_words(&[seed[0], seed[1], 2 * k]);
+                let b = hash_words(&[seed[0], seed[1], 2 * k + 1]);
+                du = Vec2::new(a as f32, b as f32) * (1.0 / 4_294_967_296.0);
+                st = cell(du.min(Vec2::splat(ONE_MINUS_EPSILON)));
+                if chart.st_valid(st) {
+                    found = true;
+                    break;
+                }
+            }
+            if !found {
+                return None;
+            }
+        }
+        let d = chart.st_to_dir(sheet, st)?;
+        let jac = chart.jacobian(st);
+        if jac <= 0.0 {
+            return None;
+        }
+        Some((d, pmf / area / jac))
+    }
+
+    /// The solid-angle density of [`Self::sample`] at map direction `d` (unit).
+    #[inline]
+    pub fn pdf(&self, chart: &Chart, d: Vec3) -> f32 {
+        if self.uniform {
+            return INV_4PI;
+        }
+        let Some((sheet, st)) = chart.dir_to_st(d) else {
+            return 0.0;
+        };
+        let col = ((st.x * self.w as f32) as usize).min(self.w - 1);
+        let j = ((st.y * self.h as f32).max(0.0) as usize).min(self.h - 1);
+        let row = sheet * self.h + j;
+        let area = self.area(row, col);
+        let jac = chart.jacobian(st);
+        if area <= 0.0 || jac <= 0.0 || !chart.st_valid(st) {
+            return 0.0;
+        }
+        self.table.pmf(row, col) / area / jac
+    }
+}
