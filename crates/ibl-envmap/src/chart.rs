@@ -118,7 +118,11 @@ impl Chart {
                 }
                 let c = Vec2::new(0.5 * (s0 + s1), 0.5 * (t0 + t1));
                 let xy = m.st_to_xy(c);
-                let xy = if xy.length() > 1.0 { xy.normalize() * 0.999 } else { xy };
+                let xy = if xy.length() > 1.0 {
+                    xy.normalize() * 0.999
+                } else {
+                    xy
+                };
                 m.jacobian(m.xy_to_st(xy)) * area
             }
         }
@@ -130,7 +134,13 @@ impl Chart {
         let (w, h, _) = self.grid_dims();
         let probe = |f: &dyn Fn(Vec2) -> Vec3| {
             let mut m = 0.0f32;
-            for (a, b) in [(0.5, 0.5), (0.02, 0.02), (0.98, 0.02), (0.02, 0.98), (0.98, 0.98)] {
+            for (a, b) in [
+                (0.5, 0.5),
+                (0.02, 0.02),
+                (0.98, 0.02),
+                (0.02, 0.98),
+                (0.98, 0.98),
+            ] {
                 let st = Vec2::new((i as f32 + a) / w as f32, (j as f32 + b) / h as f32);
                 m = m.max(luminance(f(st)));
             }

@@ -68,11 +68,14 @@ pub fn default_size(env: &EnvMap, to: Mapping) -> usize {
 /// Builds an image in parallel from a per-pixel function.
 fn render(w: usize, h: usize, f: impl Fn(usize, usize) -> Vec4 + Sync) -> Result<Image> {
     let mut img = Image::new(w, h)?;
-    img.pixels.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
-        for (i, p) in row.iter_mut().enumerate() {
-            *p = f(i, j);
-        }
-    });
+    img.pixels
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(j, row)| {
+            for (i, p) in row.iter_mut().enumerate() {
+                *p = f(i, j);
+            }
+        });
     Ok(img)
 }
 
@@ -83,9 +86,19 @@ fn offsets(k: usize) -> Vec<f32> {
 
 /// Averages `env` over the footprint of texel (i, j) of an `n_s × n_t` grid whose cell
 /// coordinates map to directions by `dir`.
-fn texel(env: &EnvMap, p: Placement, i: usize, j: usize, ns: usize, nt: usize, off: &[f32], dir: &dyn Fn(Vec2) -> Vec3) -> Vec3 {
+fn texel(
+    env: &EnvMap,
+    p: Placement,
+    (i, j): (usize, usize),
+    (ns, nt): (usize, usize),
+    off: &[f32],
+    dir: &dyn Fn(Vec2) -> Vec3,
+) -> Vec3 {
     let (cs, ct) = (p.coord_to_s(i as f32, ns), p.coord_to_s(j as f32, nt));
-    let (ws, wt) = (p.coord_to_s(1.0, ns) - p.coord_to_s(0.0, ns), p.coord_to_s(1.0, nt) - p.coord_to_s(0.0, nt));
+    let (ws, wt) = (
+        p.coord_to_s(1.0, ns) - p.coord_to_s(0.0, ns),
+        p.coord_to_s(1.0, nt) - p.coord_to_s(0.0, nt),
+    );
     let mut acc = Vec3::ZERO;
     for &b in off {
         for &a in off {
@@ -100,7 +113,10 @@ fn cube_faces(env: &EnvMap, n: usize, p: Placement, off: &[f32]) -> Result<Vec<G
     (0..6)
         .map(|f| {
             let img = render(n, n, |i, j| {
-                texel(env, p, i, j, n, n, off, &|st| cube::face_to_dir_unnormalized(f, st)).extend(1.0)
+                texel(env, p, (i, j), (n, n), off, &|st| {
+                    cube::face_to_dir_unnormalized(f, st)
+                })
+                .extend(1.0)
             })?;
             Ok(Grid::from_image_rect(&img, 0, 0, n, n))
         })
@@ -114,29 +130,51 @@ fn grid_to_image(g: &Grid) -> Result<Image> {
 /// Resamples `env` (including its transform and scale) into `opts.to`.
 pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
     let size = opts.size.unwrap_or_else(|| default_size(env, opts.to));
-    if size < 2 || size > 32768 {
+    if !(2..=32768).contains(&size) {
         bail!("output size {size} is outside [2, 32768]");
     }
     if opts.supersample == 0 || opts.supersample > 64 {
-        bail!("supersampling factor {} is outside [1, 64]", opts.supersample);
+        bail!(
+            "supersampling factor {} is outside [1, 64]",
+            opts.supersample
+        );
     }
     let off = offsets(opts.supersample);
-    let one = |image, envmap| Ok(vec![Output { suffix: None, image, envmap }]);
+    let one = |image, envmap| {
+        Ok(vec![Output {
+            suffix: None,
+            image,
+            envmap,
+        }])
+    };
     match opts.to {
         Mapping::LatLong => {
-            if size % 2 != 0 {
+            if !size.is_multiple_of(2) {
                 bail!("lat-long width {size} must be even (height = width / 2)");
             }
             let (w, h) = (size, size / 2);
-            let p = if opts.openexr { Placement::Endpoints } else { Placement::Centred };
-            let img = render(w, h, |i, j| texel(env, p, i, j, w, h, &off, &latlong::uv_to_dir).extend(1.0))?;
+            let p = if opts.openexr {
+                Placement::Endpoints
+            } else {
+                Placement::Centred
+            };
+            let img = render(w, h, |i, j| {
+                texel(env, p, (i, j), (w, h), &off, &latlong::uv_to_dir).extend(1.0)
+            })?;
             one(img, opts.openexr.then_some(EnvmapAttr::LatLong))
         }
         Mapping::Cube => {
-            let p = if opts.openexr { Placement::Endpoints } else { Placement::Centred };
+            let p = if opts.openexr {
+                Placement::Endpoints
+            } else {
+                Placement::Centred
+            };
             let faces = cube_faces(env, size, p, &off)?;
             let grid = Cube::new(faces, p).to_openexr();
-            one(grid_to_image(&grid)?, opts.openexr.then_some(EnvmapAttr::Cube))
+            one(
+                grid_to_image(&grid)?,
+                opts.openexr.then_some(EnvmapAttr::Cube),
+            )
         }
         Mapping::Faces => {
             let faces = cube_faces(env, size, Placement::Centred, &off)?;
@@ -169,14 +207,21 @@ pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
                 grid: Grid::new(size, size),
                 centre: Vec2::splat(size as f32 * 0.5),
                 radius: size as f32 * 0.5,
-                radial: if opts.to == Mapping::Angular { Radial::Angular } else { Radial::MirrorBall },
+                radial: if opts.to == Mapping::Angular {
+                    Radial::Angular
+                } else {
+                    Radial::MirrorBall
+                },
             };
             let img = render(size, size, |i, j| {
                 let mut acc = Vec3::ZERO;
                 let mut n = 0usize;
                 for &b in &off {
                     for &a in &off {
-                        let st = Vec2::new((i as f32 + 0.5 + a) / size as f32, (j as f32 + 0.5 + b) / size as f32);
+                        let st = Vec2::new(
+                            (i as f32 + 0.5 + a) / size as f32,
+                            (j as f32 + 0.5 + b) / size as f32,
+                        );
                         if let Some(d) = disc.xy_to_dir(disc.st_to_xy(st)) {
                             acc += env.eval(d);
                             n += 1;

@@ -28,9 +28,9 @@ pub enum CrossLayout {
 impl CrossLayout {
     /// The layout fitting an image size, if any.
     pub fn of_size(w: usize, h: usize) -> Option<(CrossLayout, usize)> {
-        if 3 * w == 4 * h && w % 4 == 0 {
+        if 3 * w == 4 * h && w.is_multiple_of(4) {
             Some((CrossLayout::Horizontal, w / 4))
-        } else if 4 * w == 3 * h && w % 3 == 0 {
+        } else if 4 * w == 3 * h && w.is_multiple_of(3) {
             Some((CrossLayout::Vertical, w / 3))
         } else if w == 6 * h {
             Some((CrossLayout::Strip, h))
@@ -117,7 +117,11 @@ pub fn pack(faces: &[Grid], layout: CrossLayout) -> Result<Image> {
     let (fa, fd) = layout.faces_across_down();
     let mut img = Image::new(fa * n, fd * n)?;
     for (f, &(c, r)) in layout.cells().iter().enumerate() {
-        let g = if layout.rotated(f) { rotate_180(&faces[f]) } else { faces[f].clone() };
+        let g = if layout.rotated(f) {
+            rotate_180(&faces[f])
+        } else {
+            faces[f].clone()
+        };
         for y in 0..n {
             for x in 0..n {
                 img.set(c * n + x, r * n + y, g.at(x, y).extend(1.0));

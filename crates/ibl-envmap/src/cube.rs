@@ -115,8 +115,13 @@ impl Cube {
         let faces = (0..6)
             .map(|f| {
                 let mut g = Grid::new(n, n);
-                g.data.copy_from_slice(&grid.data[f * n * n..(f + 1) * n * n]);
-                if f == 2 || f == 3 { g.flipped_v() } else { g.flipped_h() }
+                g.data
+                    .copy_from_slice(&grid.data[f * n * n..(f + 1) * n * n]);
+                if f == 2 || f == 3 {
+                    g.flipped_v()
+                } else {
+                    g.flipped_h()
+                }
             })
             .collect();
         Cube::new(faces, placement)
@@ -127,7 +132,11 @@ impl Cube {
         let n = self.n;
         let mut out = Grid::new(n, 6 * n);
         for (f, face) in self.faces.iter().enumerate() {
-            let g = if f == 2 || f == 3 { face.flipped_v() } else { face.flipped_h() };
+            let g = if f == 2 || f == 3 {
+                face.flipped_v()
+            } else {
+                face.flipped_h()
+            };
             out.data[f * n * n..(f + 1) * n * n].copy_from_slice(&g.data);
         }
         out
@@ -155,15 +164,16 @@ impl Cube {
         for j in 0..n + 2 {
             for i in 0..n + 2 {
                 let (x, y) = (i as isize - 1, j as isize - 1);
-                g.data[j * (n + 2) + i] = if (0..n as isize).contains(&x) && (0..n as isize).contains(&y) {
-                    self.faces[f].at(x as usize, y as usize)
-                } else {
-                    let st = Vec2::new(
-                        self.placement.coord_to_s(x as f32, n),
-                        self.placement.coord_to_s(y as f32, n),
-                    );
-                    self.lookup_unpadded(face_to_dir_unnormalized(f, st).normalize())
-                };
+                g.data[j * (n + 2) + i] =
+                    if (0..n as isize).contains(&x) && (0..n as isize).contains(&y) {
+                        self.faces[f].at(x as usize, y as usize)
+                    } else {
+                        let st = Vec2::new(
+                            self.placement.coord_to_s(x as f32, n),
+                            self.placement.coord_to_s(y as f32, n),
+                        );
+                        self.lookup_unpadded(face_to_dir_unnormalized(f, st).normalize())
+                    };
             }
         }
         g
@@ -183,7 +193,9 @@ impl Cube {
         let y = self.placement.texel_coord(st.y, self.n) + 1.0;
         let g = &self.padded[f];
         let m = g.w as isize - 1;
-        g.bilinear(x, y, |i, j| g.at(i.clamp(0, m) as usize, j.clamp(0, m) as usize))
+        g.bilinear(x, y, |i, j| {
+            g.at(i.clamp(0, m) as usize, j.clamp(0, m) as usize)
+        })
     }
 }
 

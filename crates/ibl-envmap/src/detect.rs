@@ -46,15 +46,29 @@ impl Edges {
         let mut gy = vec![0.0f32; w * h];
         for y in 1..h - 1 {
             for x in 1..w - 1 {
-                let p = |dx: isize, dy: isize| g[(y as isize + dy) as usize * w + (x as isize + dx) as usize];
-                gx[y * w + x] = (p(1, -1) + 2.0 * p(1, 0) + p(1, 1)) - (p(-1, -1) + 2.0 * p(-1, 0) + p(-1, 1));
-                gy[y * w + x] = (p(-1, 1) + 2.0 * p(0, 1) + p(1, 1)) - (p(-1, -1) + 2.0 * p(0, -1) + p(1, -1));
+                let p = |dx: isize, dy: isize| {
+                    g[(y as isize + dy) as usize * w + (x as isize + dx) as usize]
+                };
+                gx[y * w + x] =
+                    (p(1, -1) + 2.0 * p(1, 0) + p(1, 1)) - (p(-1, -1) + 2.0 * p(-1, 0) + p(-1, 1));
+                gy[y * w + x] =
+                    (p(-1, 1) + 2.0 * p(0, 1) + p(1, 1)) - (p(-1, -1) + 2.0 * p(0, -1) + p(1, -1));
             }
         }
-        let mut mags: Vec<f32> = gx.iter().zip(&gy).map(|(a, b)| (a * a + b * b).sqrt()).collect();
+        let mut mags: Vec<f32> = gx
+            .iter()
+            .zip(&gy)
+            .map(|(a, b)| (a * a + b * b).sqrt())
+            .collect();
         let k = mags.len() * 95 / 100;
         let clip = *mags.select_nth_unstable_by(k, f32::total_cmp).1;
-        Edges { w, h, gx, gy, clip: clip.max(1e-6) }
+        Edges {
+            w,
+            h,
+            gx,
+            gy,
+            clip: clip.max(1e-6),
+        }
     }
 
     /// Mean clipped radial gradient around the circle (centre `c`, radius `r`, pixels).
@@ -85,7 +99,12 @@ impl Edges {
         let cands: Vec<(Vec2, f32)> = (-nc..=nc)
             .flat_map(|a| (-nc..=nc).map(move |b| (a, b)))
             .flat_map(|(a, b)| {
-                (0..=nr).map(move |k| (c + Vec2::new(a as f32, b as f32) * step, r0 + k as f32 * step))
+                (0..=nr).map(move |k| {
+                    (
+                        c + Vec2::new(a as f32, b as f32) * step,
+                        r0 + k as f32 * step,
+                    )
+                })
             })
             .collect();
         cands
@@ -98,14 +117,24 @@ impl Edges {
 /// Finds the ball's circle: returns (centre, radius) in pixels of `img`.
 pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
     if img.width < 32 || img.height < 32 {
-        bail!("image {}×{} is too small to find a ball in", img.width, img.height);
+        bail!(
+            "image {}×{} is too small to find a ball in",
+            img.width,
+            img.height
+        );
     }
     let half = img.width.min(img.height) as f32 * 0.5;
     let centre = Vec2::new(img.width as f32, img.height as f32) * 0.5;
     // Coarse: the ball is at least a quarter of the frame and roughly centred.
     let (g, w, h, f) = downsample(img, 160);
     let e = Edges::new(&g, w, h);
-    let (c, r, _) = e.search(centre / f, 0.3 * half / f, 0.25 * half / f, 1.05 * half / f, 1.0);
+    let (c, r, _) = e.search(
+        centre / f,
+        0.3 * half / f,
+        0.25 * half / f,
+        1.05 * half / f,
+        1.0,
+    );
     let (mut c, mut r) = (c * f, r * f);
     for side in [512, 1536] {
         let (g, w, h, f) = downsample(img, side);
@@ -113,7 +142,9 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
             break;
         }
         let e = Edges::new(&g, w, h);
-        let span = 3.0 * (img.width.max(img.height) as f32 / side as f32).max(1.0) * 160.0 / side as f32 * 4.0;
+        let span = 3.0 * (img.width.max(img.height) as f32 / side as f32).max(1.0) * 160.0
+            / side as f32
+            * 4.0;
         let (c2, r2, s) = e.search(c / f, span, r / f - span, r / f + span, 1.0);
         if s <= 0.0 {
             break;

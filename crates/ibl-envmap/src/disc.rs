@@ -52,7 +52,11 @@ impl Radial {
                 let n = t.len() - 1;
                 let k = t.partition_point(|&x| x <= theta).clamp(1, n) - 1;
                 let span = t[k + 1] - t[k];
-                let f = if span > 0.0 { (theta - t[k]) / span } else { 0.0 };
+                let f = if span > 0.0 {
+                    (theta - t[k]) / span
+                } else {
+                    0.0
+                };
                 Some((k as f32 + f.clamp(0.0, 1.0)) / n as f32)
             }
         }
@@ -125,7 +129,10 @@ impl Disc {
     /// Normalized image coordinates of unit-disc coordinates.
     #[inline]
     pub fn xy_to_st(&self, xy: Vec2) -> Vec2 {
-        let p = Vec2::new(self.centre.x + xy.x * self.radius, self.centre.y - xy.y * self.radius);
+        let p = Vec2::new(
+            self.centre.x + xy.x * self.radius,
+            self.centre.y - xy.y * self.radius,
+        );
         p / Vec2::new(self.grid.w as f32, self.grid.h as f32)
     }
 
@@ -182,13 +189,20 @@ impl Disc {
         if i < 0 || j < 0 || i >= self.grid.w as isize || j >= self.grid.h as isize {
             return false;
         }
-        let p = Vec2::new(i as f32 + 0.5 - self.centre.x, self.centre.y - j as f32 - 0.5);
+        let p = Vec2::new(
+            i as f32 + 0.5 - self.centre.x,
+            self.centre.y - j as f32 - 0.5,
+        );
         p.length_squared() <= self.radius * self.radius
     }
 
     /// Bilinear lookup at unit-disc point `xy`, renormalized over the texels inside the disc.
     pub fn lookup_xy(&self, xy: Vec2) -> Vec3 {
-        for shrink in [1.0, 1.0 - 1.0 / self.radius.max(1.0), 1.0 - 2.0 / self.radius.max(1.0)] {
+        for shrink in [
+            1.0,
+            1.0 - 1.0 / self.radius.max(1.0),
+            1.0 - 2.0 / self.radius.max(1.0),
+        ] {
             let st = self.xy_to_st(xy * shrink);
             let x = st.x * self.grid.w as f32 - 0.5;
             let y = st.y * self.grid.h as f32 - 0.5;
@@ -224,7 +238,11 @@ impl Disc {
     pub fn lookup(&self, d: Vec3) -> Vec3 {
         let xy = self.dir_to_xy(d).unwrap_or_else(|| {
             let l = (d.x * d.x + d.y * d.y).sqrt();
-            if l > 0.0 { Vec2::new(d.x, d.y) / l } else { Vec2::X }
+            if l > 0.0 {
+                Vec2::new(d.x, d.y) / l
+            } else {
+                Vec2::X
+            }
         });
         self.lookup_xy(xy)
     }

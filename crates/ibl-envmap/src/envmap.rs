@@ -81,17 +81,22 @@ fn sanitize(g: &mut Grid, what: &str) -> usize {
 }
 
 /// The mapping an image's size, name and EXR attribute imply.
-pub fn infer_mapping(path: Option<&Path>, img: &Image, attr: Option<EnvmapAttr>) -> Result<Mapping> {
+pub fn infer_mapping(
+    path: Option<&Path>,
+    img: &Image,
+    attr: Option<EnvmapAttr>,
+) -> Result<Mapping> {
     match attr {
         Some(EnvmapAttr::LatLong) => return Ok(Mapping::LatLong),
         Some(EnvmapAttr::Cube) => return Ok(Mapping::Cube),
         None => {}
     }
     let (w, h) = (img.width, img.height);
-    if let Some(p) = path {
-        if w == h && faces::has_face_token(p) {
-            return Ok(Mapping::Faces);
-        }
+    if let Some(p) = path
+        && w == h
+        && faces::has_face_token(p)
+    {
+        return Ok(Mapping::Faces);
     }
     if w == 2 * h {
         Ok(Mapping::LatLong)
@@ -132,7 +137,11 @@ impl EnvMap {
             let mut imgs = Vec::with_capacity(6);
             for p in &paths {
                 if !p.exists() {
-                    bail!("cube face file {} is missing (the set of {})", p.display(), path.display());
+                    bail!(
+                        "cube face file {} is missing (the set of {})",
+                        p.display(),
+                        path.display()
+                    );
                 }
                 imgs.push(ibl_image::read(p)?.image);
             }
@@ -145,26 +154,43 @@ impl EnvMap {
 
     /// A map from an image in memory. `attr` is the EXR `envmap` attribute: when it names
     /// the mapping, OpenEXR's texel placement is used.
-    pub fn from_image(img: &Image, attr: Option<EnvmapAttr>, mapping: Mapping, t: &Transform) -> Result<EnvMap> {
+    pub fn from_image(
+        img: &Image,
+        attr: Option<EnvmapAttr>,
+        mapping: Mapping,
+        t: &Transform,
+    ) -> Result<EnvMap> {
         let (w, h) = (img.width, img.height);
         let whole = |img: &Image| Grid::from_image_rect(img, 0, 0, img.width, img.height);
         let (chart, bad) = match mapping {
             Mapping::LatLong => {
                 if w != 2 * h {
-                    bail!("wrong aspect ratio for a lat-long map: {w}×{h}, expected width = 2 × height");
+                    bail!(
+                        "wrong aspect ratio for a lat-long map: {w}×{h}, expected width = 2 × height"
+                    );
                 }
                 let mut grid = whole(img);
                 let bad = sanitize(&mut grid, "lat-long map");
-                let placement = if attr == Some(EnvmapAttr::LatLong) { Placement::Endpoints } else { Placement::Centred };
+                let placement = if attr == Some(EnvmapAttr::LatLong) {
+                    Placement::Endpoints
+                } else {
+                    Placement::Centred
+                };
                 (Chart::LatLong(LatLong { grid, placement }), bad)
             }
             Mapping::Cube => {
                 if h != 6 * w {
-                    bail!("wrong aspect ratio for an OpenEXR cube map: {w}×{h}, expected height = 6 × width");
+                    bail!(
+                        "wrong aspect ratio for an OpenEXR cube map: {w}×{h}, expected height = 6 × width"
+                    );
                 }
                 let mut grid = whole(img);
                 let bad = sanitize(&mut grid, "cube map");
-                let placement = if attr == Some(EnvmapAttr::Cube) { Placement::Endpoints } else { Placement::Centred };
+                let placement = if attr == Some(EnvmapAttr::Cube) {
+                    Placement::Endpoints
+                } else {
+                    Placement::Centred
+                };
                 (Chart::Cube(Cube::from_openexr(&grid, placement)), bad)
             }
             Mapping::Cross => {
@@ -172,10 +198,14 @@ impl EnvMap {
                 let bad = faces.iter_mut().map(|f| sanitize(f, "cube cross")).sum();
                 (Chart::Cube(Cube::new(faces, Placement::Centred)), bad)
             }
-            Mapping::Faces => bail!("the faces mapping needs six images: use EnvMap::load or EnvMap::from_faces"),
+            Mapping::Faces => {
+                bail!("the faces mapping needs six images: use EnvMap::load or EnvMap::from_faces")
+            }
             Mapping::MirrorBall | Mapping::Angular => {
                 if w != h {
-                    bail!("wrong aspect ratio for a {mapping} image: {w}×{h}, expected a square cropped to the disc");
+                    bail!(
+                        "wrong aspect ratio for a {mapping} image: {w}×{h}, expected a square cropped to the disc"
+                    );
                 }
                 return EnvMap::from_disc(img, mapping, BallView::inscribed(w, h), t);
             }
@@ -204,11 +234,21 @@ impl EnvMap {
             bad += sanitize(&mut g, "cube face");
             faces.push(g);
         }
-        Ok(EnvMap::from_chart(Chart::Cube(Cube::new(faces, Placement::Centred)), Some(Mapping::Faces), t, bad))
+        Ok(EnvMap::from_chart(
+            Chart::Cube(Cube::new(faces, Placement::Centred)),
+            Some(Mapping::Faces),
+            t,
+            bad,
+        ))
     }
 
     /// A mirror-ball or angular map from a photo, the disc where `view` says.
-    pub fn from_disc(img: &Image, mapping: Mapping, view: BallView, t: &Transform) -> Result<EnvMap> {
+    pub fn from_disc(
+        img: &Image,
+        mapping: Mapping,
+        view: BallView,
+        t: &Transform,
+    ) -> Result<EnvMap> {
         if !(view.radius >= 1.0 && view.radius.is_finite() && view.centre.is_finite()) {
             bail!("bad disc: centre {:?}, radius {}", view.centre, view.radius);
         }
@@ -221,7 +261,9 @@ impl EnvMap {
                 Radial::Table(mirror_ball::perspective_table(fov, 4096))
             }
             (Mapping::Angular, None) => Radial::Angular,
-            (Mapping::Angular, Some(_)) => bail!("--ball-fov applies to mirror balls, not angular maps"),
+            (Mapping::Angular, Some(_)) => {
+                bail!("--ball-fov applies to mirror balls, not angular maps")
+            }
             _ => bail!("{mapping} is not a disc mapping"),
         };
         let mut grid = Grid::from_image_rect(img, 0, 0, img.width, img.height);
@@ -266,7 +308,10 @@ impl EnvMap {
     /// 2019) when `on`, or the plain one. Use the compensated sampler only together with BSDF
     /// sampling under MIS: alone it never samples the map's dimmer-than-average part.
     pub fn with_compensated_sampling(self, on: bool) -> EnvMap {
-        let kind = self.sampler.as_ref().map_or(SamplerKind::default(), |s| s.kind());
+        let kind = self
+            .sampler
+            .as_ref()
+            .map_or(SamplerKind::default(), |s| s.kind());
         self.with_sampler(kind, on)
     }
 

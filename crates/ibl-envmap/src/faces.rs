@@ -31,7 +31,10 @@ fn find_token(stem: &str) -> Option<(usize, usize, usize)> {
 
 /// Whether a file name carries a face token.
 pub fn has_face_token(path: &Path) -> bool {
-    path.file_stem().and_then(|s| s.to_str()).and_then(find_token).is_some()
+    path.file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(find_token)
+        .is_some()
 }
 
 /// The six face files (+X … −Z) of the set that `path` belongs to.
@@ -45,18 +48,38 @@ pub fn face_paths(path: &Path) -> Result<[PathBuf; 6]> {
     };
     let token = &stem[at..at + FAMILIES[fam][face].len()];
     let upper = token.chars().all(|c| c.is_ascii_uppercase());
-    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
     Ok(std::array::from_fn(|f| {
         let t = FAMILIES[fam][f];
-        let t = if upper { t.to_ascii_uppercase() } else { t.to_string() };
-        path.with_file_name(format!("{}{}{}{}", &stem[..at], t, &stem[at + token.len()..], ext))
+        let t = if upper {
+            t.to_ascii_uppercase()
+        } else {
+            t.to_string()
+        };
+        path.with_file_name(format!(
+            "{}{}{}{}",
+            &stem[..at],
+            t,
+            &stem[at + token.len()..],
+            ext
+        ))
     }))
 }
 
 /// Output names `NAME_px.EXT` … `NAME_nz.EXT` for `NAME.EXT`.
 pub fn output_paths(path: &Path) -> [PathBuf; 6] {
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("env").to_string();
-    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("env")
+        .to_string();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
     std::array::from_fn(|f| path.with_file_name(format!("{stem}_{}{ext}", FAMILIES[1][f])))
 }
 
@@ -73,6 +96,9 @@ mod tests {
         assert_eq!(p[1], Path::new("negx.jpg"));
         assert!(face_paths(Path::new("pixel.png")).is_err());
         assert!(!has_face_token(Path::new("expand.png")));
-        assert_eq!(output_paths(Path::new("o/env.exr"))[3], Path::new("o/env_ny.exr"));
+        assert_eq!(
+            output_paths(Path::new("o/env.exr"))[3],
+            Path::new("o/env_ny.exr")
+        );
     }
 }

@@ -61,7 +61,13 @@ impl Grid {
     }
 
     /// The `w × h` block at (`x0`, `y0`) of an image, RGB only.
-    pub fn from_image_rect(img: &ibl_image::Image, x0: usize, y0: usize, w: usize, h: usize) -> Grid {
+    pub fn from_image_rect(
+        img: &ibl_image::Image,
+        x0: usize,
+        y0: usize,
+        w: usize,
+        h: usize,
+    ) -> Grid {
         let mut g = Grid::new(w, h);
         for y in 0..h {
             for x in 0..w {

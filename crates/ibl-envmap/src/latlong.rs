@@ -20,7 +20,10 @@ pub fn dir_to_uv(d: Vec3) -> Vec2 {
     if u < 0.0 {
         u += 1.0;
     }
-    Vec2::new(u.min(ibl_core::ONE_MINUS_EPSILON), d.y.clamp(-1.0, 1.0).acos() / PI)
+    Vec2::new(
+        u.min(ibl_core::ONE_MINUS_EPSILON),
+        d.y.clamp(-1.0, 1.0).acos() / PI,
+    )
 }
 
 /// The unit direction of lat-long coordinates (u, v).
@@ -43,7 +46,9 @@ pub fn jacobian(uv: Vec2) -> f32 {
 #[inline]
 pub fn cell_solid_angle(u0: f32, u1: f32, v0: f32, v1: f32) -> f32 {
     let (v0, v1) = (v0 as f64, v1 as f64);
-    (std::f64::consts::TAU * (u1 - u0) as f64 * ((std::f64::consts::PI * v0).cos() - (std::f64::consts::PI * v1).cos())) as f32
+    (std::f64::consts::TAU
+        * (u1 - u0) as f64
+        * ((std::f64::consts::PI * v0).cos() - (std::f64::consts::PI * v1).cos())) as f32
 }
 
 /// A lat-long map: a 2:1 grid and its texel placement.

@@ -63,6 +63,8 @@ impl FromStr for Mapping {
                 return Ok(m);
             }
         }
-        bail!("unknown environment-map kind {s:?}: expected latlong, cube, faces, cross, mirrorball or angular")
+        bail!(
+            "unknown environment-map kind {s:?}: expected latlong, cube, faces, cross, mirrorball or angular"
+        )
     }
 }

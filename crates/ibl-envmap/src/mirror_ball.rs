@@ -56,7 +56,10 @@ mod tests {
     fn a_far_camera_approaches_the_orthographic_ball() {
         let t = perspective_table(0.01, 100);
         for (k, &th) in t.iter().enumerate() {
-            assert!((th - theta_ortho(k as f32 / 100.0)).abs() < 2e-3, "{k}: {th}");
+            assert!(
+                (th - theta_ortho(k as f32 / 100.0)).abs() < 2e-3,
+                "{k}: {th}"
+            );
         }
         let t = perspective_table(30.0, 1000);
         assert!((t[1000] - (std::f32::consts::PI - 15f32.to_radians())).abs() < 1e-3);

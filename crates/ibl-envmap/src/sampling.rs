@@ -95,7 +95,11 @@ pub(crate) fn cell_terms(chart: &Chart) -> (Vec<f32>, Vec<f32>) {
             let (sheet, j) = (row / h, row % h);
             for i in 0..w {
                 o[i] = chart.cell_solid_angle(sheet, i, j);
-                l[i] = if o[i] > 0.0 { chart.cell_luminance(sheet, i, j) } else { 0.0 };
+                l[i] = if o[i] > 0.0 {
+                    chart.cell_luminance(sheet, i, j)
+                } else {
+                    0.0
+                };
             }
         });
     (lum, omega)

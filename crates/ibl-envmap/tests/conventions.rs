@@ -18,8 +18,14 @@ fn markers() -> Vec<(Vec3, Vec3)> {
         (-Vec3::Y, Vec3::new(1.0, 1.0, 0.0)),
         (Vec3::Z, Vec3::new(1.0, 1.0, 1.0)),
         (-Vec3::Z, Vec3::new(0.0, 1.0, 1.0)),
-        (Vec3::new(1.0, 0.5, 0.25).normalize(), Vec3::new(1.0, 0.0, 1.0)),
-        (Vec3::new(-0.3, -0.6, 0.7).normalize(), Vec3::new(0.5, 0.25, 1.0)),
+        (
+            Vec3::new(1.0, 0.5, 0.25).normalize(),
+            Vec3::new(1.0, 0.0, 1.0),
+        ),
+        (
+            Vec3::new(-0.3, -0.6, 0.7).normalize(),
+            Vec3::new(0.5, 0.25, 1.0),
+        ),
     ]
 }
 
@@ -33,9 +39,15 @@ fn marker_map(d: Vec3) -> Vec3 {
 }
 
 fn assert_marker(what: &str, img: &Image, x: f32, y: f32, colour: Vec3) {
-    let (xi, yi) = ((x as usize).min(img.width - 1), (y as usize).min(img.height - 1));
+    let (xi, yi) = (
+        (x as usize).min(img.width - 1),
+        (y as usize).min(img.height - 1),
+    );
     let got = rgb(img, xi, yi);
-    assert!((got - colour).abs().max_element() < 0.15, "{what}: pixel ({xi}, {yi}) is {got}, expected {colour}");
+    assert!(
+        (got - colour).abs().max_element() < 0.15,
+        "{what}: pixel ({xi}, {yi}) is {got}, expected {colour}"
+    );
 }
 
 /// OpenEXR's CubeMap::faceAndPixelPosition + pixelPosition (ImfEnvmap.cpp), written out
@@ -44,11 +56,23 @@ fn openexr_cube_pixel(d: Vec3, n: usize) -> (f32, f32) {
     let a = d.abs();
     let m = (n - 1) as f32;
     let (face, px, py) = if a.x >= a.y && a.x >= a.z {
-        (if d.x > 0.0 { 0 } else { 1 }, (d.y / a.x + 1.0) / 2.0 * m, (d.z / a.x + 1.0) / 2.0 * m)
+        (
+            if d.x > 0.0 { 0 } else { 1 },
+            (d.y / a.x + 1.0) / 2.0 * m,
+            (d.z / a.x + 1.0) / 2.0 * m,
+        )
     } else if a.y >= a.z {
-        (if d.y > 0.0 { 2 } else { 3 }, (d.x / a.y + 1.0) / 2.0 * m, (d.z / a.y + 1.0) / 2.0 * m)
+        (
+            if d.y > 0.0 { 2 } else { 3 },
+            (d.x / a.y + 1.0) / 2.0 * m,
+            (d.z / a.y + 1.0) / 2.0 * m,
+        )
     } else {
-        (if d.z > 0.0 { 4 } else { 5 }, (d.x / a.z + 1.0) / 2.0 * m, (d.y / a.z + 1.0) / 2.0 * m)
+        (
+            if d.z > 0.0 { 4 } else { 5 },
+            (d.x / a.z + 1.0) / 2.0 * m,
+            (d.y / a.z + 1.0) / 2.0 * m,
+        )
     };
     let (min_y, max_y) = ((face * n) as f32, (face * n + n - 1) as f32);
     let (x, y) = match face {
@@ -69,9 +93,17 @@ fn openexr_cube_pixel(d: Vec3, n: usize) -> (f32, f32) {
 fn gl_face(d: Vec3) -> (usize, f32, f32) {
     let a = d.abs();
     let (f, ma, sc, tc) = if a.x >= a.y && a.x >= a.z {
-        if d.x > 0.0 { (0, a.x, -d.z, -d.y) } else { (1, a.x, d.z, -d.y) }
+        if d.x > 0.0 {
+            (0, a.x, -d.z, -d.y)
+        } else {
+            (1, a.x, d.z, -d.y)
+        }
     } else if a.y >= a.z {
-        if d.y > 0.0 { (2, a.y, d.x, d.z) } else { (3, a.y, d.x, -d.z) }
+        if d.y > 0.0 {
+            (2, a.y, d.x, d.z)
+        } else {
+            (3, a.y, d.x, -d.z)
+        }
     } else if d.z > 0.0 {
         (4, a.z, d.x, -d.y)
     } else {
@@ -82,11 +114,26 @@ fn gl_face(d: Vec3) -> (usize, f32, f32) {
 
 #[test]
 fn markers_land_where_the_formulas_put_them_in_every_parameterization() {
-    let src = EnvMap::from_image(&latlong_of(512, marker_map), None, Mapping::LatLong, &Transform::default()).unwrap();
-    let opts = |to, size, openexr| ConvertOptions { to, size: Some(size), supersample: 2, openexr };
+    let src = EnvMap::from_image(
+        &latlong_of(512, marker_map),
+        None,
+        Mapping::LatLong,
+        &Transform::default(),
+    )
+    .unwrap();
+    let opts = |to, size, openexr| ConvertOptions {
+        to,
+        size: Some(size),
+        supersample: 2,
+        openexr,
+    };
     // Lookups in the source itself.
     for (m, c) in markers() {
-        assert!((src.eval(m) - c).abs().max_element() < 0.05, "lookup at {m}: {}", src.eval(m));
+        assert!(
+            (src.eval(m) - c).abs().max_element() < 0.05,
+            "lookup at {m}: {}",
+            src.eval(m)
+        );
     }
     // Lat-long, ours and OpenEXR's placement.
     for openexr in [false, true] {
@@ -94,7 +141,11 @@ fn markers_land_where_the_formulas_put_them_in_every_parameterization() {
         for (d, c) in markers() {
             let u = (0.5 - d.x.atan2(d.z) / std::f32::consts::TAU).rem_euclid(1.0);
             let v = d.y.acos() / std::f32::consts::PI;
-            let (x, y) = if openexr { (u * 255.0 + 0.5, v * 127.0 + 0.5) } else { (u * 256.0, v * 128.0) };
+            let (x, y) = if openexr {
+                (u * 255.0 + 0.5, v * 127.0 + 0.5)
+            } else {
+                (u * 256.0, v * 128.0)
+            };
             assert_marker(&format!("lat-long (openexr {openexr}) {d}"), img, x, y, c);
         }
     }
@@ -111,10 +162,25 @@ fn markers_land_where_the_formulas_put_them_in_every_parameterization() {
     let cells = [(2, 1), (0, 1), (1, 0), (1, 2), (1, 1), (3, 1)];
     for (d, c) in markers() {
         let (f, s, t) = gl_face(d);
-        assert_eq!(faces[f].suffix, Some(["px", "nx", "py", "ny", "pz", "nz"][f]));
-        assert_marker(&format!("GL face {f} {d}"), &faces[f].image, s * 64.0, t * 64.0, c);
+        assert_eq!(
+            faces[f].suffix,
+            Some(["px", "nx", "py", "ny", "pz", "nz"][f])
+        );
+        assert_marker(
+            &format!("GL face {f} {d}"),
+            &faces[f].image,
+            s * 64.0,
+            t * 64.0,
+            c,
+        );
         let (cx, cy) = cells[f];
-        assert_marker(&format!("cross {d}"), cross, (cx as f32 + s) * 64.0, (cy as f32 + t) * 64.0, c);
+        assert_marker(
+            &format!("cross {d}"),
+            cross,
+            (cx as f32 + s) * 64.0,
+            (cy as f32 + t) * 64.0,
+            c,
+        );
     }
     // Mirror ball and angular map.
     for to in [Mapping::MirrorBall, Mapping::Angular] {
@@ -125,11 +191,29 @@ fn markers_land_where_the_formulas_put_them_in_every_parameterization() {
                 continue;
             }
             let theta = d.z.acos();
-            let rho = if to == Mapping::MirrorBall { (0.5 * theta).sin() } else { theta / std::f32::consts::PI };
+            let rho = if to == Mapping::MirrorBall {
+                (0.5 * theta).sin()
+            } else {
+                theta / std::f32::consts::PI
+            };
             let l = (d.x * d.x + d.y * d.y).sqrt();
-            let (x, y) = if l > 0.0 { (rho * d.x / l, rho * d.y / l) } else { (rho, 0.0) };
-            let (x, y) = if rho > 0.99 { (x * 0.995, y * 0.995) } else { (x, y) };
-            assert_marker(&format!("{to} {d}"), img, 128.0 + 128.0 * x, 128.0 - 128.0 * y, c);
+            let (x, y) = if l > 0.0 {
+                (rho * d.x / l, rho * d.y / l)
+            } else {
+                (rho, 0.0)
+            };
+            let (x, y) = if rho > 0.99 {
+                (x * 0.995, y * 0.995)
+            } else {
+                (x, y)
+            };
+            assert_marker(
+                &format!("{to} {d}"),
+                img,
+                128.0 + 128.0 * x,
+                128.0 - 128.0 * y,
+                c,
+            );
         }
     }
 }
@@ -138,14 +222,39 @@ fn markers_land_where_the_formulas_put_them_in_every_parameterization() {
 fn round_trips_through_cube_and_mirror_ball_reproduce_the_map() {
     let img = latlong_of(256, smooth);
     let src = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default()).unwrap();
-    for (to, size) in [(Mapping::Cube, 64), (Mapping::Cross, 64), (Mapping::MirrorBall, 256), (Mapping::Angular, 256)] {
-        let mid = convert(&src, &ConvertOptions { to, size: Some(size), supersample: 2, openexr: to == Mapping::Cube }).unwrap();
-        let back_env = EnvMap::from_image(&mid[0].image, mid[0].envmap, to, &Transform::default()).unwrap();
-        let back = &convert(&back_env, &ConvertOptions { to: Mapping::LatLong, size: Some(256), supersample: 2, openexr: false })
-            .unwrap()[0]
+    for (to, size) in [
+        (Mapping::Cube, 64),
+        (Mapping::Cross, 64),
+        (Mapping::MirrorBall, 256),
+        (Mapping::Angular, 256),
+    ] {
+        let mid = convert(
+            &src,
+            &ConvertOptions {
+                to,
+                size: Some(size),
+                supersample: 2,
+                openexr: to == Mapping::Cube,
+            },
+        )
+        .unwrap();
+        let back_env =
+            EnvMap::from_image(&mid[0].image, mid[0].envmap, to, &Transform::default()).unwrap();
+        let back = &convert(
+            &back_env,
+            &ConvertOptions {
+                to: Mapping::LatLong,
+                size: Some(256),
+                supersample: 2,
+                openexr: false,
+            },
+        )
+        .unwrap()[0]
             .image;
         // The mirror ball's blind spot: directions within 35° of −Z.
-        let e = rmse(&img, back, |x, y| to != Mapping::MirrorBall || latlong_dir(x, y, 256, 128).z > -35f32.to_radians().cos());
+        let e = rmse(&img, back, |x, y| {
+            to != Mapping::MirrorBall || latlong_dir(x, y, 256, 128).z > -35f32.to_radians().cos()
+        });
         assert!(e < 0.01, "{to}: RMSE {e}");
     }
 }
@@ -169,9 +278,21 @@ fn an_analytically_rendered_mirror_ball_converts_back_to_its_map() {
         }
     }
     let env = EnvMap::from_image(&ball, None, Mapping::MirrorBall, &Transform::default()).unwrap();
-    let ll = &convert(&env, &ConvertOptions { to: Mapping::LatLong, size: Some(256), supersample: 2, openexr: false }).unwrap()[0].image;
+    let ll = &convert(
+        &env,
+        &ConvertOptions {
+            to: Mapping::LatLong,
+            size: Some(256),
+            supersample: 2,
+            openexr: false,
+        },
+    )
+    .unwrap()[0]
+        .image;
     let truth = latlong_of(256, smooth);
-    let e = rmse(&truth, ll, |x, y| latlong_dir(x, y, 256, 128).z > -30f32.to_radians().cos());
+    let e = rmse(&truth, ll, |x, y| {
+        latlong_dir(x, y, 256, 128).z > -30f32.to_radians().cos()
+    });
     assert!(e < 0.01, "RMSE {e}");
     // The blind spot is filled from the nearest data (the rim), never black.
     assert!(rgb(ll, 0, 64).min_element() > 0.2);
@@ -180,14 +301,23 @@ fn an_analytically_rendered_mirror_ball_converts_back_to_its_map() {
 #[test]
 fn cube_faces_join_without_seams() {
     // A function with strong gradients, sampled at OpenGL texel centres by test code.
-    let f = |d: Vec3| Vec3::new(1.5 + (4.0 * d.x + 2.0 * d.y).sin(), 1.5 + (3.0 * d.z - d.x).cos(), 1.5 + d.y * d.z);
+    let f = |d: Vec3| {
+        Vec3::new(
+            1.5 + (4.0 * d.x + 2.0 * d.y).sin(),
+            1.5 + (3.0 * d.z - d.x).cos(),
+            1.5 + d.y * d.z,
+        )
+    };
     let n = 48;
     let faces: Vec<Image> = (0..6)
         .map(|face| {
             let mut img = Image::new(n, n).unwrap();
             for j in 0..n {
                 for i in 0..n {
-                    let (a, b) = (2.0 * (i as f32 + 0.5) / n as f32 - 1.0, 2.0 * (j as f32 + 0.5) / n as f32 - 1.0);
+                    let (a, b) = (
+                        2.0 * (i as f32 + 0.5) / n as f32 - 1.0,
+                        2.0 * (j as f32 + 0.5) / n as f32 - 1.0,
+                    );
                     let d = match face {
                         0 => Vec3::new(1.0, -b, -a),
                         1 => Vec3::new(-1.0, -b, a),
@@ -204,7 +334,17 @@ fn cube_faces_join_without_seams() {
         .collect();
     let env = EnvMap::from_faces(&faces, &Transform::default()).unwrap();
     let (w, h) = (512, 256);
-    let ll = &convert(&env, &ConvertOptions { to: Mapping::LatLong, size: Some(w), supersample: 1, openexr: false }).unwrap()[0].image;
+    let ll = &convert(
+        &env,
+        &ConvertOptions {
+            to: Mapping::LatLong,
+            size: Some(w),
+            supersample: 1,
+            openexr: false,
+        },
+    )
+    .unwrap()[0]
+        .image;
     let (mut edge, mut inner) = (0.0f32, 0.0f32);
     for j in 0..h {
         for i in 0..w {
@@ -214,18 +354,30 @@ fn cube_faces_join_without_seams() {
             let ma = a.max_element();
             let mid = a.x + a.y + a.z - ma - a.min_element();
             // Within one texel of a face edge: the second-largest |component| ≈ the largest.
-            if mid / ma > 1.0 - 2.0 / n as f32 { edge = edge.max(err) } else { inner = inner.max(err) }
+            if mid / ma > 1.0 - 2.0 / n as f32 {
+                edge = edge.max(err)
+            } else {
+                inner = inner.max(err)
+            }
         }
     }
     assert!(inner < 0.02, "interior error {inner}");
-    assert!(edge < 2.0 * inner + 0.01, "seam: error {edge} along face edges vs {inner} inside");
+    assert!(
+        edge < 2.0 * inner + 0.01,
+        "seam: error {edge} along face edges vs {inner} inside"
+    );
     // Neighbouring lat-long texels never jump more than the function does.
     for j in 0..h {
         for i in 0..w {
             let k = (i + 1) % w;
             let jump = (rgb(ll, i, j) - rgb(ll, k, j)).abs().max_element();
-            let truth = (f(latlong_dir(i, j, w, h)) - f(latlong_dir(k, j, w, h))).abs().max_element();
-            assert!(jump < truth + 0.02, "discontinuity at ({i}, {j}): {jump} vs {truth}");
+            let truth = (f(latlong_dir(i, j, w, h)) - f(latlong_dir(k, j, w, h)))
+                .abs()
+                .max_element();
+            assert!(
+                jump < truth + 0.02,
+                "discontinuity at ({i}, {j}): {jump} vs {truth}"
+            );
         }
     }
 }
@@ -234,12 +386,34 @@ fn cube_faces_join_without_seams() {
 fn transforms_rotate_mirror_and_scale() {
     let img = latlong_of(256, marker_map);
     let plain = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default()).unwrap();
-    let rot = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform { rotate_y_deg: 90.0, scale: 2.0, mirror: false }).unwrap();
+    let rot = EnvMap::from_image(
+        &img,
+        None,
+        Mapping::LatLong,
+        &Transform {
+            rotate_y_deg: 90.0,
+            scale: 2.0,
+            mirror: false,
+        },
+    )
+    .unwrap();
     // Counter-clockwise seen from above: what was at +Z is now at +X, +X moves to −Z.
     assert!((rot.eval(Vec3::X) - 2.0 * plain.eval(Vec3::Z)).length() < 1e-3);
     assert!((rot.eval(-Vec3::Z) - 2.0 * plain.eval(Vec3::X)).length() < 1e-3);
-    let mir = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform { mirror: true, ..Default::default() }).unwrap();
-    assert!((mir.eval(-Vec3::X) - Vec3::X).length() < 0.05, "mirror: +X marker must appear at −X");
+    let mir = EnvMap::from_image(
+        &img,
+        None,
+        Mapping::LatLong,
+        &Transform {
+            mirror: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        (mir.eval(-Vec3::X) - Vec3::X).length() < 0.05,
+        "mirror: +X marker must appear at −X"
+    );
     let d = Vec3::new(0.3, 0.4, -0.5).normalize();
     assert!((mir.eval(d) - plain.eval(Vec3::new(-d.x, d.y, d.z))).length() < 1e-4);
 }
@@ -262,44 +436,130 @@ fn bad_texels_are_counted_and_zeroed() {
 
 fn tonemapped_rmse(a: &Image, b: &Image) -> f32 {
     let t = |img: &Image| {
-        Image::from_pixels(img.width, img.height, img.pixels.iter().map(|p| (p.truncate() / (Vec3::ONE + p.truncate().max(Vec3::ZERO))).extend(1.0)).collect()).unwrap()
+        Image::from_pixels(
+            img.width,
+            img.height,
+            img.pixels
+                .iter()
+                .map(|p| (p.truncate() / (Vec3::ONE + p.truncate().max(Vec3::ZERO))).extend(1.0))
+                .collect(),
+        )
+        .unwrap()
     };
     rmse(&t(a), &t(b), |_, _| true)
 }
 
 #[test]
 fn openexr_sample_pairs_convert_into_each_other() {
-    let Some(dir) = shared_asset("envmaps/openexr-images") else { return };
+    let Some(dir) = shared_asset("envmaps/openexr-images") else {
+        return;
+    };
     for name in ["Orientation", "WavyLines", "KernerEnv"] {
         let cube_file = ibl_image::read(&dir.join(format!("{name}Cube.exr"))).unwrap();
         let ll_file = ibl_image::read(&dir.join(format!("{name}LatLong.exr"))).unwrap();
-        let cube = EnvMap::load(&dir.join(format!("{name}Cube.exr")), None, &Transform::default()).unwrap();
+        let cube = EnvMap::load(
+            &dir.join(format!("{name}Cube.exr")),
+            None,
+            &Transform::default(),
+        )
+        .unwrap();
         assert_eq!(cube.mapping(), Some(Mapping::Cube));
-        let ll = EnvMap::load(&dir.join(format!("{name}LatLong.exr")), None, &Transform::default()).unwrap();
+        let ll = EnvMap::load(
+            &dir.join(format!("{name}LatLong.exr")),
+            None,
+            &Transform::default(),
+        )
+        .unwrap();
         let (w, n) = (ll_file.image.width, cube_file.image.width);
-        let to_ll = convert(&cube, &ConvertOptions { to: Mapping::LatLong, size: Some(w), supersample: 2, openexr: true }).unwrap();
+        let to_ll = convert(
+            &cube,
+            &ConvertOptions {
+                to: Mapping::LatLong,
+                size: Some(w),
+                supersample: 2,
+                openexr: true,
+            },
+        )
+        .unwrap();
         let e1 = tonemapped_rmse(&to_ll[0].image, &ll_file.image);
-        let to_cube = convert(&ll, &ConvertOptions { to: Mapping::Cube, size: Some(n), supersample: 2, openexr: true }).unwrap();
+        let to_cube = convert(
+            &ll,
+            &ConvertOptions {
+                to: Mapping::Cube,
+                size: Some(n),
+                supersample: 2,
+                openexr: true,
+            },
+        )
+        .unwrap();
         let e2 = tonemapped_rmse(&to_cube[0].image, &cube_file.image);
         // The wrong orientation must be far worse: the control shows the metric can fail.
-        let mirrored = EnvMap::load(&dir.join(format!("{name}Cube.exr")), None, &Transform { mirror: true, ..Default::default() }).unwrap();
-        let bad = convert(&mirrored, &ConvertOptions { to: Mapping::LatLong, size: Some(w), supersample: 2, openexr: true }).unwrap();
+        let mirrored = EnvMap::load(
+            &dir.join(format!("{name}Cube.exr")),
+            None,
+            &Transform {
+                mirror: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let bad = convert(
+            &mirrored,
+            &ConvertOptions {
+                to: Mapping::LatLong,
+                size: Some(w),
+                supersample: 2,
+                openexr: true,
+            },
+        )
+        .unwrap();
         let e3 = tonemapped_rmse(&bad[0].image, &ll_file.image);
         if let Some(dump) = std::env::var_os("IBL_DUMP") {
             let o = ibl_image::WriteOptions::default();
             let d = std::path::PathBuf::from(dump);
-            ibl_image::write(&d.join(format!("{name}_ll_from_cube.exr")), &to_ll[0].image, &o).unwrap();
-            ibl_image::write(&d.join(format!("{name}_cube_from_ll.exr")), &to_cube[0].image, &o).unwrap();
-            ibl_image::write(&d.join(format!("{name}_ll_from_cube.png")), &to_ll[0].image, &o).unwrap();
+            ibl_image::write(
+                &d.join(format!("{name}_ll_from_cube.exr")),
+                &to_ll[0].image,
+                &o,
+            )
+            .unwrap();
+            ibl_image::write(
+                &d.join(format!("{name}_cube_from_ll.exr")),
+                &to_cube[0].image,
+                &o,
+            )
+            .unwrap();
+            ibl_image::write(
+                &d.join(format!("{name}_ll_from_cube.png")),
+                &to_ll[0].image,
+                &o,
+            )
+            .unwrap();
             ibl_image::write(&d.join(format!("{name}_ll_ref.png")), &ll_file.image, &o).unwrap();
-            let diff: Vec<Vec4> = to_ll[0].image.pixels.iter().zip(&ll_file.image.pixels).map(|(a, b)| ((*a - *b).abs() * 4.0).truncate().extend(1.0)).collect();
-            ibl_image::write(&d.join(format!("{name}_ll_diff.png")), &Image::from_pixels(w, ll_file.image.height, diff).unwrap(), &o).unwrap();
+            let diff: Vec<Vec4> = to_ll[0]
+                .image
+                .pixels
+                .iter()
+                .zip(&ll_file.image.pixels)
+                .map(|(a, b)| ((*a - *b).abs() * 4.0).truncate().extend(1.0))
+                .collect();
+            ibl_image::write(
+                &d.join(format!("{name}_ll_diff.png")),
+                &Image::from_pixels(w, ll_file.image.height, diff).unwrap(),
+                &o,
+            )
+            .unwrap();
         }
-        eprintln!("{name}: cube→lat-long RMSE {e1:.4}, lat-long→cube RMSE {e2:.4}, mirrored control {e3:.4}");
+        eprintln!(
+            "{name}: cube→lat-long RMSE {e1:.4}, lat-long→cube RMSE {e2:.4}, mirrored control {e3:.4}"
+        );
         // WavyLines' thin lines are sharper in OpenEXR's lat-long than a 256² cube can hold,
         // so cube → lat-long differs by blur (RMSE ≈ 0.036); orientation errors give ≥ 0.08.
         assert!(e1 < 0.045 && e2 < 0.03, "{name}: {e1} {e2}");
-        assert!(e3 > 2.0 * e1.max(e2).max(0.005), "{name}: control {e3} vs {e1}");
+        assert!(
+            e3 > 2.0 * e1.max(e2).max(0.005),
+            "{name}: control {e3} vs {e1}"
+        );
     }
 }
 
@@ -308,14 +568,29 @@ fn lookups_at_texel_centres_return_texels() {
     let img = latlong_of(64, lobes);
     let env = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default()).unwrap();
     for (i, j) in [(0, 0), (10, 5), (63, 31), (32, 16)] {
-        assert!((env.eval(latlong_dir(i, j, 64, 32)) - rgb(&img, i, j)).abs().max_element() < 1e-4);
+        assert!(
+            (env.eval(latlong_dir(i, j, 64, 32)) - rgb(&img, i, j))
+                .abs()
+                .max_element()
+                < 1e-4
+        );
     }
     // OpenEXR placement: pixel (i, j) sits at u = i/(w−1), v = j/(h−1).
-    let exr = EnvMap::from_image(&img, Some(EnvmapAttr::LatLong), Mapping::LatLong, &Transform::default()).unwrap();
+    let exr = EnvMap::from_image(
+        &img,
+        Some(EnvmapAttr::LatLong),
+        Mapping::LatLong,
+        &Transform::default(),
+    )
+    .unwrap();
     let (u, v) = (10.0 / 63.0, 5.0 / 31.0);
     let phi = (0.5 - u) * std::f32::consts::TAU;
     let theta = v * std::f32::consts::PI;
-    let d = Vec3::new(theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos());
+    let d = Vec3::new(
+        theta.sin() * phi.sin(),
+        theta.cos(),
+        theta.sin() * phi.cos(),
+    );
     assert!((exr.eval(d) - rgb(&img, 10, 5)).abs().max_element() < 1e-4);
     let _ = Vec2::ZERO;
 }

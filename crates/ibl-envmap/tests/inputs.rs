@@ -61,7 +61,12 @@ fn bad_inputs_give_clear_errors() {
     assert!(e.contains("exceeds"), "{e}");
     // A set of faces with one file missing, and mismatched face sizes.
     for name in ["px", "nx", "py", "ny", "pz"] {
-        write(&d.join(format!("sky_{name}.pfm")), &Image::new(4, 4).unwrap(), &o).unwrap();
+        write(
+            &d.join(format!("sky_{name}.pfm")),
+            &Image::new(4, 4).unwrap(),
+            &o,
+        )
+        .unwrap();
     }
     let e = err(&d.join("sky_px.pfm"), None);
     assert!(e.contains("sky_nz.pfm") && e.contains("missing"), "{e}");
@@ -73,12 +78,23 @@ fn bad_inputs_give_clear_errors() {
     // Unknown kinds.
     let e = "spherical".parse::<Mapping>().unwrap_err().to_string();
     assert!(e.contains("spherical") && e.contains("latlong"));
-    assert_eq!("MirrorBall".parse::<Mapping>().unwrap(), Mapping::MirrorBall);
+    assert_eq!(
+        "MirrorBall".parse::<Mapping>().unwrap(),
+        Mapping::MirrorBall
+    );
     // Bad discs.
     let img = Image::new(16, 16).unwrap();
-    let bad = ibl_envmap::BallView { centre: Vec2::new(8.0, 8.0), radius: 0.0, fov_deg: None };
+    let bad = ibl_envmap::BallView {
+        centre: Vec2::new(8.0, 8.0),
+        radius: 0.0,
+        fov_deg: None,
+    };
     assert!(EnvMap::from_disc(&img, Mapping::MirrorBall, bad, &Transform::default()).is_err());
-    let bad = ibl_envmap::BallView { centre: Vec2::new(8.0, 8.0), radius: 8.0, fov_deg: Some(200.0) };
+    let bad = ibl_envmap::BallView {
+        centre: Vec2::new(8.0, 8.0),
+        radius: 8.0,
+        fov_deg: Some(200.0),
+    };
     assert!(EnvMap::from_disc(&img, Mapping::MirrorBall, bad, &Transform::default()).is_err());
 }
 
@@ -103,23 +119,40 @@ fn inference_follows_attribute_name_and_aspect() {
         write(&d.join(name), &img, &o).unwrap();
         let env = EnvMap::load(&d.join(name), None, &Transform::default()).unwrap();
         assert_eq!(env.mapping(), Some(m), "{name}");
-        assert!((env.eval(Vec3::new(0.2, 0.3, 0.9)) - Vec3::ONE).abs().max_element() < 1e-5, "{name}");
+        assert!(
+            (env.eval(Vec3::new(0.2, 0.3, 0.9)) - Vec3::ONE)
+                .abs()
+                .max_element()
+                < 1e-5,
+            "{name}"
+        );
     }
 }
 
 #[test]
 fn detect_finds_the_ball_in_the_real_photos() {
     // Calibration from the photos' source (SOURCES.md): crop (top, bottom, left, right).
-    for (name, top, bottom, left, right) in [("room.jpg", 71.0, 62.0, 62.0, 74.0), ("lamp.jpg", 151.0, 110.0, 145.0, 119.0)] {
-        let Some(p) = shared_asset(&format!("probes/mirrorball-photos/{name}")) else { continue };
+    for (name, top, bottom, left, right) in [
+        ("room.jpg", 71.0, 62.0, 62.0, 74.0),
+        ("lamp.jpg", 151.0, 110.0, 145.0, 119.0),
+    ] {
+        let Some(p) = shared_asset(&format!("probes/mirrorball-photos/{name}")) else {
+            continue;
+        };
         let img = ibl_image::read(&p).unwrap().image;
         let (c, r) = ibl_envmap::detect::detect_ball(&img).unwrap();
         let (w, h) = (img.width as f32, img.height as f32);
         let expect_c = Vec2::new((left + w - right) / 2.0, (top + h - bottom) / 2.0);
         let expect_r = ((w - left - right) + (h - top - bottom)) / 4.0;
         eprintln!("{name}: detected centre {c} radius {r}; calibration {expect_c} {expect_r}");
-        assert!((c - expect_c).length() < 0.01 * expect_r, "{name}: centre {c} vs {expect_c}");
-        assert!((r - expect_r).abs() < 0.01 * expect_r, "{name}: radius {r} vs {expect_r}");
+        assert!(
+            (c - expect_c).length() < 0.01 * expect_r,
+            "{name}: centre {c} vs {expect_c}"
+        );
+        assert!(
+            (r - expect_r).abs() < 0.01 * expect_r,
+            "{name}: radius {r} vs {expect_r}"
+        );
     }
 }
 
@@ -133,7 +166,11 @@ fn detect_finds_a_synthetic_ball() {
         for x in 0..w {
             let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
             let t = ((x / 7 + y / 5) % 3) as f32 * 0.05;
-            let v = if (p - c).length() < r { 0.8 + t + 0.1 * (p.x * 0.2).sin() } else { 0.2 + t };
+            let v = if (p - c).length() < r {
+                0.8 + t + 0.1 * (p.x * 0.2).sin()
+            } else {
+                0.2 + t
+            };
             img.set(x, y, Vec4::new(v, v, v, 1.0));
         }
     }

@@ -14,7 +14,13 @@ use ibl_image::{EnvmapAttr, Image};
 const SUITE: u32 = 16;
 
 fn base() -> EnvMap {
-    EnvMap::from_image(&latlong_of(64, lobes), None, Mapping::LatLong, &Transform::default()).unwrap()
+    EnvMap::from_image(
+        &latlong_of(64, lobes),
+        None,
+        Mapping::LatLong,
+        &Transform::default(),
+    )
+    .unwrap()
 }
 
 /// `base()` resampled into `to` and loaded back as that parameterization.
@@ -24,7 +30,16 @@ fn as_mapping(to: Mapping, openexr: bool) -> EnvMap {
         Mapping::MirrorBall | Mapping::Angular => 48,
         _ => 12,
     };
-    let out = convert(&base(), &ConvertOptions { to, size: Some(size), supersample: 2, openexr }).unwrap();
+    let out = convert(
+        &base(),
+        &ConvertOptions {
+            to,
+            size: Some(size),
+            supersample: 2,
+            openexr,
+        },
+    )
+    .unwrap();
     let o = &out[0];
     EnvMap::from_image(&o.image, o.envmap, to, &Transform::default()).unwrap()
 }
@@ -49,20 +64,38 @@ fn check(name: &str, env: &EnvMap, axis: Vec3) {
                 mismatches += 1;
             }
             let e = env.eval(s.dir);
-            assert!((e - s.radiance).abs().max_element() <= 1e-3 * e.max_element().max(1e-3), "{name}: radiance {e} vs {}", s.radiance);
+            assert!(
+                (e - s.radiance).abs().max_element() <= 1e-3 * e.max_element().max(1e-3),
+                "{name}: radiance {e} vs {}",
+                s.radiance
+            );
             Some(s.dir)
         },
         |d| env.pdf(d) as f64,
     )
     .unwrap_or_else(|e| panic!("{name}: {e}"));
-    assert!(mismatches < 200, "{name}: {mismatches} samples whose pdf disagrees with pdf(dir)");
-    assert!(report.rejected < 1e-3, "{name}: {} rejected", report.rejected);
-    assert!((report.pdf_integral - 1.0).abs() < 0.02, "{name}: χ² bins integrate the pdf to {}", report.pdf_integral);
+    assert!(
+        mismatches < 200,
+        "{name}: {mismatches} samples whose pdf disagrees with pdf(dir)"
+    );
+    assert!(
+        report.rejected < 1e-3,
+        "{name}: {} rejected",
+        report.rejected
+    );
+    assert!(
+        (report.pdf_integral - 1.0).abs() < 0.02,
+        "{name}: χ² bins integrate the pdf to {}",
+        report.pdf_integral
+    );
     // An independent quadrature of the pdf over the sphere.
     let (w, h) = (512, 256);
     let mut total = 0.0f64;
     for j in 0..h {
-        let (t0, t1) = (j as f64 / h as f64 * std::f64::consts::PI, (j + 1) as f64 / h as f64 * std::f64::consts::PI);
+        let (t0, t1) = (
+            j as f64 / h as f64 * std::f64::consts::PI,
+            (j + 1) as f64 / h as f64 * std::f64::consts::PI,
+        );
         let omega = std::f64::consts::TAU / w as f64 * (t0.cos() - t1.cos());
         for i in 0..w {
             total += env.pdf(latlong_dir(i, j, w, h)) as f64 * omega;
@@ -74,30 +107,89 @@ fn check(name: &str, env: &EnvMap, axis: Vec3) {
 #[test]
 fn latlong_samplers_match_their_pdfs() {
     check("lat-long alias", &base(), Vec3::Y);
-    check("lat-long CDF", &base().with_sampler(SamplerKind::Cdf, false), Vec3::Z);
-    check("lat-long compensated", &base().with_compensated_sampling(true), Vec3::Y);
+    check(
+        "lat-long CDF",
+        &base().with_sampler(SamplerKind::Cdf, false),
+        Vec3::Z,
+    );
+    check(
+        "lat-long compensated",
+        &base().with_compensated_sampling(true),
+        Vec3::Y,
+    );
     let img = latlong_of(64, lobes);
-    let exr = EnvMap::from_image(&img, Some(EnvmapAttr::LatLong), Mapping::LatLong, &Transform::default()).unwrap();
+    let exr = EnvMap::from_image(
+        &img,
+        Some(EnvmapAttr::LatLong),
+        Mapping::LatLong,
+        &Transform::default(),
+    )
+    .unwrap();
     check("lat-long, OpenEXR placement", &exr, Vec3::X);
-    let t = Transform { rotate_y_deg: 37.0, scale: 2.0, mirror: true };
-    check("lat-long rotated + mirrored", &EnvMap::from_image(&img, None, Mapping::LatLong, &t).unwrap(), Vec3::Y);
+    let t = Transform {
+        rotate_y_deg: 37.0,
+        scale: 2.0,
+        mirror: true,
+    };
+    check(
+        "lat-long rotated + mirrored",
+        &EnvMap::from_image(&img, None, Mapping::LatLong, &t).unwrap(),
+        Vec3::Y,
+    );
 }
 
 #[test]
 fn cube_samplers_match_their_pdfs() {
-    check("cube (OpenEXR layout + attribute)", &as_mapping(Mapping::Cube, true), Vec3::Y);
-    check("cube (no attribute)", &as_mapping(Mapping::Cube, false), Vec3::new(1.0, 1.0, 1.0).normalize());
-    check("cross", &as_mapping(Mapping::Cross, false).with_sampler(SamplerKind::Cdf, true), Vec3::Z);
-    check("cube compensated", &as_mapping(Mapping::Cube, true).with_compensated_sampling(true), Vec3::X);
+    check(
+        "cube (OpenEXR layout + attribute)",
+        &as_mapping(Mapping::Cube, true),
+        Vec3::Y,
+    );
+    check(
+        "cube (no attribute)",
+        &as_mapping(Mapping::Cube, false),
+        Vec3::new(1.0, 1.0, 1.0).normalize(),
+    );
+    check(
+        "cross",
+        &as_mapping(Mapping::Cross, false).with_sampler(SamplerKind::Cdf, true),
+        Vec3::Z,
+    );
+    check(
+        "cube compensated",
+        &as_mapping(Mapping::Cube, true).with_compensated_sampling(true),
+        Vec3::X,
+    );
 }
 
 #[test]
 fn disc_samplers_match_their_pdfs() {
-    check("mirror ball", &as_mapping(Mapping::MirrorBall, false), Vec3::Z);
-    check("mirror ball, −Z axis", &as_mapping(Mapping::MirrorBall, false), -Vec3::Z);
+    check(
+        "mirror ball",
+        &as_mapping(Mapping::MirrorBall, false),
+        Vec3::Z,
+    );
+    check(
+        "mirror ball, −Z axis",
+        &as_mapping(Mapping::MirrorBall, false),
+        -Vec3::Z,
+    );
     check("angular", &as_mapping(Mapping::Angular, false), Vec3::Y);
-    check("angular compensated", &as_mapping(Mapping::Angular, false).with_compensated_sampling(true), -Vec3::Z);
-    let out = convert(&base(), &ConvertOptions { to: Mapping::MirrorBall, size: Some(40), supersample: 1, openexr: false }).unwrap();
+    check(
+        "angular compensated",
+        &as_mapping(Mapping::Angular, false).with_compensated_sampling(true),
+        -Vec3::Z,
+    );
+    let out = convert(
+        &base(),
+        &ConvertOptions {
+            to: Mapping::MirrorBall,
+            size: Some(40),
+            supersample: 1,
+            openexr: false,
+        },
+    )
+    .unwrap();
     // A perspective ball, off-centre in a larger photo.
     let mut photo = Image::new(56, 50).unwrap();
     for y in 0..40 {
@@ -105,7 +197,11 @@ fn disc_samplers_match_their_pdfs() {
             photo.set(x + 9, y + 4, out[0].image.get(x, y));
         }
     }
-    let view = BallView { centre: Vec2::new(29.0, 24.0), radius: 20.0, fov_deg: Some(25.0) };
+    let view = BallView {
+        centre: Vec2::new(29.0, 24.0),
+        radius: 20.0,
+        fov_deg: Some(25.0),
+    };
     let env = EnvMap::from_disc(&photo, Mapping::MirrorBall, view, &Transform::default()).unwrap();
     check("perspective mirror ball in a photo", &env, Vec3::Z);
 }
@@ -116,7 +212,13 @@ fn constant_maps_sample_the_sphere_uniformly() {
     check("constant", &env, Vec3::Y);
     assert_eq!(env.eval(Vec3::X), Vec3::new(1.0, 2.0, 3.0));
     // A black map falls back to uniform sampling too.
-    let black = EnvMap::from_image(&latlong_of(16, |_| Vec3::ZERO), None, Mapping::LatLong, &Transform::default()).unwrap();
+    let black = EnvMap::from_image(
+        &latlong_of(16, |_| Vec3::ZERO),
+        None,
+        Mapping::LatLong,
+        &Transform::default(),
+    )
+    .unwrap();
     check("black", &black, Vec3::Z);
 }
 
@@ -133,12 +235,22 @@ fn a_single_lit_texel_is_the_only_one_sampled() {
         let d = s.dir;
         let u = 0.5 - d.x.atan2(d.z) / std::f32::consts::TAU;
         let v = d.y.acos() / std::f32::consts::PI;
-        assert_eq!(((u.rem_euclid(1.0) * 16.0) as usize, (v * 8.0) as usize), (5, 3));
+        assert_eq!(
+            ((u.rem_euclid(1.0) * 16.0) as usize, (v * 8.0) as usize),
+            (5, 3)
+        );
         inv_pdf += 1.0 / s.pdf as f64;
     }
-    let (t0, t1) = (3.0 / 8.0 * std::f64::consts::PI, 4.0 / 8.0 * std::f64::consts::PI);
+    let (t0, t1) = (
+        3.0 / 8.0 * std::f64::consts::PI,
+        4.0 / 8.0 * std::f64::consts::PI,
+    );
     let omega = std::f64::consts::TAU / 16.0 * (t0.cos() - t1.cos());
-    assert!((inv_pdf / n as f64 - omega).abs() < 1e-3 * omega, "E[1/pdf] {} vs texel solid angle {omega}", inv_pdf / n as f64);
+    assert!(
+        (inv_pdf / n as f64 - omega).abs() < 1e-3 * omega,
+        "E[1/pdf] {} vs texel solid angle {omega}",
+        inv_pdf / n as f64
+    );
 
     // Cube faces: texel (3, 5) of the +Y face (OpenGL: s → +x, t → +z).
     let mut faces = vec![Image::new(8, 8).unwrap(); 6];
@@ -160,7 +272,10 @@ fn a_single_lit_texel_is_the_only_one_sampled() {
         let rho = (0.5 * d.z.acos()).sin();
         let l = (d.x * d.x + d.y * d.y).sqrt();
         let (x, y) = (rho * d.x / l, rho * d.y / l);
-        assert_eq!(((8.0 + 8.0 * x) as usize, (8.0 - 8.0 * y) as usize), (10, 4));
+        assert_eq!(
+            ((8.0 + 8.0 * x) as usize, (8.0 - 8.0 * y) as usize),
+            (10, 4)
+        );
     }
 }
 
@@ -169,7 +284,11 @@ fn the_chi2_test_sees_a_wrong_pdf() {
     // Negative control: the compensated sampler's draws judged by the plain pdf must fail.
     let plain = base();
     let comp = base().with_compensated_sampling(true);
-    let cfg = Chi2Config { axis: Vec3::Y, samples: 100_000, ..Default::default() };
+    let cfg = Chi2Config {
+        axis: Vec3::Y,
+        samples: 100_000,
+        ..Default::default()
+    };
     let r = chi2_test(
         &cfg,
         |i| Some(comp.sample(SampleStream::from_seed(7, i).next_2d()).dir),

@@ -14,7 +14,10 @@ pub fn shared_asset(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
-        eprintln!("NOTICE: shared asset {} is absent (set IBL_SHARED_ASSETS); skipping that part", p.display());
+        eprintln!(
+            "NOTICE: shared asset {} is absent (set IBL_SHARED_ASSETS); skipping that part",
+            p.display()
+        );
         None
     }
 }
@@ -26,7 +29,11 @@ pub fn latlong_dir(i: usize, j: usize, w: usize, h: usize) -> Vec3 {
     let v = (j as f32 + 0.5) / h as f32;
     let phi = (0.5 - u) * std::f32::consts::TAU;
     let theta = v * std::f32::consts::PI;
-    Vec3::new(theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos())
+    Vec3::new(
+        theta.sin() * phi.sin(),
+        theta.cos(),
+        theta.sin() * phi.cos(),
+    )
 }
 
 /// A w × w/2 lat-long image of `f`.
