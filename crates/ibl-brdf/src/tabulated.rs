@@ -1,0 +1,363 @@
+//! Tabulated (measured) BRDFs: the in/out table `fr[θi][φi][θo][φo][colour]`, and
+//! [`Tabulated`], a table of either layout together with its importance sampler.
+//!
+//! In/out layout: θ ∈ [0, π/2] and φ ∈ [0, 2π), each axis split into equal bins with the table
+//! node at each bin's centre, so a lookup exactly at a centre returns the stored value. Between
+//! centres the lookup is multilinear over the four angles, φ wrapping around and θ holding the
+//! end value beyond the first and last centre. An isotropic table is the same layout with one
+//! φo bin: lookups rotate the pair so that φo = 0, i.e. its φi axis holds φi − φo.
+
+use anyhow::{Result, bail};
+use ibl_core::{Rgb, Vec2, Vec3};
+use std::f32::consts::{FRAC_PI_2, TAU};
+
+use crate::half_diff::HalfDiffTable;
+use crate::interpolation::AxisPos;
+use crate::table_sampling::TableSampler;
+use crate::{BrdfSample, Lookup};
+
+/// Polar angle and azimuth (in [0, 2π)) of a unit direction in the shading frame.
+#[inline]
+pub fn angles(w: Vec3) -> (f32, f32) {
+    let theta = (w.x * w.x + w.y * w.y).sqrt().atan2(w.z);
+    let phi = w.y.atan2(w.x);
+    (theta, if phi < 0.0 { phi + TAU } else { phi })
+}
+
+/// The unit direction at polar angle θ and azimuth φ.
+#[inline]
+pub fn direction(theta: f32, phi: f32) -> Vec3 {
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    Vec3::new(st * cp, st * sp, ct)
+}
+
+/// A BRDF tabulated over (θi, φi, θo, φo), nodes at bin centres.
+#[derive(Clone, Debug)]
+pub struct InOutTable {
+    res: [usize; 4],
+    values: Vec<Rgb>,
+}
+
+impl InOutTable {
+    /// A table of `res = [nθi, nφi, nθo, nφo]` with
+    /// `values[((θi·nφi + φi)·nθo + θo)·nφo + φo]`. `nφo = 1` makes it isotropic.
+    /// Values must be finite and non-negative.
+    pub fn new(res: [usize; 4], values: Vec<Rgb>) -> Result<Self> {
+        if res.contains(&0) {
+            bail!("in/out table resolution {res:?} has an empty axis");
+        }
+        let n = res.iter().product::<usize>();
+        if values.len() != n {
+            bail!(
+                "in/out table {res:?} needs {n} entries, got {}",
+                values.len()
+            );
+        }
+        if let Some(i) = values
+            .iter()
+            .position(|v| !v.is_finite() || v.min_element() < 0.0)
+        {
+            bail!("in/out table entry {i} is {:?}", values[i]);
+        }
+        Ok(InOutTable { res, values })
+    }
+
+    /// Tabulates `f(ωi, ωo)` at the bin centres (φo = 0 for isotropic tables).
+    pub fn from_fn(res: [usize; 4], f: impl Fn(Vec3, Vec3) -> Rgb) -> Result<Self> {
+        let mut values = Vec::with_capacity(res.iter().product());
+        for ti in 0..res[0] {
+            for pi in 0..res[1] {
+                let wi = direction(Self::theta_node(ti, res[0]), Self::phi_node(pi, res[1]));
+                for to in 0..res[2] {
+                    for po in 0..res[3] {
+                        let wo =
+                            direction(Self::theta_node(to, res[2]), Self::phi_o_node(po, res[3]));
+                        values.push(f(wi, wo));
+                    }
+                }
+            }
+        }
+        Self::new(res, values)
+    }
+
+    /// θ of node `k` of `n` (bin centre).
+    #[inline]
+    pub fn theta_node(k: usize, n: usize) -> f32 {
+        (k as f32 + 0.5) / n as f32 * FRAC_PI_2
+    }
+
+    /// φ of node `k` of `n` (bin centre).
+    #[inline]
+    pub fn phi_node(k: usize, n: usize) -> f32 {
+        (k as f32 + 0.5) / n as f32 * TAU
+    }
+
+    /// φo of node `k` of `n`: the bin centre, or 0 for an isotropic table (one φo bin).
+    #[inline]
+    pub fn phi_o_node(k: usize, n: usize) -> f32 {
+        if n == 1 { 0.0 } else { Self::phi_node(k, n) }
+    }
+
+    /// Resolution `[nθi, nφi, nθo, nφo]`.
+    pub fn res(&self) -> [usize; 4] {
+        self.res
+    }
+
+    /// Whether the table has a single φo bin (isotropic).
+    pub fn is_isotropic(&self) -> bool {
+        self.res[3] == 1
+    }
+
+    /// The stored values in table order.
+    pub fn values(&self) -> &[Rgb] {
+        &self.values
+    }
+
+    /// The value at node (θi, φi, θo, φo).
+    #[inline]
+    pub fn at(&self, ti: usize, pi: usize, to: usize, po: usize) -> Rgb {
+        let [_, npi, nto, npo] = self.res;
+        self.values[((ti * npi + pi) * nto + to) * npo + po]
+    }
+
+    /// fr(ωi, ωo) by table lookup (no hemisphere test).
+    #[inline]
+    pub fn eval(&self, wi: Vec3, wo: Vec3, lookup: Lookup) -> Rgb {
+        let [nti, npi, nto, npo] = self.res;
+        let (ti, mut pi) = angles(wi);
+        let (to, mut po) = angles(wo);
+        if npo == 1 {
+            pi -= po;
+            po = 0.0;
+        }
+        let xti = ti / FRAC_PI_2 * nti as f32;
+        let xpi = pi / TAU * npi as f32;
+        let xto = to / FRAC_PI_2 * nto as f32;
+        let xpo = po / TAU * npo as f32;
+        match lookup {
+            Lookup::Nearest => self.at(
+                AxisPos::nearest_clamped(xti, nti),
+                AxisPos::nearest_wrapped(xpi, npi),
+                AxisPos::nearest_clamped(xto, nto),
+                AxisPos::nearest_wrapped(xpo, npo),
+            ),
+            Lookup::Interpolated => {
+                let a = AxisPos::clamped(xti, nti);
+                let b = AxisPos::wrapped(xpi, npi);
+                let c = AxisPos::clamped(xto, nto);
+                let d = AxisPos::wrapped(xpo, npo);
+                let mut acc = Rgb::ZERO;
+                for (i, wa) in [(a.i0, 1.0 - a.t), (a.i1, a.t)] {
+                    for (j, wb) in [(b.i0, 1.0 - b.t), (b.i1, b.t)] {
+                        let wab = wa * wb;
+                        if wab == 0.0 {
+                            continue;
+                        }
+                        for (k, wc) in [(c.i0, 1.0 - c.t), (c.i1, c.t)] {
+                            let w = wab * wc;
+                            if w == 0.0 {
+                                continue;
+                            }
+                            if npo == 1 {
+                                acc += self.at(i, j, k, 0) * w;
+                            } else {
+                                acc += self.at(i, j, k, d.i0) * (w * (1.0 - d.t))
+                                    + self.at(i, j, k, d.i1) * (w * d.t);
+                            }
+                        }
+                    }
+                }
+                acc
+            }
+        }
+    }
+}
+
+/// The storage layout of a tabulated BRDF.
+#[derive(Clone, Debug)]
+pub enum Table {
+    /// `fr[θi][φi][θo][φo]`.
+    InOut(InOutTable),
+    /// `fr[θh][θd][φd]` (Rusinkiewicz; MERL).
+    HalfDiff(HalfDiffTable),
+}
+
+impl Table {
+    /// fr by lookup, without the hemisphere test.
+    #[inline]
+    pub fn eval(&self, wi: Vec3, wo: Vec3, lookup: Lookup) -> Rgb {
+        match self {
+            Table::InOut(t) => t.eval(wi, wo, lookup),
+            Table::HalfDiff(t) => t.eval(wi, wo, lookup),
+        }
+    }
+
+    /// Number of stored RGB entries.
+    pub fn len(&self) -> usize {
+        match self {
+            Table::InOut(t) => t.values().len(),
+            Table::HalfDiff(t) => t.values().len(),
+        }
+    }
+
+    /// Always false: tables have at least one entry.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The stored values in table order.
+    pub fn values(&self) -> &[Rgb] {
+        match self {
+            Table::InOut(t) => t.values(),
+            Table::HalfDiff(t) => t.values(),
+        }
+    }
+}
+
+/// A measured BRDF: a table of either layout plus its importance sampler (built when the table
+/// is made, in milliseconds), answering `eval`, `sample` and `pdf` like the analytic models.
+#[derive(Clone, Debug)]
+pub struct Tabulated {
+    table: Table,
+    sampler: TableSampler,
+    lookup: Lookup,
+    no_data: u64,
+}
+
+impl Tabulated {
+    /// Wraps a table and builds its sampler. Lookups interpolate.
+    pub fn new(table: Table) -> Self {
+        let sampler = TableSampler::build(&table);
+        Tabulated {
+            table,
+            sampler,
+            lookup: Lookup::Interpolated,
+            no_data: 0,
+        }
+    }
+
+    /// The same BRDF with another lookup mode (nearest bin reproduces the MERL reference
+    /// reader exactly; interpolation is smoother).
+    pub fn with_lookup(mut self, lookup: Lookup) -> Self {
+        self.lookup = lookup;
+        self
+    }
+
+    /// Records how many source entries had no data (they were filled from their neighbours).
+    pub fn with_no_data(mut self, entries: u64) -> Self {
+        self.no_data = entries;
+        self
+    }
+
+    /// The table.
+    pub fn table(&self) -> &Table {
+        &self.table
+    }
+
+    /// The lookup mode.
+    pub fn lookup(&self) -> Lookup {
+        self.lookup
+    }
+
+    /// How many entries of the source had no data.
+    pub fn no_data_entries(&self) -> u64 {
+        self.no_data
+    }
+
+    /// Bytes held by the sampling tables.
+    pub fn sampler_bytes(&self) -> usize {
+        self.sampler.bytes()
+    }
+
+    /// fr(ωi, ωo); 0 if either direction is below the surface.
+    #[inline]
+    pub fn eval(&self, wi: Vec3, wo: Vec3) -> Rgb {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return Rgb::ZERO;
+        }
+        self.table.eval(wi, wo, self.lookup).max(Rgb::ZERO)
+    }
+
+    /// Solid-angle density of [`Tabulated::sample`].
+    #[inline]
+    pub fn pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return 0.0;
+        }
+        self.sampler.pdf(wi, wo)
+    }
+
+    /// Draws ωi from the table sampler mixed with cosine sampling (see `table_sampling`).
+    #[inline]
+    pub fn sample(&self, wo: Vec3, u: Vec2) -> Option<BrdfSample> {
+        if wo.z <= 0.0 {
+            return None;
+        }
+        let wi = self.sampler.sample(wo, u)?;
+        if wi.z <= 0.0 || !wi.is_finite() {
+            return None;
+        }
+        let pdf = self.sampler.pdf(wi, wo);
+        if pdf <= 0.0 || !pdf.is_finite() {
+            return None;
+        }
+        let f = self.eval(wi, wo);
+        Some(BrdfSample {
+            wi,
+            weight: f * (wi.z / pdf),
+            pdf,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn in_out_lookups_at_nodes_and_wrap() {
+        let res = [3, 4, 2, 5];
+        let values: Vec<Rgb> = (0..120).map(|i| Rgb::splat(i as f32)).collect();
+        let t = InOutTable::new(res, values).unwrap();
+        for ti in 0..3 {
+            for pi in 0..4 {
+                for to in 0..2 {
+                    for po in 0..5 {
+                        let wi =
+                            direction(InOutTable::theta_node(ti, 3), InOutTable::phi_node(pi, 4));
+                        let wo =
+                            direction(InOutTable::theta_node(to, 2), InOutTable::phi_node(po, 5));
+                        for l in [Lookup::Nearest, Lookup::Interpolated] {
+                            let got = t.eval(wi, wo, l).x;
+                            assert!((got - t.at(ti, pi, to, po).x).abs() < 1e-3, "{got}");
+                        }
+                    }
+                }
+            }
+        }
+        // φi = 0 lies halfway between the last and the first φi node.
+        let wi = direction(InOutTable::theta_node(1, 3), 0.0);
+        let wo = direction(InOutTable::theta_node(0, 2), InOutTable::phi_node(2, 5));
+        let got = t.eval(wi, wo, Lookup::Interpolated).x;
+        let want = 0.5 * (t.at(1, 3, 0, 2).x + t.at(1, 0, 0, 2).x);
+        assert!((got - want).abs() < 1e-3, "{got} vs {want}");
+    }
+
+    #[test]
+    fn isotropic_tables_rotate_to_phi_o_zero() {
+        let f = |wi: Vec3, wo: Vec3| {
+            let (_, pi) = angles(wi);
+            let (_, po) = angles(wo);
+            Rgb::splat(1.0 + (pi - po).cos())
+        };
+        let t = InOutTable::from_fn([4, 16, 4, 1], f).unwrap();
+        let wi = direction(
+            InOutTable::theta_node(1, 4),
+            1.0 + InOutTable::phi_node(3, 16),
+        );
+        let wo = direction(InOutTable::theta_node(2, 4), 1.0);
+        let got = t.eval(wi, wo, Lookup::Interpolated).x;
+        assert!((got - t.at(1, 3, 2, 0).x).abs() < 1e-4);
+    }
+}
