@@ -39,6 +39,23 @@ impl AxisPos {
         }
     }
 
+    /// A polar axis (θ ∈ [0, π/2], `n` bins): like [`AxisPos::clamped`] at the horizon end,
+    /// but below the first centre it interpolates across the pole towards the first node on
+    /// the opposite azimuth (θ = −θ₀ is the node (θ₀, φ + π)): returns `(node, weight,
+    /// across_pole)` pairs. Holding the end value there instead would freeze a lobe for ωo
+    /// within half a bin of the normal.
+    #[inline]
+    pub fn polar(x: f32, n: usize) -> [(usize, f32, bool); 2] {
+        let c = x - 0.5;
+        if c < 0.0 {
+            let c = c.max(-0.5);
+            [(0, -c, true), (0, 1.0 + c, false)]
+        } else {
+            let p = Self::clamped(x, n);
+            [(p.i0, 1.0 - p.t, false), (p.i1, p.t, false)]
+        }
+    }
+
     /// The bin containing `x` (nearest node), clamped to the axis.
     #[inline]
     pub fn nearest_clamped(x: f32, n: usize) -> usize {

@@ -69,11 +69,17 @@ fn pick(nodes: &[(usize, f32)], u: f32) -> (usize, f32) {
     (nodes[0].0, u)
 }
 
-/// Cosines of the polar bin edges of `n` equal θ bins over [0, π/2].
-fn theta_edge_cosines(n: usize) -> Vec<f32> {
-    (0..=n)
-        .map(|k| (k as f32 / n as f32 * FRAC_PI_2).cos())
-        .collect()
+/// 1 − cos θ at polar bin edges, as 2 sin²(θ/2) so that the tiny bins next to the pole
+/// (MERL's first θh bin is 2·10⁻⁴ rad wide) keep their size in f32.
+fn one_minus_cos(theta: f64) -> f32 {
+    (2.0 * (0.5 * theta).sin().powi(2)) as f32
+}
+
+/// Draws cos θ and sin θ uniformly in solid angle between two edges given as 1 − cos θ.
+#[inline]
+fn polar_in_cell(x0: f32, x1: f32, r: f32) -> (f32, f32) {
+    let x = x0 + r * (x1 - x0);
+    (1.0 - x, (x * (2.0 - x)).max(0.0).sqrt())
 }
 
 impl TableSampler {
@@ -130,8 +136,8 @@ pub(crate) struct InOutSampler {
     npo: usize,
     /// Indexed `θo · nφo + φo`.
     dists: Vec<Distribution2D>,
-    /// cos θ at the nθi + 1 edges.
-    cos_edges: Vec<f32>,
+    /// 1 − cos θ at the nθi + 1 edges.
+    edges: Vec<f32>,
     /// Solid angle of a cell in θi row k.
     omega: Vec<f32>,
 }
@@ -139,14 +145,14 @@ pub(crate) struct InOutSampler {
 impl InOutSampler {
     fn build(t: &InOutTable) -> Self {
         let [nti, npi, nto, npo] = t.res();
-        let cos_edges = theta_edge_cosines(nti);
-        let dphi = TAU / npi as f32;
-        let omega: Vec<f32> = (0..nti)
-            .map(|k| (cos_edges[k] - cos_edges[k + 1]) * dphi)
+        let edges: Vec<f32> = (0..=nti)
+            .map(|k| one_minus_cos(k as f64 / nti as f64 * std::f64::consts::FRAC_PI_2))
             .collect();
-        // ∫cell cos θ dω = Δφ (sin²θ₁ − sin²θ₀)/2 = Δφ (cos²θ₀ − cos²θ₁)/2.
+        let dphi = TAU / npi as f32;
+        let omega: Vec<f32> = (0..nti).map(|k| (edges[k + 1] - edges[k]) * dphi).collect();
+        // ∫cell cos θ dω = Δφ (cos²θ₀ − cos²θ₁)/2.
         let cos_int: Vec<f32> = (0..nti)
-            .map(|k| 0.5 * dphi * (cos_edges[k].powi(2) - cos_edges[k + 1].powi(2)))
+            .map(|k| 0.5 * dphi * ((1.0 - edges[k]).powi(2) - (1.0 - edges[k + 1]).powi(2)))
             .collect();
         let mut dists = Vec::with_capacity(nto * npo);
         let mut func = vec![0.0f32; nti * npi];
@@ -167,7 +173,7 @@ impl InOutSampler {
             nto,
             npo,
             dists,
-            cos_edges,
+            edges,
             omega,
         }
     }
@@ -198,9 +204,7 @@ impl InOutSampler {
         let (nodes, po) = self.out_nodes(wo);
         let (node, ux) = pick(&nodes, u.x);
         let (col, row, _, r) = self.dists[node].sample_cell(Vec2::new(ux, u.y));
-        let (c0, c1) = (self.cos_edges[row], self.cos_edges[row + 1]);
-        let cos = c0 - r.y * (c0 - c1);
-        let sin = (1.0 - cos * cos).max(0.0).sqrt();
+        let (cos, sin) = polar_in_cell(self.edges[row], self.edges[row + 1], r.y);
         let mut phi = (col as f32 + r.x) / self.npi as f32 * TAU;
         if self.npo == 1 {
             phi += po;
@@ -235,7 +239,8 @@ pub(crate) struct HalfDiffSampler {
     nph: usize,
     /// One per θo node.
     dists: Vec<Distribution2D>,
-    cos_edges: Vec<f32>,
+    /// 1 − cos θh at the warped bin edges.
+    edges: Vec<f32>,
     omega: Vec<f32>,
 }
 
@@ -243,11 +248,11 @@ impl HalfDiffSampler {
     fn build(t: &HalfDiffTable) -> Self {
         let nth = t.res()[0];
         let nph = HALF_DIFF_PHI_H_BINS;
-        let cos_edges: Vec<f32> = (0..=nth).map(|k| theta_h_edge(k, nth).cos()).collect();
-        let dphi = TAU / nph as f32;
-        let omega: Vec<f32> = (0..nth)
-            .map(|k| (cos_edges[k] - cos_edges[k + 1]) * dphi)
+        let edges: Vec<f32> = (0..=nth)
+            .map(|k| one_minus_cos(theta_h_edge(k, nth) as f64))
             .collect();
+        let dphi = TAU / nph as f32;
+        let omega: Vec<f32> = (0..nth).map(|k| (edges[k + 1] - edges[k]) * dphi).collect();
         let mut func = vec![0.0f32; nth * nph];
         let mut dists = Vec::with_capacity(HALF_DIFF_THETA_O_NODES);
         let phis: Vec<(f32, f32)> = (0..nph)
@@ -275,7 +280,7 @@ impl HalfDiffSampler {
             nth,
             nph,
             dists,
-            cos_edges,
+            edges,
             omega,
         }
     }
@@ -292,9 +297,7 @@ impl HalfDiffSampler {
     fn sample(&self, wo: Vec3, u: Vec2) -> Option<Vec3> {
         let (node, ux) = pick(&Self::out_nodes(wo), u.x);
         let (col, row, _, r) = self.dists[node].sample_cell(Vec2::new(ux, u.y));
-        let (c0, c1) = (self.cos_edges[row], self.cos_edges[row + 1]);
-        let cos = c0 - r.y * (c0 - c1);
-        let sin = (1.0 - cos * cos).max(0.0).sqrt();
+        let (cos, sin) = polar_in_cell(self.edges[row], self.edges[row + 1], r.y);
         let phi = (col as f32 + r.x) / self.nph as f32 * TAU + wo.y.atan2(wo.x);
         let (sp, cp) = phi.sin_cos();
         let h = Vec3::new(sin * cp, sin * sp, cos);

@@ -143,27 +143,31 @@ impl InOutTable {
                 AxisPos::nearest_wrapped(xpo, npo),
             ),
             Lookup::Interpolated => {
-                let a = AxisPos::clamped(xti, nti);
-                let b = AxisPos::wrapped(xpi, npi);
-                let c = AxisPos::clamped(xto, nto);
-                let d = AxisPos::wrapped(xpo, npo);
+                let a = AxisPos::polar(xti, nti);
+                let c = AxisPos::polar(xto, nto);
+                let half = |flip: bool| if flip { 0.5 } else { 0.0 };
                 let mut acc = Rgb::ZERO;
-                for (i, wa) in [(a.i0, 1.0 - a.t), (a.i1, a.t)] {
-                    for (j, wb) in [(b.i0, 1.0 - b.t), (b.i1, b.t)] {
-                        let wab = wa * wb;
-                        if wab == 0.0 {
+                for (i, wa, fi) in a {
+                    for (k, wc, fk) in c {
+                        let w = wa * wc;
+                        if w == 0.0 {
                             continue;
                         }
-                        for (k, wc) in [(c.i0, 1.0 - c.t), (c.i1, c.t)] {
-                            let w = wab * wc;
-                            if w == 0.0 {
-                                continue;
-                            }
+                        // Across the pole the azimuth turns by π (half a turn, in bins).
+                        let (bx, dx) = if npo == 1 {
+                            (xpi + (half(fi) - half(fk)) * npi as f32, 0.0)
+                        } else {
+                            (xpi + half(fi) * npi as f32, xpo + half(fk) * npo as f32)
+                        };
+                        let b = AxisPos::wrapped(bx, npi);
+                        for (j, wb) in [(b.i0, 1.0 - b.t), (b.i1, b.t)] {
+                            let wab = w * wb;
                             if npo == 1 {
-                                acc += self.at(i, j, k, 0) * w;
+                                acc += self.at(i, j, k, 0) * wab;
                             } else {
-                                acc += self.at(i, j, k, d.i0) * (w * (1.0 - d.t))
-                                    + self.at(i, j, k, d.i1) * (w * d.t);
+                                let d = AxisPos::wrapped(dx, npo);
+                                acc += self.at(i, j, k, d.i0) * (wab * (1.0 - d.t))
+                                    + self.at(i, j, k, d.i1) * (wab * d.t);
                             }
                         }
                     }
