@@ -148,6 +148,9 @@ fn direction_deg(theta: f64, phi: f64) -> Vec3 {
     )
 }
 
+/// The BRDF being packed, as a function of (ωi, ωo).
+type SourceFn = Box<dyn Fn(Vec3, Vec3) -> Rgb>;
+
 fn run_pack(a: PackArgs) -> Result<()> {
     let (input, out) = match (a.from, a.paths.as_slice()) {
         (From::Merl, [i, o]) => (Some(i.clone()), o.clone()),
@@ -173,51 +176,47 @@ fn run_pack(a: PackArgs) -> Result<()> {
         Prec::F32 => Precision::F32,
     };
     // The source as a function of (ωi, ωo), extended below the horizon where it can be.
-    let (source, no_data, merl_table, f): (
-        Source,
-        u64,
-        Option<HalfDiffTable>,
-        Box<dyn Fn(Vec3, Vec3) -> Rgb>,
-    ) = match a.from {
-        From::Merl => {
-            let path = input.as_ref().unwrap();
-            let m = merl::read(path)?;
-            let t = m.table.clone();
-            (
-                Source::Merl,
-                m.no_data_entries,
-                Some(m.table),
-                Box::new(move |wi, wo| t.eval(wi, wo, ibl_brdf::Lookup::Interpolated)),
-            )
-        }
-        From::Phong => {
-            let (Some(kd), Some(ks), Some(n)) = (a.kd, a.ks, a.exponent) else {
-                bail!("--from phong needs --kd R,G,B --ks R,G,B --exponent N");
-            };
-            if !n.is_finite() || n < 0.0 {
-                bail!("--exponent {n} must be a non-negative number");
+    let (source, no_data, merl_table, f): (Source, u64, Option<HalfDiffTable>, SourceFn) =
+        match a.from {
+            From::Merl => {
+                let path = input.as_ref().unwrap();
+                let m = merl::read(path)?;
+                let t = m.table.clone();
+                (
+                    Source::Merl,
+                    m.no_data_entries,
+                    Some(m.table),
+                    Box::new(move |wi, wo| t.eval(wi, wo, ibl_brdf::Lookup::Interpolated)),
+                )
             }
-            let p = Phong::new(kd, ks, n);
-            (
-                Source::Phong,
-                0,
-                None,
-                Box::new(move |wi, wo| p.eval_formula(wi, wo)),
-            )
-        }
-        From::Diffuse => {
-            let Some(kd) = a.kd else {
-                bail!("--from diffuse needs --kd R,G,B");
-            };
-            let d = Diffuse::new(kd);
-            (
-                Source::Diffuse,
-                0,
-                None,
-                Box::new(move |_, _| d.albedo * ibl_core::INV_PI),
-            )
-        }
-    };
+            From::Phong => {
+                let (Some(kd), Some(ks), Some(n)) = (a.kd, a.ks, a.exponent) else {
+                    bail!("--from phong needs --kd R,G,B --ks R,G,B --exponent N");
+                };
+                if !n.is_finite() || n < 0.0 {
+                    bail!("--exponent {n} must be a non-negative number");
+                }
+                let p = Phong::new(kd, ks, n);
+                (
+                    Source::Phong,
+                    0,
+                    None,
+                    Box::new(move |wi, wo| p.eval_formula(wi, wo)),
+                )
+            }
+            From::Diffuse => {
+                let Some(kd) = a.kd else {
+                    bail!("--from diffuse needs --kd R,G,B");
+                };
+                let d = Diffuse::new(kd);
+                (
+                    Source::Diffuse,
+                    0,
+                    None,
+                    Box::new(move |_, _| d.albedo * ibl_core::INV_PI),
+                )
+            }
+        };
     let table = match layout {
         Layout::InOut => {
             let r = parse_res(a.res.as_deref().unwrap_or("32,64,32,1"), 4)?;

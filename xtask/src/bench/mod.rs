@@ -1,5 +1,7 @@
 //! `cargo xtask bench`: one module per area; each prints its own table.
 
+pub mod brdf;
+
 use clap::Args;
 
 /// Options shared by every benchmark group.
@@ -29,7 +31,11 @@ pub fn median(mut xs: Vec<f64>) -> f64 {
     if n == 0 {
         return f64::NAN;
     }
-    if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
 }
 
 /// Runs `f` `reps` times and returns the median wall-clock seconds.
@@ -47,6 +53,8 @@ pub fn time_median(reps: usize, mut f: impl FnMut()) -> f64 {
 
 /// Runs every benchmark group that was asked for.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
-    let _ = args;
+    if args.wants("brdf") {
+        brdf::run(args)?;
+    }
     Ok(())
 }
