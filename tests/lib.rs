@@ -5,10 +5,7 @@ use std::path::PathBuf;
 
 /// The repository root.
 pub fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("tests/ has a parent")
-        .to_path_buf()
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
 }
 
 /// `../shared/assets/<rel>` beside the checkout, or `None` (with a visible notice on stderr)
@@ -18,10 +15,7 @@ pub fn shared_asset(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
-        eprintln!(
-            "NOTICE: shared asset {} is absent; skipping the part of this test that needs it",
-            p.display()
-        );
+        eprintln!("NOTICE: shared asset {} is absent; skipping the part of this test that needs it", p.display());
         None
     }
 }
