@@ -269,13 +269,22 @@ pub fn read_pack(path: &Path) -> Result<(PackInfo, Tabulated)> {
                 Rgb::new(g(0), g(4), g(8))
             })
             .collect(),
-        Precision::F16 => payload
-            .chunks_exact(6)
-            .map(|c| {
-                let g = |k: usize| half::f16::from_le_bytes([c[k], c[k + 1]]).to_f32();
-                Rgb::new(g(0), g(2), g(4))
-            })
-            .collect(),
+        Precision::F16 => {
+            // Bulk conversion (SIMD where the CPU has it): most of a pack's decode time.
+            use half::slice::{HalfBitsSliceExt, HalfFloatSliceExt};
+            let bits: Vec<u16> = payload
+                .chunks_exact(2)
+                .map(|c| u16::from_le_bytes([c[0], c[1]]))
+                .collect();
+            let mut floats = vec![0f32; bits.len()];
+            bits.as_slice()
+                .reinterpret_cast::<half::f16>()
+                .convert_to_f32_slice(&mut floats);
+            floats
+                .chunks_exact(3)
+                .map(|c| Rgb::new(c[0], c[1], c[2]))
+                .collect()
+        }
     };
     let r = info.res.map(|x| x as usize);
     let table = match info.layout {

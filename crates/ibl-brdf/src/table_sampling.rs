@@ -1,7 +1,7 @@
 //! Importance sampling of tabulated BRDFs.
 //!
 //! Both layouts sample a mixture `pdf = c·cos θi/π + (1 − c)·p_table` with the cosine
-//! fraction `c =` [`COSINE_FRACTION`]. The cosine part makes the pdf positive wherever fr can
+//! fraction `c` ([`COSINE_FRACTION`] by default, `Tabulated::with_cosine_fraction`). The cosine part makes the pdf positive wherever fr can
 //! be (a piecewise-constant table density is zero in cells whose node values are zero even
 //! though interpolation reaches into them) and bounds the weight fr·cos/pdf by π·fr/c.
 //!
@@ -32,13 +32,16 @@ use ibl_core::{INV_PI, ONE_MINUS_EPSILON, Rgb, Vec2, Vec3, luminance, warp};
 use std::f32::consts::{FRAC_PI_2, TAU};
 
 use crate::Lookup;
-use crate::half_diff::{HalfDiffTable, theta_h_bins, theta_h_centre, theta_h_edge};
+use crate::half_diff::{HalfDiff, HalfDiffTable, theta_h_bins, theta_h_centre, theta_h_edge};
 use crate::interpolation::AxisPos;
 use crate::tabulated::{InOutTable, Table, angles, direction};
 
-/// Fraction of samples drawn from the cosine hemisphere (defensive mixture). Chosen by the
-/// variance benchmark (`cargo xtask bench brdf`): 0.1 costs little against pure table sampling
-/// on sharp lobes and keeps weights bounded.
+/// Fraction of samples drawn from the cosine hemisphere (defensive mixture), chosen by the
+/// variance benchmark (`cargo xtask bench brdf`, "cosine fraction" table): under a smooth sky a
+/// smaller fraction is better (c = 0.02 gives 0.70× the variance of 0.1 on a sharp lobe), under
+/// a sky with a small sun off the lobe a larger one is (c = 0.4: 0.51×). c = 0.1 stays within
+/// 2× of the best fraction in every case measured, the smallest worst case of those tried;
+/// with MIS the environment sampler takes care of the sun anyway.
 pub const COSINE_FRACTION: f32 = 0.1;
 /// Outgoing θ nodes of the half/difference sampler.
 pub const HALF_DIFF_THETA_O_NODES: usize = 32;
@@ -99,31 +102,30 @@ impl TableSampler {
         cells * 8
     }
 
-    /// Draws ωi for ωo (above the surface); may return a direction below it.
+    /// Draws ωi for ωo (above the surface), cosine-sampling a fraction `c` of the draws; may
+    /// return a direction below the surface.
     #[inline]
-    pub fn sample(&self, wo: Vec3, u: Vec2) -> Option<Vec3> {
-        if u.x < COSINE_FRACTION {
-            let ux = (u.x / COSINE_FRACTION).min(ONE_MINUS_EPSILON);
+    pub fn sample(&self, wo: Vec3, u: Vec2, c: f32) -> Option<Vec3> {
+        if u.x < c {
+            let ux = (u.x / c).min(ONE_MINUS_EPSILON);
             return Some(warp::square_to_cosine_hemisphere(Vec2::new(ux, u.y)));
         }
-        let u = Vec2::new(
-            ((u.x - COSINE_FRACTION) / (1.0 - COSINE_FRACTION)).min(ONE_MINUS_EPSILON),
-            u.y,
-        );
+        let u = Vec2::new(((u.x - c) / (1.0 - c)).min(ONE_MINUS_EPSILON), u.y);
         match self {
             TableSampler::InOut(s) => s.sample(wo, u),
             TableSampler::HalfDiff(s) => s.sample(wo, u),
         }
     }
 
-    /// The mixture density (callers have checked that both directions are above the surface).
+    /// The mixture density with cosine fraction `c` (callers have checked that both
+    /// directions are above the surface).
     #[inline]
-    pub fn pdf(&self, wi: Vec3, wo: Vec3) -> f32 {
+    pub fn pdf(&self, wi: Vec3, wo: Vec3, c: f32) -> f32 {
         let table = match self {
             TableSampler::InOut(s) => s.pdf(wi, wo),
             TableSampler::HalfDiff(s) => s.pdf(wi, wo),
         };
-        COSINE_FRACTION * wi.z.max(0.0) * INV_PI + (1.0 - COSINE_FRACTION) * table
+        c * wi.z.max(0.0) * INV_PI + (1.0 - c) * table
     }
 }
 
@@ -253,29 +255,60 @@ impl HalfDiffSampler {
             .collect();
         let dphi = TAU / nph as f32;
         let omega: Vec<f32> = (0..nth).map(|k| (edges[k + 1] - edges[k]) * dphi).collect();
-        let mut func = vec![0.0f32; nth * nph];
-        let mut dists = Vec::with_capacity(HALF_DIFF_THETA_O_NODES);
         let phis: Vec<(f32, f32)> = (0..nph)
             .map(|c| ((c as f32 + 0.5) * dphi).sin_cos())
             .collect();
-        for j in 0..HALF_DIFF_THETA_O_NODES {
+        // One distribution per θo node; the nodes are independent, so they are built on all
+        // cores (this is most of a pack's load time).
+        let node = |j: usize| {
+            let mut func = vec![0.0f32; nth * nph];
             let wo = direction(InOutTable::theta_node(j, HALF_DIFF_THETA_O_NODES), 0.0);
             for row in 0..nth {
-                let (sh, ch) = theta_h_centre(row, nth).sin_cos();
+                let theta_h = theta_h_centre(row, nth);
+                let (sh, ch) = theta_h.sin_cos();
                 for (col, &(sp, cp)) in phis.iter().enumerate() {
                     let h = Vec3::new(sh * cp, sh * sp, ch);
                     let c = wo.dot(h);
-                    let wi = h * (2.0 * c) - wo;
-                    func[row * nph + col] = if c > 0.0 && wi.z > 0.0 {
-                        let f: Rgb = t.eval(wi, wo, Lookup::Interpolated);
-                        luminance(f).max(0.0) * wi.z * 4.0 * c * omega[row]
-                    } else {
-                        0.0
+                    let wi_z = 2.0 * c * h.z - wo.z;
+                    if c <= 0.0 || wi_z <= 0.0 {
+                        continue;
+                    }
+                    // ωi = 2(ωo·h)h − ωo, so in h's frame d = (−ωo·x', −ωo·y', ωo·h): the
+                    // half/difference angles follow without converting ωi.
+                    let xp = Vec3::new(ch * cp, ch * sp, -sh);
+                    let yp = Vec3::new(-sp, cp, 0.0);
+                    let (dx, dy) = (-wo.dot(xp), -wo.dot(yp));
+                    let coords = HalfDiff {
+                        theta_h,
+                        phi_h: 0.0,
+                        theta_d: (dx * dx + dy * dy).sqrt().atan2(c),
+                        phi_d: dy.atan2(dx),
                     };
+                    let f: Rgb = t.eval_coords(coords, Lookup::Interpolated);
+                    func[row * nph + col] = luminance(f).max(0.0) * wi_z * 4.0 * c * omega[row];
                 }
             }
-            dists.push(Distribution2D::new(&func, nph, nth));
-        }
+            Distribution2D::new(&func, nph, nth)
+        };
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(HALF_DIFF_THETA_O_NODES);
+        let mut slots: Vec<Option<Distribution2D>> = vec![None; HALF_DIFF_THETA_O_NODES];
+        std::thread::scope(|scope| {
+            for (k, chunk) in slots
+                .chunks_mut(HALF_DIFF_THETA_O_NODES.div_ceil(threads))
+                .enumerate()
+            {
+                let node = &node;
+                let first = k * HALF_DIFF_THETA_O_NODES.div_ceil(threads);
+                scope.spawn(move || {
+                    for (i, slot) in chunk.iter_mut().enumerate() {
+                        *slot = Some(node(first + i));
+                    }
+                });
+            }
+        });
+        let dists: Vec<Distribution2D> = slots.into_iter().map(|d| d.expect("built")).collect();
         HalfDiffSampler {
             nth,
             nph,

@@ -227,6 +227,7 @@ pub struct Tabulated {
     sampler: TableSampler,
     lookup: Lookup,
     no_data: u64,
+    cosine_fraction: f32,
 }
 
 impl Tabulated {
@@ -238,7 +239,25 @@ impl Tabulated {
             sampler,
             lookup: Lookup::Interpolated,
             no_data: 0,
+            cosine_fraction: crate::table_sampling::COSINE_FRACTION,
         }
+    }
+
+    /// The same BRDF with another fraction of cosine-hemisphere draws in its sampler
+    /// (clamped to [0.001, 1]: it must stay positive so that the pdf is never zero where fr
+    /// is not).
+    pub fn with_cosine_fraction(mut self, c: f32) -> Self {
+        self.cosine_fraction = if c.is_finite() {
+            c.clamp(1e-3, 1.0)
+        } else {
+            crate::table_sampling::COSINE_FRACTION
+        };
+        self
+    }
+
+    /// The fraction of cosine-hemisphere draws in the sampler.
+    pub fn cosine_fraction(&self) -> f32 {
+        self.cosine_fraction
     }
 
     /// The same BRDF with another lookup mode (nearest bin reproduces the MERL reference
@@ -289,7 +308,7 @@ impl Tabulated {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return 0.0;
         }
-        self.sampler.pdf(wi, wo)
+        self.sampler.pdf(wi, wo, self.cosine_fraction)
     }
 
     /// Draws ωi from the table sampler mixed with cosine sampling (see `table_sampling`).
@@ -298,11 +317,11 @@ impl Tabulated {
         if wo.z <= 0.0 {
             return None;
         }
-        let wi = self.sampler.sample(wo, u)?;
+        let wi = self.sampler.sample(wo, u, self.cosine_fraction)?;
         if wi.z <= 0.0 || !wi.is_finite() {
             return None;
         }
-        let pdf = self.sampler.pdf(wi, wo);
+        let pdf = self.sampler.pdf(wi, wo, self.cosine_fraction);
         if pdf <= 0.0 || !pdf.is_finite() {
             return None;
         }

@@ -184,5 +184,98 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             (vc * tc) / (vt * tt)
         );
     }
+
+    cosine_fraction(args)?;
+    Ok(())
+}
+
+/// Per-sample variance of the BRDF-sampling estimate of Lo = ∫ L fr cos dωi.
+fn variance(b: &Tabulated, wo: Vec3, env: &dyn Fn(Vec3) -> f32, ns: u32) -> f64 {
+    let (mut s1, mut s2) = (0.0f64, 0.0f64);
+    for i in 0..ns {
+        if let Some(s) = b.sample(wo, SampleStream::from_seed(3, i).next_2d()) {
+            let y = luminance(s.weight) as f64 * env(s.wi) as f64;
+            s1 += y;
+            s2 += y * y;
+        }
+    }
+    s2 / ns as f64 - (s1 / ns as f64).powi(2)
+}
+
+/// Chooses the cosine fraction of the table sampler by measurement: per material and sky, the
+/// geometric mean over θo of the variance relative to the default fraction.
+fn cosine_fraction(args: &BenchArgs) -> anyhow::Result<()> {
+    use ibl_brdf::HalfDiffTable;
+    let ns = if args.quick { 30_000u32 } else { 200_000 };
+    let p20 = Phong::new(Rgb::splat(0.3), Rgb::splat(0.6), 20.0);
+    let materials: Vec<(&str, Table)> = vec![
+        (
+            "half-diff lobe m=2000",
+            Table::HalfDiff(HalfDiffTable::from_fn([90, 90, 180], shiny(2000.0))?),
+        ),
+        (
+            "half-diff lobe m=100",
+            Table::HalfDiff(HalfDiffTable::from_fn([90, 90, 180], shiny(100.0))?),
+        ),
+        (
+            "half-diff lobe m=5",
+            Table::HalfDiff(HalfDiffTable::from_fn([90, 90, 180], shiny(5.0))?),
+        ),
+        (
+            "in-out Phong n=20 32x64x32x1",
+            Table::InOut(InOutTable::from_fn([32, 64, 32, 1], |a, b| {
+                p20.eval_formula(a, b)
+            })?),
+        ),
+    ];
+    let sun = Vec3::new(0.3, 0.2, 0.93).normalize();
+    let smooth = |w: Vec3| 1.0 + 0.5 * w.x + 0.8 * w.z * w.z;
+    let sunny = move |w: Vec3| smooth(w) + if w.dot(sun) > 0.9994 { 2000.0 } else { 0.0 };
+    let envs: [(&str, &dyn Fn(Vec3) -> f32); 2] =
+        [("smooth sky", &smooth), ("sky + 2° sun", &sunny)];
+    let fractions = [0.02f32, 0.05, 0.1, 0.2, 0.4];
+    println!();
+    println!(
+        "## brdf: cosine fraction c of the table sampler (variance relative to c = {}, geometric mean over θo = 0/30/60/80°)",
+        ibl_brdf::table_sampling::COSINE_FRACTION
+    );
+    print!("{:<30} {:<14}", "material", "sky");
+    for c in fractions {
+        print!(" {:>8}", format!("c={c}"));
+    }
+    println!();
+    for (name, table) in &materials {
+        let base = Tabulated::new(table.clone());
+        for (ename, env) in envs {
+            let vars: Vec<Vec<f64>> = fractions
+                .iter()
+                .map(|&c| {
+                    let t = base.clone().with_cosine_fraction(c);
+                    [0.0f32, 30.0, 60.0, 80.0]
+                        .iter()
+                        .map(|th| {
+                            let r = th.to_radians();
+                            variance(&t, Vec3::new(r.sin(), 0.0, r.cos()), env, ns)
+                        })
+                        .collect()
+                })
+                .collect();
+            let k = fractions
+                .iter()
+                .position(|&c| c == ibl_brdf::table_sampling::COSINE_FRACTION)
+                .unwrap_or(0);
+            print!("{name:<30} {ename:<14}");
+            for v in &vars {
+                let g = v
+                    .iter()
+                    .zip(&vars[k])
+                    .map(|(a, b)| (a / b).ln())
+                    .sum::<f64>()
+                    / v.len() as f64;
+                print!(" {:>8.3}", g.exp());
+            }
+            println!();
+        }
+    }
     Ok(())
 }
