@@ -115,12 +115,15 @@ impl Brdf {
         }
     }
 
-    /// The Phong exponent for reflection occlusion: `Some(n)` for Phong, `None` otherwise.
+    /// The Phong exponent for reflection occlusion: `Some(n)` for Phong; for a measured BRDF
+    /// the equivalent exponent of its glossy lobe ([`Tabulated::equivalent_phong_exponent`],
+    /// `None` if it has none); `None` for diffuse.
     #[inline]
     pub fn phong_exponent(&self) -> Option<f32> {
         match self {
             Brdf::Phong(b) => Some(b.exponent()),
-            _ => None,
+            Brdf::Measured(t) => t.equivalent_phong_exponent(),
+            Brdf::Diffuse(_) => None,
         }
     }
 }

@@ -228,6 +228,8 @@ pub struct Tabulated {
     lookup: Lookup,
     no_data: u64,
     cosine_fraction: f32,
+    /// Estimated on first use (a few thousand lookups).
+    equivalent_exponent: std::sync::OnceLock<Option<f32>>,
 }
 
 impl Tabulated {
@@ -240,7 +242,68 @@ impl Tabulated {
             lookup: Lookup::Interpolated,
             no_data: 0,
             cosine_fraction: crate::table_sampling::COSINE_FRACTION,
+            equivalent_exponent: std::sync::OnceLock::new(),
         }
+    }
+
+    /// The Phong exponent n whose lobe has the same spread as this table's glossy lobe at
+    /// normal incidence (for reflection occlusion and strategy choices), or `None` when the
+    /// table has no lobe above its diffuse floor.
+    ///
+    /// With ωo = n, the diffuse floor (the smallest fr over the hemisphere) is removed and the
+    /// mean of cos θi under the density ∝ (fr − floor)·cos θi is matched to the Phong value
+    /// (n+2)/(n+3), i.e. n = (3E − 2)/(1 − E). A half-angle lobe cosᵐθh gives n ≈ m/4, as
+    /// expected. Computed once, on first call.
+    pub fn equivalent_phong_exponent(&self) -> Option<f32> {
+        *self
+            .equivalent_exponent
+            .get_or_init(|| self.estimate_exponent())
+    }
+
+    fn estimate_exponent(&self) -> Option<f32> {
+        // A geometric grid in s = 1 − cos θi resolves lobes of any width; a few azimuths
+        // average out anisotropy.
+        let (ns, np) = (1500usize, 8usize);
+        let s_min = 1e-8f64;
+        let ratio = (1.0 / s_min).powf(1.0 / ns as f64);
+        let mut rings = Vec::with_capacity(ns + 1);
+        for k in 0..=ns {
+            let (s0, s1) = if k == 0 {
+                (0.0, s_min)
+            } else {
+                (
+                    s_min * ratio.powi(k as i32 - 1),
+                    s_min * ratio.powi(k as i32),
+                )
+            };
+            let s = 0.5 * (s0 + s1);
+            let cos = 1.0 - s;
+            let sin = (s * (2.0 - s)).max(0.0).sqrt();
+            let mut y = 0.0f64;
+            for j in 0..np {
+                let phi = (j as f64 + 0.5) / np as f64 * std::f64::consts::TAU;
+                let wi = Vec3::new(
+                    (sin * phi.cos()) as f32,
+                    (sin * phi.sin()) as f32,
+                    cos as f32,
+                );
+                y += ibl_core::luminance(self.eval(wi, Vec3::Z)) as f64;
+            }
+            rings.push((cos, s1 - s0, y / np as f64));
+        }
+        let floor = rings.iter().map(|r| r.2).fold(f64::INFINITY, f64::min);
+        let (mut w, mut wc) = (0.0f64, 0.0f64);
+        for &(cos, ds, y) in &rings {
+            let f = (y - floor).max(0.0) * cos * ds;
+            w += f;
+            wc += f * cos;
+        }
+        let peak = rings.iter().map(|r| r.2).fold(0.0, f64::max);
+        if w <= 0.0 || peak <= floor * 1.01 {
+            return None;
+        }
+        let e = (wc / w).min(1.0 - 1e-12);
+        Some(((3.0 * e - 2.0) / (1.0 - e)).max(0.0) as f32)
     }
 
     /// The same BRDF with another fraction of cosine-hemisphere draws in its sampler

@@ -189,3 +189,26 @@ fn packed_phong_matches_the_analytic_model() {
         }
     }
 }
+
+#[test]
+fn equivalent_phong_exponent_of_tables() {
+    for n in [5.0f32, 50.0, 1000.0] {
+        let p = Phong::new(Rgb::splat(0.2), Rgb::splat(0.7), n);
+        let t = Tabulated::new(Table::HalfDiff(
+            HalfDiffTable::from_fn([90, 90, 180], |a, b| p.eval_formula(a, b)).unwrap(),
+        ));
+        let e = t.equivalent_phong_exponent().unwrap();
+        assert!((e / n - 1.0).abs() < 0.1, "n = {n}: {e}");
+    }
+    // A half-angle lobe cosᵐθh is a Phong lobe of about m/4 at normal incidence.
+    let e = match blinn_half_diff(400.0) {
+        Brdf::Measured(t) => t.equivalent_phong_exponent().unwrap(),
+        _ => unreachable!(),
+    };
+    assert!((e / 100.0 - 1.0).abs() < 0.1, "{e}");
+    // A diffuse table has no lobe.
+    let d = Tabulated::new(Table::InOut(
+        InOutTable::from_fn([8, 16, 8, 1], |_, _| Rgb::splat(0.2)).unwrap(),
+    ));
+    assert_eq!(Brdf::measured(Arc::new(d)).phong_exponent(), None);
+}
