@@ -1,8 +1,9 @@
 //! `cargo xtask bench`: one module per area; each prints its own table.
 
-use clap::Args;
-
 pub mod accel;
+pub mod brdf;
+
+use clap::Args;
 
 /// Options shared by every benchmark group.
 #[derive(Args, Clone, Debug)]
@@ -31,7 +32,11 @@ pub fn median(mut xs: Vec<f64>) -> f64 {
     if n == 0 {
         return f64::NAN;
     }
-    if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
 }
 
 /// Runs `f` `reps` times and returns the median wall-clock seconds.
@@ -51,6 +56,9 @@ pub fn time_median(reps: usize, mut f: impl FnMut()) -> f64 {
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if args.wants("accel") {
         accel::run(args)?;
+    }
+    if args.wants("brdf") {
+        brdf::run(args)?;
     }
     Ok(())
 }
