@@ -4,6 +4,9 @@
 //! sample, and returns an unbiased single-sample estimate plus the number of rays it traced.
 
 use crate::RenderOptions;
+use crate::direct::Direct;
+use crate::lighting::Lighting;
+use crate::materials::Materials;
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
 use ibl_scene::{Mode, Scene, SurfacePoint};
@@ -21,21 +24,38 @@ pub struct Estimator<'a> {
     max_distance: f32,
     ro_exponent: f32,
     eps: f32,
+    direct: Option<Direct<'a>>,
 }
 
 impl<'a> Estimator<'a> {
-    /// The estimator for `opts.mode` over `scene`.
+    /// The estimator for `opts.mode` over `scene`; for direct illumination this loads the
+    /// environment map and the measured BRDFs (errors name the files).
     pub fn new(scene: &'a Scene, opts: &RenderOptions) -> anyhow::Result<Self> {
-        if opts.mode == Mode::Direct {
-            anyhow::bail!("mode `direct` needs the environment and BRDF crates, which have not landed yet");
+        let eps = scene.ray_epsilon();
+        let direct = if opts.mode == Mode::Direct {
+            let mut lighting = Lighting::from_scene(scene)?;
+            if opts.compensated {
+                lighting.env = lighting.env.with_compensated_sampling(true);
+            }
+            let materials = Materials::load(scene)?;
+            Some(Direct { scene, lighting, materials, strategy: opts.strategy, ris: opts.ris, eps })
+        } else {
+            None
+        };
+        if opts.compensated && !matches!(opts.strategy, ibl_scene::Strategy::Mis | ibl_scene::Strategy::Product) {
+            anyhow::bail!("the compensated environment sampler is biased on its own: use it with strategy mis or product");
         }
-        Ok(Estimator { scene, mode: opts.mode, max_distance: opts.max_distance, ro_exponent: opts.ro_exponent, eps: scene.ray_epsilon() })
+        Ok(Estimator { scene, mode: opts.mode, max_distance: opts.max_distance, ro_exponent: opts.ro_exponent, eps, direct })
     }
 
-    /// The value a camera ray that hits nothing contributes.
+    /// The value a camera ray that hits nothing contributes (the visible environment in
+    /// direct mode, 0 for the occlusion modes).
     #[inline]
-    pub fn miss(&self, _ray: &Ray) -> Rgb {
-        Rgb::ZERO
+    pub fn miss(&self, ray: &Ray) -> Rgb {
+        match &self.direct {
+            Some(d) => d.background(ray),
+            None => Rgb::ZERO,
+        }
     }
 
     /// Estimate at a hit; returns (value, rays traced).
@@ -44,7 +64,7 @@ impl<'a> Estimator<'a> {
         match self.mode {
             Mode::Ao => self.ambient_occlusion(sp, s),
             Mode::Ro => self.reflection_occlusion(sp, wo, s),
-            Mode::Direct => unreachable!("rejected in Estimator::new"),
+            Mode::Direct => self.direct.as_ref().expect("built in Estimator::new for direct mode").shade(sp, wo, s),
         }
     }
 

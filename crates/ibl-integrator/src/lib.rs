@@ -6,15 +6,20 @@
 //! accumulates in a fixed order. Threads only decide *when* a tile is computed, never *what*
 //! it contains, so images are bit-identical for any thread count.
 
+mod direct;
 mod estimators;
 mod film;
+mod lighting;
+mod materials;
 mod tiles;
 
+pub use direct::{MAX_RIS_CANDIDATES, RisCandidates};
 pub use estimators::Estimator;
+pub use lighting::{AnalyticLight, Lighting};
 pub use film::Film;
 pub use tiles::{RenderStats, render};
 
-use ibl_scene::{Mode, Scene};
+use ibl_scene::{Mode, Scene, Strategy};
 
 /// Everything that decides a render's result, after command-line overrides.
 #[derive(Clone, Debug)]
@@ -29,6 +34,13 @@ pub struct RenderOptions {
     pub max_distance: f32,
     /// Reflection-occlusion exponent for materials without a Phong exponent.
     pub ro_exponent: f32,
+    /// Direct-illumination strategy for the environment.
+    pub strategy: Strategy,
+    /// Candidates per product (RIS) sample.
+    pub ris: RisCandidates,
+    /// Sample the environment with the MIS-compensated density (Karlík et al. 2019); only
+    /// valid with `mis` and `product`, whose BRDF samples cover what it leaves out.
+    pub compensated: bool,
     /// Worker threads (`None` = all cores). Does not change the result.
     pub threads: Option<usize>,
     /// Draw a progress bar on stderr (only when it is a terminal).
@@ -45,6 +57,9 @@ impl RenderOptions {
             seed: s.seed,
             max_distance: s.max_distance,
             ro_exponent: s.ro_exponent,
+            strategy: s.strategy,
+            ris: RisCandidates::default(),
+            compensated: false,
             threads: None,
             progress: true,
         }

@@ -93,7 +93,7 @@ fn run(args: Args) -> Result<()> {
         opts.mode = m.parse::<Mode>()?;
     }
     if let Some(s) = &args.strategy {
-        scene.settings.strategy = s.parse::<Strategy>()?;
+        opts.strategy = s.parse::<Strategy>()?;
     }
     if let Some(spp) = args.spp {
         if spp == 0 {

@@ -1,0 +1,209 @@
+//! Direct illumination: Lo = ∫ Lin · fr · V · cos θ dω from the environment, plus the analytic
+//! lights, with four interchangeable strategies for the environment term.
+//!
+//! All four are unbiased estimators of the same integral (the tests check that they agree):
+//! - `brdf`: ωi from the BRDF's sampler (the classic);
+//! - `env`: ωi from the environment's sampler;
+//! - `mis`: one of each, weighted by the power heuristic (Veach);
+//! - `product`: resampled importance sampling (Talbot et al. 2005) of the unshadowed product
+//!   Le·fr·cos from candidates drawn from both samplers, weighted by the balance heuristic over
+//!   the candidate mixture, so that one shadow ray serves the best of several directions. The
+//!   BRDF candidates keep it robust where the lobe is sharper than the map's texels, the
+//!   environment candidates where the light is smaller than the lobe.
+
+use crate::lighting::{AnalyticLight, Lighting};
+use crate::materials::Materials;
+use ibl_brdf::Brdf;
+use ibl_core::ray::offset_origin;
+use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, luminance};
+use ibl_scene::{Scene, Strategy, SurfacePoint};
+
+/// Candidates per product (RIS) sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RisCandidates {
+    /// Drawn from the environment sampler.
+    pub env: u32,
+    /// Drawn from the BRDF sampler (at least one, so the mixture covers the BRDF's support).
+    pub brdf: u32,
+}
+
+impl Default for RisCandidates {
+    fn default() -> Self {
+        RisCandidates { env: 8, brdf: 2 }
+    }
+}
+
+/// The most candidates one product sample may use.
+pub const MAX_RIS_CANDIDATES: u32 = 64;
+
+/// The direct-illumination estimator's state for one render.
+pub(crate) struct Direct<'a> {
+    pub scene: &'a Scene,
+    pub lighting: Lighting,
+    pub materials: Materials,
+    pub strategy: Strategy,
+    pub ris: RisCandidates,
+    pub eps: f32,
+}
+
+/// Power heuristic (β = 2) weight of a technique with density `a` against one with `b`.
+#[inline]
+fn power(a: f32, b: f32) -> f32 {
+    let (a2, b2) = (a * a, b * b);
+    if a2 + b2 > 0.0 { a2 / (a2 + b2) } else { 0.0 }
+}
+
+impl Direct<'_> {
+    /// Whether the environment (or a light at `tmax`) is visible from `sp` along world `d`.
+    #[inline]
+    fn visible(&self, sp: &SurfacePoint, d: Vec3, tmax: f32, rays: &mut u32) -> bool {
+        if d.dot(sp.ng) <= 0.0 {
+            return false;
+        }
+        *rays += 1;
+        let o = offset_origin(sp.p, sp.ng, d, self.eps);
+        !self.scene.occluded(&Ray::new(o, d, tmax))
+    }
+
+    /// Radiance a camera ray that misses the scene sees.
+    #[inline]
+    pub fn background(&self, ray: &Ray) -> Rgb {
+        if self.lighting.hide_env { Rgb::ZERO } else { self.lighting.env.eval(ray.d) }
+    }
+
+    /// One estimate of Lo toward `wo` at `sp`; returns (radiance, shadow rays traced).
+    pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+        let brdf = self.materials.brdf(self.scene, sp.material, sp.uv);
+        let brdf: &Brdf = &brdf;
+        let frame = Frame::from_normal(sp.ns);
+        let wo_l = frame.to_local(wo);
+        let mut rays = 0;
+        if wo_l.z <= 0.0 {
+            // The interpolated normal faces away from the viewer: nothing is reflected.
+            return (Rgb::ZERO, 0);
+        }
+        let mut lo = match self.strategy {
+            Strategy::Brdf => self.sample_brdf(sp, &frame, brdf, wo_l, s, false, &mut rays),
+            Strategy::Env => self.sample_env(sp, &frame, brdf, wo_l, s, false, &mut rays),
+            Strategy::Mis => {
+                self.sample_brdf(sp, &frame, brdf, wo_l, s, true, &mut rays) + self.sample_env(sp, &frame, brdf, wo_l, s, true, &mut rays)
+            }
+            Strategy::Product => self.sample_product(sp, &frame, brdf, wo_l, s, &mut rays),
+        };
+        for light in &self.lighting.lights {
+            lo += self.analytic(sp, &frame, brdf, wo_l, light, &mut rays);
+        }
+        (lo, rays)
+    }
+
+    /// The BRDF-sampling estimator (MIS-weighted against environment sampling when `mis`).
+    #[allow(clippy::too_many_arguments)]
+    fn sample_brdf(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, s: &mut SampleStream, mis: bool, rays: &mut u32) -> Rgb {
+        let Some(bs) = brdf.sample(wo, s.next_2d()) else { return Rgb::ZERO };
+        let wi = f.to_world(bs.wi);
+        if !self.visible(sp, wi, f32::INFINITY, rays) {
+            return Rgb::ZERO;
+        }
+        let w = if mis { power(bs.pdf, self.lighting.env.pdf(wi)) } else { 1.0 };
+        self.lighting.env.eval(wi) * bs.weight * w
+    }
+
+    /// The environment-sampling estimator (MIS-weighted against BRDF sampling when `mis`).
+    #[allow(clippy::too_many_arguments)]
+    fn sample_env(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, s: &mut SampleStream, mis: bool, rays: &mut u32) -> Rgb {
+        let e = self.lighting.env.sample(s.next_2d());
+        if !(e.pdf > 0.0) {
+            return Rgb::ZERO;
+        }
+        let wi = f.to_local(e.dir);
+        if wi.z <= 0.0 {
+            return Rgb::ZERO;
+        }
+        let fr = brdf.eval(wi, wo);
+        if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(sp, e.dir, f32::INFINITY, rays) {
+            return Rgb::ZERO;
+        }
+        let w = if mis { power(e.pdf, brdf.pdf(wi, wo)) } else { 1.0 };
+        e.radiance * fr * (wi.z * w / e.pdf)
+    }
+
+    /// Resampled importance sampling of Le·fr·cos with candidates from both samplers.
+    fn sample_product(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, s: &mut SampleStream, rays: &mut u32) -> Rgb {
+        let env = &self.lighting.env;
+        let (me, mb) = (self.ris.env, self.ris.brdf.max(1));
+        let m = (me + mb) as f32;
+        // q(x) = (M_e p_e(x) + M_b p_b(x)) / M: the candidate mixture's density.
+        let q = |pe: f32, pb: f32| (me as f32 * pe + mb as f32 * pb) / m;
+        let mut total = 0.0f32;
+        let mut chosen: Option<(Vec3, Rgb, f32)> = None; // (world dir, unshadowed contribution, target)
+        let u_select = s.next_1d();
+        // Weighted reservoir over the candidates with one uniform number: candidate k replaces
+        // the choice with probability w_k / Σ_{j≤k} w_j, tested by rescaling u as it goes.
+        let mut u = u_select;
+        let mut consider = |dir: Vec3, contrib: Rgb, weight: f32, total: &mut f32, chosen: &mut Option<(Vec3, Rgb, f32)>| {
+            if !(weight > 0.0) || !weight.is_finite() {
+                return;
+            }
+            *total += weight;
+            let p = weight / *total;
+            if u < p {
+                *chosen = Some((dir, contrib, luminance(contrib)));
+                u /= p;
+            } else {
+                u = (u - p) / (1.0 - p);
+            }
+            u = u.min(ibl_core::ONE_MINUS_EPSILON);
+        };
+        for _ in 0..me {
+            let e = env.sample(s.next_2d());
+            if !(e.pdf > 0.0) {
+                continue;
+            }
+            let wi = f.to_local(e.dir);
+            if wi.z <= 0.0 {
+                continue;
+            }
+            let contrib = e.radiance * brdf.eval(wi, wo) * wi.z;
+            let target = luminance(contrib);
+            consider(e.dir, contrib, target / q(e.pdf, brdf.pdf(wi, wo)), &mut total, &mut chosen);
+        }
+        for _ in 0..mb {
+            let Some(bs) = brdf.sample(wo, s.next_2d()) else { continue };
+            let dir = f.to_world(bs.wi);
+            let contrib = env.eval(dir) * bs.weight * bs.pdf;
+            let target = luminance(contrib);
+            consider(dir, contrib, target / q(env.pdf(dir), bs.pdf), &mut total, &mut chosen);
+        }
+        let Some((dir, contrib, target)) = chosen else { return Rgb::ZERO };
+        if !self.visible(sp, dir, f32::INFINITY, rays) {
+            return Rgb::ZERO;
+        }
+        // f(y)/p̂(y) · (1/M) Σ w_i
+        contrib * (total / (m * target))
+    }
+
+    /// One shadow ray to an analytic light.
+    fn analytic(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, light: &AnalyticLight, rays: &mut u32) -> Rgb {
+        let (dir, tmax, e) = match *light {
+            AnalyticLight::Point { position, intensity } => {
+                let d = position - sp.p;
+                let dist2 = d.length_squared();
+                if !(dist2 > 0.0) {
+                    return Rgb::ZERO;
+                }
+                let dist = dist2.sqrt();
+                (d / dist, dist * (1.0 - 1e-5), intensity / dist2)
+            }
+            AnalyticLight::Directional { direction, irradiance } => (direction, f32::INFINITY, irradiance),
+        };
+        let wi = f.to_local(dir);
+        if wi.z <= 0.0 {
+            return Rgb::ZERO;
+        }
+        let fr = brdf.eval(wi, wo);
+        if fr == Rgb::ZERO || !self.visible(sp, dir, tmax, rays) {
+            return Rgb::ZERO;
+        }
+        fr * e * wi.z
+    }
+}

@@ -1,0 +1,70 @@
+//! The light a scene is lit by: the environment map and the analytic lights, built from the
+//! scene's descriptions.
+
+use anyhow::{Context, Result};
+use ibl_core::{Rgb, Vec3};
+use ibl_envmap::{EnvMap, Mapping, SamplerKind, Transform};
+use ibl_scene::{EnvironmentSource, LightDesc, Scene};
+
+/// An analytic light, sampled explicitly with one shadow ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AnalyticLight {
+    /// Radiant intensity `intensity` (W/sr) from `position`.
+    Point {
+        /// Position.
+        position: Vec3,
+        /// Radiant intensity.
+        intensity: Rgb,
+    },
+    /// Irradiance `irradiance` on a surface facing `direction` (unit, toward the light).
+    Directional {
+        /// Toward the light.
+        direction: Vec3,
+        /// Irradiance.
+        irradiance: Rgb,
+    },
+}
+
+/// Everything that emits light in a render.
+pub struct Lighting {
+    /// The environment (a uniform white sky unless the scene says otherwise).
+    pub env: EnvMap,
+    /// Camera rays that miss show black instead of the environment.
+    pub hide_env: bool,
+    /// Point and directional lights.
+    pub lights: Vec<AnalyticLight>,
+}
+
+impl Lighting {
+    /// Loads the scene's environment map and converts its light descriptions. The environment
+    /// sampler inverts CDFs rather than using alias tables: CDF inversion keeps the sampler's
+    /// stratification (measured: lower error at equal sample counts).
+    pub fn from_scene(scene: &Scene) -> Result<Lighting> {
+        let e = &scene.environment;
+        let t = Transform { rotate_y_deg: e.rotate_y, scale: e.scale, mirror: e.mirror };
+        let env = match &e.source {
+            EnvironmentSource::Constant(c) => EnvMap::constant(*c * e.scale),
+            EnvironmentSource::File { path, mapping } => {
+                let mapping = mapping
+                    .as_deref()
+                    .map(str::parse::<Mapping>)
+                    .transpose()
+                    .with_context(|| format!("{}: [environment] mapping", scene.source.display()))?;
+                EnvMap::load(path, mapping, &t)
+                    .with_context(|| format!("{}: cannot load the environment {}", scene.source.display(), path.display()))?
+                    .with_sampler(SamplerKind::Cdf, false)
+            }
+        };
+        let lights = scene
+            .lights
+            .iter()
+            .map(|l| match *l {
+                LightDesc::Point { position, intensity } => AnalyticLight::Point { position: position.into(), intensity: intensity.into() },
+                LightDesc::Directional { direction, irradiance } => {
+                    AnalyticLight::Directional { direction: Vec3::from(direction).normalize(), irradiance: irradiance.into() }
+                }
+            })
+            .collect();
+        Ok(Lighting { env, hide_env: e.hide, lights })
+    }
+}

@@ -1,0 +1,55 @@
+//! Scene materials turned into BRDFs: measured tables are loaded once per render, textured
+//! parameters are looked up per hit.
+
+use anyhow::{Context, Result};
+use ibl_brdf::{Brdf, Tabulated};
+use ibl_core::Vec2;
+use ibl_scene::{Material, Scene};
+use std::borrow::Cow;
+use std::sync::Arc;
+
+/// The BRDF of every scene material, built once per render.
+pub struct Materials {
+    /// One BRDF per material, with untextured parameters.
+    brdfs: Vec<Brdf>,
+    /// Whether the material's diffuse colour is textured (then it is rebuilt per hit).
+    textured: Vec<bool>,
+}
+
+impl Materials {
+    /// Loads the measured tables the scene's materials name.
+    pub fn load(scene: &Scene) -> Result<Materials> {
+        let mut brdfs = Vec::with_capacity(scene.materials.len());
+        let mut textured = Vec::with_capacity(scene.materials.len());
+        for m in &scene.materials {
+            let (brdf, tex) = match m {
+                Material::Diffuse { albedo, texture } => (Brdf::diffuse(*albedo), texture.is_some()),
+                Material::Phong { kd, ks, exponent, kd_texture } => (Brdf::phong(*kd, *ks, *exponent), kd_texture.is_some()),
+                Material::Measured { file } => {
+                    let t: Tabulated =
+                        ibl_brdf::load_pack(file).with_context(|| format!("{}: measured material", scene.source.display()))?;
+                    (Brdf::measured(Arc::new(t)), false)
+                }
+            };
+            brdfs.push(brdf);
+            textured.push(tex);
+        }
+        Ok(Materials { brdfs, textured })
+    }
+
+    /// The BRDF of material `id` at texture coordinates `uv`: borrowed when the material is
+    /// untextured (no per-hit work, no reference counting on shared tables), rebuilt with the
+    /// texture's colour otherwise.
+    #[inline]
+    pub fn brdf<'a>(&'a self, scene: &Scene, id: u32, uv: Vec2) -> Cow<'a, Brdf> {
+        let i = id as usize;
+        if !self.textured[i] {
+            return Cow::Borrowed(&self.brdfs[i]);
+        }
+        let m = &scene.materials[i];
+        Cow::Owned(match m {
+            Material::Phong { ks, exponent, .. } => Brdf::phong(m.diffuse_at(&scene.textures, uv), *ks, *exponent),
+            _ => Brdf::diffuse(m.diffuse_at(&scene.textures, uv)),
+        })
+    }
+}
