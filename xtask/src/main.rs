@@ -2,6 +2,7 @@
 //! xtask — plain Rust instead of shell scripts, so it runs wherever cargo does.
 
 mod bench;
+mod gen_scenes;
 
 use clap::{Parser, Subcommand};
 
@@ -16,10 +17,13 @@ struct Cli {
 enum Command {
     /// Runs the benchmarks and prints figures (medians over repeated runs) and ratios.
     Bench(bench::BenchArgs),
+    /// Writes the generated assets under scenes/ (sky, knot models, measured pack).
+    GenScenes,
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Bench(args) => bench::run(&args),
+        Command::GenScenes => gen_scenes::run(),
     }
 }
