@@ -98,24 +98,36 @@ fn blinn_half_diff(m: f32) -> Brdf {
     Brdf::measured(Arc::new(Tabulated::new(Table::HalfDiff(t))))
 }
 
-#[test]
-fn chi2_half_diff() {
+fn chi2_half_diff_at(wo: Vec3) {
     let b = blinn_half_diff(400.0);
-    for wo in [dir(30.0, 10.0), dir(75.0, 250.0)] {
-        agree(&b, wo);
-        // The whole hemisphere, and a cap around the mirror direction resolving the peak.
-        chi2(&b, wo, Chi2Config::default());
-        chi2(
-            &b,
-            wo,
-            Chi2Config {
-                axis: mirror(wo),
-                gamma: 0.5,
-                s_max: 0.05,
-                ..Default::default()
-            },
-        );
-    }
+    agree(&b, wo);
+    // The whole hemisphere, and a cap around the mirror direction resolving the peak.
+    chi2(&b, wo, Chi2Config::default());
+    chi2(
+        &b,
+        wo,
+        Chi2Config {
+            axis: mirror(wo),
+            gamma: 0.5,
+            s_max: 0.05,
+            ..Default::default()
+        },
+    );
+}
+
+#[test]
+fn chi2_half_diff_normal() {
+    chi2_half_diff_at(dir(0.0, 0.0));
+}
+
+#[test]
+fn chi2_half_diff_oblique() {
+    chi2_half_diff_at(dir(30.0, 10.0));
+}
+
+#[test]
+fn chi2_half_diff_grazing() {
+    chi2_half_diff_at(dir(75.0, 250.0));
 }
 
 #[test]

@@ -114,6 +114,36 @@ fn merl_round_trips_at_bin_centres() {
             );
         }
     }
+    // Resampled into the in/out layout, table nodes hold the MERL table's interpolated values.
+    let inout = dir.path().join("known-inout.ibrdf");
+    ok(&[
+        "pack",
+        src.to_str().unwrap(),
+        inout.to_str().unwrap(),
+        "--layout",
+        "in-out",
+        "--res",
+        "45,90,45,1",
+        "--precision",
+        "f32",
+    ]);
+    let info = ok(&["info", inout.to_str().unwrap()]);
+    assert!(
+        info.contains("in-out (isotropic)") && info.contains("45 × 90 × 45 × 1"),
+        "{info}"
+    );
+    let m = ibl_brdf::Tabulated::new(ibl_brdf::Table::HalfDiff(merl::read(&src).unwrap().table));
+    let node = |k: usize, n: usize, full: f32| (k as f32 + 0.5) / n as f32 * full;
+    for (ti, pi, to) in [(3, 10, 7), (20, 45, 30), (40, 89, 2)] {
+        let d = |t: f32, p: f32| {
+            let (t, p) = (t.to_radians(), p.to_radians());
+            Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+        };
+        let wi = d(node(ti, 45, 90.0), node(pi, 90, 360.0));
+        let wo = d(node(to, 45, 90.0), 0.0);
+        let (a, b) = (m.eval(wi, wo), eval(&inout, wi, wo));
+        assert!(((a - b).abs() / a).max_element() < 1e-4, "{a} vs {b}");
+    }
     // The library agrees with the CLI, and f16 packs within f16 precision.
     let pack16 = dir.path().join("known16.ibrdf");
     ok(&["pack", src.to_str().unwrap(), pack16.to_str().unwrap()]);
