@@ -55,6 +55,25 @@ pub fn to_half_diff(wi: Vec3, wo: Vec3) -> HalfDiff {
     }
 }
 
+/// (θh, θd, φd) of a pair, without φh: the rotation by −φh is built from h's components
+/// instead of from angles (two `atan2` and two `sin_cos` fewer than [`to_half_diff`]; this is
+/// the lookup path).
+#[inline]
+pub fn half_diff_angles(wi: Vec3, wo: Vec3) -> (f32, f32, f32) {
+    let h = (wi + wo).normalize_or(Vec3::Z);
+    let rho = (h.x * h.x + h.y * h.y).sqrt();
+    let theta_h = rho.atan2(h.z);
+    let (cp, sp) = if rho > 0.0 {
+        (h.x / rho, h.y / rho)
+    } else {
+        (1.0, 0.0)
+    };
+    let xp = Vec3::new(h.z * cp, h.z * sp, -rho);
+    let yp = Vec3::new(-sp, cp, 0.0);
+    let (dx, dy, dz) = (wi.dot(xp), wi.dot(yp), wi.dot(h));
+    (theta_h, (dx * dx + dy * dy).sqrt().atan2(dz), dy.atan2(dx))
+}
+
 /// The inverse of [`to_half_diff`]: returns (ωi, ωo).
 #[inline]
 pub fn from_half_diff(c: HalfDiff) -> (Vec3, Vec3) {
@@ -204,7 +223,16 @@ impl HalfDiffTable {
     /// fr(ωi, ωo) by lookup in half/difference angles (no hemisphere test).
     #[inline]
     pub fn eval(&self, wi: Vec3, wo: Vec3, lookup: Lookup) -> Rgb {
-        self.eval_coords(to_half_diff(wi, wo), lookup)
+        let (theta_h, theta_d, phi_d) = half_diff_angles(wi, wo);
+        self.eval_coords(
+            HalfDiff {
+                theta_h,
+                phi_h: 0.0,
+                theta_d,
+                phi_d,
+            },
+            lookup,
+        )
     }
 }
 
@@ -234,6 +262,13 @@ mod tests {
                 (a - wi).length() < 1e-5 && (b - wo).length() < 1e-5,
                 "{c:?}"
             );
+        }
+        for (ti, pi, to, po) in [(0.3f32, 0.2f32, 0.7f32, 2.5f32), (1.2, -1.0, 0.1, 0.4)] {
+            let (wi, wo) = (dir(ti, pi), dir(to, po));
+            let c = to_half_diff(wi, wo);
+            let (h, d, p) = half_diff_angles(wi, wo);
+            assert!((h - c.theta_h).abs() < 1e-5 && (d - c.theta_d).abs() < 1e-5);
+            assert!((p - c.phi_d).abs() < 1e-4, "{p} {}", c.phi_d);
         }
         // Mirror pair: θh = 0 and θd = θo.
         let c = to_half_diff(dir(0.6, 0.0), dir(0.6, PI));
