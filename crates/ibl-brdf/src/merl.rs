@@ -16,7 +16,7 @@
 
 use anyhow::{Context, Result, bail};
 use ibl_core::{Rgb, Vec3};
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::Path;
 
 use crate::half_diff::{HalfDiff, HalfDiffTable, from_half_diff};
@@ -54,22 +54,31 @@ pub fn bin_centre(ih: usize, id: usize, ip: usize) -> HalfDiff {
     }
 }
 
-/// Reads a MERL `.binary` file.
+/// Reads a MERL `.binary` file. The header and the file size are checked before the data
+/// is read (one read of exactly the expected size).
 pub fn read(path: &Path) -> Result<MerlData> {
-    let bytes =
-        std::fs::read(path).with_context(|| format!("cannot read MERL file {}", path.display()))?;
-    parse(&bytes).with_context(|| format!("{} is not a valid MERL .binary file", path.display()))
+    let ctx = || format!("{} is not a valid MERL .binary file", path.display());
+    let open_ctx = || format!("cannot read MERL file {}", path.display());
+    let mut f = std::fs::File::open(path).with_context(open_ctx)?;
+    let len = f.metadata().with_context(open_ctx)?.len();
+    if len < 12 {
+        return Err(anyhow::anyhow!(
+            "file is {len} bytes, too short for the 12-byte header"
+        ))
+        .with_context(ctx);
+    }
+    let mut header = [0u8; 12];
+    f.read_exact(&mut header).with_context(ctx)?;
+    check_header(&header, len).with_context(ctx)?;
+    let mut bytes = vec![0u8; FILE_BYTES];
+    bytes[..12].copy_from_slice(&header);
+    f.read_exact(&mut bytes[12..]).with_context(ctx)?;
+    parse(&bytes).with_context(ctx)
 }
 
-/// Parses the bytes of a MERL `.binary` file.
-pub fn parse(bytes: &[u8]) -> Result<MerlData> {
-    if bytes.len() < 12 {
-        bail!(
-            "file is {} bytes, too short for the 12-byte header",
-            bytes.len()
-        );
-    }
-    let dim = |k: usize| i32::from_le_bytes(bytes[4 * k..4 * k + 4].try_into().unwrap());
+/// Checks the three dimensions and the total size.
+fn check_header(h: &[u8], len: u64) -> Result<()> {
+    let dim = |k: usize| i32::from_le_bytes(h[4 * k..4 * k + 4].try_into().unwrap());
     let dims = [dim(0), dim(1), dim(2)];
     let product = dims.iter().map(|&d| d as i64).product::<i64>();
     if dims.iter().any(|&d| d <= 0) || product != ENTRIES as i64 {
@@ -80,17 +89,28 @@ pub fn parse(bytes: &[u8]) -> Result<MerlData> {
             dims[2]
         );
     }
-    if bytes.len() != FILE_BYTES {
+    if len != FILE_BYTES as u64 {
         bail!(
-            "file is {} bytes, expected {FILE_BYTES} (12-byte header + 3 × {ENTRIES} doubles){}",
-            bytes.len(),
-            if bytes.len() < FILE_BYTES {
+            "file is {len} bytes, expected {FILE_BYTES} (12-byte header + 3 × {ENTRIES} doubles){}",
+            if len < FILE_BYTES as u64 {
                 ": truncated"
             } else {
                 ": trailing data"
             }
         );
     }
+    Ok(())
+}
+
+/// Parses the bytes of a MERL `.binary` file.
+pub fn parse(bytes: &[u8]) -> Result<MerlData> {
+    if bytes.len() < 12 {
+        bail!(
+            "file is {} bytes, too short for the 12-byte header",
+            bytes.len()
+        );
+    }
+    check_header(&bytes[..12], bytes.len() as u64)?;
     let data = &bytes[12..];
     let mut channels = vec![vec![0f32; ENTRIES]; 3];
     let mut valid = vec![vec![true; ENTRIES]; 3];
