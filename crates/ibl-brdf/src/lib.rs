@@ -15,6 +15,7 @@
 //! - [`merl`] reads and writes the MERL `.binary` format; [`pack`] reads and writes our
 //!   `.ibrdf` pack (`docs/brdf-pack-format.md`).
 
+pub mod cornell;
 pub mod diffuse;
 pub mod energy;
 pub mod half_diff;

@@ -63,6 +63,8 @@ pub enum Source {
     Phong,
     /// The analytic diffuse model.
     Diffuse,
+    /// Cornell PCG scattered measurements.
+    Cornell,
 }
 
 impl Source {
@@ -72,6 +74,7 @@ impl Source {
             Source::Merl => 1,
             Source::Phong => 2,
             Source::Diffuse => 3,
+            Source::Cornell => 4,
         }
     }
     fn from_code(c: u8) -> Source {
@@ -79,6 +82,7 @@ impl Source {
             1 => Source::Merl,
             2 => Source::Phong,
             3 => Source::Diffuse,
+            4 => Source::Cornell,
             _ => Source::Unknown,
         }
     }

@@ -55,6 +55,8 @@ enum Cmd {
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 enum From {
     Merl,
+    /// Cornell PCG scattered spectral measurements (pbrt-v2's `.brdf` files).
+    Cornell,
     Phong,
     Diffuse,
 }
@@ -73,7 +75,7 @@ enum Prec {
 
 #[derive(clap::Args)]
 struct PackArgs {
-    /// [IN] OUT: IN is the MERL file (only with --from merl).
+    /// [IN] OUT: IN is the MERL or Cornell file (only with --from merl or cornell).
     #[arg(num_args = 1..=2, required = true, value_name = "PATH")]
     paths: Vec<PathBuf>,
     /// Source model.
@@ -153,8 +155,10 @@ type SourceFn = Box<dyn Fn(Vec3, Vec3) -> Rgb>;
 
 fn run_pack(a: PackArgs) -> Result<()> {
     let (input, out) = match (a.from, a.paths.as_slice()) {
-        (From::Merl, [i, o]) => (Some(i.clone()), o.clone()),
-        (From::Merl, [_]) => bail!("--from merl needs an input MERL file: brdf-pack pack IN OUT"),
+        (From::Merl | From::Cornell, [i, o]) => (Some(i.clone()), o.clone()),
+        (From::Merl | From::Cornell, [_]) => {
+            bail!("--from merl and --from cornell need an input file: brdf-pack pack IN OUT")
+        }
         (_, [o]) => (None, o.clone()),
         (f, _) => bail!("--from {f:?} takes no input file (only OUT)"),
     };
@@ -187,6 +191,15 @@ fn run_pack(a: PackArgs) -> Result<()> {
                     m.no_data_entries,
                     Some(m.table),
                     Box::new(move |wi, wo| t.eval(wi, wo, ibl_brdf::Lookup::Interpolated)),
+                )
+            }
+            From::Cornell => {
+                let c = ibl_brdf::cornell::CornellBrdf::read(input.as_ref().unwrap())?;
+                (
+                    Source::Cornell,
+                    0,
+                    None,
+                    Box::new(move |wi, wo| c.eval(wi, wo)),
                 )
             }
             From::Phong => {

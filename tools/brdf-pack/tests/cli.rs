@@ -326,3 +326,52 @@ fn crc32(data: &[u8]) -> u32 {
     }
     !crc
 }
+
+/// The shared real-world assets: `IBL_SHARED_ASSETS`, else `<repo>/../shared/assets`.
+fn shared_asset(rel: &str) -> Option<std::path::PathBuf> {
+    let root = std::env::var_os("IBL_SHARED_ASSETS")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets"));
+    let p = root.join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!(
+            "NOTICE: shared asset {} is absent; skipping the part of this test that needs it",
+            p.display()
+        );
+        None
+    }
+}
+
+#[test]
+fn cornell_measurements_pack_to_plausible_tables() {
+    let Some(src) = shared_asset("brdfs/cornell-pcg-spectral/cayman.brdf") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let pack = dir.path().join("cayman.ibrdf");
+    ok(&[
+        "pack",
+        src.to_str().unwrap(),
+        pack.to_str().unwrap(),
+        "--from",
+        "cornell",
+        "--res",
+        "12,24,12,1",
+    ]);
+    let info = ok(&["info", pack.to_str().unwrap()]);
+    assert!(info.contains("source: Cornell"), "{info}");
+    // A blue metallic paint: blue dominates, and it reflects less than it receives.
+    let t = ibl_brdf::load_pack(&pack).unwrap();
+    let b = ibl_brdf::Brdf::measured(std::sync::Arc::new(t));
+    for theta in [0.0f32, 30.0, 60.0] {
+        let wo = Vec3::new(theta.to_radians().sin(), 0.0, theta.to_radians().cos());
+        let a = ibl_brdf::energy::directional_albedo(&b, wo, 4096);
+        assert!(
+            a.max_element() < 1.0 && a.min_element() > 0.0,
+            "θo {theta}: {a}"
+        );
+        assert!(a.z > a.x, "θo {theta}: {a}");
+    }
+}
