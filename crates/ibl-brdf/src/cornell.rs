@@ -163,7 +163,7 @@ impl CornellBrdf {
             bail!("{} numbers, too few for {nw} wavelengths", values.len());
         }
         let rest = values.len() - 1 - nw;
-        if rest == 0 || rest % (4 + nw) != 0 {
+        if rest == 0 || !rest.is_multiple_of(4 + nw) {
             bail!(
                 "{rest} numbers after the wavelengths do not form records of 4 angles + {nw} values"
             );
