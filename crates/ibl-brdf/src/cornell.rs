@@ -26,7 +26,7 @@ struct Sample {
 }
 
 /// A Cornell measured BRDF: scattered isotropic samples with pbrt-v2's interpolation.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct CornellBrdf {
     samples: Vec<Sample>,
 }
@@ -221,6 +221,15 @@ impl CornellBrdf {
             }
         }
         if w > 0.0 { v / w } else { Rgb::ZERO }
+    }
+}
+
+/// A summary, not the samples.
+impl std::fmt::Debug for CornellBrdf {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CornellBrdf")
+            .field("samples", &self.samples.len())
+            .finish()
     }
 }
 

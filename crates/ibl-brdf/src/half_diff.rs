@@ -113,7 +113,7 @@ pub fn fold_phi_d(phi_d: f32) -> f32 {
 }
 
 /// An isotropic BRDF tabulated over (θh, θd, φd), nodes at bin centres.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct HalfDiffTable {
     res: [usize; 3],
     values: Vec<Rgb>,
@@ -233,6 +233,15 @@ impl HalfDiffTable {
             },
             lookup,
         )
+    }
+}
+
+/// A summary, not the values.
+impl std::fmt::Debug for HalfDiffTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HalfDiffTable")
+            .field("res", &self.res)
+            .finish_non_exhaustive()
     }
 }
 

@@ -33,7 +33,7 @@ pub fn direction(theta: f32, phi: f32) -> Vec3 {
 }
 
 /// A BRDF tabulated over (θi, φi, θo, φo), nodes at bin centres.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct InOutTable {
     res: [usize; 4],
     values: Vec<Rgb>,
@@ -221,7 +221,7 @@ impl Table {
 
 /// A measured BRDF: a table of either layout plus its importance sampler (built when the table
 /// is made, in milliseconds), answering `eval`, `sample` and `pdf` like the analytic models.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct Tabulated {
     table: Table,
     sampler: TableSampler,
@@ -394,6 +394,27 @@ impl Tabulated {
             weight: f * (wi.z / pdf),
             pdf,
         })
+    }
+}
+
+/// A summary, not the (possibly millions of) values.
+impl std::fmt::Debug for InOutTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("InOutTable")
+            .field("res", &self.res)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A summary: layout, resolution and settings, not the values or sampling tables.
+impl std::fmt::Debug for Tabulated {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Tabulated")
+            .field("table", &self.table)
+            .field("lookup", &self.lookup)
+            .field("no_data", &self.no_data)
+            .field("cosine_fraction", &self.cosine_fraction)
+            .finish_non_exhaustive()
     }
 }
 
