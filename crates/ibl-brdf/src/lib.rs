@@ -116,6 +116,16 @@ impl Brdf {
         }
     }
 
+    /// `(eval(ωi, ωo), pdf(ωi, ωo))` in one call: for light-sampled directions under MIS,
+    /// where Phong shares cosⁿα between the two.
+    #[inline]
+    pub fn eval_pdf(&self, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
+        match self {
+            Brdf::Phong(b) => b.eval_pdf(wi, wo),
+            _ => (self.eval(wi, wo), self.pdf(wi, wo)),
+        }
+    }
+
     /// The Phong exponent for reflection occlusion: `Some(n)` for Phong; for a measured BRDF
     /// the equivalent exponent of its glossy lobe ([`Tabulated::equivalent_phong_exponent`],
     /// `None` if it has none); `None` for diffuse.

@@ -119,7 +119,7 @@ impl Phong {
 
     /// fr and pdf together (they share cosⁿα).
     #[inline]
-    fn eval_pdf(&self, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
+    pub fn eval_pdf(&self, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             return (Rgb::ZERO, 0.0);
         }

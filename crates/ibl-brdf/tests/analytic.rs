@@ -124,6 +124,7 @@ fn sample_weight_and_pdf_agree_with_eval() {
                 assert!(wi.z > 0.0 && (wi.length() - 1.0).abs() < 1e-5);
                 let p = b.pdf(wi, wo);
                 assert!((p - pdf).abs() <= 1e-4 * p, "{b:?}: {p} vs {pdf}");
+                assert_eq!(b.eval_pdf(wi, wo), (b.eval(wi, wo), p));
                 let w = b.eval(wi, wo) * wi.z / p;
                 assert!((w - weight).abs().max_element() <= 1e-4 * w.max_element().max(1e-3));
             }
