@@ -15,6 +15,7 @@
 //! - [`merl`] reads and writes the MERL `.binary` format; [`pack`] reads and writes our
 //!   `.ibrdf` pack (`docs/brdf-pack-format.md`).
 
+pub mod cornell;
 pub mod diffuse;
 pub mod energy;
 pub mod half_diff;
@@ -112,6 +113,16 @@ impl Brdf {
             Brdf::Diffuse(b) => b.pdf(wi, wo),
             Brdf::Phong(b) => b.pdf(wi, wo),
             Brdf::Measured(b) => b.pdf(wi, wo),
+        }
+    }
+
+    /// `(eval(ωi, ωo), pdf(ωi, ωo))` in one call: for light-sampled directions under MIS,
+    /// where Phong shares cosⁿα between the two.
+    #[inline]
+    pub fn eval_pdf(&self, wi: Vec3, wo: Vec3) -> (Rgb, f32) {
+        match self {
+            Brdf::Phong(b) => b.eval_pdf(wi, wo),
+            _ => (self.eval(wi, wo), self.pdf(wi, wo)),
         }
     }
 

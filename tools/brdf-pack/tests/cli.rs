@@ -114,6 +114,36 @@ fn merl_round_trips_at_bin_centres() {
             );
         }
     }
+    // Resampled into the in/out layout, table nodes hold the MERL table's interpolated values.
+    let inout = dir.path().join("known-inout.ibrdf");
+    ok(&[
+        "pack",
+        src.to_str().unwrap(),
+        inout.to_str().unwrap(),
+        "--layout",
+        "in-out",
+        "--res",
+        "45,90,45,1",
+        "--precision",
+        "f32",
+    ]);
+    let info = ok(&["info", inout.to_str().unwrap()]);
+    assert!(
+        info.contains("in-out (isotropic)") && info.contains("45 × 90 × 45 × 1"),
+        "{info}"
+    );
+    let m = ibl_brdf::Tabulated::new(ibl_brdf::Table::HalfDiff(merl::read(&src).unwrap().table));
+    let node = |k: usize, n: usize, full: f32| (k as f32 + 0.5) / n as f32 * full;
+    for (ti, pi, to) in [(3, 10, 7), (20, 45, 30), (40, 89, 2)] {
+        let d = |t: f32, p: f32| {
+            let (t, p) = (t.to_radians(), p.to_radians());
+            Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+        };
+        let wi = d(node(ti, 45, 90.0), node(pi, 90, 360.0));
+        let wo = d(node(to, 45, 90.0), 0.0);
+        let (a, b) = (m.eval(wi, wo), eval(&inout, wi, wo));
+        assert!(((a - b).abs() / a).max_element() < 1e-4, "{a} vs {b}");
+    }
     // The library agrees with the CLI, and f16 packs within f16 precision.
     let pack16 = dir.path().join("known16.ibrdf");
     ok(&["pack", src.to_str().unwrap(), pack16.to_str().unwrap()]);
@@ -295,4 +325,53 @@ fn crc32(data: &[u8]) -> u32 {
         }
     }
     !crc
+}
+
+/// The shared real-world assets: `IBL_SHARED_ASSETS`, else `<repo>/../shared/assets`.
+fn shared_asset(rel: &str) -> Option<std::path::PathBuf> {
+    let root = std::env::var_os("IBL_SHARED_ASSETS")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/assets"));
+    let p = root.join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!(
+            "NOTICE: shared asset {} is absent; skipping the part of this test that needs it",
+            p.display()
+        );
+        None
+    }
+}
+
+#[test]
+fn cornell_measurements_pack_to_plausible_tables() {
+    let Some(src) = shared_asset("brdfs/cornell-pcg-spectral/cayman.brdf") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let pack = dir.path().join("cayman.ibrdf");
+    ok(&[
+        "pack",
+        src.to_str().unwrap(),
+        pack.to_str().unwrap(),
+        "--from",
+        "cornell",
+        "--res",
+        "12,24,12,1",
+    ]);
+    let info = ok(&["info", pack.to_str().unwrap()]);
+    assert!(info.contains("source: Cornell"), "{info}");
+    // A blue metallic paint: blue dominates, and it reflects less than it receives.
+    let t = ibl_brdf::load_pack(&pack).unwrap();
+    let b = ibl_brdf::Brdf::measured(std::sync::Arc::new(t));
+    for theta in [0.0f32, 30.0, 60.0] {
+        let wo = Vec3::new(theta.to_radians().sin(), 0.0, theta.to_radians().cos());
+        let a = ibl_brdf::energy::directional_albedo(&b, wo, 4096);
+        assert!(
+            a.max_element() < 1.0 && a.min_element() > 0.0,
+            "θo {theta}: {a}"
+        );
+        assert!(a.z > a.x, "θo {theta}: {a}");
+    }
 }
