@@ -119,11 +119,11 @@ impl Direct<'_> {
         if wi.z <= 0.0 {
             return Rgb::ZERO;
         }
-        let fr = brdf.eval(wi, wo);
+        let (fr, pb) = if mis { brdf.eval_pdf(wi, wo) } else { (brdf.eval(wi, wo), 0.0) };
         if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(sp, e.dir, f32::INFINITY, rays) {
             return Rgb::ZERO;
         }
-        let w = if mis { power(e.pdf, brdf.pdf(wi, wo)) } else { 1.0 };
+        let w = if mis { power(e.pdf, pb) } else { 1.0 };
         e.radiance * fr * (wi.z * w / e.pdf)
     }
 
@@ -163,9 +163,10 @@ impl Direct<'_> {
             if wi.z <= 0.0 {
                 continue;
             }
-            let contrib = e.radiance * brdf.eval(wi, wo) * wi.z;
+            let (fr, pb) = brdf.eval_pdf(wi, wo);
+            let contrib = e.radiance * fr * wi.z;
             let target = luminance(contrib);
-            consider(e.dir, contrib, target / q(e.pdf, brdf.pdf(wi, wo)), &mut total, &mut chosen);
+            consider(e.dir, contrib, target / q(e.pdf, pb), &mut total, &mut chosen);
         }
         for _ in 0..mb {
             let Some(bs) = brdf.sample(wo, s.next_2d()) else { continue };

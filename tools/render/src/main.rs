@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use ibl_integrator::{RenderOptions, render};
+use ibl_integrator::{MAX_RIS_CANDIDATES, RenderOptions, RisCandidates, render};
 use ibl_scene::{Mode, Scene, Strategy};
 use std::path::{Path, PathBuf};
 
@@ -23,6 +23,12 @@ struct Args {
     /// Direct-illumination strategy (overrides the scene file).
     #[arg(long, value_parser = ["brdf", "env", "mis", "product"])]
     strategy: Option<String>,
+    /// Candidates per product sample, from the environment and from the BRDF: ENV,BRDF.
+    #[arg(long, value_name = "ENV,BRDF")]
+    ris: Option<String>,
+    /// Sample the environment with the MIS-compensated density (with --strategy mis or product).
+    #[arg(long)]
+    compensated: bool,
     /// Camera samples per pixel.
     #[arg(long)]
     spp: Option<u32>,
@@ -57,6 +63,16 @@ fn default_scene() -> PathBuf {
         return local;
     }
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.toml")
+}
+
+fn parse_ris(s: &str) -> Result<RisCandidates> {
+    let parts: Vec<&str> = s.split(',').collect();
+    let [e, b] = parts.as_slice() else { bail!("--ris takes ENV,BRDF candidate counts, got `{s}`") };
+    let (env, brdf): (u32, u32) = (e.trim().parse()?, b.trim().parse()?);
+    if brdf == 0 || env + brdf > MAX_RIS_CANDIDATES {
+        bail!("--ris {s}: need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all");
+    }
+    Ok(RisCandidates { env, brdf })
 }
 
 const OUTPUT_EXTENSIONS: [&str; 4] = ["exr", "png", "hdr", "pfm"];
@@ -95,6 +111,10 @@ fn run(args: Args) -> Result<()> {
     if let Some(s) = &args.strategy {
         opts.strategy = s.parse::<Strategy>()?;
     }
+    if let Some(r) = &args.ris {
+        opts.ris = parse_ris(r)?;
+    }
+    opts.compensated = args.compensated;
     if let Some(spp) = args.spp {
         if spp == 0 {
             bail!("--spp must be at least 1");
