@@ -5,7 +5,10 @@ use std::path::{Path, PathBuf};
 
 /// The repository root.
 pub fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
 }
 
 /// The shared real-world assets: `$IBL_SHARED_ASSETS`, else `../shared/assets` beside the
@@ -24,7 +27,10 @@ pub fn shared_asset(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
-        eprintln!("NOTICE: shared asset {} is absent; skipping the part of this test that needs it", p.display());
+        eprintln!(
+            "NOTICE: shared asset {} is absent; skipping the part of this test that needs it",
+            p.display()
+        );
         None
     }
 }

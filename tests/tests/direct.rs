@@ -8,7 +8,12 @@ use ibl_scene::{Mode, Scene, Strategy};
 use ibl_tests::write_file;
 use std::path::Path;
 
-const STRATEGIES: [Strategy; 4] = [Strategy::Brdf, Strategy::Env, Strategy::Mis, Strategy::Product];
+const STRATEGIES: [Strategy; 4] = [
+    Strategy::Brdf,
+    Strategy::Env,
+    Strategy::Mis,
+    Strategy::Product,
+];
 
 fn load(dir: &Path, text: &str) -> Scene {
     Scene::load(&write_file(dir, "scene.toml", text)).unwrap()
@@ -31,8 +36,13 @@ fn write_sky(dir: &Path, w: usize, sun: bool) -> std::path::PathBuf {
             let (u, v) = ((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32);
             let phi = (0.5 - u) * std::f32::consts::TAU;
             let theta = v * std::f32::consts::PI;
-            let d = Vec3::new(theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos());
-            let mut c = Rgb::new(0.3, 0.5, 0.9) * (0.4 + 0.6 * d.y.max(0.0)) + Rgb::new(0.2, 0.15, 0.1) * (1.0 - d.y.abs());
+            let d = Vec3::new(
+                theta.sin() * phi.sin(),
+                theta.cos(),
+                theta.sin() * phi.cos(),
+            );
+            let mut c = Rgb::new(0.3, 0.5, 0.9) * (0.4 + 0.6 * d.y.max(0.0))
+                + Rgb::new(0.2, 0.15, 0.1) * (1.0 - d.y.abs());
             if sun && d.dot(Vec3::new(0.5, 0.7, 0.3).normalize()) > 0.9985 {
                 c += Rgb::new(400.0, 380.0, 330.0);
             }
@@ -81,7 +91,12 @@ fn white_furnace() {
             assert!(inner.iter().all(|p| (p.x - 1.0).abs() < 1e-5), "{st:?}");
         }
         // Background pixels see the sky.
-        assert!(film.pixels.iter().filter(|p| p.w == 0.0).all(|p| p.x == 1.0));
+        assert!(
+            film.pixels
+                .iter()
+                .filter(|p| p.w == 0.0)
+                .all(|p| p.x == 1.0)
+        );
     }
     // Phong with kd + ks = 1 reflects at most everything.
     let s = load(
@@ -90,9 +105,20 @@ fn white_furnace() {
          material = { type = \"phong\", kd = [0.3, 0.3, 0.3], ks = [0.7, 0.7, 0.7], exponent = 20 }\n",
     );
     for st in STRATEGIES {
-        for dir in [Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.9, 0.0, -0.44).normalize()] {
+        for dir in [
+            Vec3::new(0.0, 0.0, -1.0),
+            Vec3::new(0.9, 0.0, -0.44).normalize(),
+        ] {
             let ray = Ray::new(Vec3::new(0.0, 0.0, 4.0), dir.normalize(), f32::INFINITY);
-            let ray = if dir.x > 0.5 { Ray::new(Vec3::new(-2.5, 0.0, 4.0), (Vec3::new(0.95, 0.0, 0.3) - Vec3::new(-2.5, 0.0, 4.0)).normalize(), f32::INFINITY) } else { ray };
+            let ray = if dir.x > 0.5 {
+                Ray::new(
+                    Vec3::new(-2.5, 0.0, 4.0),
+                    (Vec3::new(0.95, 0.0, 0.3) - Vec3::new(-2.5, 0.0, 4.0)).normalize(),
+                    f32::INFINITY,
+                )
+            } else {
+                ray
+            };
             let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 14);
             assert!(m.x <= 1.0 + 4.0 * se.x + 1e-4, "{st:?}: {m} ± {se}");
             assert!(m.x > 0.5, "{st:?}: {m}");
@@ -111,7 +137,12 @@ fn all_strategies_agree() {
          [[object]]\nsphere = { center = [0.0, 0.5, 0.0], radius = 0.5 }\nmaterial = { type = \"phong\", kd = [0.2, 0.2, 0.2], ks = [0.6, 0.6, 0.6], exponent = 30 }\n",
     );
     let eye = Vec3::new(0.0, 1.5, 4.0);
-    let probes = [Vec3::new(-0.6, 0.0, 0.3), Vec3::new(0.5, 0.0, -0.6), Vec3::new(0.0, 0.5, 0.5), Vec3::new(0.35, 0.75, 0.2)];
+    let probes = [
+        Vec3::new(-0.6, 0.0, 0.3),
+        Vec3::new(0.5, 0.0, -0.6),
+        Vec3::new(0.0, 0.5, 0.5),
+        Vec3::new(0.35, 0.75, 0.2),
+    ];
     for target in probes {
         let ray = Ray::new(eye, (target - eye).normalize(), f32::INFINITY);
         let results: Vec<(Strategy, Rgb, Rgb)> = STRATEGIES
@@ -124,8 +155,18 @@ fn all_strategies_agree() {
         for (i, a) in results.iter().enumerate() {
             for b in &results[i + 1..] {
                 let diff = (a.1 - b.1).abs();
-                let bound = (a.2 * a.2 + b.2 * b.2).map(f32::sqrt) * 5.0 + Rgb::splat(1e-3) * a.1.max(b.1);
-                assert!(diff.cmple(bound).all(), "{target}: {:?} {} ± {} vs {:?} {} ± {}", a.0, a.1, a.2, b.0, b.1, b.2);
+                let bound =
+                    (a.2 * a.2 + b.2 * b.2).map(f32::sqrt) * 5.0 + Rgb::splat(1e-3) * a.1.max(b.1);
+                assert!(
+                    diff.cmple(bound).all(),
+                    "{target}: {:?} {} ± {} vs {:?} {} ± {}",
+                    a.0,
+                    a.1,
+                    a.2,
+                    b.0,
+                    b.1,
+                    b.2
+                );
             }
         }
     }
@@ -146,19 +187,31 @@ fn diffuse_sphere_matches_texel_quadrature() {
     let quadrature = |n: Vec3| -> Rgb {
         let mut acc = Rgb::ZERO;
         for j in 0..h {
-            let (t0, t1) = (j as f32 / h as f32 * std::f32::consts::PI, (j + 1) as f32 / h as f32 * std::f32::consts::PI);
+            let (t0, t1) = (
+                j as f32 / h as f32 * std::f32::consts::PI,
+                (j + 1) as f32 / h as f32 * std::f32::consts::PI,
+            );
             let d_omega = std::f32::consts::TAU / w as f32 * (t0.cos() - t1.cos());
             for i in 0..w {
                 let (u, v) = ((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32);
                 let phi = (0.5 - u) * std::f32::consts::TAU;
                 let theta = v * std::f32::consts::PI;
-                let d = Vec3::new(theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos());
+                let d = Vec3::new(
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                    theta.sin() * phi.cos(),
+                );
                 acc += sky.get(i, j).truncate() * n.dot(d).max(0.0) * d_omega;
             }
         }
         acc * 0.5 / std::f32::consts::PI
     };
-    for d in [Vec3::new(0.0, 0.0, -1.0), Vec3::new(0.0, -1.0, -0.2), Vec3::new(1.0, 0.3, 0.0), Vec3::new(-0.3, 0.8, 0.5)] {
+    for d in [
+        Vec3::new(0.0, 0.0, -1.0),
+        Vec3::new(0.0, -1.0, -0.2),
+        Vec3::new(1.0, 0.3, 0.0),
+        Vec3::new(-0.3, 0.8, 0.5),
+    ] {
         let d = d.normalize();
         let ray = Ray::new(-d * 5.0, d, f32::INFINITY);
         let n = -d; // the hit's normal faces back along the ray
@@ -166,7 +219,10 @@ fn diffuse_sphere_matches_texel_quadrature() {
         for st in [Strategy::Env, Strategy::Mis, Strategy::Product] {
             let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 15);
             let tol = se * 4.0 + exact * 0.01;
-            assert!((m - exact).abs().cmple(tol).all(), "n = {n}, {st:?}: {m} ± {se} vs quadrature {exact}");
+            assert!(
+                (m - exact).abs().cmple(tol).all(),
+                "n = {n}, {st:?}: {m} ± {se} vs quadrature {exact}"
+            );
         }
     }
 }
@@ -182,19 +238,33 @@ fn shadows_from_analytic_lights() {
          [[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 50.0 }\nmaterial = { type = \"diffuse\", albedo = [0.5, 0.5, 0.5] }\n\
          [[object]]\nplane = { point = [0.0, 1.0, 0.0], normal = [0.0, -1.0, 0.0], size = 2.0 }\n",
     );
-    let ray = Ray::new(Vec3::new(-0.3, 0.5, 0.0), Vec3::new(0.0, -1.0, 0.0), f32::INFINITY);
+    let ray = Ray::new(
+        Vec3::new(-0.3, 0.5, 0.0),
+        Vec3::new(0.0, -1.0, 0.0),
+        f32::INFINITY,
+    );
     let cos = Vec3::new(1.0, 0.2, 0.0).normalize().y;
     let expected = Rgb::new(2.0, 3.0, 4.0) * 0.5 / std::f32::consts::PI * cos;
     for st in STRATEGIES {
         let (m, se) = estimate(&s, &opts(&s, st), &ray, 64);
-        assert!((m - expected).abs().max_element() < 1e-5 && se.max_element() < 1e-4, "{st:?}: {m} ± {se} vs {expected}");
+        assert!(
+            (m - expected).abs().max_element() < 1e-5 && se.max_element() < 1e-4,
+            "{st:?}: {m} ± {se} vs {expected}"
+        );
     }
     // Outside the blocker the point light reaches as well: I cos / d² · ρ/π.
-    let ray = Ray::new(Vec3::new(3.0, 0.5, 0.0), Vec3::new(0.0, -1.0, 0.0), f32::INFINITY);
+    let ray = Ray::new(
+        Vec3::new(3.0, 0.5, 0.0),
+        Vec3::new(0.0, -1.0, 0.0),
+        f32::INFINITY,
+    );
     let d = Vec3::new(0.0, 3.0, 0.0) - Vec3::new(3.0, 0.0, 0.0);
     let point = 100.0 * (d.normalize().y) / d.length_squared() * 0.5 / std::f32::consts::PI;
     let (m, _) = estimate(&s, &opts(&s, Strategy::Mis), &ray, 16);
-    assert!((m - (expected + Rgb::splat(point))).abs().max_element() < 1e-4, "{m}");
+    assert!(
+        (m - (expected + Rgb::splat(point))).abs().max_element() < 1e-4,
+        "{m}"
+    );
 }
 
 #[test]
@@ -213,7 +283,12 @@ fn every_strategy_is_deterministic_across_thread_counts() {
         let (a, _) = render(&s, &o).unwrap();
         o.threads = Some(3);
         let (b, _) = render(&s, &o).unwrap();
-        let bits = |f: &ibl_integrator::Film| f.pixels.iter().flat_map(|p| p.to_array().map(f32::to_bits)).collect::<Vec<u32>>();
+        let bits = |f: &ibl_integrator::Film| {
+            f.pixels
+                .iter()
+                .flat_map(|p| p.to_array().map(f32::to_bits))
+                .collect::<Vec<u32>>()
+        };
         assert_eq!(bits(&a), bits(&b), "{st:?}");
         assert!(a.pixels.iter().any(|p| p.x > 0.0));
     }

@@ -17,7 +17,14 @@ fn estimate(scene: &Scene, mode: Mode, p: Vec3, n_: Vec3, wo: Vec3, n: u32) -> (
     let mut opts = RenderOptions::from_scene(scene);
     opts.mode = mode;
     let est = Estimator::new(scene, &opts).unwrap();
-    let sp = SurfacePoint { p, ng: n_, ns: n_, uv: Default::default(), material: 0, t: 1.0 };
+    let sp = SurfacePoint {
+        p,
+        ng: n_,
+        ns: n_,
+        uv: Default::default(),
+        material: 0,
+        t: 1.0,
+    };
     let (mut s1, mut s2) = (0.0f64, 0.0f64);
     for i in 0..n {
         // One stream per sample, as the renderer uses per camera sample (dimension 0 skipped
@@ -76,14 +83,19 @@ fn sphere_on_plane_matches_the_closed_form() {
     // from the normal, wholly above the horizon, so its projected solid angle is
     // π sin²α cos β and AO = 1 − r³/L³ (L² = D² + r² for distance D to the contact point).
     let r = 0.5f32;
-    let (_d, s) = scene(&format!("{GROUND}\n[[object]]\nsphere = {{ center = [0.0, {r}, 0.0], radius = {r} }}\n"));
+    let (_d, s) = scene(&format!(
+        "{GROUND}\n[[object]]\nsphere = {{ center = [0.0, {r}, 0.0], radius = {r} }}\n"
+    ));
     for dist in [0.3f32, 0.7, 1.5, 4.0] {
         let p = Vec3::new(dist, 0.0, 0.0);
         let l = (dist * dist + r * r).sqrt() as f64;
         let exact = 1.0 - (r as f64 / l).powi(3);
         let (m, se) = estimate(&s, Mode::Ao, p, Vec3::Y, Vec3::Y, 1 << 16);
         let tol = 4.0 * se.max(1e-4) + 1e-3;
-        assert!((m - exact).abs() < tol, "D = {dist}: AO {m} vs {exact} (se {se})");
+        assert!(
+            (m - exact).abs() < tol,
+            "D = {dist}: AO {m} vs {exact} (se {se})"
+        );
     }
 }
 
@@ -92,7 +104,14 @@ fn base_of_a_tall_wall_is_half_occluded() {
     let (_d, s) = scene(&format!(
         "{GROUND}\n[[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0], size = 100000.0 }}\n"
     ));
-    let (m, se) = estimate(&s, Mode::Ao, Vec3::new(1e-3, 0.0, 0.0), Vec3::Y, Vec3::Y, 1 << 16);
+    let (m, se) = estimate(
+        &s,
+        Mode::Ao,
+        Vec3::new(1e-3, 0.0, 0.0),
+        Vec3::Y,
+        Vec3::Y,
+        1 << 16,
+    );
     assert!((m - 0.5).abs() < 4.0 * se + 2e-3, "AO {m} (se {se})");
 }
 
@@ -104,7 +123,14 @@ fn max_distance_ignores_far_occluders() {
         "{GROUND}\n[[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0], size = 100000.0 }}\n"
     ));
     s.settings.max_distance = 1e-2;
-    let (m, _) = estimate(&s, Mode::Ao, Vec3::new(1.0, 0.0, 0.0), Vec3::Y, Vec3::Y, 1 << 12);
+    let (m, _) = estimate(
+        &s,
+        Mode::Ao,
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::Y,
+        Vec3::Y,
+        1 << 12,
+    );
     assert_eq!(m, 1.0);
 }
 
@@ -123,7 +149,14 @@ fn reflection_occlusion_open_and_facing_a_wall() {
     for n in [1.0f32, 50.0, 10000.0] {
         let mut s2 = Scene::load(&s.source).unwrap();
         s2.settings.ro_exponent = n;
-        let (m, _) = estimate(&s2, Mode::Ro, Vec3::new(-5.0, 0.0, 0.0), Vec3::Y, wo, 1 << 12);
+        let (m, _) = estimate(
+            &s2,
+            Mode::Ro,
+            Vec3::new(-5.0, 0.0, 0.0),
+            Vec3::Y,
+            wo,
+            1 << 12,
+        );
         // Low exponents reach the wall 7 units away at low angles; only the sharp lobes are
         // fully open.
         if n >= 50.0 {
@@ -149,7 +182,12 @@ fn images_are_identical_for_any_thread_count() {
         let (b, _) = render(&s, &opts).unwrap();
         opts.threads = Some(5);
         let (c, _) = render(&s, &opts).unwrap();
-        assert!(a.pixels.iter().zip(&b.pixels).all(|(x, y)| x.to_array().map(f32::to_bits) == y.to_array().map(f32::to_bits)));
+        assert!(
+            a.pixels
+                .iter()
+                .zip(&b.pixels)
+                .all(|(x, y)| x.to_array().map(f32::to_bits) == y.to_array().map(f32::to_bits))
+        );
         assert_eq!(a, c);
         // And the image is not trivially uniform: the sphere occludes the ground.
         assert!(a.pixels.iter().any(|p| p.x < 0.5 * p.w));

@@ -27,10 +27,14 @@ fn test_gltf(buffer_uri: Option<&str>) -> TestGltf {
     }
     let rot = Quat::from_rotation_y(std::f32::consts::FRAC_PI_2);
     let m0 = Mat4::from_scale_rotation_translation(Vec3::splat(2.0), rot, Vec3::new(1.0, 2.0, 3.0));
-    let m1 = Mat4::from_cols_array(&[1.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 1.0]);
+    let m1 = Mat4::from_cols_array(&[
+        1.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 1.0,
+    ]);
     let m2 = Mat4::from_translation(Vec3::new(0.5, 0.0, 0.0));
     let mc = Mat4::from_translation(Vec3::new(0.0, 0.0, 5.0));
-    let uri = buffer_uri.map(|u| format!(r#""uri": "{u}", "#)).unwrap_or_default();
+    let uri = buffer_uri
+        .map(|u| format!(r#""uri": "{u}", "#))
+        .unwrap_or_default();
     let json = format!(
         r#"{{
   "asset": {{"version": "2.0"}},
@@ -57,7 +61,12 @@ fn test_gltf(buffer_uri: Option<&str>) -> TestGltf {
         s = std::f32::consts::FRAC_1_SQRT_2,
         len = bin.len()
     );
-    TestGltf { json, bin, world: m0 * m1 * m2, camera_world: m0 * mc }
+    TestGltf {
+        json,
+        bin,
+        world: m0 * m1 * m2,
+        camera_world: m0 * mc,
+    }
 }
 
 fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
@@ -80,7 +89,10 @@ fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
 }
 
 fn all_triangles(s: &Scene) -> Vec<[Vec3; 3]> {
-    s.meshes.iter().flat_map(|m| (0..m.indices.len()).map(move |t| m.triangle(t))).collect()
+    s.meshes
+        .iter()
+        .flat_map(|m| (0..m.indices.len()).map(move |t| m.triangle(t)))
+        .collect()
 }
 
 #[test]
@@ -96,7 +108,9 @@ fn gltf_node_transforms_and_camera() {
         assert!((*a - b).length() < 1e-5, "{a} vs {b}");
     }
     // Flat normals were generated and follow the transformed winding.
-    let n = (tris[0][1] - tris[0][0]).cross(tris[0][2] - tris[0][0]).normalize();
+    let n = (tris[0][1] - tris[0][0])
+        .cross(tris[0][2] - tris[0][0])
+        .normalize();
     assert!(s.meshes[0].normals.iter().all(|m| (*m - n).length() < 1e-5));
     // The camera: position, looking along its node's −Z, fov and aspect from the file.
     let c = &s.camera;
@@ -119,10 +133,16 @@ fn gltf_and_glb_load_the_same_triangles() {
     assert_eq!(all_triangles(&a), all_triangles(&b));
     // A truncated .glb is an error that names the file, not a panic.
     let cut = write_file(dir.path(), "cut.glb", &bytes[..bytes.len() - 10]);
-    let err = format!("{:#}", Scene::load(&cut).err().expect("truncated glb must fail"));
+    let err = format!(
+        "{:#}",
+        Scene::load(&cut).err().expect("truncated glb must fail")
+    );
     assert!(err.contains("cut.glb"), "{err}");
 
-    if let (Some(gltf), Some(glb)) = (shared_asset("models/gltf/Box/glTF/Box.gltf"), shared_asset("models/gltf/Box/glTF-Binary/Box.glb")) {
+    if let (Some(gltf), Some(glb)) = (
+        shared_asset("models/gltf/Box/glTF/Box.gltf"),
+        shared_asset("models/gltf/Box/glTF-Binary/Box.glb"),
+    ) {
         let a = Scene::load(&gltf).unwrap();
         let b = Scene::load(&glb).unwrap();
         assert_eq!(all_triangles(&a).len(), 12);
@@ -141,14 +161,22 @@ fn shared_gltf_models_load() {
         assert!((s.camera.fov_y_deg - 0.7f32.to_degrees()).abs() < 1e-4);
         assert_eq!((s.camera.width, s.camera.height), (512, 512));
         assert!((s.camera.forward - -Vec3::Z).length() < 1e-5);
-        let e = Scene::load(&shared_asset("models/gltf/Cameras/glTF-Embedded/Cameras.gltf").unwrap()).unwrap();
+        let e =
+            Scene::load(&shared_asset("models/gltf/Cameras/glTF-Embedded/Cameras.gltf").unwrap())
+                .unwrap();
         assert_eq!(all_triangles(&s), all_triangles(&e));
     }
     if let Some(p) = shared_asset("models/gltf/BoxTextured/glTF-Binary/BoxTextured.glb") {
         let s = Scene::load(&p).unwrap();
         assert_eq!(s.textures.len(), 1);
         assert_eq!((s.textures[0].width(), s.textures[0].height()), (211, 211));
-        assert!(matches!(s.materials[s.meshes[0].material as usize], Material::Diffuse { texture: Some(0), .. }));
+        assert!(matches!(
+            s.materials[s.meshes[0].material as usize],
+            Material::Diffuse {
+                texture: Some(0),
+                ..
+            }
+        ));
     }
     if let Some(p) = shared_asset("models/gltf/Duck/Duck.gltf") {
         let s = Scene::load(&p).unwrap();
@@ -181,18 +209,44 @@ fn obj_with_mtl() {
     let dir = tempfile::tempdir().unwrap();
     let s = Scene::load(&obj_scene(dir.path())).unwrap();
     assert_eq!(s.triangle_count(), 3); // a quad (triangulated) and a triangle with negative indices
-    let kinds: Vec<&Material> = s.meshes.iter().map(|m| &s.materials[m.material as usize]).collect();
-    assert!(matches!(kinds[0], Material::Diffuse { texture: Some(_), .. }));
+    let kinds: Vec<&Material> = s
+        .meshes
+        .iter()
+        .map(|m| &s.materials[m.material as usize])
+        .collect();
+    assert!(matches!(
+        kinds[0],
+        Material::Diffuse {
+            texture: Some(_),
+            ..
+        }
+    ));
     match kinds[1] {
-        Material::Phong { kd, ks, exponent, .. } => {
-            assert_eq!((*kd, *ks, *exponent), (Vec3::splat(0.1), Vec3::splat(0.5), 30.0));
+        Material::Phong {
+            kd, ks, exponent, ..
+        } => {
+            assert_eq!(
+                (*kd, *ks, *exponent),
+                (Vec3::splat(0.1), Vec3::splat(0.5), 30.0)
+            );
         }
         m => panic!("expected phong, got {m:?}"),
     }
     // Smooth normals of a flat quad point up; texture decoded from sRGB.
-    assert!(s.meshes[0].normals.iter().all(|n| (*n - Vec3::Y).length() < 1e-6));
+    assert!(
+        s.meshes[0]
+            .normals
+            .iter()
+            .all(|n| (*n - Vec3::Y).length() < 1e-6)
+    );
     let c = s.materials[0].diffuse_at(&s.textures, glam::Vec2::new(0.3, 0.3));
-    assert!((c - Vec3::new(0.5 * 0.5, 0.6 * 0.25, 0.7)).abs().max_element() < 0.01, "{c}");
+    assert!(
+        (c - Vec3::new(0.5 * 0.5, 0.6 * 0.25, 0.7))
+            .abs()
+            .max_element()
+            < 0.01,
+        "{c}"
+    );
     // OBJ texture v is flipped to the top-left origin.
     assert!((s.meshes[0].uvs[0] - glam::Vec2::new(0.0, 1.0)).length() < 1e-6);
 }
@@ -212,39 +266,83 @@ fn shared_obj_models_load() {
 
 fn load_err(dir: &Path, name: &str, text: &str) -> String {
     let p = write_file(dir, name, text);
-    format!("{:#}", Scene::load(&p).err().unwrap_or_else(|| panic!("{name} must fail to load")))
+    format!(
+        "{:#}",
+        Scene::load(&p)
+            .err()
+            .unwrap_or_else(|| panic!("{name} must fail to load"))
+    )
 }
 
 #[test]
 fn malformed_inputs_give_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let e = load_err(d, "typo.toml", "[render]\nsp = 4\n[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n");
+    let e = load_err(
+        d,
+        "typo.toml",
+        "[render]\nsp = 4\n[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n",
+    );
     assert!(e.contains("typo.toml") && e.contains("sp"), "{e}");
-    let e = load_err(d, "mat.toml", "[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\nmaterial = { type = \"glass\" }\n");
+    let e = load_err(
+        d,
+        "mat.toml",
+        "[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\nmaterial = { type = \"glass\" }\n",
+    );
     assert!(e.contains("mat.toml") && e.contains("glass"), "{e}");
-    let e = load_err(d, "key.toml", "[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\nmaterial = { type = \"diffuse\", albedo = [1.0, 1.0, 1.0], rougness = 1.0 }\n");
+    let e = load_err(
+        d,
+        "key.toml",
+        "[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\nmaterial = { type = \"diffuse\", albedo = [1.0, 1.0, 1.0], rougness = 1.0 }\n",
+    );
     assert!(e.contains("rougness"), "{e}");
-    let e = load_err(d, "radius.toml", "[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 0.0 }\n");
+    let e = load_err(
+        d,
+        "radius.toml",
+        "[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 0.0 }\n",
+    );
     assert!(e.contains("radius"), "{e}");
-    let e = load_err(d, "size.toml", "[camera]\nwidth = 0\n[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n");
+    let e = load_err(
+        d,
+        "size.toml",
+        "[camera]\nwidth = 0\n[[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n",
+    );
     assert!(e.contains("image size"), "{e}");
     let e = load_err(d, "empty.toml", "[render]\nspp = 4\n");
     assert!(e.contains("no geometry"), "{e}");
     let e = load_err(d, "missing.toml", "[[object]]\nmesh = \"nope.obj\"\n");
     assert!(e.contains("nope.obj"), "{e}");
-    let e = load_err(d, "two.toml", "[[object]]\nmesh = \"a.obj\"\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n");
+    let e = load_err(
+        d,
+        "two.toml",
+        "[[object]]\nmesh = \"a.obj\"\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n",
+    );
     assert!(e.contains("exactly one"), "{e}");
     let e = load_err(d, "badidx.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n");
     assert!(e.contains("badidx.obj"), "{e}");
     let e = load_err(d, "nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
     assert!(e.contains("nan.obj") && e.contains("non-finite"), "{e}");
-    let e = load_err(d, "nomtl.obj", "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
-    assert!(e.contains("nomtl.obj") && e.contains("material library"), "{e}");
-    let e = load_err(d, "notex.obj", "mtllib t.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    let e = load_err(
+        d,
+        "nomtl.obj",
+        "mtllib gone.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    );
+    assert!(
+        e.contains("nomtl.obj") && e.contains("material library"),
+        "{e}"
+    );
+    let e = load_err(
+        d,
+        "notex.obj",
+        "mtllib t.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n",
+    );
     let _ = e; // t.mtl does not exist either; covered above. Now a missing texture:
     write_file(d, "t2.mtl", "newmtl a\nKd 1 1 1\nmap_Kd missing.png\n");
-    let e = load_err(d, "notex2.obj", "mtllib t2.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n");
+    let e = load_err(
+        d,
+        "notex2.obj",
+        "mtllib t2.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl a\nf 1 2 3\n",
+    );
     assert!(e.contains("missing.png"), "{e}");
     let e = load_err(d, "scene.xyz", "");
     assert!(e.contains("unknown scene type"), "{e}");

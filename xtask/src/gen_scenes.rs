@@ -16,7 +16,10 @@ use std::process::Command;
 
 /// The repository root (xtask lives one level below it).
 pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask has a parent").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask has a parent")
+        .to_path_buf()
 }
 
 /// Writes every generated scene asset.
@@ -30,7 +33,9 @@ pub fn run() -> Result<()> {
     write_obj(&root.join("models"), &knot)?;
     write_glb(&root.join("models/knot.glb"), &knot)?;
     write_measured(&root.join("materials/gold.ibrdf"))?;
-    println!("wrote scenes/probes/sky.hdr, scenes/models/knot.{{obj,mtl,glb}}, scenes/materials/gold.ibrdf");
+    println!(
+        "wrote scenes/probes/sky.hdr, scenes/models/knot.{{obj,mtl,glb}}, scenes/materials/gold.ibrdf"
+    );
     Ok(())
 }
 
@@ -39,7 +44,11 @@ fn latlong_dir(i: usize, j: usize, w: usize, h: usize) -> Vec3 {
     let (u, v) = ((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32);
     let phi = (0.5 - u) * std::f32::consts::TAU;
     let theta = v * std::f32::consts::PI;
-    Vec3::new(theta.sin() * phi.sin(), theta.cos(), theta.sin() * phi.cos())
+    Vec3::new(
+        theta.sin() * phi.sin(),
+        theta.cos(),
+        theta.sin() * phi.cos(),
+    )
 }
 
 /// The sun's direction in the default sky (toward the sun): high in the back-left, so the
@@ -66,7 +75,7 @@ fn value_noise(p: Vec2, px: i32) -> f32 {
     a + (b - a) * sy
 }
 
-fn write_sky(path: &Path, w: usize) -> Result<()> {
+pub(crate) fn write_sky(path: &Path, w: usize) -> Result<()> {
     let h = w / 2;
     let sun = SUN_DIR.normalize();
     let cos_sun = SUN_RADIUS_DEG.to_radians().cos();
@@ -81,7 +90,9 @@ fn write_sky(path: &Path, w: usize) -> Result<()> {
                 let mut c = horizon * (1.0 - t) + zenith * t;
                 // Clouds: fBm over the sky's azimuth/elevation, thicker toward the horizon.
                 let uv = Vec2::new(i as f32 / w as f32 * 24.0, j as f32 / h as f32 * 12.0);
-                let n = value_noise(uv, 24) * 0.5 + value_noise(uv * 2.0, 48) * 0.3 + value_noise(uv * 4.0, 96) * 0.2;
+                let n = value_noise(uv, 24) * 0.5
+                    + value_noise(uv * 2.0, 48) * 0.3
+                    + value_noise(uv * 4.0, 96) * 0.2;
                 let cloud = ((n - 0.55) * 4.0).clamp(0.0, 1.0) * (1.0 - d.y).powf(0.5);
                 c = c * (1.0 - cloud) + Rgb::splat(1.1) * cloud;
                 // Forward-scattering glow around the sun.
@@ -94,7 +105,9 @@ fn write_sky(path: &Path, w: usize) -> Result<()> {
             } else {
                 // Ground: dark, warm, slightly varying.
                 let uv = Vec2::new(i as f32 / w as f32 * 64.0, j as f32 / h as f32 * 32.0);
-                Rgb::new(0.22, 0.18, 0.13) * (0.7 + 0.6 * value_noise(uv, 64)) * (0.4 + 0.6 * (-d.y).powf(0.3))
+                Rgb::new(0.22, 0.18, 0.13)
+                    * (0.7 + 0.6 * value_noise(uv, 64))
+                    * (0.4 + 0.6 * (-d.y).powf(0.3))
             };
             img.set(i, j, c.extend(1.0));
         }
@@ -118,7 +131,12 @@ fn torus_knot(segments: usize, sides: usize) -> Knot {
         Vec3::new(r * (p * t).cos(), -(q * t).sin(), r * (p * t).sin()) * 0.3
     };
     let tube = 0.16;
-    let mut k = Knot { positions: Vec::new(), normals: Vec::new(), uvs: Vec::new(), indices: Vec::new() };
+    let mut k = Knot {
+        positions: Vec::new(),
+        normals: Vec::new(),
+        uvs: Vec::new(),
+        indices: Vec::new(),
+    };
     for s in 0..=segments {
         let t = s as f32 / segments as f32 * std::f32::consts::TAU;
         let c = curve(t);
@@ -131,24 +149,40 @@ fn torus_knot(segments: usize, sides: usize) -> Knot {
             let dir = n * ang.cos() + b * ang.sin();
             k.positions.push(c + dir * tube);
             k.normals.push(dir);
-            k.uvs.push(Vec2::new(s as f32 / segments as f32 * 8.0, a as f32 / sides as f32));
+            k.uvs.push(Vec2::new(
+                s as f32 / segments as f32 * 8.0,
+                a as f32 / sides as f32,
+            ));
         }
     }
     let ring = sides as u32 + 1;
     for s in 0..segments as u32 {
         for a in 0..sides as u32 {
-            let (i0, i1, i2, i3) = (s * ring + a, (s + 1) * ring + a, (s + 1) * ring + a + 1, s * ring + a + 1);
+            let (i0, i1, i2, i3) = (
+                s * ring + a,
+                (s + 1) * ring + a,
+                (s + 1) * ring + a + 1,
+                s * ring + a + 1,
+            );
             k.indices.push([i0, i2, i1]);
             k.indices.push([i0, i3, i2]);
         }
     }
     // Outward winding check and resting on the ground.
-    let min_y = k.positions.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+    let min_y = k
+        .positions
+        .iter()
+        .map(|p| p.y)
+        .fold(f32::INFINITY, f32::min);
     for p in &mut k.positions {
         p.y -= min_y;
     }
     let [a, b, c] = k.indices[0].map(|i| k.positions[i as usize]);
-    if (b - a).cross(c - a).dot(k.normals[k.indices[0][0] as usize]) < 0.0 {
+    if (b - a)
+        .cross(c - a)
+        .dot(k.normals[k.indices[0][0] as usize])
+        < 0.0
+    {
         for t in &mut k.indices {
             t.swap(1, 2);
         }
@@ -158,7 +192,9 @@ fn torus_knot(segments: usize, sides: usize) -> Knot {
 
 fn write_obj(dir: &Path, k: &Knot) -> Result<()> {
     use std::fmt::Write;
-    let mut s = String::from("# (2, 3) torus knot, generated by `cargo xtask gen-scenes`\nmtllib knot.mtl\no knot\n");
+    let mut s = String::from(
+        "# (2, 3) torus knot, generated by `cargo xtask gen-scenes`\nmtllib knot.mtl\no knot\n",
+    );
     for p in &k.positions {
         writeln!(s, "v {:.6} {:.6} {:.6}", p.x, p.y, p.z)?;
     }
@@ -190,7 +226,11 @@ fn write_obj(dir: &Path, k: &Knot) -> Result<()> {
 fn checker_png() -> Result<Vec<u8>> {
     let n = 64u32;
     let img = image::RgbImage::from_fn(n, n, |x, y| {
-        if (x / 8 + y / 8) % 2 == 0 { image::Rgb([200, 60, 40]) } else { image::Rgb([235, 225, 200]) }
+        if (x / 8 + y / 8) % 2 == 0 {
+            image::Rgb([200, 60, 40])
+        } else {
+            image::Rgb([235, 225, 200])
+        }
     });
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)?;
@@ -203,12 +243,18 @@ fn write_glb(path: &Path, k: &Knot) -> Result<()> {
     let mut push = |bytes: &[u8], bin: &mut Vec<u8>| {
         let off = bin.len();
         bin.extend_from_slice(bytes);
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
-        views.push(format!(r#"{{"buffer": 0, "byteOffset": {off}, "byteLength": {}}}"#, bytes.len()));
+        views.push(format!(
+            r#"{{"buffer": 0, "byteOffset": {off}, "byteLength": {}}}"#,
+            bytes.len()
+        ));
     };
-    let f32s = |v: &mut Vec<u8>, xs: &[f32]| xs.iter().for_each(|x| v.extend_from_slice(&x.to_le_bytes()));
+    let f32s = |v: &mut Vec<u8>, xs: &[f32]| {
+        xs.iter()
+            .for_each(|x| v.extend_from_slice(&x.to_le_bytes()))
+    };
     let mut pos = Vec::new();
     let mut nrm = Vec::new();
     let mut uv = Vec::new();
@@ -232,7 +278,10 @@ fn write_glb(path: &Path, k: &Knot) -> Result<()> {
     push(&uv, &mut bin);
     push(&idx, &mut bin);
     push(&checker_png()?, &mut bin);
-    let (lo, hi) = k.positions.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(a, b), p| (a.min(*p), b.max(*p)));
+    let (lo, hi) = k.positions.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(a, b), p| (a.min(*p), b.max(*p)),
+    );
     let nv = k.positions.len();
     let json = format!(
         r#"{{"asset": {{"version": "2.0", "generator": "ibl xtask gen-scenes"}},
@@ -261,11 +310,17 @@ fn write_glb(path: &Path, k: &Knot) -> Result<()> {
         views.join(", "),
         bin.len()
     );
-    let mut j = json.into_bytes();
-    while j.len() % 4 != 0 {
+    let out = glb_container(&json, &bin);
+    write_atomic(path, &out)
+}
+
+/// Wraps glTF JSON and its binary buffer into a `.glb` (both chunks padded to 4 bytes).
+pub(crate) fn glb_container(json: &str, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.as_bytes().to_vec();
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(28 + j.len() + bin.len());
     out.extend_from_slice(b"glTF");
     out.extend_from_slice(&2u32.to_le_bytes());
     out.extend_from_slice(&((12 + 8 + j.len() + 8 + bin.len()) as u32).to_le_bytes());
@@ -274,8 +329,8 @@ fn write_glb(path: &Path, k: &Knot) -> Result<()> {
     out.extend_from_slice(&j);
     out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
     out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
-    write_atomic(path, &out)
+    out.extend_from_slice(bin);
+    out
 }
 
 /// A gold-like measured material: Schlick-Fresnel-tinted GGX (α = 0.18) plus a faint diffuse
@@ -298,10 +353,27 @@ fn write_measured(path: &Path) -> Result<()> {
     let merl = tmp.path().join("gold.binary");
     ibl_brdf::merl::write_fn(&merl, f)?;
     let status = Command::new(env!("CARGO"))
-        .args(["run", "--quiet", "--release", "-p", "brdf-pack", "--", "pack"])
+        .args([
+            "run",
+            "--quiet",
+            "--release",
+            "-p",
+            "brdf-pack",
+            "--",
+            "pack",
+        ])
         .arg(&merl)
         .arg(path)
-        .args(["--from", "merl", "--layout", "half-diff", "--res", "90,32,64", "--precision", "f16"])
+        .args([
+            "--from",
+            "merl",
+            "--layout",
+            "half-diff",
+            "--res",
+            "90,32,64",
+            "--precision",
+            "f16",
+        ])
         .status()
         .context("cannot run brdf-pack")?;
     if !status.success() {
@@ -310,11 +382,13 @@ fn write_measured(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut f = tempfile::NamedTempFile::new_in(dir)?;
     std::io::Write::write_all(&mut f, bytes)?;
-    let f = f.persist(path).with_context(|| format!("cannot write {}", path.display()))?;
+    let f = f
+        .persist(path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
     // Temp files are created owner-only; shipped assets are ordinary files.
     #[cfg(unix)]
     f.set_permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644))?;

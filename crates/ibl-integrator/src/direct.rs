@@ -68,7 +68,11 @@ impl Direct<'_> {
     /// Radiance a camera ray that misses the scene sees.
     #[inline]
     pub fn background(&self, ray: &Ray) -> Rgb {
-        if self.lighting.hide_env { Rgb::ZERO } else { self.lighting.env.eval(ray.d) }
+        if self.lighting.hide_env {
+            Rgb::ZERO
+        } else {
+            self.lighting.env.eval(ray.d)
+        }
     }
 
     /// One estimate of Lo toward `wo` at `sp`; returns (radiance, shadow rays traced).
@@ -86,7 +90,8 @@ impl Direct<'_> {
             Strategy::Brdf => self.sample_brdf(sp, &frame, brdf, wo_l, s, false, &mut rays),
             Strategy::Env => self.sample_env(sp, &frame, brdf, wo_l, s, false, &mut rays),
             Strategy::Mis => {
-                self.sample_brdf(sp, &frame, brdf, wo_l, s, true, &mut rays) + self.sample_env(sp, &frame, brdf, wo_l, s, true, &mut rays)
+                self.sample_brdf(sp, &frame, brdf, wo_l, s, true, &mut rays)
+                    + self.sample_env(sp, &frame, brdf, wo_l, s, true, &mut rays)
             }
             Strategy::Product => self.sample_product(sp, &frame, brdf, wo_l, s, &mut rays),
         };
@@ -98,19 +103,43 @@ impl Direct<'_> {
 
     /// The BRDF-sampling estimator (MIS-weighted against environment sampling when `mis`).
     #[allow(clippy::too_many_arguments)]
-    fn sample_brdf(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, s: &mut SampleStream, mis: bool, rays: &mut u32) -> Rgb {
-        let Some(bs) = brdf.sample(wo, s.next_2d()) else { return Rgb::ZERO };
+    fn sample_brdf(
+        &self,
+        sp: &SurfacePoint,
+        f: &Frame,
+        brdf: &Brdf,
+        wo: Vec3,
+        s: &mut SampleStream,
+        mis: bool,
+        rays: &mut u32,
+    ) -> Rgb {
+        let Some(bs) = brdf.sample(wo, s.next_2d()) else {
+            return Rgb::ZERO;
+        };
         let wi = f.to_world(bs.wi);
         if !self.visible(sp, wi, f32::INFINITY, rays) {
             return Rgb::ZERO;
         }
-        let w = if mis { power(bs.pdf, self.lighting.env.pdf(wi)) } else { 1.0 };
+        let w = if mis {
+            power(bs.pdf, self.lighting.env.pdf(wi))
+        } else {
+            1.0
+        };
         self.lighting.env.eval(wi) * bs.weight * w
     }
 
     /// The environment-sampling estimator (MIS-weighted against BRDF sampling when `mis`).
     #[allow(clippy::too_many_arguments)]
-    fn sample_env(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, s: &mut SampleStream, mis: bool, rays: &mut u32) -> Rgb {
+    fn sample_env(
+        &self,
+        sp: &SurfacePoint,
+        f: &Frame,
+        brdf: &Brdf,
+        wo: Vec3,
+        s: &mut SampleStream,
+        mis: bool,
+        rays: &mut u32,
+    ) -> Rgb {
         let e = self.lighting.env.sample(s.next_2d());
         if !(e.pdf > 0.0) {
             return Rgb::ZERO;
@@ -119,8 +148,15 @@ impl Direct<'_> {
         if wi.z <= 0.0 {
             return Rgb::ZERO;
         }
-        let (fr, pb) = if mis { brdf.eval_pdf(wi, wo) } else { (brdf.eval(wi, wo), 0.0) };
-        if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(sp, e.dir, f32::INFINITY, rays) {
+        let (fr, pb) = if mis {
+            brdf.eval_pdf(wi, wo)
+        } else {
+            (brdf.eval(wi, wo), 0.0)
+        };
+        if fr == Rgb::ZERO
+            || e.radiance == Rgb::ZERO
+            || !self.visible(sp, e.dir, f32::INFINITY, rays)
+        {
             return Rgb::ZERO;
         }
         let w = if mis { power(e.pdf, pb) } else { 1.0 };
@@ -128,7 +164,15 @@ impl Direct<'_> {
     }
 
     /// Resampled importance sampling of Le·fr·cos with candidates from both samplers.
-    fn sample_product(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, s: &mut SampleStream, rays: &mut u32) -> Rgb {
+    fn sample_product(
+        &self,
+        sp: &SurfacePoint,
+        f: &Frame,
+        brdf: &Brdf,
+        wo: Vec3,
+        s: &mut SampleStream,
+        rays: &mut u32,
+    ) -> Rgb {
         let env = &self.lighting.env;
         let (me, mb) = (self.ris.env, self.ris.brdf.max(1));
         let m = (me + mb) as f32;
@@ -140,7 +184,11 @@ impl Direct<'_> {
         // Weighted reservoir over the candidates with one uniform number: candidate k replaces
         // the choice with probability w_k / Σ_{j≤k} w_j, tested by rescaling u as it goes.
         let mut u = u_select;
-        let mut consider = |dir: Vec3, contrib: Rgb, weight: f32, total: &mut f32, chosen: &mut Option<(Vec3, Rgb, f32)>| {
+        let mut consider = |dir: Vec3,
+                            contrib: Rgb,
+                            weight: f32,
+                            total: &mut f32,
+                            chosen: &mut Option<(Vec3, Rgb, f32)>| {
             if !(weight > 0.0) || !weight.is_finite() {
                 return;
             }
@@ -166,16 +214,32 @@ impl Direct<'_> {
             let (fr, pb) = brdf.eval_pdf(wi, wo);
             let contrib = e.radiance * fr * wi.z;
             let target = luminance(contrib);
-            consider(e.dir, contrib, target / q(e.pdf, pb), &mut total, &mut chosen);
+            consider(
+                e.dir,
+                contrib,
+                target / q(e.pdf, pb),
+                &mut total,
+                &mut chosen,
+            );
         }
         for _ in 0..mb {
-            let Some(bs) = brdf.sample(wo, s.next_2d()) else { continue };
+            let Some(bs) = brdf.sample(wo, s.next_2d()) else {
+                continue;
+            };
             let dir = f.to_world(bs.wi);
             let contrib = env.eval(dir) * bs.weight * bs.pdf;
             let target = luminance(contrib);
-            consider(dir, contrib, target / q(env.pdf(dir), bs.pdf), &mut total, &mut chosen);
+            consider(
+                dir,
+                contrib,
+                target / q(env.pdf(dir), bs.pdf),
+                &mut total,
+                &mut chosen,
+            );
         }
-        let Some((dir, contrib, target)) = chosen else { return Rgb::ZERO };
+        let Some((dir, contrib, target)) = chosen else {
+            return Rgb::ZERO;
+        };
         if !self.visible(sp, dir, f32::INFINITY, rays) {
             return Rgb::ZERO;
         }
@@ -184,9 +248,20 @@ impl Direct<'_> {
     }
 
     /// One shadow ray to an analytic light.
-    fn analytic(&self, sp: &SurfacePoint, f: &Frame, brdf: &Brdf, wo: Vec3, light: &AnalyticLight, rays: &mut u32) -> Rgb {
+    fn analytic(
+        &self,
+        sp: &SurfacePoint,
+        f: &Frame,
+        brdf: &Brdf,
+        wo: Vec3,
+        light: &AnalyticLight,
+        rays: &mut u32,
+    ) -> Rgb {
         let (dir, tmax, e) = match *light {
-            AnalyticLight::Point { position, intensity } => {
+            AnalyticLight::Point {
+                position,
+                intensity,
+            } => {
                 let d = position - sp.p;
                 let dist2 = d.length_squared();
                 if !(dist2 > 0.0) {
@@ -195,7 +270,10 @@ impl Direct<'_> {
                 let dist = dist2.sqrt();
                 (d / dist, dist * (1.0 - 1e-5), intensity / dist2)
             }
-            AnalyticLight::Directional { direction, irradiance } => (direction, f32::INFINITY, irradiance),
+            AnalyticLight::Directional {
+                direction,
+                irradiance,
+            } => (direction, f32::INFINITY, irradiance),
         };
         let wi = f.to_local(dir);
         if wi.z <= 0.0 {

@@ -38,14 +38,35 @@ impl<'a> Estimator<'a> {
                 lighting.env = lighting.env.with_compensated_sampling(true);
             }
             let materials = Materials::load(scene)?;
-            Some(Direct { scene, lighting, materials, strategy: opts.strategy, ris: opts.ris, eps })
+            Some(Direct {
+                scene,
+                lighting,
+                materials,
+                strategy: opts.strategy,
+                ris: opts.ris,
+                eps,
+            })
         } else {
             None
         };
-        if opts.compensated && !matches!(opts.strategy, ibl_scene::Strategy::Mis | ibl_scene::Strategy::Product) {
-            anyhow::bail!("the compensated environment sampler is biased on its own: use it with strategy mis or product");
+        if opts.compensated
+            && !matches!(
+                opts.strategy,
+                ibl_scene::Strategy::Mis | ibl_scene::Strategy::Product
+            )
+        {
+            anyhow::bail!(
+                "the compensated environment sampler is biased on its own: use it with strategy mis or product"
+            );
         }
-        Ok(Estimator { scene, mode: opts.mode, max_distance: opts.max_distance, ro_exponent: opts.ro_exponent, eps, direct })
+        Ok(Estimator {
+            scene,
+            mode: opts.mode,
+            max_distance: opts.max_distance,
+            ro_exponent: opts.ro_exponent,
+            eps,
+            direct,
+        })
     }
 
     /// The value a camera ray that hits nothing contributes (the visible environment in
@@ -64,7 +85,11 @@ impl<'a> Estimator<'a> {
         match self.mode {
             Mode::Ao => self.ambient_occlusion(sp, s),
             Mode::Ro => self.reflection_occlusion(sp, wo, s),
-            Mode::Direct => self.direct.as_ref().expect("built in Estimator::new for direct mode").shade(sp, wo, s),
+            Mode::Direct => self
+                .direct
+                .as_ref()
+                .expect("built in Estimator::new for direct mode")
+                .shade(sp, wo, s),
         }
     }
 
@@ -89,8 +114,15 @@ impl<'a> Estimator<'a> {
 
     /// RO(x) = ∫ V cosⁿ(R·ω) dω / ∫ cosⁿ(R·ω) dω over the upper hemisphere: drawing from the
     /// lobe restricted to the hemisphere (rejection) makes the estimate just V.
-    fn reflection_occlusion(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
-        let n = self.scene.materials[sp.material as usize].phong_exponent().unwrap_or(self.ro_exponent);
+    fn reflection_occlusion(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+    ) -> (Rgb, u32) {
+        let n = self.scene.materials[sp.material as usize]
+            .phong_exponent()
+            .unwrap_or(self.ro_exponent);
         let r = (2.0 * sp.ns.dot(wo) * sp.ns - wo).normalize();
         let f = Frame::from_normal(r);
         let mut d = r;

@@ -6,6 +6,9 @@
 //! accumulates in a fixed order. Threads only decide *when* a tile is computed, never *what*
 //! it contains, so images are bit-identical for any thread count.
 
+// `!(x > 0.0)` is deliberate throughout: it is true for NaN, which must count as "no sample".
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 mod direct;
 mod estimators;
 mod film;
@@ -15,8 +18,8 @@ mod tiles;
 
 pub use direct::{MAX_RIS_CANDIDATES, RisCandidates};
 pub use estimators::Estimator;
-pub use lighting::{AnalyticLight, Lighting};
 pub use film::Film;
+pub use lighting::{AnalyticLight, Lighting};
 pub use tiles::{RenderStats, render};
 
 use ibl_scene::{Mode, Scene, Strategy};

@@ -41,7 +41,11 @@ impl Lighting {
     /// stratification (measured: lower error at equal sample counts).
     pub fn from_scene(scene: &Scene) -> Result<Lighting> {
         let e = &scene.environment;
-        let t = Transform { rotate_y_deg: e.rotate_y, scale: e.scale, mirror: e.mirror };
+        let t = Transform {
+            rotate_y_deg: e.rotate_y,
+            scale: e.scale,
+            mirror: e.mirror,
+        };
         let env = match &e.source {
             EnvironmentSource::Constant(c) => EnvMap::constant(*c * e.scale),
             EnvironmentSource::File { path, mapping } => {
@@ -49,9 +53,17 @@ impl Lighting {
                     .as_deref()
                     .map(str::parse::<Mapping>)
                     .transpose()
-                    .with_context(|| format!("{}: [environment] mapping", scene.source.display()))?;
+                    .with_context(|| {
+                        format!("{}: [environment] mapping", scene.source.display())
+                    })?;
                 EnvMap::load(path, mapping, &t)
-                    .with_context(|| format!("{}: cannot load the environment {}", scene.source.display(), path.display()))?
+                    .with_context(|| {
+                        format!(
+                            "{}: cannot load the environment {}",
+                            scene.source.display(),
+                            path.display()
+                        )
+                    })?
                     .with_sampler(SamplerKind::Cdf, false)
             }
         };
@@ -59,12 +71,26 @@ impl Lighting {
             .lights
             .iter()
             .map(|l| match *l {
-                LightDesc::Point { position, intensity } => AnalyticLight::Point { position: position.into(), intensity: intensity.into() },
-                LightDesc::Directional { direction, irradiance } => {
-                    AnalyticLight::Directional { direction: Vec3::from(direction).normalize(), irradiance: irradiance.into() }
-                }
+                LightDesc::Point {
+                    position,
+                    intensity,
+                } => AnalyticLight::Point {
+                    position: position.into(),
+                    intensity: intensity.into(),
+                },
+                LightDesc::Directional {
+                    direction,
+                    irradiance,
+                } => AnalyticLight::Directional {
+                    direction: Vec3::from(direction).normalize(),
+                    irradiance: irradiance.into(),
+                },
             })
             .collect();
-        Ok(Lighting { env, hide_env: e.hide, lights })
+        Ok(Lighting {
+            env,
+            hide_env: e.hide,
+            lights,
+        })
     }
 }

@@ -23,11 +23,19 @@ impl Materials {
         let mut textured = Vec::with_capacity(scene.materials.len());
         for m in &scene.materials {
             let (brdf, tex) = match m {
-                Material::Diffuse { albedo, texture } => (Brdf::diffuse(*albedo), texture.is_some()),
-                Material::Phong { kd, ks, exponent, kd_texture } => (Brdf::phong(*kd, *ks, *exponent), kd_texture.is_some()),
+                Material::Diffuse { albedo, texture } => {
+                    (Brdf::diffuse(*albedo), texture.is_some())
+                }
+                Material::Phong {
+                    kd,
+                    ks,
+                    exponent,
+                    kd_texture,
+                } => (Brdf::phong(*kd, *ks, *exponent), kd_texture.is_some()),
                 Material::Measured { file } => {
-                    let t: Tabulated =
-                        ibl_brdf::load_pack(file).with_context(|| format!("{}: measured material", scene.source.display()))?;
+                    let t: Tabulated = ibl_brdf::load_pack(file).with_context(|| {
+                        format!("{}: measured material", scene.source.display())
+                    })?;
                     (Brdf::measured(Arc::new(t)), false)
                 }
             };
@@ -48,7 +56,9 @@ impl Materials {
         }
         let m = &scene.materials[i];
         Cow::Owned(match m {
-            Material::Phong { ks, exponent, .. } => Brdf::phong(m.diffuse_at(&scene.textures, uv), *ks, *exponent),
+            Material::Phong { ks, exponent, .. } => {
+                Brdf::phong(m.diffuse_at(&scene.textures, uv), *ks, *exponent)
+            }
             _ => Brdf::diffuse(m.diffuse_at(&scene.textures, uv)),
         })
     }

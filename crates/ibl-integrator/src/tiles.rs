@@ -1,8 +1,8 @@
 //! Parallel, deterministic tiling of the image over rayon.
 
+use crate::RenderOptions;
 use crate::estimators::Estimator;
 use crate::film::Film;
-use crate::RenderOptions;
 use anyhow::{Context, Result};
 use ibl_core::{SampleStream, Vec4};
 use ibl_scene::Scene;
@@ -45,15 +45,21 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)
     let est = Estimator::new(scene, opts)?;
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE)).flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty))).collect();
+    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
+        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty)))
+        .collect();
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = opts.threads {
         builder = builder.num_threads(t.max(1));
     }
     let pool = builder.build().context("cannot start the worker threads")?;
     let bar = if opts.progress && std::io::stderr().is_terminal() {
-        let b = ProgressBar::with_draw_target(Some(tiles.len() as u64), ProgressDrawTarget::stderr());
-        b.set_style(ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}").expect("static template"));
+        let b =
+            ProgressBar::with_draw_target(Some(tiles.len() as u64), ProgressDrawTarget::stderr());
+        b.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}")
+                .expect("static template"),
+        );
         b
     } else {
         ProgressBar::hidden()
@@ -71,8 +77,16 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)
     });
     let seconds = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let mut film = Film { width: w, height: h, pixels: vec![Vec4::ZERO; w as usize * h as usize] };
-    let mut stats = RenderStats { seconds, threads: pool.current_num_threads(), ..Default::default() };
+    let mut film = Film {
+        width: w,
+        height: h,
+        pixels: vec![Vec4::ZERO; w as usize * h as usize],
+    };
+    let mut stats = RenderStats {
+        seconds,
+        threads: pool.current_num_threads(),
+        ..Default::default()
+    };
     for (&(tx, ty), (px, cam_rays, shadow_rays)) in tiles.iter().zip(results) {
         stats.camera_rays += cam_rays;
         stats.shadow_rays += shadow_rays;
@@ -86,7 +100,13 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)
     Ok((film, stats))
 }
 
-fn render_tile(est: &Estimator, scene: &Scene, opts: &RenderOptions, tx: u32, ty: u32) -> (Vec<Vec4>, u64, u64) {
+fn render_tile(
+    est: &Estimator,
+    scene: &Scene,
+    opts: &RenderOptions,
+    tx: u32,
+    ty: u32,
+) -> (Vec<Vec4>, u64, u64) {
     let cam = &scene.camera;
     let (x0, y0) = (tx * TILE, ty * TILE);
     let (x1, y1) = ((x0 + TILE).min(cam.width), (y0 + TILE).min(cam.height));

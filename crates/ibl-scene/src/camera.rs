@@ -35,7 +35,14 @@ pub struct Camera {
 
 impl Camera {
     /// A camera at `from` looking at `to`, with `up` giving the image's vertical.
-    pub fn look_at(from: Vec3, to: Vec3, up: Vec3, fov_y_deg: f32, width: u32, height: u32) -> Result<Camera> {
+    pub fn look_at(
+        from: Vec3,
+        to: Vec3,
+        up: Vec3,
+        fov_y_deg: f32,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera> {
         if !(from.is_finite() && to.is_finite() && up.is_finite()) {
             bail!("camera: from, to and up must be finite");
         }
@@ -47,7 +54,14 @@ impl Camera {
     }
 
     /// A camera at `from` looking along `forward`.
-    pub fn with_direction(from: Vec3, forward: Vec3, up: Vec3, fov_y_deg: f32, width: u32, height: u32) -> Result<Camera> {
+    pub fn with_direction(
+        from: Vec3,
+        forward: Vec3,
+        up: Vec3,
+        fov_y_deg: f32,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera> {
         let forward = forward.normalize_or_zero();
         let right = forward.cross(up).normalize_or_zero();
         if forward == Vec3::ZERO || right == Vec3::ZERO {
@@ -56,17 +70,40 @@ impl Camera {
         if !(0.0..180.0).contains(&fov_y_deg) || fov_y_deg == 0.0 {
             bail!("camera: fov_y = {fov_y_deg} is not in (0, 180) degrees");
         }
-        if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {
-            bail!("camera: image size {width}x{height} is zero or absurd (at most {MAX_SIDE} per side and {MAX_PIXELS} pixels)");
+        if width == 0
+            || height == 0
+            || width > MAX_SIDE
+            || height > MAX_SIDE
+            || width as u64 * height as u64 > MAX_PIXELS
+        {
+            bail!(
+                "camera: image size {width}x{height} is zero or absurd (at most {MAX_SIDE} per side and {MAX_PIXELS} pixels)"
+            );
         }
         let up = right.cross(forward);
         let tan_half = (fov_y_deg.to_radians() * 0.5).tan();
-        Ok(Camera { from, forward, right, up, fov_y_deg, width, height, tan_half })
+        Ok(Camera {
+            from,
+            forward,
+            right,
+            up,
+            fov_y_deg,
+            width,
+            height,
+            tan_half,
+        })
     }
 
     /// The same camera at another resolution (keeping the vertical field of view).
     pub fn with_resolution(&self, width: u32, height: u32) -> Result<Camera> {
-        Self::with_direction(self.from, self.forward, self.up, self.fov_y_deg, width, height)
+        Self::with_direction(
+            self.from,
+            self.forward,
+            self.up,
+            self.fov_y_deg,
+            width,
+            height,
+        )
     }
 
     /// The ray through raster position `(x + j.x, y + j.y)`, `j` in [0, 1)².
@@ -81,14 +118,27 @@ impl Camera {
 
     /// The automatic camera: looking along −Z at a bounding sphere, fitted in the field of
     /// view (vertical, or horizontal when the image is taller than wide).
-    pub fn auto(center: Vec3, radius: f32, fov_y_deg: f32, width: u32, height: u32) -> Result<Camera> {
+    pub fn auto(
+        center: Vec3,
+        radius: f32,
+        fov_y_deg: f32,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera> {
         let half_v = (fov_y_deg.to_radians() * 0.5).min(1.5);
         let aspect = width.max(1) as f32 / height.max(1) as f32;
         let half_h = (half_v.tan() * aspect).atan();
         let half = half_v.min(half_h);
         let radius = if radius > 0.0 { radius } else { 1.0 };
         let dist = radius / half.sin();
-        Self::with_direction(center + Vec3::Z * dist, -Vec3::Z, Vec3::Y, fov_y_deg, width, height)
+        Self::with_direction(
+            center + Vec3::Z * dist,
+            -Vec3::Z,
+            Vec3::Y,
+            fov_y_deg,
+            width,
+            height,
+        )
     }
 }
 

@@ -104,11 +104,15 @@ pub struct EnvironmentDesc {
 
 impl Default for EnvironmentDesc {
     fn default() -> Self {
-        EnvironmentDesc { source: EnvironmentSource::Constant(Rgb::ONE), rotate_y: 0.0, scale: 1.0, mirror: false, hide: false }
+        EnvironmentDesc {
+            source: EnvironmentSource::Constant(Rgb::ONE),
+            rotate_y: 0.0,
+            scale: 1.0,
+            mirror: false,
+            hide: false,
+        }
     }
 }
-
-
 
 /// An analytic light (`[[light]]`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
@@ -266,13 +270,20 @@ impl SceneBuilder {
     }
 
     fn add_model(&mut self, path: &Path, xform: Mat4, material: Option<MaterialId>) -> Result<()> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .unwrap_or_default();
         let before = self.meshes.len();
         self.inputs.push(path.to_path_buf());
         match ext.as_str() {
             "gltf" | "glb" => gltf_import::import(path, xform, material, self)?,
             "obj" => obj_import::import(path, xform, material, self)?,
-            _ => bail!("{}: unknown mesh type (expected .obj, .gltf or .glb)", path.display()),
+            _ => bail!(
+                "{}: unknown mesh type (expected .obj, .gltf or .glb)",
+                path.display()
+            ),
         }
         if self.meshes.len() == before {
             bail!("{}: the file holds no triangles", path.display());
@@ -292,7 +303,11 @@ impl SceneBuilder {
             m.validate().with_context(|| format!("material {i}"))?;
         }
         if self.dropped_triangles > 0 {
-            eprintln!("warning: {}: dropped {} zero-area triangles", source.display(), self.dropped_triangles);
+            eprintln!(
+                "warning: {}: dropped {} zero-area triangles",
+                source.display(),
+                self.dropped_triangles
+            );
         }
         let s = &self.settings;
         if s.spp == 0 {
@@ -302,7 +317,10 @@ impl SceneBuilder {
             bail!("render.max_distance = {} must be positive", s.max_distance);
         }
         if !(s.ro_exponent.is_finite() && s.ro_exponent >= 0.0) {
-            bail!("render.ro_exponent = {} must be finite and ≥ 0", s.ro_exponent);
+            bail!(
+                "render.ro_exponent = {} must be finite and ≥ 0",
+                s.ro_exponent
+            );
         }
 
         let mut triangles = Vec::new();
@@ -323,7 +341,14 @@ impl SceneBuilder {
         if triangles.len() > u32::MAX as usize / 2 {
             bail!("too many triangles ({})", triangles.len());
         }
-        let spheres: Vec<Sphere> = self.spheres.iter().map(|s| Sphere { center: s.center, radius: s.radius }).collect();
+        let spheres: Vec<Sphere> = self
+            .spheres
+            .iter()
+            .map(|s| Sphere {
+                center: s.center,
+                radius: s.radius,
+            })
+            .collect();
         for s in &spheres {
             lo = lo.min(s.center - Vec3::splat(s.radius));
             hi = hi.max(s.center + Vec3::splat(s.radius));
@@ -366,13 +391,27 @@ impl SceneBuilder {
         let camera = match (c.from, c.to) {
             (Some(from), Some(to)) => {
                 let (w, h) = size(None);
-                Camera::look_at(from.into(), to.into(), c.up.map_or(Vec3::Y, Vec3::from), fov.unwrap_or(40.0), w, h)
+                Camera::look_at(
+                    from.into(),
+                    to.into(),
+                    c.up.map_or(Vec3::Y, Vec3::from),
+                    fov.unwrap_or(40.0),
+                    w,
+                    h,
+                )
             }
             (Some(_), None) | (None, Some(_)) => bail!("[camera] needs both `from` and `to`"),
             (None, None) => match &self.model_camera {
                 Some(mc) => {
                     let (w, h) = size(mc.aspect);
-                    Camera::with_direction(mc.from, mc.forward, mc.up, fov.unwrap_or(mc.fov_y_deg), w, h)
+                    Camera::with_direction(
+                        mc.from,
+                        mc.forward,
+                        mc.up,
+                        fov.unwrap_or(mc.fov_y_deg),
+                        w,
+                        h,
+                    )
                 }
                 None => {
                     let (w, h) = size(None);
@@ -394,11 +433,26 @@ fn material_from_spec(spec: MaterialSpec, dir: &Path, b: &mut SceneBuilder) -> R
     Ok(match spec {
         MaterialSpec::Diffuse { albedo, texture } => {
             let texture = texture.map(|t| b.texture_file(&dir.join(t))).transpose()?;
-            Material::Diffuse { albedo: albedo.into(), texture }
+            Material::Diffuse {
+                albedo: albedo.into(),
+                texture,
+            }
         }
-        MaterialSpec::Phong { kd, ks, exponent, kd_texture } => {
-            let kd_texture = kd_texture.map(|t| b.texture_file(&dir.join(t))).transpose()?;
-            Material::Phong { kd: kd.into(), ks: ks.into(), exponent, kd_texture }
+        MaterialSpec::Phong {
+            kd,
+            ks,
+            exponent,
+            kd_texture,
+        } => {
+            let kd_texture = kd_texture
+                .map(|t| b.texture_file(&dir.join(t)))
+                .transpose()?;
+            Material::Phong {
+                kd: kd.into(),
+                ks: ks.into(),
+                exponent,
+                kd_texture,
+            }
         }
         MaterialSpec::Measured { file } => {
             let file = dir.join(file);
@@ -413,8 +467,10 @@ fn material_from_spec(spec: MaterialSpec, dir: &Path, b: &mut SceneBuilder) -> R
 
 /// Parses and loads a `.toml` scene file.
 pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read scene file {}", path.display()))?;
-    let file: SceneFile = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read scene file {}", path.display()))?;
+    let file: SceneFile = toml::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut b = SceneBuilder::new();
     b.inputs.push(path.to_path_buf());
@@ -431,10 +487,15 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
     }
     if let Some(e) = file.environment {
         let source = match (e.file, e.constant) {
-            (Some(_), Some(_)) => bail!(ctx("[environment] takes either `file` or `constant`, not both".into())),
+            (Some(_), Some(_)) => bail!(ctx(
+                "[environment] takes either `file` or `constant`, not both".into()
+            )),
             (Some(f), None) => {
                 b.inputs.push(dir.join(&f));
-                EnvironmentSource::File { path: dir.join(f), mapping: e.mapping }
+                EnvironmentSource::File {
+                    path: dir.join(f),
+                    mapping: e.mapping,
+                }
             }
             (None, c) => {
                 if e.mapping.is_some() {
@@ -442,26 +503,47 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
                 }
                 let c: Rgb = c.map_or(Rgb::ONE, Rgb::from);
                 if !(c.is_finite() && c.min_element() >= 0.0) {
-                    bail!(ctx(format!("[environment] constant {c} must be finite and non-negative")));
+                    bail!(ctx(format!(
+                        "[environment] constant {c} must be finite and non-negative"
+                    )));
                 }
                 EnvironmentSource::Constant(c)
             }
         };
         if !(e.scale.is_finite() && e.scale >= 0.0 && e.rotate_y.is_finite()) {
-            bail!(ctx("[environment] scale must be finite and ≥ 0, rotate_y finite".into()));
+            bail!(ctx(
+                "[environment] scale must be finite and ≥ 0, rotate_y finite".into()
+            ));
         }
-        b.environment = EnvironmentDesc { source, rotate_y: e.rotate_y, scale: e.scale, mirror: e.mirror, hide: e.hide };
+        b.environment = EnvironmentDesc {
+            source,
+            rotate_y: e.rotate_y,
+            scale: e.scale,
+            mirror: e.mirror,
+            hide: e.hide,
+        };
     }
     for (i, l) in file.light.iter().enumerate() {
         let ok = |v: &[f32; 3]| v.iter().all(|x| x.is_finite());
         let valid = match l {
-            LightDesc::Point { position, intensity } => ok(position) && ok(intensity) && intensity.iter().all(|&x| x >= 0.0),
-            LightDesc::Directional { direction, irradiance } => {
-                ok(direction) && ok(irradiance) && Vec3::from(*direction).length() > 0.0 && irradiance.iter().all(|&x| x >= 0.0)
+            LightDesc::Point {
+                position,
+                intensity,
+            } => ok(position) && ok(intensity) && intensity.iter().all(|&x| x >= 0.0),
+            LightDesc::Directional {
+                direction,
+                irradiance,
+            } => {
+                ok(direction)
+                    && ok(irradiance)
+                    && Vec3::from(*direction).length() > 0.0
+                    && irradiance.iter().all(|&x| x >= 0.0)
             }
         };
         if !valid {
-            bail!(ctx(format!("light {i} has non-finite, negative or zero-length values")));
+            bail!(ctx(format!(
+                "light {i} has non-finite, negative or zero-length values"
+            )));
         }
     }
     b.lights = file.light;
@@ -476,39 +558,59 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
         };
         let rot = rotation(obj.rotate.unwrap_or([0.0; 3]));
         let trans = Vec3::from(obj.translate.unwrap_or([0.0; 3]));
-        if !(scale.is_finite() && trans.is_finite() && rot.is_finite()) || scale.x * scale.y * scale.z == 0.0 {
+        if !(scale.is_finite() && trans.is_finite() && rot.is_finite())
+            || scale.x * scale.y * scale.z == 0.0
+        {
             bail!(ctx(format!("{what}has a non-finite or zero transform")));
         }
         let xform = Mat4::from_scale_rotation_translation(scale, rot, trans);
         let material = match obj.material {
             Some(spec) => {
-                let m = material_from_spec(spec, dir, &mut b).with_context(|| ctx(format!("{what}material")))?;
+                let m = material_from_spec(spec, dir, &mut b)
+                    .with_context(|| ctx(format!("{what}material")))?;
                 Some(b.add_material(m))
             }
             None => None,
         };
-        let default_material = |b: &mut SceneBuilder| material.unwrap_or_else(|| b.add_material(Material::default_diffuse()));
+        let default_material = |b: &mut SceneBuilder| {
+            material.unwrap_or_else(|| b.add_material(Material::default_diffuse()))
+        };
         match (obj.mesh, obj.sphere, obj.plane) {
             (Some(mesh), None, None) => {
                 let mesh_path = dir.join(&mesh);
-                b.add_model(&mesh_path, xform, material).with_context(|| ctx(format!("{what}(mesh {})", mesh.display())))?;
+                b.add_model(&mesh_path, xform, material)
+                    .with_context(|| ctx(format!("{what}(mesh {})", mesh.display())))?;
             }
             (None, Some(s), None) => {
                 let center = xform.transform_point3(Vec3::from(s.center));
-                let uniform = (scale.x - scale.y).abs() <= 1e-6 * scale.x.abs() && (scale.x - scale.z).abs() <= 1e-6 * scale.x.abs();
+                let uniform = (scale.x - scale.y).abs() <= 1e-6 * scale.x.abs()
+                    && (scale.x - scale.z).abs() <= 1e-6 * scale.x.abs();
                 if !uniform {
-                    bail!(ctx(format!("{what}: a sphere takes a uniform scale, not {scale}")));
+                    bail!(ctx(format!(
+                        "{what}: a sphere takes a uniform scale, not {scale}"
+                    )));
                 }
                 let radius = s.radius * scale.x.abs();
                 if !(radius.is_finite() && radius > 0.0 && center.is_finite()) {
-                    bail!(ctx(format!("{what}: sphere radius {} must be positive and its centre finite", s.radius)));
+                    bail!(ctx(format!(
+                        "{what}: sphere radius {} must be positive and its centre finite",
+                        s.radius
+                    )));
                 }
                 let m = default_material(&mut b);
-                b.spheres.push(SphereShape { center, radius, material: m });
+                b.spheres.push(SphereShape {
+                    center,
+                    radius,
+                    material: m,
+                });
             }
             (None, None, Some(p)) => {
                 let m = default_material(&mut b);
-                let plane = Plane { point: p.point.into(), normal: p.normal.into(), size: p.size };
+                let plane = Plane {
+                    point: p.point.into(),
+                    normal: p.normal.into(),
+                    size: p.size,
+                };
                 let mut mesh = plane.to_mesh(&format!("{} {what}(plane)", path.display()), m)?;
                 let nx = xform.inverse().transpose();
                 for v in &mut mesh.positions {
@@ -519,7 +621,9 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
                 }
                 b.add_mesh(mesh, false)?;
             }
-            _ => bail!(ctx(format!("{what}needs exactly one of `mesh`, `sphere` or `plane`"))),
+            _ => bail!(ctx(format!(
+                "{what}needs exactly one of `mesh`, `sphere` or `plane`"
+            ))),
         }
     }
     Ok(b)

@@ -18,9 +18,22 @@ use std::path::Path;
 
 /// Imports `path` into the builder with the object transform `xform`; `material` overrides
 /// the file's materials.
-pub(crate) fn import(path: &Path, xform: Mat4, material: Option<MaterialId>, b: &mut SceneBuilder) -> Result<()> {
-    let (doc, buffers, images) = gltf::import(path).with_context(|| format!("{}: cannot load glTF", path.display()))?;
-    let mut ctx = Importer { path, buffers: &buffers, images: &images, material, materials: HashMap::new(), textures: HashMap::new() };
+pub(crate) fn import(
+    path: &Path,
+    xform: Mat4,
+    material: Option<MaterialId>,
+    b: &mut SceneBuilder,
+) -> Result<()> {
+    let (doc, buffers, images) =
+        gltf::import(path).with_context(|| format!("{}: cannot load glTF", path.display()))?;
+    let mut ctx = Importer {
+        path,
+        buffers: &buffers,
+        images: &images,
+        material,
+        materials: HashMap::new(),
+        textures: HashMap::new(),
+    };
     let roots: Vec<gltf::Node> = match doc.default_scene().or_else(|| doc.scenes().next()) {
         Some(scene) => scene.nodes().collect(),
         None => doc.nodes().collect(), // no scene: every node, as a flat list
@@ -42,11 +55,21 @@ struct Importer<'a> {
 }
 
 impl Importer<'_> {
-    fn visit(&mut self, node: &gltf::Node, parent: Mat4, b: &mut SceneBuilder, recurse: bool) -> Result<()> {
+    fn visit(
+        &mut self,
+        node: &gltf::Node,
+        parent: Mat4,
+        b: &mut SceneBuilder,
+        recurse: bool,
+    ) -> Result<()> {
         let local = Mat4::from_cols_array_2d(&node.transform().matrix());
         let world = parent * local;
         if !world.is_finite() {
-            bail!("{}: node {} has a non-finite transform", self.path.display(), node.index());
+            bail!(
+                "{}: node {} has a non-finite transform",
+                self.path.display(),
+                node.index()
+            );
         }
         if let Some(cam) = node.camera()
             && b.model_camera.is_none()
@@ -73,10 +96,24 @@ impl Importer<'_> {
         Ok(())
     }
 
-    fn primitive(&mut self, mesh: &gltf::Mesh, prim: &gltf::Primitive, world: Mat4, b: &mut SceneBuilder) -> Result<()> {
-        let name = format!("{} mesh {} primitive {}", self.path.display(), mesh.name().unwrap_or(&mesh.index().to_string()), prim.index());
+    fn primitive(
+        &mut self,
+        mesh: &gltf::Mesh,
+        prim: &gltf::Primitive,
+        world: Mat4,
+        b: &mut SceneBuilder,
+    ) -> Result<()> {
+        let name = format!(
+            "{} mesh {} primitive {}",
+            self.path.display(),
+            mesh.name().unwrap_or(&mesh.index().to_string()),
+            prim.index()
+        );
         let mode = prim.mode();
-        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+        if !matches!(
+            mode,
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
             return Ok(()); // points and lines have no area to shade
         }
         let reader = prim.reader(|buf| self.buffers.get(buf.index()).map(|d| &d.0[..]));
@@ -84,21 +121,40 @@ impl Importer<'_> {
             Some(p) => p.map(Vec3::from).collect(),
             None => bail!("{name}: has no POSITION attribute"),
         };
-        let normals: Vec<Vec3> = reader.read_normals().map(|n| n.map(Vec3::from).collect()).unwrap_or_default();
-        let uvs: Vec<Vec2> = reader.read_tex_coords(0).map(|t| t.into_f32().map(Vec2::from).collect()).unwrap_or_default();
+        let normals: Vec<Vec3> = reader
+            .read_normals()
+            .map(|n| n.map(Vec3::from).collect())
+            .unwrap_or_default();
+        let uvs: Vec<Vec2> = reader
+            .read_tex_coords(0)
+            .map(|t| t.into_f32().map(Vec2::from).collect())
+            .unwrap_or_default();
         let flat: Vec<u32> = match reader.read_indices() {
             Some(i) => i.into_u32().collect(),
             None => (0..positions.len() as u32).collect(),
         };
         let indices = triangulate(mode, &flat);
         let nmat = Mat3::from_mat4(world).inverse().transpose();
-        let positions = positions.into_iter().map(|p| world.transform_point3(p)).collect();
+        let positions = positions
+            .into_iter()
+            .map(|p| world.transform_point3(p))
+            .collect();
         let normals = normals.into_iter().map(|n| nmat * n).collect();
         let material = match self.material {
             Some(m) => m,
             None => self.material_of(prim, b)?,
         };
-        b.add_mesh(Mesh { name, positions, normals, uvs, indices, material }, false)
+        b.add_mesh(
+            Mesh {
+                name,
+                positions,
+                normals,
+                uvs,
+                indices,
+                material,
+            },
+            false,
+        )
     }
 
     fn material_of(&mut self, prim: &gltf::Primitive, b: &mut SceneBuilder) -> Result<MaterialId> {
@@ -111,13 +167,20 @@ impl Importer<'_> {
         let texture = match pbr.base_color_texture() {
             Some(info) => {
                 if info.tex_coord() != 0 {
-                    eprintln!("warning: {}: base-colour texture uses TEXCOORD_{}; using TEXCOORD_0", self.path.display(), info.tex_coord());
+                    eprintln!(
+                        "warning: {}: base-colour texture uses TEXCOORD_{}; using TEXCOORD_0",
+                        self.path.display(),
+                        info.tex_coord()
+                    );
                 }
                 Some(self.texture(info.texture().source().index(), b)?)
             }
             None => None,
         };
-        let id = b.add_material(Material::Diffuse { albedo: Rgb::new(r, g, bl), texture });
+        let id = b.add_material(Material::Diffuse {
+            albedo: Rgb::new(r, g, bl),
+            texture,
+        });
         self.materials.insert(mat.index(), id);
         Ok(id)
     }
@@ -126,8 +189,12 @@ impl Importer<'_> {
         if let Some(&id) = self.textures.get(&image) {
             return Ok(id);
         }
-        let data = self.images.get(image).with_context(|| format!("{}: image {image} is missing", self.path.display()))?;
-        let tex = decode_image(data).with_context(|| format!("{}: image {image}", self.path.display()))?;
+        let data = self
+            .images
+            .get(image)
+            .with_context(|| format!("{}: image {image} is missing", self.path.display()))?;
+        let tex = decode_image(data)
+            .with_context(|| format!("{}: image {image}", self.path.display()))?;
         let id = b.add_texture(tex);
         self.textures.insert(image, id);
         Ok(id)
@@ -139,9 +206,17 @@ fn triangulate(mode: Mode, idx: &[u32]) -> Vec<[u32; 3]> {
     match mode {
         Mode::Triangles => idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
         Mode::TriangleStrip => (2..idx.len())
-            .map(|i| if i % 2 == 0 { [idx[i - 2], idx[i - 1], idx[i]] } else { [idx[i - 1], idx[i - 2], idx[i]] })
+            .map(|i| {
+                if i % 2 == 0 {
+                    [idx[i - 2], idx[i - 1], idx[i]]
+                } else {
+                    [idx[i - 1], idx[i - 2], idx[i]]
+                }
+            })
             .collect(),
-        Mode::TriangleFan => (2..idx.len()).map(|i| [idx[0], idx[i - 1], idx[i]]).collect(),
+        Mode::TriangleFan => (2..idx.len())
+            .map(|i| [idx[0], idx[i - 1], idx[i]])
+            .collect(),
         _ => Vec::new(),
     }
 }
@@ -155,7 +230,8 @@ fn decode_image(d: &gltf::image::Data) -> Result<Texture> {
     let n = w * h;
     let p = &d.pixels;
     let u16_at = |i: usize| u16::from_le_bytes([p[2 * i], p[2 * i + 1]]) as f32 / 65535.0;
-    let f32_at = |i: usize| f32::from_le_bytes([p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]]);
+    let f32_at =
+        |i: usize| f32::from_le_bytes([p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]]);
     let srgb = ibl_core::color::srgb_to_linear;
     let (channels, bytes) = match d.format {
         F::R8 => (1, 1),
@@ -181,7 +257,13 @@ fn decode_image(d: &gltf::image::Data) -> Result<Texture> {
         }
     };
     let texels = (0..n)
-        .map(|i| if channels < 3 { Rgb::splat(texel(i, 0)) } else { Rgb::new(texel(i, 0), texel(i, 1), texel(i, 2)) })
+        .map(|i| {
+            if channels < 3 {
+                Rgb::splat(texel(i, 0))
+            } else {
+                Rgb::new(texel(i, 0), texel(i, 1), texel(i, 2))
+            }
+        })
         .collect();
     Texture::new(w, h, texels)
 }

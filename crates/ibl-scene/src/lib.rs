@@ -84,7 +84,11 @@ impl Scene {
     /// Loads a scene: a `.toml` scene file, or a `.gltf`/`.glb`/`.obj` model rendered with
     /// default settings (its first camera if it has one, else the automatic camera).
     pub fn load(path: &Path) -> Result<Scene> {
-        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .unwrap_or_default();
         let builder = match ext.as_str() {
             "toml" => file::load_scene_file(path)?,
             "gltf" | "glb" | "obj" => file::SceneBuilder::from_model(path)?,
@@ -93,7 +97,9 @@ impl Scene {
                 path.display()
             ),
         };
-        builder.finish(path).with_context(|| format!("{}: cannot build the scene", path.display()))
+        builder
+            .finish(path)
+            .with_context(|| format!("{}: cannot build the scene", path.display()))
     }
 
     /// The acceleration structure (for statistics and benchmarks).
@@ -149,6 +155,13 @@ impl Scene {
         if ns.dot(ng) < 0.0 {
             ns = -ns;
         }
-        SurfacePoint { p, ng, ns, uv, material, t: hit.t }
+        SurfacePoint {
+            p,
+            ng,
+            ns,
+            uv,
+            material,
+            t: hit.t,
+        }
     }
 }

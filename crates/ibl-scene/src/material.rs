@@ -38,7 +38,10 @@ pub enum Material {
 impl Material {
     /// The default material: diffuse grey 0.8.
     pub fn default_diffuse() -> Material {
-        Material::Diffuse { albedo: Rgb::splat(0.8), texture: None }
+        Material::Diffuse {
+            albedo: Rgb::splat(0.8),
+            texture: None,
+        }
     }
 
     /// The Phong exponent, for reflection occlusion (`None` for non-Phong materials).
@@ -66,10 +69,21 @@ impl Material {
     pub fn validate(&self) -> anyhow::Result<()> {
         let ok = |c: Rgb| c.is_finite() && c.min_element() >= 0.0;
         match self {
-            Material::Diffuse { albedo, .. } => anyhow::ensure!(ok(*albedo), "diffuse albedo {albedo} must be finite and non-negative"),
-            Material::Phong { kd, ks, exponent, .. } => {
-                anyhow::ensure!(ok(*kd) && ok(*ks), "phong kd {kd} and ks {ks} must be finite and non-negative");
-                anyhow::ensure!(exponent.is_finite() && *exponent >= 0.0, "phong exponent {exponent} must be finite and ≥ 0");
+            Material::Diffuse { albedo, .. } => anyhow::ensure!(
+                ok(*albedo),
+                "diffuse albedo {albedo} must be finite and non-negative"
+            ),
+            Material::Phong {
+                kd, ks, exponent, ..
+            } => {
+                anyhow::ensure!(
+                    ok(*kd) && ok(*ks),
+                    "phong kd {kd} and ks {ks} must be finite and non-negative"
+                );
+                anyhow::ensure!(
+                    exponent.is_finite() && *exponent >= 0.0,
+                    "phong exponent {exponent} must be finite and ≥ 0"
+                );
             }
             Material::Measured { .. } => {}
         }

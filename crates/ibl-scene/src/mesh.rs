@@ -29,16 +29,39 @@ impl Mesh {
     pub fn finish(&mut self, smooth: bool) -> Result<usize> {
         let n = self.positions.len();
         if let Some(i) = self.positions.iter().position(|p| !p.is_finite()) {
-            bail!("{}: vertex {i} has a non-finite position {}", self.name, self.positions[i]);
+            bail!(
+                "{}: vertex {i} has a non-finite position {}",
+                self.name,
+                self.positions[i]
+            );
         }
-        if let Some(t) = self.indices.iter().position(|t| t.iter().any(|&i| i as usize >= n)) {
-            bail!("{}: triangle {t} refers to vertex {:?}, but there are only {n} vertices", self.name, self.indices[t]);
+        if let Some(t) = self
+            .indices
+            .iter()
+            .position(|t| t.iter().any(|&i| i as usize >= n))
+        {
+            bail!(
+                "{}: triangle {t} refers to vertex {:?}, but there are only {n} vertices",
+                self.name,
+                self.indices[t]
+            );
         }
-        if !self.normals.is_empty() && self.normals.len() != n || !self.uvs.is_empty() && self.uvs.len() != n {
-            bail!("{}: {} positions but {} normals and {} texture coordinates", self.name, n, self.normals.len(), self.uvs.len());
+        if !self.normals.is_empty() && self.normals.len() != n
+            || !self.uvs.is_empty() && self.uvs.len() != n
+        {
+            bail!(
+                "{}: {} positions but {} normals and {} texture coordinates",
+                self.name,
+                n,
+                self.normals.len(),
+                self.uvs.len()
+            );
         }
         if let Some(i) = self.uvs.iter().position(|uv| !uv.is_finite()) {
-            bail!("{}: vertex {i} has non-finite texture coordinates", self.name);
+            bail!(
+                "{}: vertex {i} has non-finite texture coordinates",
+                self.name
+            );
         }
         let before = self.indices.len();
         let pos = &self.positions;
@@ -69,7 +92,11 @@ impl Mesh {
     fn split_flat(&mut self) {
         let mut positions = Vec::with_capacity(self.indices.len() * 3);
         let mut normals = Vec::with_capacity(self.indices.len() * 3);
-        let mut uvs = Vec::with_capacity(if self.uvs.is_empty() { 0 } else { self.indices.len() * 3 });
+        let mut uvs = Vec::with_capacity(if self.uvs.is_empty() {
+            0
+        } else {
+            self.indices.len() * 3
+        });
         for t in &mut self.indices {
             let [a, b, c] = t.map(|i| self.positions[i as usize]);
             let n = (b - a).cross(c - a).normalize();
@@ -101,9 +128,14 @@ impl Mesh {
         let (p0, p1, p2) = (self.positions[i0], self.positions[i1], self.positions[i2]);
         let ng = (p1 - p0).cross(p2 - p0).normalize();
         let b0 = 1.0 - b1 - b2;
-        let ns = (self.normals[i0] * b0 + self.normals[i1] * b1 + self.normals[i2] * b2).normalize_or_zero();
+        let ns = (self.normals[i0] * b0 + self.normals[i1] * b1 + self.normals[i2] * b2)
+            .normalize_or_zero();
         let ns = if ns == Vec3::ZERO { ng } else { ns };
-        let uv = if self.uvs.is_empty() { Vec2::ZERO } else { self.uvs[i0] * b0 + self.uvs[i1] * b1 + self.uvs[i2] * b2 };
+        let uv = if self.uvs.is_empty() {
+            Vec2::ZERO
+        } else {
+            self.uvs[i0] * b0 + self.uvs[i1] * b1 + self.uvs[i2] * b2
+        };
         (ng, ns, uv, self.material)
     }
 }
@@ -132,7 +164,12 @@ mod tests {
     fn quad() -> Mesh {
         Mesh {
             name: "quad".into(),
-            positions: vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.0, -1.0), Vec3::new(0.0, 0.0, -1.0)],
+            positions: vec![
+                Vec3::ZERO,
+                Vec3::X,
+                Vec3::new(1.0, 0.0, -1.0),
+                Vec3::new(0.0, 0.0, -1.0),
+            ],
             indices: vec![[0, 1, 2], [0, 2, 3], [0, 0, 1]],
             ..Default::default()
         }
@@ -153,9 +190,19 @@ mod tests {
     fn rejects_bad_data() {
         let mut m = quad();
         m.indices.push([0, 1, 9]);
-        assert!(m.finish(true).unwrap_err().to_string().contains("only 4 vertices"));
+        assert!(
+            m.finish(true)
+                .unwrap_err()
+                .to_string()
+                .contains("only 4 vertices")
+        );
         let mut m = quad();
         m.positions[1].y = f32::NAN;
-        assert!(m.finish(true).unwrap_err().to_string().contains("non-finite"));
+        assert!(
+            m.finish(true)
+                .unwrap_err()
+                .to_string()
+                .contains("non-finite")
+        );
     }
 }

@@ -13,12 +13,22 @@ use std::path::Path;
 
 /// Imports `path` into the builder with the object transform `xform`; `material` overrides
 /// the file's materials.
-pub(crate) fn import(path: &Path, xform: Mat4, material: Option<MaterialId>, b: &mut SceneBuilder) -> Result<()> {
+pub(crate) fn import(
+    path: &Path,
+    xform: Mat4,
+    material: Option<MaterialId>,
+    b: &mut SceneBuilder,
+) -> Result<()> {
     if !path.is_file() {
         anyhow::bail!("{}: no such file", path.display());
     }
-    let opts = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
-    let (models, mtl) = tobj::load_obj(path, &opts).map_err(|e| anyhow!("{}: malformed OBJ: {e}", path.display()))?;
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
+    let (models, mtl) = tobj::load_obj(path, &opts)
+        .map_err(|e| anyhow!("{}: malformed OBJ: {e}", path.display()))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let file_materials: Vec<MaterialId> = match (material, mtl) {
         (Some(_), _) => Vec::new(),
@@ -31,14 +41,24 @@ pub(crate) fn import(path: &Path, xform: Mat4, material: Option<MaterialId>, b: 
                     Some(t) => {
                         // MTL options (`-bm 1 file.png`) precede the file name.
                         let file = t.split_whitespace().last().unwrap_or(t);
-                        Some(b.texture_file(&dir.join(file)).with_context(|| format!("{}: material `{}` map_Kd", path.display(), m.name))?)
+                        Some(b.texture_file(&dir.join(file)).with_context(|| {
+                            format!("{}: material `{}` map_Kd", path.display(), m.name)
+                        })?)
                     }
                     None => None,
                 };
                 let mat = if ks.max_element() > 0.0 {
-                    Material::Phong { kd, ks, exponent: m.shininess.unwrap_or(1.0).max(0.0), kd_texture: texture }
+                    Material::Phong {
+                        kd,
+                        ks,
+                        exponent: m.shininess.unwrap_or(1.0).max(0.0),
+                        kd_texture: texture,
+                    }
                 } else {
-                    Material::Diffuse { albedo: kd, texture }
+                    Material::Diffuse {
+                        albedo: kd,
+                        texture,
+                    }
                 };
                 ids.push(b.add_material(mat));
             }
@@ -54,16 +74,42 @@ pub(crate) fn import(path: &Path, xform: Mat4, material: Option<MaterialId>, b: 
     for model in models {
         let m = &model.mesh;
         let name = format!("{} object `{}`", path.display(), model.name);
-        let positions: Vec<Vec3> = m.positions.chunks_exact(3).map(|p| xform.transform_point3(Vec3::new(p[0], p[1], p[2]))).collect();
-        let normals: Vec<Vec3> = m.normals.chunks_exact(3).map(|n| nmat * Vec3::new(n[0], n[1], n[2])).collect();
-        let uvs: Vec<Vec2> = m.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], 1.0 - t[1])).collect();
-        let indices: Vec<[u32; 3]> = m.indices.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let positions: Vec<Vec3> = m
+            .positions
+            .chunks_exact(3)
+            .map(|p| xform.transform_point3(Vec3::new(p[0], p[1], p[2])))
+            .collect();
+        let normals: Vec<Vec3> = m
+            .normals
+            .chunks_exact(3)
+            .map(|n| nmat * Vec3::new(n[0], n[1], n[2]))
+            .collect();
+        let uvs: Vec<Vec2> = m
+            .texcoords
+            .chunks_exact(2)
+            .map(|t| Vec2::new(t[0], 1.0 - t[1]))
+            .collect();
+        let indices: Vec<[u32; 3]> = m
+            .indices
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
         let mat = match (material, m.material_id) {
             (Some(id), _) => id,
             (None, Some(i)) if i < file_materials.len() => file_materials[i],
             _ => *fallback.get_or_insert_with(|| b.add_material(Material::default_diffuse())),
         };
-        b.add_mesh(Mesh { name, positions, normals, uvs, indices, material: mat }, true)?;
+        b.add_mesh(
+            Mesh {
+                name,
+                positions,
+                normals,
+                uvs,
+                indices,
+                material: mat,
+            },
+            true,
+        )?;
     }
     Ok(())
 }

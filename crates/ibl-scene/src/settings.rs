@@ -84,4 +84,3 @@ impl Default for RenderSettings {
         }
     }
 }
-

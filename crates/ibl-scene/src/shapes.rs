@@ -42,7 +42,11 @@ impl Plane {
     /// horizontal (Y × normal) and the second completes a right-handed frame.
     pub fn edges(&self) -> (Vec3, Vec3) {
         let n = self.normal;
-        let e1 = if n.y.abs() > 0.999_999 { Vec3::X } else { Vec3::Y.cross(n).normalize() };
+        let e1 = if n.y.abs() > 0.999_999 {
+            Vec3::X
+        } else {
+            Vec3::Y.cross(n).normalize()
+        };
         let e2 = n.cross(e1).normalize();
         (e1, e2)
     }
@@ -50,8 +54,15 @@ impl Plane {
     /// The plane as two triangles whose geometric normal is `normal`, with the exact normal at
     /// every vertex and texture coordinates spanning [0, 1]².
     pub fn to_mesh(&self, name: &str, material: MaterialId) -> Result<Mesh> {
-        ensure!(self.point.is_finite() && self.normal.is_finite(), "{name}: plane point and normal must be finite");
-        ensure!(self.size.is_finite() && self.size > 0.0, "{name}: plane size {} must be positive", self.size);
+        ensure!(
+            self.point.is_finite() && self.normal.is_finite(),
+            "{name}: plane point and normal must be finite"
+        );
+        ensure!(
+            self.size.is_finite() && self.size > 0.0,
+            "{name}: plane size {} must be positive",
+            self.size
+        );
         let n = self.normal.normalize_or_zero();
         ensure!(n != Vec3::ZERO, "{name}: plane normal is zero");
         let plane = Plane { normal: n, ..*self };
@@ -59,9 +70,26 @@ impl Plane {
         let h = 0.5 * self.size;
         let c = self.point;
         // Counter-clockwise seen from the normal side: (e1, e2, n) is right-handed.
-        let positions = vec![c - e1 * h - e2 * h, c + e1 * h - e2 * h, c + e1 * h + e2 * h, c - e1 * h + e2 * h];
-        let uvs = vec![Vec2::new(0.0, 1.0), Vec2::new(1.0, 1.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 0.0)];
-        Ok(Mesh { name: name.to_string(), positions, normals: vec![n; 4], uvs, indices: vec![[0, 1, 2], [0, 2, 3]], material })
+        let positions = vec![
+            c - e1 * h - e2 * h,
+            c + e1 * h - e2 * h,
+            c + e1 * h + e2 * h,
+            c - e1 * h + e2 * h,
+        ];
+        let uvs = vec![
+            Vec2::new(0.0, 1.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 0.0),
+        ];
+        Ok(Mesh {
+            name: name.to_string(),
+            positions,
+            normals: vec![n; 4],
+            uvs,
+            indices: vec![[0, 1, 2], [0, 2, 3]],
+            material,
+        })
     }
 }
 
@@ -71,14 +99,33 @@ mod tests {
 
     #[test]
     fn plane_winding_matches_normal() {
-        for n in [Vec3::Y, -Vec3::Y, Vec3::Z, Vec3::new(1.0, 1.0, 0.0).normalize()] {
-            let m = Plane { point: Vec3::ONE, normal: n, size: 2.0 }.to_mesh("p", 0).unwrap();
+        for n in [
+            Vec3::Y,
+            -Vec3::Y,
+            Vec3::Z,
+            Vec3::new(1.0, 1.0, 0.0).normalize(),
+        ] {
+            let m = Plane {
+                point: Vec3::ONE,
+                normal: n,
+                size: 2.0,
+            }
+            .to_mesh("p", 0)
+            .unwrap();
             for t in 0..2 {
                 let [a, b, c] = m.triangle(t);
-                assert!(((b - a).cross(c - a).normalize() - n).length() < 1e-5, "normal {n}");
+                assert!(
+                    ((b - a).cross(c - a).normalize() - n).length() < 1e-5,
+                    "normal {n}"
+                );
             }
         }
-        let (e1, e2) = Plane { point: Vec3::ZERO, normal: Vec3::Y, size: 1.0 }.edges();
+        let (e1, e2) = Plane {
+            point: Vec3::ZERO,
+            normal: Vec3::Y,
+            size: 1.0,
+        }
+        .edges();
         assert_eq!((e1, e2.abs()), (Vec3::X, Vec3::Z));
     }
 }

@@ -21,16 +21,38 @@ pub struct Texture {
 impl Texture {
     /// A texture from linear texels, row-major, top row first.
     pub fn new(width: usize, height: usize, texels: Vec<Rgb>) -> Result<Texture> {
-        anyhow::ensure!(width > 0 && height > 0 && texels.len() == width * height, "texture of {width}x{height} with {} texels", texels.len());
-        let texels = texels.into_iter().map(|c| if c.is_finite() { c.max(Vec3::ZERO) } else { Vec3::ZERO }).collect();
-        Ok(Texture { width, height, texels })
+        anyhow::ensure!(
+            width > 0 && height > 0 && texels.len() == width * height,
+            "texture of {width}x{height} with {} texels",
+            texels.len()
+        );
+        let texels = texels
+            .into_iter()
+            .map(|c| {
+                if c.is_finite() {
+                    c.max(Vec3::ZERO)
+                } else {
+                    Vec3::ZERO
+                }
+            })
+            .collect();
+        Ok(Texture {
+            width,
+            height,
+            texels,
+        })
     }
 
     /// Loads an image file as a texture (8-bit files are decoded from sRGB to linear).
     pub fn load(path: &Path) -> Result<Texture> {
-        let loaded = ibl_image::read(path).with_context(|| format!("cannot load texture {}", path.display()))?;
+        let loaded = ibl_image::read(path)
+            .with_context(|| format!("cannot load texture {}", path.display()))?;
         let img = loaded.image;
-        Texture::new(img.width, img.height, img.pixels.iter().map(|p| p.truncate()).collect())
+        Texture::new(
+            img.width,
+            img.height,
+            img.pixels.iter().map(|p| p.truncate()).collect(),
+        )
     }
 
     /// Width in texels.

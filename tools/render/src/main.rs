@@ -67,10 +67,14 @@ fn default_scene() -> PathBuf {
 
 fn parse_ris(s: &str) -> Result<RisCandidates> {
     let parts: Vec<&str> = s.split(',').collect();
-    let [e, b] = parts.as_slice() else { bail!("--ris takes ENV,BRDF candidate counts, got `{s}`") };
+    let [e, b] = parts.as_slice() else {
+        bail!("--ris takes ENV,BRDF candidate counts, got `{s}`")
+    };
     let (env, brdf): (u32, u32) = (e.trim().parse()?, b.trim().parse()?);
     if brdf == 0 || env + brdf > MAX_RIS_CANDIDATES {
-        bail!("--ris {s}: need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all");
+        bail!(
+            "--ris {s}: need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all"
+        );
     }
     Ok(RisCandidates { env, brdf })
 }
@@ -80,13 +84,22 @@ const OUTPUT_EXTENSIONS: [&str; 4] = ["exr", "png", "hdr", "pfm"];
 fn run(args: Args) -> Result<()> {
     let scene_path = args.scene.clone().unwrap_or_else(default_scene);
     let output = args.output.clone().unwrap_or_else(|| {
-        let stem = scene_path.file_stem().map_or("render".into(), |s| s.to_string_lossy().into_owned());
+        let stem = scene_path
+            .file_stem()
+            .map_or("render".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{stem}.png"))
     });
     // Fail before the (possibly long) render, never after it.
-    let ext = output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+    let ext = output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
     if !OUTPUT_EXTENSIONS.contains(&ext.as_str()) {
-        bail!("{}: unknown output format `.{ext}` (expected one of .exr, .png, .hdr, .pfm)", output.display());
+        bail!(
+            "{}: unknown output format `.{ext}` (expected one of .exr, .png, .hdr, .pfm)",
+            output.display()
+        );
     }
     if !args.exposure.is_finite() {
         bail!("--exposure must be finite");
@@ -96,13 +109,22 @@ fn run(args: Args) -> Result<()> {
     if let Ok(out) = output.canonicalize() {
         for input in &scene.inputs {
             if input.canonicalize().is_ok_and(|i| i == out) {
-                bail!("{}: refusing to overwrite an input of the scene", output.display());
+                bail!(
+                    "{}: refusing to overwrite an input of the scene",
+                    output.display()
+                );
             }
         }
     }
     if args.width.is_some() || args.height.is_some() {
-        let (w, h) = (args.width.unwrap_or(scene.camera.width), args.height.unwrap_or(scene.camera.height));
-        scene.camera = scene.camera.with_resolution(w, h).with_context(|| format!("{}: --width/--height", scene_path.display()))?;
+        let (w, h) = (
+            args.width.unwrap_or(scene.camera.width),
+            args.height.unwrap_or(scene.camera.height),
+        );
+        scene.camera = scene
+            .camera
+            .with_resolution(w, h)
+            .with_context(|| format!("{}: --width/--height", scene_path.display()))?;
     }
     let mut opts = RenderOptions::from_scene(&scene);
     if let Some(m) = &args.mode {
@@ -136,13 +158,18 @@ fn run(args: Args) -> Result<()> {
     opts.threads = args.threads;
     opts.progress = !args.quiet;
 
-    let (film, stats) = render(&scene, &opts).with_context(|| format!("{}: render failed", scene_path.display()))?;
+    let (film, stats) = render(&scene, &opts)
+        .with_context(|| format!("{}: render failed", scene_path.display()))?;
     let image = film.to_image()?;
-    let write_opts = ibl_image::WriteOptions { exposure: args.exposure, ..Default::default() };
+    let write_opts = ibl_image::WriteOptions {
+        exposure: args.exposure,
+        ..Default::default()
+    };
     ibl_image::write(&output, &image, &write_opts)?;
     if !args.quiet {
+        let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
         eprintln!(
-            "{}: {}x{} {} spp, {:.2} s, {} rays, {:.2} Mrays/s, {} threads -> {}",
+            "{}: {}x{} {} spp, {:.2} s, {} rays, {:.2} Mrays/s, {} threads{rss} -> {}",
             scene_path.display(),
             film.width,
             film.height,
@@ -155,6 +182,14 @@ fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The process's peak resident set size (Linux `VmHWM`), for the summary line.
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
 }
 
 fn main() -> std::process::ExitCode {

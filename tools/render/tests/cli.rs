@@ -5,7 +5,11 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn render(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_render")).args(args).current_dir(dir).output().expect("run render")
+    Command::new(env!("CARGO_BIN_EXE_render"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("run render")
 }
 
 fn stderr(o: &Output) -> String {
@@ -22,7 +26,20 @@ fn renders_the_default_scene_with_no_scene_argument() {
     // Run from the repository root, as the README does.
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let out = dir.path().join("default.exr");
-    let o = render(&["-o", out.to_str().unwrap(), "--spp", "1", "--width", "48", "--height", "20", "--quiet"], &root);
+    let o = render(
+        &[
+            "-o",
+            out.to_str().unwrap(),
+            "--spp",
+            "1",
+            "--width",
+            "48",
+            "--height",
+            "20",
+            "--quiet",
+        ],
+        &root,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let img = ibl_image::read(&out).unwrap().image;
     assert_eq!((img.width, img.height), (48, 20));
@@ -35,17 +52,38 @@ fn renders_the_default_scene_with_no_scene_argument() {
 fn flags_override_the_scene_and_the_summary_is_printed() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("s.toml"), SCENE).unwrap();
-    let o = render(&["s.toml", "-o", "ao.exr", "--width", "20", "--height", "10", "--spp", "3", "--threads", "1"], dir.path());
+    let o = render(
+        &[
+            "s.toml",
+            "-o",
+            "ao.exr",
+            "--width",
+            "20",
+            "--height",
+            "10",
+            "--spp",
+            "3",
+            "--threads",
+            "1",
+        ],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains("20x10") && e.contains("3 spp") && e.contains("Mrays/s"), "{e}");
+    assert!(
+        e.contains("20x10") && e.contains("3 spp") && e.contains("Mrays/s"),
+        "{e}"
+    );
     let img = ibl_image::read(&dir.path().join("ao.exr")).unwrap().image;
     assert_eq!((img.width, img.height), (20, 10));
     // Alpha is coverage: the sky rows miss, the ground rows hit.
     assert_eq!(img.get(10, 9).w, 1.0);
     assert!(img.pixels.iter().any(|p| p.w == 0.0));
     // Reflection occlusion through --mode, and PNG output.
-    let o = render(&["s.toml", "-o", "ro.png", "--mode", "ro", "--quiet"], dir.path());
+    let o = render(
+        &["s.toml", "-o", "ro.png", "--mode", "ro", "--quiet"],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.path().join("ro.png").is_file());
 }
@@ -77,7 +115,10 @@ fn bad_input_fails_cleanly_without_output() {
     let o = render(&["s.toml", "--sppp", "3"], d);
     assert!(!o.status.success() && stderr(&o).contains("--sppp"));
     // No partial outputs were left behind, and the inputs are intact.
-    let mut names: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut names: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     names.sort();
     assert_eq!(names, ["s.toml", "typo.toml"]);
     assert_eq!(std::fs::read_to_string(d.join("s.toml")).unwrap(), SCENE);
@@ -97,6 +138,10 @@ fn refuses_to_overwrite_an_input() {
     );
     std::fs::write(d.join("s.toml"), scene).unwrap();
     let o = render(&["s.toml", "-o", "tex.png"], d);
-    assert!(!o.status.success() && stderr(&o).contains("refusing to overwrite"), "{}", stderr(&o));
+    assert!(
+        !o.status.success() && stderr(&o).contains("refusing to overwrite"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(std::fs::read(d.join("tex.png")).unwrap(), before);
 }

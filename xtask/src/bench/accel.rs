@@ -36,7 +36,7 @@ fn displacement(p: Vec3) -> f32 {
 }
 
 /// A cube-sphere of 6·n²·2 triangles, radially displaced ("blob", as in raybench).
-fn blob(n: usize) -> Vec<[Vec3; 3]> {
+pub(crate) fn blob(n: usize) -> Vec<[Vec3; 3]> {
     let mut tris = Vec::with_capacity(6 * n * n * 2);
     let faces = [
         (Vec3::X, Vec3::Y, Vec3::Z),

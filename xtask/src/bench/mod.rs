@@ -2,6 +2,7 @@
 
 pub mod accel;
 pub mod brdf;
+pub mod render;
 
 use clap::Args;
 
@@ -32,7 +33,11 @@ pub fn median(mut xs: Vec<f64>) -> f64 {
     if n == 0 {
         return f64::NAN;
     }
-    if n % 2 == 1 { xs[n / 2] } else { 0.5 * (xs[n / 2 - 1] + xs[n / 2]) }
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
 }
 
 /// Runs `f` `reps` times and returns the median wall-clock seconds.
@@ -55,6 +60,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     }
     if args.wants("brdf") {
         brdf::run(args)?;
+    }
+    if args.wants("render") {
+        render::run(args)?;
     }
     Ok(())
 }

@@ -1,0 +1,184 @@
+//! `cargo xtask bench render`: whole `render` processes, timed from outside.
+//!
+//! - Direct-lighting throughput: a diffuse sphere on a plane under a 512×256 lat-long map at
+//!   256×256 × 64 spp, every strategy, 1 and all threads: direct-lighting samples per second of
+//!   wall clock for the whole process (start-up, map loading and sampler construction included),
+//!   and the thread-scaling ratio.
+//! - The AO render time of the shipped `scenes/ao-ro.toml`.
+//! - Peak RSS of a 1M-triangle scene under a 4096×2048 map (from `render`'s summary line).
+
+use super::{BenchArgs, median};
+use crate::gen_scenes::{glb_container, repo_root, write_atomic, write_sky};
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+fn render_binary() -> Result<PathBuf> {
+    let status = Command::new(env!("CARGO"))
+        .args(["build", "--quiet", "--release", "-p", "render"])
+        .status()?;
+    if !status.success() {
+        bail!("cannot build render");
+    }
+    Ok(repo_root().join("target/release/render"))
+}
+
+/// Runs `render` once; returns (wall seconds, stderr).
+fn run_render(bin: &Path, args: &[&str]) -> Result<(f64, String)> {
+    let t = Instant::now();
+    let out = Command::new(bin)
+        .args(args)
+        .output()
+        .context("run render")?;
+    let secs = t.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    if !out.status.success() {
+        bail!("render {args:?} failed: {err}");
+    }
+    Ok((secs, err))
+}
+
+const SPHERE_SCENE: &str = r#"
+[camera]
+from = [0.0, 1.2, 3.2]
+to = [0.0, 0.45, 0.0]
+fov_y = 40.0
+width = 256
+height = 256
+
+[render]
+mode = "direct"
+spp = 64
+
+[environment]
+file = "sky512.hdr"
+
+[[object]]
+sphere = { center = [0.0, 0.5, 0.0], radius = 0.5 }
+material = { type = "diffuse", albedo = [0.7, 0.7, 0.7] }
+
+[[object]]
+plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 40.0 }
+material = { type = "diffuse", albedo = [0.5, 0.5, 0.5] }
+"#;
+
+/// Runs the render benchmarks.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let bin = render_binary()?;
+    let tmp = tempfile::tempdir()?;
+    let dir = tmp.path();
+    write_sky(&dir.join("sky512.hdr"), 512)?;
+    let scene = dir.join("sphere.toml");
+    std::fs::write(&scene, SPHERE_SCENE)?;
+    let out = dir.join("out.exr");
+    let (scene_s, out_s) = (scene.to_str().unwrap(), out.to_str().unwrap());
+    let reps = if args.quick { 1 } else { args.reps.max(1) };
+    let spp = if args.quick { "16" } else { "64" };
+    let samples = 256.0 * 256.0 * spp.parse::<f64>()?;
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+
+    println!(
+        "\n## render: diffuse sphere on a plane, 512x256 map, 256x256 x {spp} spp (whole process, median of {reps})\n"
+    );
+    println!("| strategy | threads | wall s | M samples/s | scaling |");
+    println!("|---|---|---|---|---|");
+    for strategy in ["mis", "product", "brdf", "env"] {
+        let mut one = 0.0;
+        for t in [1, threads] {
+            let ts = t.to_string();
+            let times: Vec<f64> = (0..reps)
+                .map(|_| {
+                    run_render(
+                        &bin,
+                        &[
+                            scene_s,
+                            "-o",
+                            out_s,
+                            "--spp",
+                            spp,
+                            "--strategy",
+                            strategy,
+                            "--threads",
+                            &ts,
+                            "--quiet",
+                        ],
+                    )
+                    .map(|r| r.0)
+                })
+                .collect::<Result<_>>()?;
+            let s = median(times);
+            let rate = samples / s / 1e6;
+            if t == 1 {
+                one = rate;
+            }
+            let scaling = if t == 1 {
+                "1.00".to_string()
+            } else {
+                format!("{:.2}", rate / one)
+            };
+            println!("| {strategy} | {t} | {s:.3} | {rate:.2} | {scaling} |");
+        }
+    }
+
+    let ao = repo_root().join("scenes/ao-ro.toml");
+    let ao_out = dir.join("ao.exr");
+    let times: Vec<f64> = (0..reps)
+        .map(|_| {
+            run_render(
+                &bin,
+                &[
+                    ao.to_str().unwrap(),
+                    "-o",
+                    ao_out.to_str().unwrap(),
+                    "--quiet",
+                ],
+            )
+            .map(|r| r.0)
+        })
+        .collect::<Result<_>>()?;
+    println!(
+        "\n## render: scenes/ao-ro.toml (AO, 640x400 x 64 spp, whole process): {:.2} s median\n",
+        median(times)
+    );
+
+    if !args.quick {
+        // Memory: a 1M-triangle mesh under a 4k map.
+        let tris = super::accel::blob(289);
+        let mut bin_data = Vec::with_capacity(tris.len() * 36);
+        for t in &tris {
+            for p in t {
+                for c in p.to_array() {
+                    bin_data.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+        }
+        let json = format!(
+            r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
+"meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}}}]}}],
+"accessors": [{{"bufferView": 0, "componentType": 5126, "count": {}, "type": "VEC3", "min": [-2, -2, -2], "max": [2, 2, 2]}}],
+"bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": {}}}], "buffers": [{{"byteLength": {}}}]}}"#,
+            tris.len() * 3,
+            bin_data.len(),
+            bin_data.len()
+        );
+        write_atomic(&dir.join("blob.glb"), &glb_container(&json, &bin_data))?;
+        write_sky(&dir.join("sky4k.hdr"), 4096)?;
+        let big = dir.join("big.toml");
+        std::fs::write(
+            &big,
+            "[camera]\nwidth = 256\nheight = 256\n[render]\nmode = \"direct\"\nspp = 4\n[environment]\nfile = \"sky4k.hdr\"\n[[object]]\nmesh = \"blob.glb\"\n",
+        )?;
+        let (s, err) = run_render(&bin, &[big.to_str().unwrap(), "-o", out_s])?;
+        let rss = err
+            .split("peak RSS ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .unwrap_or("?");
+        println!(
+            "## render: {} triangles under a 4096x2048 map, 256x256 x 4 spp: {s:.2} s, peak RSS {rss} MiB\n",
+            tris.len()
+        );
+    }
+    Ok(())
+}
