@@ -195,4 +195,49 @@ impl Chart {
             }
         }
     }
+
+    /// Luminance and solid angle of every cell of row `j` of `sheet` (the per-row form of
+    /// [`Self::cell_luminance`] and [`Self::cell_solid_angle`], with fast paths where cells are
+    /// texels: a lat-long row shares one solid angle).
+    pub fn row_terms(&self, sheet: usize, j: usize, lum: &mut [f32], omega: &mut [f32]) {
+        let (w, h, _) = self.grid_dims();
+        match self {
+            Chart::LatLong(m) if m.placement == Placement::Centred => {
+                let o = latlong::cell_solid_angle(
+                    0.0,
+                    1.0 / w as f32,
+                    j as f32 / h as f32,
+                    (j + 1) as f32 / h as f32,
+                );
+                let row = &m.grid.data[j * w..(j + 1) * w];
+                for i in 0..w {
+                    lum[i] = luminance(row[i]);
+                    omega[i] = o;
+                }
+            }
+            Chart::Cube(m) if m.placement == Placement::Centred => {
+                let row = &m.faces[sheet].data[j * w..(j + 1) * w];
+                let (t0, t1) = (j as f32 / h as f32, (j + 1) as f32 / h as f32);
+                for i in 0..w {
+                    lum[i] = luminance(row[i]);
+                    omega[i] = cube::cell_solid_angle(
+                        i as f32 / w as f32,
+                        (i + 1) as f32 / w as f32,
+                        t0,
+                        t1,
+                    );
+                }
+            }
+            _ => {
+                for i in 0..w {
+                    omega[i] = self.cell_solid_angle(sheet, i, j);
+                    lum[i] = if omega[i] > 0.0 {
+                        self.cell_luminance(sheet, i, j)
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+    }
 }

@@ -79,14 +79,20 @@ impl Grid {
 
     /// Replaces NaN, ±Inf and negative channels by 0 and returns how many texels had any.
     pub fn sanitize(&mut self) -> usize {
-        let mut bad = 0;
-        for t in &mut self.data {
-            if !(t.is_finite() && t.min_element() >= 0.0) {
-                bad += 1;
-                *t = Vec3::select(t.is_finite_mask() & t.cmpge(Vec3::ZERO), *t, Vec3::ZERO);
-            }
-        }
-        bad
+        use rayon::prelude::*;
+        self.data
+            .par_chunks_mut(4096)
+            .map(|chunk| {
+                let mut bad = 0;
+                for t in chunk {
+                    if !(t.is_finite() && t.min_element() >= 0.0) {
+                        bad += 1;
+                        *t = Vec3::select(t.is_finite_mask() & t.cmpge(Vec3::ZERO), *t, Vec3::ZERO);
+                    }
+                }
+                bad
+            })
+            .sum()
     }
 
     /// The same texels flipped left-right.

@@ -91,49 +91,68 @@ pub(crate) fn cell_terms(chart: &Chart) -> (Vec<f32>, Vec<f32>) {
     lum.par_chunks_mut(w)
         .zip(omega.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(row, (l, o))| {
-            let (sheet, j) = (row / h, row % h);
-            for i in 0..w {
-                o[i] = chart.cell_solid_angle(sheet, i, j);
-                l[i] = if o[i] > 0.0 {
-                    chart.cell_luminance(sheet, i, j)
-                } else {
-                    0.0
-                };
-            }
-        });
+        .for_each(|(row, (l, o))| chart.row_terms(row / h, row % h, l, o));
     (lum, omega)
+}
+
+/// Fills the sampling weights (luminance × solid angle, or max(0, luminance − mean) × solid
+/// angle) row by row in parallel and returns the row sums.
+fn fill_weights(chart: &Chart, mean: Option<f32>, weights: &mut [f32]) -> Vec<f32> {
+    let (w, h, _) = chart.grid_dims();
+    weights
+        .par_chunks_mut(w)
+        .enumerate()
+        .map_init(
+            || (vec![0.0f32; w], vec![0.0f32; w]),
+            |(l, o), (row, out)| {
+                chart.row_terms(row / h, row % h, l, o);
+                let mut sum = 0.0f64;
+                for i in 0..w {
+                    let y = match mean {
+                        Some(m) => (l[i] - m).max(0.0),
+                        None => l[i],
+                    };
+                    let x = y * o[i];
+                    out[i] = if x.is_finite() { x } else { 0.0 };
+                    sum += out[i] as f64;
+                }
+                sum as f32
+            },
+        )
+        .collect()
 }
 
 impl Sampler {
     /// Builds the sampler of `chart`.
     pub fn new(chart: &Chart, kind: SamplerKind, compensated: bool) -> Sampler {
         let (w, h, sheets) = chart.grid_dims();
-        let (lum, omega) = cell_terms(chart);
-        let mut weights: Vec<f32> = lum.par_iter().zip(&omega).map(|(&l, &o)| l * o).collect();
-        if compensated {
-            let (num, den) = lum
-                .par_iter()
-                .zip(&omega)
-                .map(|(&l, &o)| (l as f64 * o as f64, o as f64))
+        let mut weights = vec![0.0f32; w * h * sheets];
+        let mut row_sums = if compensated {
+            // The solid-angle-weighted mean luminance over the sphere.
+            let (num, den) = (0..h * sheets)
+                .into_par_iter()
+                .map_init(
+                    || (vec![0.0f32; w], vec![0.0f32; w]),
+                    |(l, o), row| {
+                        chart.row_terms(row / h, row % h, l, o);
+                        l.iter()
+                            .zip(o.iter())
+                            .fold((0.0f64, 0.0f64), |a, (&l, &o)| {
+                                (a.0 + l as f64 * o as f64, a.1 + o as f64)
+                            })
+                    },
+                )
                 .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
             let mean = if den > 0.0 { (num / den) as f32 } else { 0.0 };
-            let comp: Vec<f32> = lum
-                .par_iter()
-                .zip(&omega)
-                .map(|(&l, &o)| (l - mean).max(0.0) * o)
-                .collect();
-            // A constant map compensates to nothing: keep the plain weights then.
-            if comp.par_iter().any(|&x| x > 0.0) {
-                weights = comp;
-            }
+            fill_weights(chart, Some(mean), &mut weights)
+        } else {
+            fill_weights(chart, None, &mut weights)
+        };
+        // A constant map compensates to nothing: keep the plain weights then.
+        if compensated && !row_sums.iter().any(|&x| x > 0.0) {
+            row_sums = fill_weights(chart, None, &mut weights);
         }
-        let uniform = !weights.par_iter().any(|&x| x > 0.0 && x.is_finite());
-        let rows = h * sheets;
-        let row_sums: Vec<f32> = weights
-            .par_chunks(w)
-            .map(|r| r.iter().map(|&x| x as f64).sum::<f64>() as f32)
-            .collect();
+        let uniform = !row_sums.iter().any(|&x| x > 0.0);
         let table = match kind {
             SamplerKind::Cdf => Table::Cdf {
                 marginal: Distribution1D::new(&row_sums),
@@ -144,7 +163,7 @@ impl Sampler {
                 rows: weights.par_chunks(w).map(AliasTable::new).collect(),
             },
         };
-        debug_assert_eq!(row_sums.len(), rows);
+        drop(weights);
         let areas = chart.has_partial_cells().then(|| {
             let mut a = vec![0.0f32; w * h * sheets];
             a.par_chunks_mut(w).enumerate().for_each(|(row, r)| {

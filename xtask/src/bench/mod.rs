@@ -2,6 +2,8 @@
 
 use clap::Args;
 
+pub mod envmap;
+
 /// Options shared by every benchmark group.
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
@@ -47,6 +49,8 @@ pub fn time_median(reps: usize, mut f: impl FnMut()) -> f64 {
 
 /// Runs every benchmark group that was asked for.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
-    let _ = args;
+    if args.wants("envmap") {
+        envmap::run(args)?;
+    }
     Ok(())
 }
