@@ -21,23 +21,31 @@ struct Edges {
     clip: f32,
 }
 
-fn downsample(img: &Image, max_side: usize) -> (Vec<f32>, usize, usize, f32) {
-    let f = img.width.max(img.height).div_ceil(max_side).max(1);
-    let (w, h) = (img.width / f, img.height / f);
-    let mut g = vec![0.0f32; w * h];
-    g.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+/// The perceptual grey value of every pixel (computed once, shared by all scales).
+fn grey(img: &Image) -> Vec<f32> {
+    img.pixels
+        .par_iter()
+        .map(|p| ibl_core::luminance(p.truncate()).max(0.0).powf(1.0 / 2.2))
+        .collect()
+}
+
+/// Box-filters the grey image so that its larger side is at most `max_side`; returns the
+/// small image, its size and the reduction factor.
+fn downsample(g: &[f32], iw: usize, ih: usize, max_side: usize) -> (Vec<f32>, usize, usize, f32) {
+    let f = iw.max(ih).div_ceil(max_side).max(1);
+    let (w, h) = (iw / f, ih / f);
+    let mut out = vec![0.0f32; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, v) in row.iter_mut().enumerate() {
             let mut acc = 0.0;
             for dy in 0..f {
-                for dx in 0..f {
-                    let p = img.get(x * f + dx, y * f + dy);
-                    acc += ibl_core::luminance(p.truncate()).max(0.0);
-                }
+                let line = &g[(y * f + dy) * iw + x * f..][..f];
+                acc += line.iter().sum::<f32>();
             }
-            *v = (acc / (f * f) as f32).powf(1.0 / 2.2);
+            *v = acc / (f * f) as f32;
         }
     });
-    (g, w, h, f as f32)
+    (out, w, h, f as f32)
 }
 
 impl Edges {
@@ -126,7 +134,9 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
     let half = img.width.min(img.height) as f32 * 0.5;
     let centre = Vec2::new(img.width as f32, img.height as f32) * 0.5;
     // Coarse: the ball is at least a quarter of the frame and roughly centred.
-    let (g, w, h, f) = downsample(img, 160);
+    let full = grey(img);
+    let (iw, ih) = (img.width, img.height);
+    let (g, w, h, f) = downsample(&full, iw, ih, 160);
     let e = Edges::new(&g, w, h);
     let (c, r, _) = e.search(
         centre / f,
@@ -137,7 +147,7 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
     );
     let (mut c, mut r) = (c * f, r * f);
     for side in [512, 1536] {
-        let (g, w, h, f) = downsample(img, side);
+        let (g, w, h, f) = downsample(&full, iw, ih, side);
         if f <= 1.0 && side > img.width.max(img.height) {
             break;
         }

@@ -75,8 +75,17 @@ impl LatLong {
                     j = 2 * h - 1 - j;
                     i += w / 2;
                 }
-                let i = i.rem_euclid(w);
-                self.grid.at(i as usize, j.clamp(0, h - 1) as usize)
+                // At most one and a half turns out of range: wrap without a division.
+                let i = if i < 0 {
+                    i + w
+                } else if i >= w {
+                    i - w
+                } else {
+                    i
+                };
+                let i = if i >= w { i - w } else { i };
+                self.grid
+                    .at(i.clamp(0, w - 1) as usize, j.clamp(0, h - 1) as usize)
             }
             // The first and last columns coincide and the end rows are the poles: clamping
             // is exact.

@@ -23,10 +23,12 @@ use rayon::prelude::*;
 /// Which discrete sampler picks the cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum SamplerKind {
-    /// Two-level alias tables (O(1) per sample).
-    #[default]
+    /// Two-level alias tables (O(1) per sample; 3× slower to build, no faster to sample on
+    /// large maps, where memory latency dominates — see the benchmark).
     Alias,
-    /// Two-level CDF inversion (O(log n) per sample, stratification-preserving).
+    /// Two-level CDF inversion (O(log n) per sample; keeps the stratification of
+    /// low-discrepancy input samples). The default.
+    #[default]
     Cdf,
 }
 
@@ -95,16 +97,20 @@ pub(crate) fn cell_terms(chart: &Chart) -> (Vec<f32>, Vec<f32>) {
     (lum, omega)
 }
 
-/// Fills the sampling weights (luminance × solid angle, or max(0, luminance − mean) × solid
-/// angle) row by row in parallel and returns the row sums.
-fn fill_weights(chart: &Chart, mean: Option<f32>, weights: &mut [f32]) -> Vec<f32> {
-    let (w, h, _) = chart.grid_dims();
-    weights
-        .par_chunks_mut(w)
-        .enumerate()
+/// Builds one discrete distribution per row of cells, in parallel, from the sampling weights
+/// (luminance × solid angle, or max(0, luminance − mean) × solid angle) computed row by row,
+/// so the full weight array never exists. Returns the rows and their weight sums.
+fn build_rows<T: Send>(
+    chart: &Chart,
+    mean: Option<f32>,
+    make: impl Fn(&[f32]) -> T + Sync,
+) -> (Vec<T>, Vec<f32>) {
+    let (w, h, sheets) = chart.grid_dims();
+    (0..h * sheets)
+        .into_par_iter()
         .map_init(
-            || (vec![0.0f32; w], vec![0.0f32; w]),
-            |(l, o), (row, out)| {
+            || (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]),
+            |(l, o, out), row| {
                 chart.row_terms(row / h, row % h, l, o);
                 let mut sum = 0.0f64;
                 for i in 0..w {
@@ -116,54 +122,70 @@ fn fill_weights(chart: &Chart, mean: Option<f32>, weights: &mut [f32]) -> Vec<f3
                     out[i] = if x.is_finite() { x } else { 0.0 };
                     sum += out[i] as f64;
                 }
-                sum as f32
+                (make(out), sum as f32)
             },
         )
-        .collect()
+        .unzip()
+}
+
+/// The solid-angle-weighted mean luminance over the sphere.
+fn mean_luminance(chart: &Chart) -> f32 {
+    let (w, h, sheets) = chart.grid_dims();
+    let (num, den) = (0..h * sheets)
+        .into_par_iter()
+        .map_init(
+            || (vec![0.0f32; w], vec![0.0f32; w]),
+            |(l, o), row| {
+                chart.row_terms(row / h, row % h, l, o);
+                l.iter()
+                    .zip(o.iter())
+                    .fold((0.0f64, 0.0f64), |a, (&l, &o)| {
+                        (a.0 + l as f64 * o as f64, a.1 + o as f64)
+                    })
+            },
+        )
+        .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    if den > 0.0 { (num / den) as f32 } else { 0.0 }
+}
+
+fn build_table(chart: &Chart, kind: SamplerKind, mean: Option<f32>) -> (Table, bool) {
+    match kind {
+        SamplerKind::Cdf => {
+            let (rows, sums) = build_rows(chart, mean, Distribution1D::new);
+            let any = sums.iter().any(|&x| x > 0.0);
+            (
+                Table::Cdf {
+                    marginal: Distribution1D::new(&sums),
+                    rows,
+                },
+                any,
+            )
+        }
+        SamplerKind::Alias => {
+            let (rows, sums) = build_rows(chart, mean, AliasTable::new);
+            let any = sums.iter().any(|&x| x > 0.0);
+            (
+                Table::Alias {
+                    marginal: AliasTable::new(&sums),
+                    rows,
+                },
+                any,
+            )
+        }
+    }
 }
 
 impl Sampler {
     /// Builds the sampler of `chart`.
     pub fn new(chart: &Chart, kind: SamplerKind, compensated: bool) -> Sampler {
         let (w, h, sheets) = chart.grid_dims();
-        let mut weights = vec![0.0f32; w * h * sheets];
-        let mut row_sums = if compensated {
-            // The solid-angle-weighted mean luminance over the sphere.
-            let (num, den) = (0..h * sheets)
-                .into_par_iter()
-                .map_init(
-                    || (vec![0.0f32; w], vec![0.0f32; w]),
-                    |(l, o), row| {
-                        chart.row_terms(row / h, row % h, l, o);
-                        l.iter()
-                            .zip(o.iter())
-                            .fold((0.0f64, 0.0f64), |a, (&l, &o)| {
-                                (a.0 + l as f64 * o as f64, a.1 + o as f64)
-                            })
-                    },
-                )
-                .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-            let mean = if den > 0.0 { (num / den) as f32 } else { 0.0 };
-            fill_weights(chart, Some(mean), &mut weights)
-        } else {
-            fill_weights(chart, None, &mut weights)
-        };
+        let (mut table, mut any) =
+            build_table(chart, kind, compensated.then(|| mean_luminance(chart)));
         // A constant map compensates to nothing: keep the plain weights then.
-        if compensated && !row_sums.iter().any(|&x| x > 0.0) {
-            row_sums = fill_weights(chart, None, &mut weights);
+        if compensated && !any {
+            (table, any) = build_table(chart, kind, None);
         }
-        let uniform = !row_sums.iter().any(|&x| x > 0.0);
-        let table = match kind {
-            SamplerKind::Cdf => Table::Cdf {
-                marginal: Distribution1D::new(&row_sums),
-                rows: weights.par_chunks(w).map(Distribution1D::new).collect(),
-            },
-            SamplerKind::Alias => Table::Alias {
-                marginal: AliasTable::new(&row_sums),
-                rows: weights.par_chunks(w).map(AliasTable::new).collect(),
-            },
-        };
-        drop(weights);
+        let uniform = !any;
         let areas = chart.has_partial_cells().then(|| {
             let mut a = vec![0.0f32; w * h * sheets];
             a.par_chunks_mut(w).enumerate().for_each(|(row, r)| {

@@ -176,6 +176,11 @@ fn disc_samplers_match_their_pdfs() {
     );
     check("angular", &as_mapping(Mapping::Angular, false), Vec3::Y);
     check(
+        "mirror ball alias",
+        &as_mapping(Mapping::MirrorBall, false).with_sampler(SamplerKind::Alias, false),
+        Vec3::X,
+    );
+    check(
         "angular compensated",
         &as_mapping(Mapping::Angular, false).with_compensated_sampling(true),
         -Vec3::Z,
@@ -204,6 +209,12 @@ fn disc_samplers_match_their_pdfs() {
     };
     let env = EnvMap::from_disc(&photo, Mapping::MirrorBall, view, &Transform::default()).unwrap();
     check("perspective mirror ball in a photo", &env, Vec3::Z);
+}
+
+#[test]
+fn envmaps_are_send_and_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<EnvMap>();
 }
 
 #[test]

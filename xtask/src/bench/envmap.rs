@@ -56,7 +56,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let sizes: &[usize] = if args.quick { &[2048] } else { &[2048, 8192] };
     let n = if args.quick { 200_000 } else { 2_000_000 };
     let us = uniforms(n);
-    println!("envmap ({} threads; medians of {reps})", rayon::current_num_threads());
+    println!(
+        "envmap ({} threads; medians of {reps})",
+        rayon::current_num_threads()
+    );
     println!(
         "{:>10} {:>7} {:>10} {:>14} {:>14} {:>14}",
         "map", "sampler", "build ms", "samples M/s", "pdf M/s", "lookups M/s"
@@ -105,10 +108,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             rates.push(samples);
         }
         let comp = time_median(reps, || {
-            env = Some(env.take().expect("map").with_sampler(SamplerKind::Alias, true));
+            env = Some(
+                env.take()
+                    .expect("map")
+                    .with_sampler(SamplerKind::Alias, true),
+            );
         });
         println!(
-            "{:>10}   map load (copy + sanitize + alias sampler) {:.1} ms; compensated alias build {:.1} ms; alias/CDF sampling speed {:.2}×",
+            "{:>10}   map load (copy + sanitize + CDF sampler) {:.1} ms; compensated alias build {:.1} ms; alias/CDF sampling speed {:.2}×",
             "",
             load * 1e3,
             comp * 1e3,
@@ -119,24 +126,57 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     let w = if args.quick { 1024 } else { 2048 };
     let env = EnvMap::from_image(&synthetic(w), None, Mapping::LatLong, &Transform::default())?;
     let face = w / 4;
-    let opts = ConvertOptions { to: Mapping::Cube, size: Some(face), supersample: 4, openexr: true };
+    let opts = ConvertOptions {
+        to: Mapping::Cube,
+        size: Some(face),
+        supersample: 4,
+        openexr: true,
+    };
     let t_cube = time_median(reps, || {
         black_box(convert(&env, &opts).expect("convert"));
     });
     let cube_img = convert(&env, &opts)?.remove(0);
-    let cube = EnvMap::from_image(&cube_img.image, cube_img.envmap, Mapping::Cube, &Transform::default())?;
-    let opts_ll = ConvertOptions { to: Mapping::LatLong, size: Some(w), supersample: 4, openexr: true };
+    let cube = EnvMap::from_image(
+        &cube_img.image,
+        cube_img.envmap,
+        Mapping::Cube,
+        &Transform::default(),
+    )?;
+    let opts_ll = ConvertOptions {
+        to: Mapping::LatLong,
+        size: Some(w),
+        supersample: 4,
+        openexr: true,
+    };
     let t_ll = time_median(reps, || {
         black_box(convert(&cube, &opts_ll).expect("convert"));
     });
-    let opts_ball = ConvertOptions { to: Mapping::MirrorBall, size: Some(w / 2), supersample: 4, openexr: false };
+    let opts_ball = ConvertOptions {
+        to: Mapping::MirrorBall,
+        size: Some(w / 2),
+        supersample: 4,
+        openexr: false,
+    };
     let t_ball = time_median(reps, || {
         black_box(convert(&env, &opts_ball).expect("convert"));
     });
     let mt = |texels: usize, t: f64| texels as f64 / t / 1e6;
     println!("conversion, 4×4 supersampling (output Mtexel/s):");
-    println!("  lat-long {w}×{} → cube 6×{face}²: {:.2}", w / 2, mt(6 * face * face, t_cube));
-    println!("  cube 6×{face}² → lat-long {w}×{}: {:.2}", w / 2, mt(w * w / 2, t_ll));
-    println!("  lat-long {w}×{} → mirror ball {}²: {:.2}", w / 2, w / 2, mt(w * w / 4, t_ball));
+    println!(
+        "  lat-long {w}×{} → cube 6×{face}²: {:.2}",
+        w / 2,
+        mt(6 * face * face, t_cube)
+    );
+    println!(
+        "  cube 6×{face}² → lat-long {w}×{}: {:.2}",
+        w / 2,
+        mt(w * w / 2, t_ll)
+    );
+    println!(
+        "  lat-long {w}×{} → mirror ball {}²: {:.2}",
+        w / 2,
+        w / 2,
+        mt(w * w / 4, t_ball)
+    );
     Ok(())
 }
