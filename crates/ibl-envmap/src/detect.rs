@@ -81,7 +81,8 @@ impl Edges {
 
     /// Mean clipped radial gradient around the circle (centre `c`, radius `r`, pixels).
     fn score(&self, c: Vec2, r: f32) -> f32 {
-        let n = ((r * std::f32::consts::TAU) as usize).clamp(32, 720);
+        // About one probe per two pixels of circumference.
+        let n = ((r * std::f32::consts::PI) as usize).clamp(32, 512);
         let mut acc = 0.0;
         let mut used = 0;
         for k in 0..n {
@@ -143,24 +144,23 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
         0.3 * half / f,
         0.25 * half / f,
         1.05 * half / f,
-        1.0,
+        2.0,
     );
-    let (mut c, mut r) = (c * f, r * f);
+    let (c, r, _) = e.search(c, 2.0, r - 2.0, r + 2.0, 1.0);
+    // Refine: each finer level searches ±2 pixels of the previous level around the estimate.
+    let (mut c, mut r, mut f_prev) = (c * f, r * f, f);
     for side in [512, 1536] {
         let (g, w, h, f) = downsample(&full, iw, ih, side);
-        if f <= 1.0 && side > img.width.max(img.height) {
-            break;
+        if f >= f_prev {
+            continue;
         }
         let e = Edges::new(&g, w, h);
-        let span = 3.0 * (img.width.max(img.height) as f32 / side as f32).max(1.0) * 160.0
-            / side as f32
-            * 4.0;
+        let span = 2.0 * f_prev / f;
         let (c2, r2, s) = e.search(c / f, span, r / f - span, r / f + span, 1.0);
         if s <= 0.0 {
             break;
         }
-        c = c2 * f + Vec2::splat(0.5 * (f - 1.0));
-        r = r2 * f;
+        (c, r, f_prev) = (c2 * f, r2 * f, f);
     }
     if r < 8.0 {
         bail!("no ball found (best circle radius {r:.1} px)");

@@ -16,6 +16,8 @@
 //! Texels that are NaN, infinite or negative are reported once (a warning with the count) and
 //! treated as 0, so they can never reach a render.
 
+#![warn(missing_docs)]
+
 pub mod angular;
 pub mod chart;
 pub mod convert;

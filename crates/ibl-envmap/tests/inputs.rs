@@ -139,8 +139,14 @@ fn detect_finds_the_ball_in_the_real_photos() {
         let Some(p) = shared_asset(&format!("probes/mirrorball-photos/{name}")) else {
             continue;
         };
+        let t = std::time::Instant::now();
         let img = ibl_image::read(&p).unwrap().image;
+        let t_read = t.elapsed().as_secs_f32();
         let (c, r) = ibl_envmap::detect::detect_ball(&img).unwrap();
+        eprintln!(
+            "{name}: read {t_read:.2} s, detect {:.2} s",
+            t.elapsed().as_secs_f32() - t_read
+        );
         let (w, h) = (img.width as f32, img.height as f32);
         let expect_c = Vec2::new((left + w - right) / 2.0, (top + h - bottom) / 2.0);
         let expect_r = ((w - left - right) + (h - top - bottom)) / 4.0;

@@ -18,6 +18,8 @@
 //! Untrusted header dimensions are checked against [`MAX_SIDE`] and [`MAX_PIXELS`] before any
 //! pixel memory is allocated. See `docs/images.md`.
 
+#![warn(missing_docs)]
+
 mod atomic;
 mod buffer;
 mod exr_io;
