@@ -594,3 +594,60 @@ fn lookups_at_texel_centres_return_texels() {
     assert!((exr.eval(d) - rgb(&img, 10, 5)).abs().max_element() < 1e-4);
     let _ = Vec2::ZERO;
 }
+
+#[test]
+fn a_perspective_mirror_ball_converts_back_with_its_field_of_view() {
+    // Ray-trace a unit chrome ball seen by a pinhole camera at distance 1/sin(fov/2), the
+    // silhouette inscribed in the image.
+    let (n, fov) = (320usize, 40f32);
+    let half = (fov * 0.5).to_radians();
+    let dist = 1.0 / half.sin();
+    let mut photo = Image::new(n, n).unwrap();
+    for j in 0..n {
+        for i in 0..n {
+            let x = (i as f32 + 0.5) / n as f32 * 2.0 - 1.0;
+            let y = 1.0 - (j as f32 + 0.5) / n as f32 * 2.0;
+            let v = Vec3::new(x * half.tan(), y * half.tan(), -1.0).normalize();
+            let o = Vec3::new(0.0, 0.0, dist);
+            let b = o.dot(v);
+            let disc = b * b - (o.length_squared() - 1.0);
+            if disc < 0.0 {
+                continue;
+            }
+            let p = o + v * (-b - disc.sqrt());
+            let refl = v - 2.0 * v.dot(p) * p;
+            photo.set(i, j, smooth(refl.normalize()).extend(1.0));
+        }
+    }
+    let truth = latlong_of(128, smooth);
+    // Away from the blind cone around −Z (half-angle fov/2) and the squeezed rim.
+    let mask =
+        |x: usize, y: usize| latlong_dir(x, y, 128, 64).z > -(half + 35f32.to_radians()).cos();
+    let mut errors = Vec::new();
+    for fov_deg in [Some(fov), None] {
+        let view = ibl_envmap::BallView {
+            centre: Vec2::splat(n as f32 / 2.0),
+            radius: n as f32 / 2.0,
+            fov_deg,
+        };
+        let env =
+            EnvMap::from_disc(&photo, Mapping::MirrorBall, view, &Transform::default()).unwrap();
+        let ll = convert(
+            &env,
+            &ConvertOptions {
+                to: Mapping::LatLong,
+                size: Some(128),
+                supersample: 2,
+                openexr: false,
+            },
+        )
+        .unwrap();
+        errors.push(rmse(&truth, &ll[0].image, mask));
+    }
+    eprintln!("perspective / orthographic RMSE: {errors:?}");
+    assert!(errors[0] < 0.01, "perspective model RMSE {}", errors[0]);
+    assert!(
+        errors[1] > 3.0 * errors[0],
+        "the orthographic reading should be clearly worse: {errors:?}"
+    );
+}
