@@ -268,6 +268,15 @@ fn reads_the_shared_openexr_samples_and_their_envmap_attribute() {
     // Blender's studio lights are DWAB-compressed lat-long maps.
     for name in ["studio.exr", "forest.exr"] {
         let p = assets.join("envmaps/blender-studiolights").join(name);
+        let meta = exr::meta::MetaData::read_from_file(&p, false).unwrap();
+        assert!(
+            matches!(
+                meta.headers[0].compression,
+                exr::compression::Compression::DWAB(_)
+            ),
+            "{name} is {:?}, expected DWAB",
+            meta.headers[0].compression
+        );
         let l = read(&p).unwrap_or_else(|e| panic!("{name}: {e:#}"));
         assert_eq!(l.image.width, 2 * l.image.height, "{name}");
         assert!(l.image.pixels.iter().all(|p| p.is_finite()), "{name}");
