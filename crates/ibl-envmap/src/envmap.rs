@@ -71,7 +71,11 @@ pub struct EnvMap {
 
 /// Sanitizes a grid, warning once with the count of bad texels.
 fn sanitize(g: &mut Grid, what: &str) -> usize {
-    let bad = g.sanitize();
+    warn_bad(g.sanitize(), what)
+}
+
+/// Warns once with the count of bad texels.
+fn warn_bad(bad: usize, what: &str) -> usize {
     if bad > 0 {
         eprintln!(
             "warning: {what}: {bad} texel(s) with NaN, infinite or negative values; treated as 0"
@@ -161,7 +165,6 @@ impl EnvMap {
         t: &Transform,
     ) -> Result<EnvMap> {
         let (w, h) = (img.width, img.height);
-        let whole = |img: &Image| Grid::from_image_rect(img, 0, 0, img.width, img.height);
         let (chart, bad) = match mapping {
             Mapping::LatLong => {
                 if w != 2 * h {
@@ -169,8 +172,8 @@ impl EnvMap {
                         "wrong aspect ratio for a lat-long map: {w}×{h}, expected width = 2 × height"
                     );
                 }
-                let mut grid = whole(img);
-                let bad = sanitize(&mut grid, "lat-long map");
+                let (grid, bad) = Grid::from_image_sanitized(img);
+                let bad = warn_bad(bad, "lat-long map");
                 let placement = if attr == Some(EnvmapAttr::LatLong) {
                     Placement::Endpoints
                 } else {
@@ -184,8 +187,8 @@ impl EnvMap {
                         "wrong aspect ratio for an OpenEXR cube map: {w}×{h}, expected height = 6 × width"
                     );
                 }
-                let mut grid = whole(img);
-                let bad = sanitize(&mut grid, "cube map");
+                let (grid, bad) = Grid::from_image_sanitized(img);
+                let bad = warn_bad(bad, "cube map");
                 let placement = if attr == Some(EnvmapAttr::Cube) {
                     Placement::Endpoints
                 } else {
@@ -266,8 +269,8 @@ impl EnvMap {
             }
             _ => bail!("{mapping} is not a disc mapping"),
         };
-        let mut grid = Grid::from_image_rect(img, 0, 0, img.width, img.height);
-        let bad = sanitize(&mut grid, "disc image");
+        let (grid, bad) = Grid::from_image_sanitized(img);
+        let bad = warn_bad(bad, "disc image");
         let disc = Disc {
             grid,
             centre: view.centre,

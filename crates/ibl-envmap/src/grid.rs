@@ -77,6 +77,36 @@ impl Grid {
         g
     }
 
+    /// The RGB of a whole image with NaN, ±Inf and negative channels replaced by 0, in one
+    /// parallel pass; returns the grid and how many texels had any.
+    pub fn from_image_sanitized(img: &ibl_image::Image) -> (Grid, usize) {
+        use rayon::prelude::*;
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let bad = AtomicUsize::new(0);
+        let data: Vec<Vec3> = img
+            .pixels
+            .par_iter()
+            .map(|p| {
+                let t = p.truncate();
+                if t.is_finite() && t.min_element() >= 0.0 {
+                    t
+                } else {
+                    bad.fetch_add(1, Ordering::Relaxed);
+                    Vec3::select(t.is_finite_mask() & t.cmpge(Vec3::ZERO), t, Vec3::ZERO)
+                }
+            })
+            .collect();
+        let bad = bad.into_inner();
+        (
+            Grid {
+                w: img.width,
+                h: img.height,
+                data,
+            },
+            bad,
+        )
+    }
+
     /// Replaces NaN, ±Inf and negative channels by 0 and returns how many texels had any.
     pub fn sanitize(&mut self) -> usize {
         use rayon::prelude::*;
