@@ -31,6 +31,17 @@ impl Chart {
         }
     }
 
+    /// Filtered radiance at cell coordinates `st` of `sheet` (what [`Self::lookup`] returns
+    /// for the direction [`Self::st_to_dir`] gives, without mapping back).
+    #[inline]
+    pub fn lookup_st(&self, sheet: usize, st: Vec2) -> Vec3 {
+        match self {
+            Chart::LatLong(m) => m.lookup_uv(st),
+            Chart::Cube(m) => m.lookup_face(sheet, st),
+            Chart::Disc(m) => m.lookup_xy(m.st_to_xy(st)),
+        }
+    }
+
     /// Sampling grid: (cells across, cells down, sheets).
     pub fn grid_dims(&self) -> (usize, usize, usize) {
         match self {

@@ -382,9 +382,9 @@ impl EnvMap {
     pub fn sample(&self, u: Vec2) -> EnvSample {
         match (&self.source, &self.sampler) {
             (Source::Chart(chart), Some(s)) => match s.sample(chart, u) {
-                Some((d, pdf)) => EnvSample {
+                Some((d, pdf, radiance)) => EnvSample {
                     dir: (self.world_from_map * d).normalize(),
-                    radiance: chart.lookup(d) * self.scale,
+                    radiance: radiance * self.scale,
                     pdf,
                 },
                 None => EnvSample {

@@ -225,12 +225,13 @@ impl Sampler {
         }
     }
 
-    /// Draws a map direction and its solid-angle pdf (`None` only if the chart cannot map the
-    /// chosen point, which a valid cell never produces).
+    /// Draws a map direction, its solid-angle pdf and the filtered radiance there (`None`
+    /// only if the chart cannot map the chosen point, which a valid cell never produces).
     #[inline]
-    pub fn sample(&self, chart: &Chart, u: Vec2) -> Option<(Vec3, f32)> {
+    pub fn sample(&self, chart: &Chart, u: Vec2) -> Option<(Vec3, f32, Vec3)> {
         if self.uniform {
-            return Some((warp::square_to_uniform_sphere(u), INV_4PI));
+            let d = warp::square_to_uniform_sphere(u);
+            return Some((d, INV_4PI, chart.lookup(d)));
         }
         let (row, col, pmf, mut du) = self.table.sample(u);
         let (sheet, j) = (row / self.h, row % self.h);
@@ -269,7 +270,7 @@ impl Sampler {
         if jac <= 0.0 {
             return None;
         }
-        Some((d, pmf / area / jac))
+        Some((d, pmf / area / jac, chart.lookup_st(sheet, st)))
     }
 
     /// The solid-angle density of [`Self::sample`] at map direction `d` (unit).
