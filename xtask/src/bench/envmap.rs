@@ -66,9 +66,18 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     );
     for &w in sizes {
         let img = synthetic(w);
+        // The first construction touches fresh memory (page faults); later ones reuse the heap.
         let t = Instant::now();
+        let first = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())?;
+        let load_first = t.elapsed().as_secs_f64();
+        drop(first);
+        let load = time_median(reps, || {
+            black_box(
+                EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())
+                    .expect("map"),
+            );
+        });
         let base = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())?;
-        let load = t.elapsed().as_secs_f64();
         drop(img);
         let mut env = Some(base);
         let mut rates = Vec::new();
@@ -115,8 +124,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             );
         });
         println!(
-            "{:>10}   map load (copy + sanitize + CDF sampler) {:.1} ms; compensated alias build {:.1} ms; alias/CDF sampling speed {:.2}×",
+            "{:>10}   EnvMap::from_image (copy + sanitize + CDF sampler): first {:.1} ms, median {:.1} ms; compensated alias build {:.1} ms; alias/CDF sampling speed {:.2}×",
             "",
+            load_first * 1e3,
             load * 1e3,
             comp * 1e3,
             rates[0] / rates[1]
