@@ -294,3 +294,26 @@ fn every_strategy_is_deterministic_across_thread_counts() {
     }
     let _ = Vec2::ZERO;
 }
+
+#[test]
+fn a_one_texel_sun_is_seen_fully_by_every_strategy() {
+    // Bilinear lookup spreads a single bright texel over its neighbours' cells; the environment
+    // sampler must cover that whole footprint, or `env` misses almost half of the sun.
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (64, 32);
+    let mut img = ibl_image::Image::new(w, h).unwrap();
+    img.set(40, 9, Vec4::new(2000.0, 2000.0, 2000.0, 1.0));
+    ibl_image::write(&dir.path().join("sun.exr"), &img, &Default::default()).unwrap();
+    let s = load(
+        dir.path(),
+        "[environment]\nfile = \"sun.exr\"\n[[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 10.0 }\n\
+         material = { type = \"diffuse\", albedo = [1.0, 1.0, 1.0] }\n",
+    );
+    let ray = Ray::new(Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, -1.0, 0.0), f32::INFINITY);
+    let (brdf, se_b) = estimate(&s, &opts(&s, Strategy::Brdf), &ray, 1 << 18);
+    for st in [Strategy::Env, Strategy::Mis, Strategy::Product] {
+        let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 14);
+        let bound = 5.0 * (se.x * se.x + se_b.x * se_b.x).sqrt();
+        assert!((m.x - brdf.x).abs() < bound, "{st:?}: {} ± {} vs brdf {} ± {}", m.x, se.x, brdf.x, se_b.x);
+    }
+}

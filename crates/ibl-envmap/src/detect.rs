@@ -21,23 +21,31 @@ struct Edges {
     clip: f32,
 }
 
-fn downsample(img: &Image, max_side: usize) -> (Vec<f32>, usize, usize, f32) {
-    let f = img.width.max(img.height).div_ceil(max_side).max(1);
-    let (w, h) = (img.width / f, img.height / f);
-    let mut g = vec![0.0f32; w * h];
-    g.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+/// The perceptual grey value of every pixel (computed once, shared by all scales).
+fn grey(img: &Image) -> Vec<f32> {
+    img.pixels
+        .par_iter()
+        .map(|p| ibl_core::luminance(p.truncate()).max(0.0).powf(1.0 / 2.2))
+        .collect()
+}
+
+/// Box-filters the grey image so that its larger side is at most `max_side`; returns the
+/// small image, its size and the reduction factor.
+fn downsample(g: &[f32], iw: usize, ih: usize, max_side: usize) -> (Vec<f32>, usize, usize, f32) {
+    let f = iw.max(ih).div_ceil(max_side).max(1);
+    let (w, h) = (iw / f, ih / f);
+    let mut out = vec![0.0f32; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         for (x, v) in row.iter_mut().enumerate() {
             let mut acc = 0.0;
             for dy in 0..f {
-                for dx in 0..f {
-                    let p = img.get(x * f + dx, y * f + dy);
-                    acc += ibl_core::luminance(p.truncate()).max(0.0);
-                }
+                let line = &g[(y * f + dy) * iw + x * f..][..f];
+                acc += line.iter().sum::<f32>();
             }
-            *v = (acc / (f * f) as f32).powf(1.0 / 2.2);
+            *v = acc / (f * f) as f32;
         }
     });
-    (g, w, h, f as f32)
+    (out, w, h, f as f32)
 }
 
 impl Edges {
@@ -73,7 +81,8 @@ impl Edges {
 
     /// Mean clipped radial gradient around the circle (centre `c`, radius `r`, pixels).
     fn score(&self, c: Vec2, r: f32) -> f32 {
-        let n = ((r * std::f32::consts::TAU) as usize).clamp(32, 720);
+        // About one probe per two pixels of circumference.
+        let n = ((r * std::f32::consts::PI) as usize).clamp(32, 512);
         let mut acc = 0.0;
         let mut used = 0;
         for k in 0..n {
@@ -126,31 +135,32 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
     let half = img.width.min(img.height) as f32 * 0.5;
     let centre = Vec2::new(img.width as f32, img.height as f32) * 0.5;
     // Coarse: the ball is at least a quarter of the frame and roughly centred.
-    let (g, w, h, f) = downsample(img, 160);
+    let full = grey(img);
+    let (iw, ih) = (img.width, img.height);
+    let (g, w, h, f) = downsample(&full, iw, ih, 160);
     let e = Edges::new(&g, w, h);
     let (c, r, _) = e.search(
         centre / f,
         0.3 * half / f,
         0.25 * half / f,
         1.05 * half / f,
-        1.0,
+        2.0,
     );
-    let (mut c, mut r) = (c * f, r * f);
+    let (c, r, _) = e.search(c, 2.0, r - 2.0, r + 2.0, 1.0);
+    // Refine: each finer level searches ±2 pixels of the previous level around the estimate.
+    let (mut c, mut r, mut f_prev) = (c * f, r * f, f);
     for side in [512, 1536] {
-        let (g, w, h, f) = downsample(img, side);
-        if f <= 1.0 && side > img.width.max(img.height) {
-            break;
+        let (g, w, h, f) = downsample(&full, iw, ih, side);
+        if f >= f_prev {
+            continue;
         }
         let e = Edges::new(&g, w, h);
-        let span = 3.0 * (img.width.max(img.height) as f32 / side as f32).max(1.0) * 160.0
-            / side as f32
-            * 4.0;
+        let span = 2.0 * f_prev / f;
         let (c2, r2, s) = e.search(c / f, span, r / f - span, r / f + span, 1.0);
         if s <= 0.0 {
             break;
         }
-        c = c2 * f + Vec2::splat(0.5 * (f - 1.0));
-        r = r2 * f;
+        (c, r, f_prev) = (c2 * f, r2 * f, f);
     }
     if r < 8.0 {
         bail!("no ball found (best circle radius {r:.1} px)");

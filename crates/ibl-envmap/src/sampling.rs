@@ -23,10 +23,12 @@ use rayon::prelude::*;
 /// Which discrete sampler picks the cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum SamplerKind {
-    /// Two-level alias tables (O(1) per sample).
-    #[default]
+    /// Two-level alias tables (O(1) per sample; 3× slower to build, no faster to sample on
+    /// large maps, where memory latency dominates — see the benchmark).
     Alias,
-    /// Two-level CDF inversion (O(log n) per sample, stratification-preserving).
+    /// Two-level CDF inversion (O(log n) per sample; keeps the stratification of
+    /// low-discrepancy input samples). The default.
+    #[default]
     Cdf,
 }
 
@@ -91,60 +93,99 @@ pub(crate) fn cell_terms(chart: &Chart) -> (Vec<f32>, Vec<f32>) {
     lum.par_chunks_mut(w)
         .zip(omega.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(row, (l, o))| {
-            let (sheet, j) = (row / h, row % h);
-            for i in 0..w {
-                o[i] = chart.cell_solid_angle(sheet, i, j);
-                l[i] = if o[i] > 0.0 {
-                    chart.cell_luminance(sheet, i, j)
-                } else {
-                    0.0
-                };
-            }
-        });
+        .for_each(|(row, (l, o))| chart.row_terms(row / h, row % h, l, o));
     (lum, omega)
+}
+
+/// Builds one discrete distribution per row of cells, in parallel, from the sampling weights
+/// (luminance × solid angle, or max(0, luminance − mean) × solid angle) computed row by row,
+/// so the full weight array never exists. Returns the rows and their weight sums.
+fn build_rows<T: Send>(
+    chart: &Chart,
+    mean: Option<f32>,
+    make: impl Fn(&[f32]) -> T + Sync,
+) -> (Vec<T>, Vec<f32>) {
+    let (w, h, sheets) = chart.grid_dims();
+    (0..h * sheets)
+        .into_par_iter()
+        .map_init(
+            || (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]),
+            |(l, o, out), row| {
+                chart.row_terms(row / h, row % h, l, o);
+                let mut sum = 0.0f64;
+                for i in 0..w {
+                    let y = match mean {
+                        Some(m) => (l[i] - m).max(0.0),
+                        None => l[i],
+                    };
+                    let x = y * o[i];
+                    out[i] = if x.is_finite() { x } else { 0.0 };
+                    sum += out[i] as f64;
+                }
+                (make(out), sum as f32)
+            },
+        )
+        .unzip()
+}
+
+/// The solid-angle-weighted mean luminance over the sphere.
+fn mean_luminance(chart: &Chart) -> f32 {
+    let (w, h, sheets) = chart.grid_dims();
+    let (num, den) = (0..h * sheets)
+        .into_par_iter()
+        .map_init(
+            || (vec![0.0f32; w], vec![0.0f32; w]),
+            |(l, o), row| {
+                chart.row_terms(row / h, row % h, l, o);
+                l.iter()
+                    .zip(o.iter())
+                    .fold((0.0f64, 0.0f64), |a, (&l, &o)| {
+                        (a.0 + l as f64 * o as f64, a.1 + o as f64)
+                    })
+            },
+        )
+        .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    if den > 0.0 { (num / den) as f32 } else { 0.0 }
+}
+
+fn build_table(chart: &Chart, kind: SamplerKind, mean: Option<f32>) -> (Table, bool) {
+    match kind {
+        SamplerKind::Cdf => {
+            let (rows, sums) = build_rows(chart, mean, Distribution1D::new);
+            let any = sums.iter().any(|&x| x > 0.0);
+            (
+                Table::Cdf {
+                    marginal: Distribution1D::new(&sums),
+                    rows,
+                },
+                any,
+            )
+        }
+        SamplerKind::Alias => {
+            let (rows, sums) = build_rows(chart, mean, AliasTable::new);
+            let any = sums.iter().any(|&x| x > 0.0);
+            (
+                Table::Alias {
+                    marginal: AliasTable::new(&sums),
+                    rows,
+                },
+                any,
+            )
+        }
+    }
 }
 
 impl Sampler {
     /// Builds the sampler of `chart`.
     pub fn new(chart: &Chart, kind: SamplerKind, compensated: bool) -> Sampler {
         let (w, h, sheets) = chart.grid_dims();
-        let (lum, omega) = cell_terms(chart);
-        let mut weights: Vec<f32> = lum.par_iter().zip(&omega).map(|(&l, &o)| l * o).collect();
-        if compensated {
-            let (num, den) = lum
-                .par_iter()
-                .zip(&omega)
-                .map(|(&l, &o)| (l as f64 * o as f64, o as f64))
-                .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-            let mean = if den > 0.0 { (num / den) as f32 } else { 0.0 };
-            let comp: Vec<f32> = lum
-                .par_iter()
-                .zip(&omega)
-                .map(|(&l, &o)| (l - mean).max(0.0) * o)
-                .collect();
-            // A constant map compensates to nothing: keep the plain weights then.
-            if comp.par_iter().any(|&x| x > 0.0) {
-                weights = comp;
-            }
+        let (mut table, mut any) =
+            build_table(chart, kind, compensated.then(|| mean_luminance(chart)));
+        // A constant map compensates to nothing: keep the plain weights then.
+        if compensated && !any {
+            (table, any) = build_table(chart, kind, None);
         }
-        let uniform = !weights.par_iter().any(|&x| x > 0.0 && x.is_finite());
-        let rows = h * sheets;
-        let row_sums: Vec<f32> = weights
-            .par_chunks(w)
-            .map(|r| r.iter().map(|&x| x as f64).sum::<f64>() as f32)
-            .collect();
-        let table = match kind {
-            SamplerKind::Cdf => Table::Cdf {
-                marginal: Distribution1D::new(&row_sums),
-                rows: weights.par_chunks(w).map(Distribution1D::new).collect(),
-            },
-            SamplerKind::Alias => Table::Alias {
-                marginal: AliasTable::new(&row_sums),
-                rows: weights.par_chunks(w).map(AliasTable::new).collect(),
-            },
-        };
-        debug_assert_eq!(row_sums.len(), rows);
+        let uniform = !any;
         let areas = chart.has_partial_cells().then(|| {
             let mut a = vec![0.0f32; w * h * sheets];
             a.par_chunks_mut(w).enumerate().for_each(|(row, r)| {
@@ -184,12 +225,13 @@ impl Sampler {
         }
     }
 
-    /// Draws a map direction and its solid-angle pdf (`None` only if the chart cannot map the
-    /// chosen point, which a valid cell never produces).
+    /// Draws a map direction, its solid-angle pdf and the filtered radiance there (`None`
+    /// only if the chart cannot map the chosen point, which a valid cell never produces).
     #[inline]
-    pub fn sample(&self, chart: &Chart, u: Vec2) -> Option<(Vec3, f32)> {
+    pub fn sample(&self, chart: &Chart, u: Vec2) -> Option<(Vec3, f32, Vec3)> {
         if self.uniform {
-            return Some((warp::square_to_uniform_sphere(u), INV_4PI));
+            let d = warp::square_to_uniform_sphere(u);
+            return Some((d, INV_4PI, chart.lookup(d)));
         }
         let (row, col, pmf, mut du) = self.table.sample(u);
         let (sheet, j) = (row / self.h, row % self.h);
@@ -228,7 +270,7 @@ impl Sampler {
         if jac <= 0.0 {
             return None;
         }
-        Some((d, pmf / area / jac))
+        Some((d, pmf / area / jac, chart.lookup_st(sheet, st)))
     }
 
     /// The solid-angle density of [`Self::sample`] at map direction `d` (unit).

@@ -2,6 +2,7 @@
 
 pub mod accel;
 pub mod brdf;
+pub mod envmap;
 pub mod render;
 
 use clap::Args;
@@ -57,6 +58,9 @@ pub fn time_median(reps: usize, mut f: impl FnMut()) -> f64 {
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if args.wants("accel") {
         accel::run(args)?;
+    }
+    if args.wants("envmap") {
+        envmap::run(args)?;
     }
     if args.wants("brdf") {
         brdf::run(args)?;
