@@ -209,8 +209,10 @@ impl Chart {
 
     /// Luminance and solid angle of every cell of row `j` of `sheet` (the per-row form of
     /// [`Self::cell_luminance`] and [`Self::cell_solid_angle`], with fast paths where cells are
-    /// texels: a lat-long row shares one solid angle).
-    pub fn row_terms(&self, sheet: usize, j: usize, lum: &mut [f32], omega: &mut [f32]) {
+    /// texels: a lat-long row shares one solid angle). With `filtered`, texel cells report the
+    /// mean of the bilinearly filtered map over the cell instead of the texel's own value
+    /// (see [`crate::grid::cell_mean_luminance`]).
+    pub fn row_terms(&self, sheet: usize, j: usize, filtered: bool, lum: &mut [f32], omega: &mut [f32]) {
         let (w, h, _) = self.grid_dims();
         match self {
             Chart::LatLong(m) if m.placement == Placement::Centred => {
@@ -220,17 +222,24 @@ impl Chart {
                     j as f32 / h as f32,
                     (j + 1) as f32 / h as f32,
                 );
-                let row = &m.grid.data[j * w..(j + 1) * w];
-                for i in 0..w {
-                    lum[i] = luminance(row[i]);
-                    omega[i] = o;
+                if filtered {
+                    m.row_mean_luminance(j, lum);
+                } else {
+                    let row = &m.grid.data[j * w..(j + 1) * w];
+                    for i in 0..w {
+                        lum[i] = luminance(row[i]);
+                    }
                 }
+                omega[..w].fill(o);
             }
             Chart::Cube(m) if m.placement == Placement::Centred => {
-                let row = &m.faces[sheet].data[j * w..(j + 1) * w];
                 let (t0, t1) = (j as f32 / h as f32, (j + 1) as f32 / h as f32);
                 for i in 0..w {
-                    lum[i] = luminance(row[i]);
+                    lum[i] = if filtered {
+                        m.cell_mean_luminance(sheet, i, j)
+                    } else {
+                        luminance(m.faces[sheet].at(i, j))
+                    };
                     omega[i] = cube::cell_solid_angle(
                         i as f32 / w as f32,
                         (i + 1) as f32 / w as f32,

@@ -186,6 +186,17 @@ impl Cube {
         self.lookup_face(f, st)
     }
 
+    /// Mean filtered luminance over texel (i, j)'s cell of face `f` (centred placement), for
+    /// sampling.
+    pub fn cell_mean_luminance(&self, f: usize, i: usize, j: usize) -> f32 {
+        let g = &self.padded[f];
+        let m = g.w as isize - 1;
+        // The padded face holds the neighbouring faces' texels in its border.
+        crate::grid::cell_mean_luminance(i as isize + 1, j as isize + 1, |a, b| {
+            g.at(a.clamp(0, m) as usize, b.clamp(0, m) as usize)
+        })
+    }
+
     /// Bilinearly filtered radiance at face coordinates.
     #[inline]
     pub fn lookup_face(&self, f: usize, st: Vec2) -> Vec3 {

@@ -320,8 +320,21 @@ impl EnvMap {
 
     /// Rebuilds the sampler with the given discrete sampler (alias tables or CDF inversion).
     pub fn with_sampler(mut self, kind: SamplerKind, compensated: bool) -> EnvMap {
+        let filtered = self.sampler.as_ref().is_some_and(|s| s.filtered());
         if let Source::Chart(c) = &self.source {
-            self.sampler = Some(Sampler::new(c, kind, compensated));
+            self.sampler = Some(Sampler::with_weights(c, kind, compensated, filtered));
+        }
+        self
+    }
+
+    /// Rebuilds the sampler with cell weights from the bilinearly *filtered* map (`on`) or from
+    /// the texels (the default). [`Self::eval`] filters bilinearly, so a texel-weighted sampler
+    /// has zero density in the rim of filtered light around a bright texel: fine under MIS with
+    /// a BRDF sampler (which covers that rim), but an estimator that samples only the map must
+    /// use the filtered weights to stay unbiased.
+    pub fn with_filtered_sampling(mut self, on: bool) -> EnvMap {
+        if let (Source::Chart(c), Some(s)) = (&self.source, &self.sampler) {
+            self.sampler = Some(Sampler::with_weights(c, s.kind(), s.compensated(), on));
         }
         self
     }

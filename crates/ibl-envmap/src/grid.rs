@@ -158,3 +158,24 @@ impl Grid {
         a * (1.0 - fy) + b * fy
     }
 }
+
+/// Weights of the 3×3 texel neighbourhood in the mean of the bilinear interpolant over one
+/// texel's cell: the integral of a unit tent over [−½, ½] is ¾ for its own texel and ⅛ for
+/// each neighbour, per axis.
+const CELL_MEAN_WEIGHTS: [f32; 3] = [0.125, 0.75, 0.125];
+
+/// The mean luminance of the bilinearly filtered map over texel (i, j)'s cell, given a
+/// `fetch` that resolves out-of-range neighbours exactly as the lookup does. Importance
+/// sampling must follow this, not the texel's own value: a lookup inside a cell blends the
+/// neighbours in, so a cell whose texel is black can still see a bright neighbour (a one-texel
+/// sun puts 44 % of its filtered energy into the eight cells around it).
+#[inline]
+pub fn cell_mean_luminance(i: isize, j: isize, fetch: impl Fn(isize, isize) -> Vec3) -> f32 {
+    let mut acc = 0.0;
+    for (b, wb) in CELL_MEAN_WEIGHTS.iter().enumerate() {
+        for (a, wa) in CELL_MEAN_WEIGHTS.iter().enumerate() {
+            acc += wa * wb * ibl_core::luminance(fetch(i + a as isize - 1, j + b as isize - 1));
+        }
+    }
+    acc
+}

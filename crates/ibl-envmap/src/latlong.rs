@@ -61,6 +61,30 @@ pub struct LatLong {
 }
 
 impl LatLong {
+    /// Mean filtered luminance over texel (i, j)'s cell (centred placement), for sampling.
+    pub fn cell_mean_luminance(&self, i: usize, j: usize) -> f32 {
+        crate::grid::cell_mean_luminance(i as isize, j as isize, |a, b| self.fetch(a, b))
+    }
+
+    /// [`Self::cell_mean_luminance`] of every texel of row `j` (centred placement): the
+    /// separable 3×3 kernel as one vertical blend of three rows (reflected across the poles
+    /// like the lookup) and one horizontal blend wrapping in φ.
+    pub fn row_mean_luminance(&self, j: usize, out: &mut [f32]) {
+        let w = self.grid.w;
+        let j = j as isize;
+        let col: Vec<f32> = (0..w as isize)
+            .map(|i| {
+                0.125 * ibl_core::luminance(self.fetch(i, j - 1))
+                    + 0.75 * ibl_core::luminance(self.fetch(i, j))
+                    + 0.125 * ibl_core::luminance(self.fetch(i, j + 1))
+            })
+            .collect();
+        for i in 0..w {
+            let (l, r) = (col[(i + w - 1) % w], col[(i + 1) % w]);
+            out[i] = 0.125 * l + 0.75 * col[i] + 0.125 * r;
+        }
+    }
+
     /// The texel at (i, j) with i wrapped in φ and j reflected across the poles.
     #[inline]
     fn fetch(&self, i: isize, j: isize) -> Vec3 {

@@ -83,6 +83,7 @@ pub struct Sampler {
     uniform: bool,
     kind: SamplerKind,
     compensated: bool,
+    filtered: bool,
 }
 
 /// Per-cell luminance and solid angle of a chart, computed in parallel.
@@ -93,7 +94,7 @@ pub(crate) fn cell_terms(chart: &Chart) -> (Vec<f32>, Vec<f32>) {
     lum.par_chunks_mut(w)
         .zip(omega.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(row, (l, o))| chart.row_terms(row / h, row % h, l, o));
+        .for_each(|(row, (l, o))| chart.row_terms(row / h, row % h, false, l, o));
     (lum, omega)
 }
 
@@ -102,6 +103,7 @@ pub(crate) fn cell_terms(chart: &Chart) -> (Vec<f32>, Vec<f32>) {
 /// so the full weight array never exists. Returns the rows and their weight sums.
 fn build_rows<T: Send>(
     chart: &Chart,
+    filtered: bool,
     mean: Option<f32>,
     make: impl Fn(&[f32]) -> T + Sync,
 ) -> (Vec<T>, Vec<f32>) {
@@ -111,7 +113,7 @@ fn build_rows<T: Send>(
         .map_init(
             || (vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]),
             |(l, o, out), row| {
-                chart.row_terms(row / h, row % h, l, o);
+                chart.row_terms(row / h, row % h, filtered, l, o);
                 let mut sum = 0.0f64;
                 for i in 0..w {
                     let y = match mean {
@@ -129,14 +131,14 @@ fn build_rows<T: Send>(
 }
 
 /// The solid-angle-weighted mean luminance over the sphere.
-fn mean_luminance(chart: &Chart) -> f32 {
+fn mean_luminance(chart: &Chart, filtered: bool) -> f32 {
     let (w, h, sheets) = chart.grid_dims();
     let (num, den) = (0..h * sheets)
         .into_par_iter()
         .map_init(
             || (vec![0.0f32; w], vec![0.0f32; w]),
             |(l, o), row| {
-                chart.row_terms(row / h, row % h, l, o);
+                chart.row_terms(row / h, row % h, filtered, l, o);
                 l.iter()
                     .zip(o.iter())
                     .fold((0.0f64, 0.0f64), |a, (&l, &o)| {
@@ -148,10 +150,10 @@ fn mean_luminance(chart: &Chart) -> f32 {
     if den > 0.0 { (num / den) as f32 } else { 0.0 }
 }
 
-fn build_table(chart: &Chart, kind: SamplerKind, mean: Option<f32>) -> (Table, bool) {
+fn build_table(chart: &Chart, kind: SamplerKind, filtered: bool, mean: Option<f32>) -> (Table, bool) {
     match kind {
         SamplerKind::Cdf => {
-            let (rows, sums) = build_rows(chart, mean, Distribution1D::new);
+            let (rows, sums) = build_rows(chart, filtered, mean, Distribution1D::new);
             let any = sums.iter().any(|&x| x > 0.0);
             (
                 Table::Cdf {
@@ -162,7 +164,7 @@ fn build_table(chart: &Chart, kind: SamplerKind, mean: Option<f32>) -> (Table, b
             )
         }
         SamplerKind::Alias => {
-            let (rows, sums) = build_rows(chart, mean, AliasTable::new);
+            let (rows, sums) = build_rows(chart, filtered, mean, AliasTable::new);
             let any = sums.iter().any(|&x| x > 0.0);
             (
                 Table::Alias {
@@ -176,14 +178,21 @@ fn build_table(chart: &Chart, kind: SamplerKind, mean: Option<f32>) -> (Table, b
 }
 
 impl Sampler {
-    /// Builds the sampler of `chart`.
+    /// Builds the sampler of `chart` with weights from the texels' own luminance.
     pub fn new(chart: &Chart, kind: SamplerKind, compensated: bool) -> Sampler {
+        Self::with_weights(chart, kind, compensated, false)
+    }
+
+    /// Builds the sampler of `chart`; with `filtered`, cell weights are the mean of the
+    /// bilinearly filtered map over each cell, so that the pdf is positive wherever a filtered
+    /// lookup is (what an estimator that samples the map alone needs to be unbiased).
+    pub fn with_weights(chart: &Chart, kind: SamplerKind, compensated: bool, filtered: bool) -> Sampler {
         let (w, h, sheets) = chart.grid_dims();
         let (mut table, mut any) =
-            build_table(chart, kind, compensated.then(|| mean_luminance(chart)));
+            build_table(chart, kind, filtered, compensated.then(|| mean_luminance(chart, filtered)));
         // A constant map compensates to nothing: keep the plain weights then.
         if compensated && !any {
-            (table, any) = build_table(chart, kind, None);
+            (table, any) = build_table(chart, kind, filtered, None);
         }
         let uniform = !any;
         let areas = chart.has_partial_cells().then(|| {
@@ -204,6 +213,7 @@ impl Sampler {
             uniform,
             kind,
             compensated,
+            filtered,
         }
     }
 
@@ -215,6 +225,11 @@ impl Sampler {
     /// Whether this is the MIS-compensated density.
     pub fn compensated(&self) -> bool {
         self.compensated
+    }
+
+    /// Whether cell weights follow the filtered map ([`Sampler::with_weights`]).
+    pub fn filtered(&self) -> bool {
+        self.filtered
     }
 
     #[inline]

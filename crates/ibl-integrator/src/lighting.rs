@@ -37,8 +37,10 @@ pub struct Lighting {
 
 impl Lighting {
     /// Loads the scene's environment map and converts its light descriptions. The environment
-    /// sampler inverts CDFs rather than using alias tables: CDF inversion keeps the sampler's
-    /// stratification (measured: lower error at equal sample counts).
+    /// sampler inverts CDFs rather than using alias tables (CDF inversion keeps the sampler's
+    /// stratification), and weights cells by the *filtered* map, because radiance is looked up
+    /// bilinearly: with texel weights, the `env` strategy would never sample the rim that
+    /// filtering spreads around a bright texel (44 % of a one-texel sun's light).
     pub fn from_scene(scene: &Scene) -> Result<Lighting> {
         let e = &scene.environment;
         let t = Transform {
@@ -65,6 +67,7 @@ impl Lighting {
                         )
                     })?
                     .with_sampler(SamplerKind::Cdf, false)
+                    .with_filtered_sampling(true)
             }
         };
         let lights = scene
