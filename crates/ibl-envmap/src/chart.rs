@@ -222,7 +222,7 @@ impl Chart {
                 );
                 let row = &m.grid.data[j * w..(j + 1) * w];
                 for i in 0..w {
-                    lum[i] = luminance(row[i]);
+                    lum[i] = luminance(row[i].truncate());
                     omega[i] = o;
                 }
             }
@@ -230,7 +230,7 @@ impl Chart {
                 let row = &m.faces[sheet].data[j * w..(j + 1) * w];
                 let (t0, t1) = (j as f32 / h as f32, (j + 1) as f32 / h as f32);
                 for i in 0..w {
-                    lum[i] = luminance(row[i]);
+                    lum[i] = luminance(row[i].truncate());
                     omega[i] = cube::cell_solid_angle(
                         i as f32 / w as f32,
                         (i + 1) as f32 / w as f32,

@@ -124,7 +124,11 @@ fn cube_faces(env: &EnvMap, n: usize, p: Placement, off: &[f32]) -> Result<Vec<G
 }
 
 fn grid_to_image(g: &Grid) -> Result<Image> {
-    Image::from_pixels(g.w, g.h, g.data.iter().map(|c| c.extend(1.0)).collect())
+    Image::from_pixels(
+        g.w,
+        g.h,
+        g.data.iter().map(|c| c.truncate().extend(1.0)).collect(),
+    )
 }
 
 /// Resamples `env` (including its transform and scale) into `opts.to`.

@@ -173,7 +173,8 @@ impl Cube {
                             self.placement.coord_to_s(y as f32, n),
                         );
                         self.lookup_unpadded(face_to_dir_unnormalized(f, st).normalize())
-                    };
+                    }
+                    .extend(1.0);
             }
         }
         g

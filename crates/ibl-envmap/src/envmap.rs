@@ -152,7 +152,7 @@ impl EnvMap {
             return EnvMap::from_faces(&imgs, t)
                 .with_context(|| format!("cube faces {} …", paths[0].display()));
         }
-        EnvMap::from_image(&loaded.image, loaded.envmap, mapping, t)
+        EnvMap::from_image_owned(loaded.image, loaded.envmap, mapping, t)
             .with_context(|| format!("environment map {}", path.display()))
     }
 
@@ -160,6 +160,17 @@ impl EnvMap {
     /// the mapping, OpenEXR's texel placement is used.
     pub fn from_image(
         img: &Image,
+        attr: Option<EnvmapAttr>,
+        mapping: Mapping,
+        t: &Transform,
+    ) -> Result<EnvMap> {
+        EnvMap::from_image_owned(img.clone(), attr, mapping, t)
+    }
+
+    /// [`Self::from_image`] taking the image by value: its pixel buffer becomes the map's
+    /// storage, without a copy.
+    pub fn from_image_owned(
+        img: Image,
         attr: Option<EnvmapAttr>,
         mapping: Mapping,
         t: &Transform,
@@ -197,7 +208,7 @@ impl EnvMap {
                 (Chart::Cube(Cube::from_openexr(&grid, placement)), bad)
             }
             Mapping::Cross => {
-                let mut faces = cross::split(img)?;
+                let mut faces = cross::split(&img)?;
                 let bad = faces.iter_mut().map(|f| sanitize(f, "cube cross")).sum();
                 (Chart::Cube(Cube::new(faces, Placement::Centred)), bad)
             }
@@ -210,7 +221,7 @@ impl EnvMap {
                         "wrong aspect ratio for a {mapping} image: {w}×{h}, expected a square cropped to the disc"
                     );
                 }
-                return EnvMap::from_disc(img, mapping, BallView::inscribed(w, h), t);
+                return EnvMap::from_disc_owned(img, mapping, BallView::inscribed(w, h), t);
             }
         };
         Ok(EnvMap::from_chart(chart, Some(mapping), t, bad))
@@ -248,6 +259,16 @@ impl EnvMap {
     /// A mirror-ball or angular map from a photo, the disc where `view` says.
     pub fn from_disc(
         img: &Image,
+        mapping: Mapping,
+        view: BallView,
+        t: &Transform,
+    ) -> Result<EnvMap> {
+        EnvMap::from_disc_owned(img.clone(), mapping, view, t)
+    }
+
+    /// [`Self::from_disc`] taking the image by value (no copy).
+    pub fn from_disc_owned(
+        img: Image,
         mapping: Mapping,
         view: BallView,
         t: &Transform,

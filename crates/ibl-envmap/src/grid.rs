@@ -1,7 +1,7 @@
 //! A plain RGB texel grid, the storage of every parameterization, and where texel centres sit
 //! (the one place where OpenEXR's convention differs from ours).
 
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// Where the texel centres of an `n`-texel axis sit in the normalized coordinate s ∈ [0, 1].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,15 +33,16 @@ impl Placement {
     }
 }
 
-/// A row-major RGB grid (row 0 at the top).
+/// A row-major RGB grid (row 0 at the top), stored as RGBA so that a decoded image can be
+/// adopted without a copy (alpha is ignored).
 #[derive(Clone, Debug)]
 pub struct Grid {
     /// Width in texels.
     pub w: usize,
     /// Height in texels.
     pub h: usize,
-    /// `w * h` linear RGB values.
-    pub data: Vec<Vec3>,
+    /// `w * h` linear RGB values (the fourth channel is ignored).
+    pub data: Vec<Vec4>,
 }
 
 impl Grid {
@@ -50,14 +51,14 @@ impl Grid {
         Grid {
             w,
             h,
-            data: vec![Vec3::ZERO; w * h],
+            data: vec![Vec4::ZERO; w * h],
         }
     }
 
     /// The texel at column `x`, row `y`.
     #[inline]
     pub fn at(&self, x: usize, y: usize) -> Vec3 {
-        self.data[y * self.w + x]
+        self.data[y * self.w + x].truncate()
     }
 
     /// The `w × h` block at (`x0`, `y0`) of an image, RGB only.
@@ -71,53 +72,38 @@ impl Grid {
         let mut g = Grid::new(w, h);
         for y in 0..h {
             for x in 0..w {
-                g.data[y * w + x] = img.get(x0 + x, y0 + y).truncate();
+                g.data[y * w + x] = img.get(x0 + x, y0 + y);
             }
         }
         g
     }
 
-    /// The RGB of a whole image with NaN, ±Inf and negative channels replaced by 0, in one
-    /// parallel pass; returns the grid and how many texels had any.
-    pub fn from_image_sanitized(img: &ibl_image::Image) -> (Grid, usize) {
-        use rayon::prelude::*;
-        use std::sync::atomic::{AtomicUsize, Ordering};
-        let bad = AtomicUsize::new(0);
-        let data: Vec<Vec3> = img
-            .pixels
-            .par_iter()
-            .map(|p| {
-                let t = p.truncate();
-                if t.is_finite() && t.min_element() >= 0.0 {
-                    t
-                } else {
-                    bad.fetch_add(1, Ordering::Relaxed);
-                    Vec3::select(t.is_finite_mask() & t.cmpge(Vec3::ZERO), t, Vec3::ZERO)
-                }
-            })
-            .collect();
-        let bad = bad.into_inner();
-        (
-            Grid {
-                w: img.width,
-                h: img.height,
-                data,
-            },
-            bad,
-        )
+    /// Adopts a whole image's pixels (no copy) with NaN, ±Inf and negative colour channels
+    /// replaced by 0, in one parallel pass; returns the grid and how many texels had any.
+    pub fn from_image_sanitized(img: ibl_image::Image) -> (Grid, usize) {
+        let (w, h) = (img.width, img.height);
+        let mut g = Grid {
+            w,
+            h,
+            data: img.pixels,
+        };
+        let bad = g.sanitize();
+        (g, bad)
     }
 
     /// Replaces NaN, ±Inf and negative channels by 0 and returns how many texels had any.
     pub fn sanitize(&mut self) -> usize {
         use rayon::prelude::*;
         self.data
-            .par_chunks_mut(4096)
+            .par_chunks_mut(8192)
             .map(|chunk| {
                 let mut bad = 0;
-                for t in chunk {
+                for p in chunk {
+                    let t = p.truncate();
                     if !(t.is_finite() && t.min_element() >= 0.0) {
                         bad += 1;
-                        *t = Vec3::select(t.is_finite_mask() & t.cmpge(Vec3::ZERO), *t, Vec3::ZERO);
+                        let ok = t.is_finite_mask() & t.cmpge(Vec3::ZERO);
+                        *p = Vec3::select(ok, t, Vec3::ZERO).extend(p.w);
                     }
                 }
                 bad
@@ -130,7 +116,7 @@ impl Grid {
         let mut g = Grid::new(self.w, self.h);
         for y in 0..self.h {
             for x in 0..self.w {
-                g.data[y * self.w + x] = self.at(self.w - 1 - x, y);
+                g.data[y * self.w + x] = self.data[y * self.w + self.w - 1 - x];
             }
         }
         g

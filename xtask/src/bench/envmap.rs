@@ -66,17 +66,19 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     );
     for &w in sizes {
         let img = synthetic(w);
-        // The first construction touches fresh memory (page faults); later ones reuse the heap.
-        let t = Instant::now();
-        let first = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())?;
-        let load_first = t.elapsed().as_secs_f64();
-        drop(first);
-        let load = time_median(reps, || {
-            black_box(
-                EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())
-                    .expect("map"),
-            );
-        });
+        // EnvMap::load's path: the decoded image is adopted (sanitized in place) and the
+        // sampler built. The first construction touches fresh memory (page faults); later ones
+        // reuse the heap.
+        let mut loads = Vec::new();
+        for _ in 0..reps.max(1) + 1 {
+            let copy = img.clone();
+            let t = Instant::now();
+            let e = EnvMap::from_image_owned(copy, None, Mapping::LatLong, &Transform::default())?;
+            loads.push(t.elapsed().as_secs_f64());
+            drop(e);
+        }
+        let load_first = loads[0];
+        let load = median(loads[1..].to_vec());
         let base = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())?;
         drop(img);
         let mut env = Some(base);
@@ -124,7 +126,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             );
         });
         println!(
-            "{:>10}   EnvMap::from_image (copy + sanitize + CDF sampler): first {:.1} ms, median {:.1} ms; compensated alias build {:.1} ms; alias/CDF sampling speed {:.2}×",
+            "{:>10}   EnvMap construction (sanitize + CDF sampler): first {:.1} ms, median {:.1} ms; compensated alias build {:.1} ms; alias/CDF sampling speed {:.2}×",
             "",
             load_first * 1e3,
             load * 1e3,
