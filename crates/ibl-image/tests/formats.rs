@@ -13,10 +13,10 @@ fn shared_assets() -> Option<PathBuf> {
     if p.is_dir() {
         Some(p)
     } else {
-        eprintln!(
+        notice(format_args!(
             "NOTICE: shared assets not found at {} (set IBL_SHARED_ASSETS); skipping that part",
             p.display()
-        );
+        ));
         None
     }
 }
@@ -384,4 +384,11 @@ fn failed_writes_leave_no_file_behind() {
     // A missing directory is a clear error.
     let e = write(&d.join("nope/out.exr"), &img, &WriteOptions::default()).unwrap_err();
     assert!(format!("{e:#}").contains("temporary file"), "{e:#}");
+}
+
+/// Prints a notice straight to the process's stderr: libtest captures `eprintln!` of passing
+/// tests, and a skipped check must be visible.
+fn notice(args: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{args}");
 }

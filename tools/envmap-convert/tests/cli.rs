@@ -28,10 +28,10 @@ fn shared_asset(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
-        eprintln!(
+        notice(format_args!(
             "NOTICE: shared asset {} is absent (set IBL_SHARED_ASSETS); skipping that part",
             p.display()
-        );
+        ));
         None
     }
 }
@@ -310,4 +310,11 @@ fn mirror_ball_photos_with_crop_detect_and_fov() {
         assert!(err.contains("detected ball: centre (20"), "{err}");
         assert_eq!(ibl_image::read(&out).unwrap().image.width, 256);
     }
+}
+
+/// Prints a notice straight to the process's stderr: libtest captures `eprintln!` of passing
+/// tests, and a skipped check must be visible.
+fn notice(args: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{args}");
 }

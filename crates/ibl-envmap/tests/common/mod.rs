@@ -14,10 +14,10 @@ pub fn shared_asset(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
-        eprintln!(
+        notice(format_args!(
             "NOTICE: shared asset {} is absent (set IBL_SHARED_ASSETS); skipping that part",
             p.display()
-        );
+        ));
         None
     }
 }
@@ -88,4 +88,11 @@ pub fn rmse(a: &Image, b: &Image, mask: impl Fn(usize, usize) -> bool) -> f32 {
 pub fn rgb(img: &Image, x: usize, y: usize) -> Vec3 {
     let p: Vec4 = img.get(x, y);
     p.truncate()
+}
+
+/// Prints a notice straight to the process's stderr: libtest captures `eprintln!` of passing
+/// tests, and a skipped check must be visible.
+fn notice(args: std::fmt::Arguments) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{args}");
 }
