@@ -227,7 +227,7 @@ impl Chart {
                 } else {
                     let row = &m.grid.data[j * w..(j + 1) * w];
                     for i in 0..w {
-                        lum[i] = luminance(row[i]);
+                        lum[i] = luminance(row[i].truncate());
                     }
                 }
                 omega[..w].fill(o);
