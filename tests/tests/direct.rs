@@ -309,11 +309,22 @@ fn a_one_texel_sun_is_seen_fully_by_every_strategy() {
         "[environment]\nfile = \"sun.exr\"\n[[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 10.0 }\n\
          material = { type = \"diffuse\", albedo = [1.0, 1.0, 1.0] }\n",
     );
-    let ray = Ray::new(Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, -1.0, 0.0), f32::INFINITY);
+    let ray = Ray::new(
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::new(0.0, -1.0, 0.0),
+        f32::INFINITY,
+    );
     let (brdf, se_b) = estimate(&s, &opts(&s, Strategy::Brdf), &ray, 1 << 18);
     for st in [Strategy::Env, Strategy::Mis, Strategy::Product] {
         let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 14);
         let bound = 5.0 * (se.x * se.x + se_b.x * se_b.x).sqrt();
-        assert!((m.x - brdf.x).abs() < bound, "{st:?}: {} ± {} vs brdf {} ± {}", m.x, se.x, brdf.x, se_b.x);
+        assert!(
+            (m.x - brdf.x).abs() < bound,
+            "{st:?}: {} ± {} vs brdf {} ± {}",
+            m.x,
+            se.x,
+            brdf.x,
+            se_b.x
+        );
     }
 }

@@ -212,7 +212,14 @@ impl Chart {
     /// texels: a lat-long row shares one solid angle). With `filtered`, texel cells report the
     /// mean of the bilinearly filtered map over the cell instead of the texel's own value
     /// (see [`crate::grid::cell_mean_luminance`]).
-    pub fn row_terms(&self, sheet: usize, j: usize, filtered: bool, lum: &mut [f32], omega: &mut [f32]) {
+    pub fn row_terms(
+        &self,
+        sheet: usize,
+        j: usize,
+        filtered: bool,
+        lum: &mut [f32],
+        omega: &mut [f32],
+    ) {
         let (w, h, _) = self.grid_dims();
         match self {
             Chart::LatLong(m) if m.placement == Placement::Centred => {

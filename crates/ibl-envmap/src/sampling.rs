@@ -150,7 +150,12 @@ fn mean_luminance(chart: &Chart, filtered: bool) -> f32 {
     if den > 0.0 { (num / den) as f32 } else { 0.0 }
 }
 
-fn build_table(chart: &Chart, kind: SamplerKind, filtered: bool, mean: Option<f32>) -> (Table, bool) {
+fn build_table(
+    chart: &Chart,
+    kind: SamplerKind,
+    filtered: bool,
+    mean: Option<f32>,
+) -> (Table, bool) {
     match kind {
         SamplerKind::Cdf => {
             let (rows, sums) = build_rows(chart, filtered, mean, Distribution1D::new);
@@ -186,10 +191,19 @@ impl Sampler {
     /// Builds the sampler of `chart`; with `filtered`, cell weights are the mean of the
     /// bilinearly filtered map over each cell, so that the pdf is positive wherever a filtered
     /// lookup is (what an estimator that samples the map alone needs to be unbiased).
-    pub fn with_weights(chart: &Chart, kind: SamplerKind, compensated: bool, filtered: bool) -> Sampler {
+    pub fn with_weights(
+        chart: &Chart,
+        kind: SamplerKind,
+        compensated: bool,
+        filtered: bool,
+    ) -> Sampler {
         let (w, h, sheets) = chart.grid_dims();
-        let (mut table, mut any) =
-            build_table(chart, kind, filtered, compensated.then(|| mean_luminance(chart, filtered)));
+        let (mut table, mut any) = build_table(
+            chart,
+            kind,
+            filtered,
+            compensated.then(|| mean_luminance(chart, filtered)),
+        );
         // A constant map compensates to nothing: keep the plain weights then.
         if compensated && !any {
             (table, any) = build_table(chart, kind, filtered, None);

@@ -126,6 +126,13 @@ fn latlong_samplers_match_their_pdfs() {
     )
     .unwrap();
     check("lat-long, OpenEXR placement", &exr, Vec3::X);
+    check(
+        "lat-long, filtered weights",
+        &base()
+            .with_sampler(SamplerKind::Cdf, false)
+            .with_filtered_sampling(true),
+        Vec3::Y,
+    );
     let t = Transform {
         rotate_y_deg: 37.0,
         scale: 2.0,
@@ -154,6 +161,11 @@ fn cube_samplers_match_their_pdfs() {
         "cross",
         &as_mapping(Mapping::Cross, false).with_sampler(SamplerKind::Cdf, true),
         Vec3::Z,
+    );
+    check(
+        "cube, filtered weights",
+        &as_mapping(Mapping::Cube, false).with_filtered_sampling(true),
+        Vec3::new(-1.0, 1.0, 1.0).normalize(),
     );
     check(
         "cube compensated",
@@ -287,6 +299,73 @@ fn a_single_lit_texel_is_the_only_one_sampled() {
             ((8.0 + 8.0 * x) as usize, (8.0 - 8.0 * y) as usize),
             (10, 4)
         );
+    }
+}
+
+#[test]
+fn filtered_weights_cover_the_filter_footprint_of_a_lit_texel() {
+    // Texel (5, 3) of 16 × 8 lit: the filtered map is non-zero in its 3 × 3 neighbourhood,
+    // with cell means (¾)² in the texel itself, ¾·⅛ beside it and (⅛)² at the corners; the
+    // sampler must draw every such cell, in those proportions (times solid angle), and no other.
+    let mut img = Image::new(16, 8).unwrap();
+    img.set(5, 3, glam::Vec4::ONE);
+    let env = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())
+        .unwrap()
+        .with_filtered_sampling(true);
+    let n = 1 << 16;
+    let mut counts = [[0u32; 3]; 3];
+    for i in 0..n {
+        let s = env.sample(SampleStream::from_seed(6, i).next_2d());
+        // Part of an edge cell lies outside the filter's support, so a draw may see black;
+        // what unbiasedness needs is the converse, a positive pdf wherever the map is lit.
+        assert!(s.pdf > 0.0, "a draw with zero pdf");
+        let d = s.dir;
+        let u = 0.5 - d.x.atan2(d.z) / std::f32::consts::TAU;
+        let v = d.y.acos() / std::f32::consts::PI;
+        let (ci, cj) = ((u.rem_euclid(1.0) * 16.0) as i32, (v * 8.0) as i32);
+        assert!(
+            (ci - 5).abs() <= 1 && (cj - 3).abs() <= 1,
+            "cell ({ci}, {cj})"
+        );
+        counts[(cj - 2) as usize][(ci - 4) as usize] += 1;
+    }
+    // The converse, directly: wherever a filtered lookup sees light, the pdf is positive.
+    for j in 0..256 {
+        for i in 0..512 {
+            let (u, v) = ((i as f32 + 0.5) / 512.0, (j as f32 + 0.5) / 256.0);
+            let (phi, theta) = ((0.5 - u) * std::f32::consts::TAU, v * std::f32::consts::PI);
+            let d = Vec3::new(
+                theta.sin() * phi.sin(),
+                theta.cos(),
+                theta.sin() * phi.cos(),
+            );
+            if env.eval(d).x > 0.0 {
+                assert!(env.pdf(d) > 0.0, "lit direction {d} has zero pdf");
+            }
+        }
+    }
+    let k = [0.125f64, 0.75, 0.125];
+    let omega = |j: usize| {
+        let (t0, t1) = (
+            j as f64 / 8.0 * std::f64::consts::PI,
+            (j + 1) as f64 / 8.0 * std::f64::consts::PI,
+        );
+        t0.cos() - t1.cos()
+    };
+    let w = |a: usize, b: usize| k[a] * k[b] * omega(b + 2);
+    let total: f64 = (0..3)
+        .flat_map(|b| (0..3).map(move |a| (a, b)))
+        .map(|(a, b)| w(a, b))
+        .sum();
+    for b in 0..3 {
+        for a in 0..3 {
+            let expected = w(a, b) / total;
+            let got = counts[b][a] as f64 / n as f64;
+            assert!(
+                (got - expected).abs() < 0.01 * expected.max(0.01) + 2e-3,
+                "cell ({a}, {b}): {got} vs {expected}"
+            );
+        }
     }
 }
 
