@@ -11,7 +11,7 @@
 
 use crate::query_ray::QueryRay;
 use crate::traversal::{node_test, prefetch_hits};
-use crate::{Accel, Blas, Kernel, TriVerts, triangle};
+use crate::{Accel, Blas, Hit, Kernel, PrimRef, TriVerts, triangle};
 use glam::uvec2;
 use obvhs::cwbvh::Traversal;
 use obvhs::faststack::FastStack;
@@ -29,6 +29,10 @@ struct Lane {
     pending: u32,
     /// Index of the ray in the batch.
     idx: usize,
+    /// Closest-hit queries: BVH-order id of the best triangle so far (u32::MAX: none) and its
+    /// barycentrics; `r.tmax` is its distance.
+    best: u32,
+    bary: (f32, f32),
 }
 
 /// Removes the nearest child from `group` and returns its node index (obvhs' traverse! order).
@@ -61,10 +65,14 @@ fn prefetch_node<P: Copy>(b: &Blas<P>, k: u32) {
     let _ = (b, k);
 }
 
-/// Advances one lane by one node test or one round of primitive tests. Returns the answer
-/// when the lane's traversal has finished.
+/// Advances one lane by one node test or one round of primitive tests. Returns whether
+/// something was hit when the lane's traversal has finished (for `CLOSEST`, after the whole
+/// tree was searched with `tmax` shrinking to the best hit; otherwise at the first hit).
 #[inline(always)]
-fn step<const AVX2: bool, const KZ: usize>(b: &Blas<TriVerts>, l: &mut Lane) -> Option<bool> {
+fn step<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
+    b: &Blas<TriVerts>,
+    l: &mut Lane,
+) -> Option<bool> {
     if l.pending != NO_NODE {
         // SAFETY: node indices come from the BVH itself.
         let node = unsafe { b.nodes.get_unchecked(l.pending as usize) };
@@ -83,14 +91,19 @@ fn step<const AVX2: bool, const KZ: usize>(b: &Blas<TriVerts>, l: &mut Lane) -> 
             let id = (l.st.primitive_group.x + bit) as usize;
             // SAFETY: primitive ids from the BVH index its own primitive array.
             let v = &unsafe { b.prims.get_unchecked(id) }.v;
-            if triangle::intersect_triangle::<KZ>(&l.r, v[0], v[1], v[2], l.r.tmax).is_some() {
-                return Some(true);
+            if let Some(h) = triangle::intersect_triangle::<KZ>(&l.r, v[0], v[1], v[2], l.r.tmax) {
+                if !CLOSEST {
+                    return Some(true);
+                }
+                l.r.tmax = h.t;
+                l.best = id as u32;
+                l.bary = (h.b1, h.b2);
             }
         }
     }
     if l.st.current_group.y & 0xff00_0000 == 0 {
         if l.st.stack.is_empty() {
-            return Some(false);
+            return Some(l.best != u32::MAX);
         }
         l.st.current_group = l.st.stack.pop_fast();
     }
@@ -101,6 +114,56 @@ fn step<const AVX2: bool, const KZ: usize>(b: &Blas<TriVerts>, l: &mut Lane) -> 
 }
 
 impl Accel {
+    /// Closest hits for many rays at once: `out[i] = self.intersect(&rays[i])`, computed with
+    /// several traversals interleaved to hide memory latency (helps incoherent rays such as
+    /// bounce rays; camera rays are usually as fast one at a time). Identical answers.
+    ///
+    /// # Panics
+    /// If `out` and `rays` differ in length.
+    pub fn intersect_batch(&self, rays: &[ibl_core::Ray], out: &mut [Option<Hit>]) {
+        assert_eq!(
+            rays.len(),
+            out.len(),
+            "intersect_batch: rays and out differ in length"
+        );
+        let Some(b) = &self.tris else {
+            for (o, r) in out.iter_mut().zip(rays) {
+                *o = self.intersect(r);
+            }
+            return;
+        };
+        let mut by_axis: [Vec<(u32, QueryRay)>; 3] = Default::default();
+        for (i, ray) in rays.iter().enumerate() {
+            let mut r = QueryRay::new(ray);
+            out[i] = None;
+            if !r.is_traceable() {
+                continue;
+            }
+            // Spheres first, as in `intersect`: their best hit bounds the triangle search.
+            out[i] = self.closest_spheres(&r);
+            if let Some(h) = out[i] {
+                r.tmax = h.t;
+            }
+            by_axis[r.kz].push((i as u32, r));
+        }
+        for (kz, list) in by_axis.iter().enumerate() {
+            match (self.kernel, kz) {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `Kernel::Avx2` is only ever set after detecting AVX2 and FMA.
+                (Kernel::Avx2, 0) => unsafe { closest_lanes_avx2::<0>(b, list, out) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: as above.
+                (Kernel::Avx2, 1) => unsafe { closest_lanes_avx2::<1>(b, list, out) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: as above.
+                (Kernel::Avx2, _) => unsafe { closest_lanes_avx2::<2>(b, list, out) },
+                (_, 0) => closest_lanes::<false, 0>(b, list, out),
+                (_, 1) => closest_lanes::<false, 1>(b, list, out),
+                _ => closest_lanes::<false, 2>(b, list, out),
+            }
+        }
+    }
+
     /// Occlusion for many rays at once: `out[i] = self.occluded(&rays[i])`, computed with
     /// several traversals interleaved to hide memory latency (faster for incoherent rays such
     /// as AO and shadow rays over large scenes; identical answers).
@@ -165,12 +228,50 @@ unsafe fn occluded_lanes_avx2<const KZ: usize>(
     occluded_lanes::<true, KZ>(b, rays, out)
 }
 
-/// The round-robin loop: keeps up to LANES traversals in flight, refilling finished lanes.
-#[inline(always)]
 fn occluded_lanes<const AVX2: bool, const KZ: usize>(
     b: &Blas<TriVerts>,
     rays: &[(u32, QueryRay)],
     out: &mut [bool],
+) {
+    run_lanes::<AVX2, KZ, false>(b, rays, |l, hit| out[l.idx] = hit);
+}
+
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn closest_lanes_avx2<const KZ: usize>(
+    b: &Blas<TriVerts>,
+    rays: &[(u32, QueryRay)],
+    out: &mut [Option<Hit>],
+) {
+    closest_lanes::<true, KZ>(b, rays, out)
+}
+
+fn closest_lanes<const AVX2: bool, const KZ: usize>(
+    b: &Blas<TriVerts>,
+    rays: &[(u32, QueryRay)],
+    out: &mut [Option<Hit>],
+) {
+    run_lanes::<AVX2, KZ, true>(b, rays, |l, hit| {
+        if hit {
+            out[l.idx] = Some(Hit {
+                t: l.r.tmax,
+                prim: PrimRef::Triangle(b.ids[l.best as usize]),
+                b1: l.bary.0,
+                b2: l.bary.1,
+            });
+        }
+    });
+}
+
+/// The round-robin loop: keeps up to LANES traversals in flight, refilling finished lanes;
+/// `done` receives each finished lane and whether it hit.
+#[inline(always)]
+fn run_lanes<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
+    b: &Blas<TriVerts>,
+    rays: &[(u32, QueryRay)],
+    mut done: impl FnMut(&Lane, bool),
 ) {
     let mut next = 0;
     let start = |next: &mut usize| -> Option<Lane> {
@@ -186,14 +287,16 @@ fn occluded_lanes<const AVX2: bool, const KZ: usize>(
             st,
             pending: k,
             idx: idx as usize,
+            best: u32::MAX,
+            bary: (0.0, 0.0),
         })
     };
     let mut lanes: Vec<Lane> = (0..LANES).map_while(|_| start(&mut next)).collect();
     while !lanes.is_empty() {
         let mut i = 0;
         while i < lanes.len() {
-            if let Some(hit) = step::<AVX2, KZ>(b, &mut lanes[i]) {
-                out[lanes[i].idx] = hit;
+            if let Some(hit) = step::<AVX2, KZ, CLOSEST>(b, &mut lanes[i]) {
+                done(&lanes[i], hit);
                 match start(&mut next) {
                     Some(l) => lanes[i] = l,
                     None => {

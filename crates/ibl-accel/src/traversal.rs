@@ -91,37 +91,8 @@ impl Accel {
         &self,
         r: &QueryRay,
     ) -> Option<Hit> {
-        let mut best: Option<Hit> = None;
-        let mut tmax = r.tmax;
-        if let Some(b) = &self.spheres {
-            let mut state = new_traversal(r);
-            let mut node;
-            obvhs::traverse!(
-                b,
-                node,
-                state,
-                {
-                    let m = node_test::<AVX2>(node, r, tmax, state.oct_inv4);
-                    prefetch_hits(b, node, m, state.oct_inv4);
-                    m
-                },
-                {
-                    let id = state.primitive_id as usize;
-                    let s = &b.prims[id];
-                    if let Some(t) =
-                        sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
-                    {
-                        tmax = t;
-                        best = Some(Hit {
-                            t,
-                            prim: PrimRef::Sphere(b.ids[id]),
-                            b1: 0.0,
-                            b2: 0.0,
-                        });
-                    }
-                }
-            );
-        }
+        let mut best = self.closest_spheres(r);
+        let mut tmax = best.map_or(r.tmax, |h| h.t);
         if let Some(b) = &self.tris {
             let mut state = new_traversal(r);
             let mut node;
@@ -195,6 +166,37 @@ impl Accel {
             }
         }
         false
+    }
+
+    /// The closest sphere hit (scalar node test: sphere BVHs are tiny).
+    pub(crate) fn closest_spheres(&self, r: &QueryRay) -> Option<Hit> {
+        let b = self.spheres.as_ref()?;
+        let mut best = None;
+        let mut tmax = r.tmax;
+        let mut state = new_traversal(r);
+        let mut node;
+        obvhs::traverse!(
+            b,
+            node,
+            state,
+            node_test::<false>(node, r, tmax, state.oct_inv4),
+            {
+                let id = state.primitive_id as usize;
+                let s = &b.prims[id];
+                if let Some(t) =
+                    sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
+                {
+                    tmax = t;
+                    best = Some(Hit {
+                        t,
+                        prim: PrimRef::Sphere(b.ids[id]),
+                        b1: 0.0,
+                        b2: 0.0,
+                    });
+                }
+            }
+        );
+        best
     }
 
     /// Whether any sphere is hit (scalar node test: sphere BVHs are tiny).

@@ -532,7 +532,7 @@ fn accel_is_shared_between_threads() {
 }
 
 #[test]
-fn batched_occlusion_equals_single_ray_occlusion() {
+fn batched_queries_equal_single_ray_queries() {
     let mut r = rng(9);
     let tris = soup(&mut r, 3000, 1.0, Vec3::ZERO);
     let sph = spheres(&mut r, 5, 1.0, Vec3::ZERO);
@@ -550,6 +550,12 @@ fn batched_occlusion_equals_single_ray_occlusion() {
             let single: Vec<bool> = rays.iter().map(|ray| accel.occluded(ray)).collect();
             assert_eq!(out, single);
             assert!(single.iter().any(|&o| o) && single.iter().any(|&o| !o));
+            let key = |h: Option<Hit>| h.map(|h| (h.t, h.prim, h.b1, h.b2));
+            let mut hits = vec![None; rays.len()];
+            accel.intersect_batch(&rays, &mut hits);
+            for (ray, h) in rays.iter().zip(&hits) {
+                assert_eq!(key(*h), key(accel.intersect(ray)), "{ray:?}");
+            }
         });
     }
     let accel = Accel::build(&[], &[]);

@@ -119,20 +119,43 @@ fn surface_rays(tris: &[[Vec3; 3]], n: usize) -> Vec<Ray> {
 enum Query {
     Closest,
     Occluded,
+    /// `intersect_batch` over chunks of BATCH rays.
+    ClosestBatch,
+    /// `occluded_batch` over chunks of BATCH rays.
+    OccludedBatch,
 }
+
+/// Rays per batched call (what an integrator would hand over per tile or pixel block).
+const BATCH: usize = 256;
 
 /// Traces all rays once, returns the number of hits (so the work cannot be optimised away).
 fn trace(accel: &Accel, rays: &[Ray], q: Query, parallel: bool) -> usize {
-    let one = |r: &Ray| match q {
-        Query::Closest => accel.intersect(r).is_some() as usize,
-        Query::Occluded => accel.occluded(r) as usize,
+    let chunk = |c: &[Ray]| -> usize {
+        match q {
+            Query::Closest => c.iter().filter(|r| accel.intersect(r).is_some()).count(),
+            Query::Occluded => c.iter().filter(|r| accel.occluded(r)).count(),
+            Query::ClosestBatch => c
+                .chunks(BATCH)
+                .map(|b| {
+                    let mut out = [None; BATCH];
+                    accel.intersect_batch(b, &mut out[..b.len()]);
+                    out.iter().filter(|h| h.is_some()).count()
+                })
+                .sum(),
+            Query::OccludedBatch => c
+                .chunks(BATCH)
+                .map(|b| {
+                    let mut out = [false; BATCH];
+                    accel.occluded_batch(b, &mut out[..b.len()]);
+                    out.iter().filter(|&&o| o).count()
+                })
+                .sum(),
+        }
     };
     if parallel {
-        rays.par_chunks(1024)
-            .map(|c| c.iter().map(one).sum::<usize>())
-            .sum()
+        rays.par_chunks(1024).map(chunk).sum()
     } else {
-        rays.iter().map(one).sum()
+        chunk(rays)
     }
 }
 
@@ -184,12 +207,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     }
 
     println!(
-        "\n| rays | query | 1 thread Mrays/s | {threads} threads Mrays/s | speed-up | scalar kernel, 1 thread | SIMD / scalar | hit fraction |"
+        "\n| rays | query | 1 thread Mrays/s | {threads} threads Mrays/s | speed-up | scalar kernel, 1 thread | SIMD / scalar | batched ({BATCH}), 1 thread | batched / single | hit fraction |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let best = accel.kernel();
     for (name, rays) in [("coherent", &cam), ("incoherent", &inc)] {
-        for (qname, q) in [("closest", Query::Closest), ("occluded", Query::Occluded)] {
+        for (qname, q, qb) in [
+            ("closest", Query::Closest, Query::ClosestBatch),
+            ("occluded", Query::Occluded, Query::OccludedBatch),
+        ] {
             accel.set_kernel(best);
             let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
             let pooln = rayon::ThreadPoolBuilder::new()
@@ -200,10 +226,16 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             accel.set_kernel(Kernel::Scalar);
             let (rs, _) = pool1.install(|| rate(&accel, rays, q, false, reps));
             accel.set_kernel(best);
+            let (rb, hits_b) = pool1.install(|| rate(&accel, rays, qb, false, reps));
+            anyhow::ensure!(
+                hits_b == hits,
+                "batched {qname} queries disagree with single-ray ones"
+            );
             println!(
-                "| {name} | {qname} | {r1:.2} | {rn:.2} | {:.2}x | {rs:.2} | {:.2}x | {:.3} |",
+                "| {name} | {qname} | {r1:.2} | {rn:.2} | {:.2}x | {rs:.2} | {:.2}x | {rb:.2} | {:.2}x | {:.3} |",
                 rn / r1,
                 r1 / rs,
+                rb / r1,
                 hits as f64 / rays.len() as f64
             );
         }
