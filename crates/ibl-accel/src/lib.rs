@@ -2,18 +2,29 @@
 //! meshes and analytic spheres.
 //!
 //! [`Accel::build`] takes world-space triangles and spheres and builds two compressed 8-wide
-//! BVHs (CWBVH, Ylitie et al. 2017) with `obvhs`: one over the triangles, one over the
-//! spheres. Traversal uses obvhs' `traverse!` macro with our own node and triangle tests:
+//! BVHs (CWBVH, Ylitie et al. 2017) with `obvhs`' PLOC builder: one over the triangles, one over
+//! the spheres (scenes have few spheres; a separate tree keeps the triangle leaves uniform).
+//! Traversal reuses obvhs' `traverse!` macro (stack, octant child order) with our own tests:
 //!
-//! * the node test clamps to the ray's `tmin` instead of obvhs' absolute 1e-4, so scenes in
-//!   small units are traced exactly;
-//! * triangles use the watertight test of Woop et al. (no cracks along shared edges);
-//! * spheres are exact (Ray Tracing Gems ch. 7 quadratic), because the AO tests compare
-//!   against closed forms;
-//! * degenerate triangles (zero area, non-finite vertices) and invalid spheres are left out of
-//!   the BVH, so they are never hit and never produce NaNs.
+//! * **Node test** clamped to the ray's `tmin` instead of obvhs' absolute 1e-4, so scenes in
+//!   small units are traced exactly, and *conservative*: every slab is widened by a bound on
+//!   its rounding error, so rays through the shared face of two sibling boxes (a shared mesh
+//!   edge) cannot slip between them. An AVX2 + FMA version tests all 8 children at once; it is
+//!   chosen at run time ([`Kernel::best`], `is_x86_feature_detected!`), never at compile time.
+//! * **Triangles**: the watertight test of Woop, Benthin and Wald (JCGT 2013), monomorphised
+//!   on the ray's dominant axis. No cracks along shared edges or at shared vertices.
+//! * **Spheres** are exact (Ray Tracing Gems ch. 7 quadratic), because the AO tests compare
+//!   against closed forms such as 1 − r³/D³; rays from inside a sphere hit its far side.
+//! * Degenerate triangles (zero area, non-finite vertices) and spheres with a radius that is
+//!   not finite and positive are left out of the BVH: never hit, never a NaN.
+//! * Node and triangle arrays live in 2 MiB huge pages (`madvise`), and each node test
+//!   prefetches the hit children; [`Accel::occluded_batch`] and [`Accel::intersect_batch`]
+//!   interleave 8 traversals to hide memory latency (1.4–1.6× on incoherent occlusion rays).
 //!
-//! See `docs/accel.md` for the design and measured speed against Embree.
+//! Ranges are inclusive: a hit at `t` counts when `tmin ≤ t ≤ tmax`. Directions need not be
+//! normalised for correctness, but `Hit::t` is in units of the direction's length.
+//!
+//! See `docs/accel.md` for the design and the measured speed against Embree.
 
 mod batch;
 mod huge_pages;

@@ -563,3 +563,95 @@ fn batched_queries_equal_single_ray_queries() {
     accel.occluded_batch(&rays[..3], &mut out);
     assert_eq!(out, [false; 3]);
 }
+
+#[test]
+fn unnormalised_directions_give_distances_in_direction_units() {
+    let mut r = rng(10);
+    let tris = soup(&mut r, 300, 1.0, Vec3::ZERO);
+    let sph = spheres(&mut r, 10, 1.0, Vec3::ZERO);
+    let accel = Accel::build(&tris, &sph);
+    let mut n = 0;
+    for ray in random_rays(&mut r, 500, 1.0, Vec3::ZERO, false) {
+        let scaled = Ray::new(ray.o, ray.d * 3.0, f32::INFINITY);
+        match (accel.intersect(&ray), accel.intersect(&scaled)) {
+            (Some(a), Some(b)) => {
+                assert_eq!(a.prim, b.prim);
+                assert!((a.t - 3.0 * b.t).abs() <= 1e-4 * a.t.max(1.0));
+                n += 1;
+            }
+            (None, None) => {}
+            (a, b) => panic!("{a:?} vs {b:?}"),
+        }
+    }
+    assert!(n > 50);
+}
+
+/// Monte Carlo ambient occlusion at `p` (normal +Y) with cosine-distributed occlusion rays.
+fn ao_estimate(accel: &Accel, p: Vec3, n: u32) -> f64 {
+    let frame = ibl_core::Frame::from_normal(Vec3::Y);
+    let mut rays = Vec::with_capacity(n as usize);
+    for i in 0..n {
+        let mut s = ibl_core::SampleStream::from_seed(11, i);
+        let d = frame.to_world(ibl_core::warp::square_to_cosine_hemisphere(s.next_2d()));
+        let o = ibl_core::ray::offset_origin(p, Vec3::Y, d, 1e-4);
+        rays.push(Ray::new(o, d, f32::INFINITY));
+    }
+    let mut occ = vec![false; rays.len()];
+    accel.occluded_batch(&rays, &mut occ);
+    1.0 - occ.iter().filter(|&&o| o).count() as f64 / n as f64
+}
+
+#[test]
+fn ambient_occlusion_matches_closed_forms() {
+    // Ground plane y = 0 (two triangles, 200 units wide) and a unit sphere resting on it.
+    let s = 100.0;
+    let (a, b, c, d) = (
+        Vec3::new(-s, 0.0, -s),
+        Vec3::new(s, 0.0, -s),
+        Vec3::new(s, 0.0, s),
+        Vec3::new(-s, 0.0, s),
+    );
+    let plane = [[a, b, c], [a, c, d]];
+    let r = 1.0f32;
+    let sphere = [Sphere {
+        center: Vec3::new(0.0, r, 0.0),
+        radius: r,
+    }];
+    let n = 40_000;
+    let sigma = |p: f64| (p * (1.0 - p) / n as f64).sqrt();
+    // Open plane: nothing above it.
+    let open = Accel::build(&plane, &[]);
+    assert_eq!(ao_estimate(&open, Vec3::new(3.0, 0.0, -2.0), n), 1.0);
+    // Next to the sphere: the cosine-weighted solid angle of a sphere whose centre is at
+    // distance d_c from the point and elevation angle θ is (r/d_c)²·sin θ = r³/d_c³ here,
+    // with d_c² = D² + r² for a point at distance D from the contact point.
+    let accel = Accel::build(&plane, &sphere);
+    for dist in [1.0f32, 1.5, 3.0] {
+        let p = Vec3::new(dist, 0.0, 0.0);
+        let dc = (dist * dist + r * r).sqrt() as f64;
+        let want = 1.0 - (r as f64 / dc).powi(3);
+        let got = ao_estimate(&accel, p, n);
+        assert!(
+            (got - want).abs() < 4.0 * sigma(want) + 1e-3,
+            "D = {dist}: {got} vs {want}"
+        );
+    }
+    // At the foot of a tall wall (x = 0 plane, 200 high): half the cosine-weighted hemisphere.
+    let h = 200.0;
+    let wall = [
+        [
+            Vec3::new(0.0, 0.0, -s),
+            Vec3::new(0.0, h, -s),
+            Vec3::new(0.0, h, s),
+        ],
+        [
+            Vec3::new(0.0, 0.0, -s),
+            Vec3::new(0.0, h, s),
+            Vec3::new(0.0, 0.0, s),
+        ],
+    ];
+    let scene: Vec<[Vec3; 3]> = plane.iter().chain(&wall).copied().collect();
+    let accel = Accel::build(&scene, &[]);
+    let got = ao_estimate(&accel, Vec3::new(1e-3, 0.0, 0.0), n);
+    assert!((got - 0.5).abs() < 4.0 * sigma(0.5) + 2e-3, "wall: {got}");
+}
