@@ -83,6 +83,106 @@ pub(crate) fn prefetch_hits<P: Copy>(
     }
 }
 
+#[inline(always)]
+fn node_test_t<const AVX2: bool>(
+    node: &CwBvhNode,
+    r: &QueryRay,
+    tmax: f32,
+    oct_inv4: u32,
+) -> (u32, [f32; 8]) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: as in `node_test`.
+        return unsafe { node::intersect_node_avx2_t(node, r, tmax, oct_inv4) };
+    }
+    node::intersect_node_scalar_t(node, r, tmax, oct_inv4)
+}
+
+/// Stack entries of the closest-hit traversal; CWBVH trees from obvhs are far shallower
+/// (obvhs itself validates depth < 32), the rest is margin.
+const STACK: usize = 64;
+
+/// Closest triangle hit: obvhs' `traverse!` loop (same child order), plus each stacked group
+/// remembers the smallest entry distance of the children left in it, and groups whose entry
+/// lies beyond the best hit found since are dropped when popped instead of having each child
+/// node loaded and tested (as Embree does with its distance stack). Returns the BVH-order id
+/// of the best triangle (usize::MAX: none) and its barycentrics; `tmax` becomes its distance.
+#[inline(always)]
+fn closest_tris<const AVX2: bool, const KZ: usize>(
+    b: &crate::Blas<crate::TriVerts>,
+    r: &QueryRay,
+    tmax: &mut f32,
+) -> (usize, f32, f32) {
+    let oct_inv4 = (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
+        | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
+        | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 });
+    let mut stack = [(UVec2::ZERO, 0f32); STACK];
+    let mut sp = 0usize;
+    let mut current = UVec2::new(0, 0x8000_0000);
+    // Entry distances of the current group's children, by child slot.
+    let mut entry = [f32::NEG_INFINITY; 8];
+    let mut prims = UVec2::ZERO;
+    let mut best = (usize::MAX, 0.0, 0.0);
+    loop {
+        while prims.y != 0 {
+            let bit = 31 - prims.y.leading_zeros();
+            prims.y &= !(1u32 << bit);
+            let id = (prims.x + bit) as usize;
+            // SAFETY: primitive ids from the BVH index its own primitive array.
+            let v = &unsafe { b.prims.get_unchecked(id) }.v;
+            if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], *tmax) {
+                *tmax = h.t;
+                best = (id, h.b1, h.b2);
+            }
+        }
+        if current.y & 0xff00_0000 != 0 {
+            let hits_imask = current.y;
+            let child_index_offset = 31 - hits_imask.leading_zeros();
+            current.y &= !(1u32 << child_index_offset);
+            if current.y & 0xff00_0000 != 0 {
+                let mut rest = current.y >> 24;
+                let mut t = f32::INFINITY;
+                while rest != 0 {
+                    let bit = rest.trailing_zeros();
+                    rest &= rest - 1;
+                    t = t.min(entry[(bit ^ (oct_inv4 & 7)) as usize]);
+                }
+                stack[sp] = (current, t);
+                sp += 1;
+            }
+            let slot_index = (child_index_offset - 24) ^ (oct_inv4 & 0xff);
+            let relative_index = (hits_imask & !(0xffff_ffffu32 << slot_index)).count_ones();
+            let k = (current.x + relative_index) as usize;
+            // SAFETY: node indices come from the BVH itself.
+            let node = unsafe { b.nodes.get_unchecked(k) };
+            let (m, e) = node_test_t::<AVX2>(node, r, *tmax, oct_inv4);
+            prefetch_hits(b, node, m, oct_inv4);
+            current = UVec2::new(node.child_base_idx, (m & 0xff00_0000) | node.imask as u32);
+            entry = e;
+            prims = UVec2::new(node.primitive_base_idx, m & 0x00ff_ffff);
+        } else {
+            current = UVec2::ZERO;
+        }
+        if prims.y == 0 && current.y & 0xff00_0000 == 0 {
+            loop {
+                if sp == 0 {
+                    return best;
+                }
+                sp -= 1;
+                let (g, t) = stack[sp];
+                if t <= *tmax {
+                    // Per-child entries of a popped group are not kept: its recorded minimum
+                    // is a lower bound for any subset of its children, which is all it can
+                    // be pushed again with.
+                    current = g;
+                    entry = [t; 8];
+                    break;
+                }
+            }
+        }
+    }
+}
+
 impl Accel {
     /// Closest hit: spheres first (few, cheap, and a hit shortens the triangle search), then
     /// triangles with `tmax` shrunk to the best hit so far.
@@ -94,36 +194,13 @@ impl Accel {
         let mut best = self.closest_spheres(r);
         let mut tmax = best.map_or(r.tmax, |h| h.t);
         if let Some(b) = &self.tris {
-            let mut state = new_traversal(r);
-            let mut node;
-            let mut best_id = usize::MAX;
-            let mut best_b = (0.0, 0.0);
-            obvhs::traverse!(
-                b,
-                node,
-                state,
-                {
-                    let m = node_test::<AVX2>(node, r, tmax, state.oct_inv4);
-                    prefetch_hits(b, node, m, state.oct_inv4);
-                    m
-                },
-                {
-                    let id = state.primitive_id as usize;
-                    // SAFETY: primitive ids from the BVH index its own primitive array.
-                    let v = &unsafe { b.prims.get_unchecked(id) }.v;
-                    if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], tmax) {
-                        tmax = h.t;
-                        best_id = id;
-                        best_b = (h.b1, h.b2);
-                    }
-                }
-            );
+            let (best_id, b1, b2) = closest_tris::<AVX2, KZ>(b, r, &mut tmax);
             if best_id != usize::MAX {
                 best = Some(Hit {
                     t: tmax,
                     prim: PrimRef::Triangle(b.ids[best_id]),
-                    b1: best_b.0,
-                    b2: best_b.1,
+                    b1,
+                    b2,
                 });
             }
         }
