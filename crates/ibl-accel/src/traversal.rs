@@ -183,6 +183,60 @@ fn closest_tris<const AVX2: bool, const KZ: usize>(
     }
 }
 
+/// Any triangle hit: the same loop as [`closest_tris`] without distances, returning at the
+/// first hit (a hand-written loop generates tighter code than `traverse!` with a labelled
+/// break here).
+#[inline(always)]
+fn any_tri<const AVX2: bool, const KZ: usize>(
+    b: &crate::Blas<crate::TriVerts>,
+    r: &QueryRay,
+) -> bool {
+    let oct_inv4 = (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
+        | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
+        | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 });
+    let mut stack = [UVec2::ZERO; STACK];
+    let mut sp = 0usize;
+    let mut current = UVec2::new(0, 0x8000_0000);
+    let mut prims = UVec2::ZERO;
+    loop {
+        while prims.y != 0 {
+            let bit = 31 - prims.y.leading_zeros();
+            prims.y &= !(1u32 << bit);
+            // SAFETY: primitive ids from the BVH index its own primitive array.
+            let v = &unsafe { b.prims.get_unchecked((prims.x + bit) as usize) }.v;
+            if triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some() {
+                return true;
+            }
+        }
+        if current.y & 0xff00_0000 != 0 {
+            let hits_imask = current.y;
+            let child_index_offset = 31 - hits_imask.leading_zeros();
+            current.y &= !(1u32 << child_index_offset);
+            if current.y & 0xff00_0000 != 0 {
+                stack[sp] = current;
+                sp += 1;
+            }
+            let slot_index = (child_index_offset - 24) ^ (oct_inv4 & 0xff);
+            let relative_index = (hits_imask & !(0xffff_ffffu32 << slot_index)).count_ones();
+            // SAFETY: node indices come from the BVH itself.
+            let node = unsafe { b.nodes.get_unchecked((current.x + relative_index) as usize) };
+            let m = node_test::<AVX2>(node, r, r.tmax, oct_inv4);
+            prefetch_hits(b, node, m, oct_inv4);
+            current = UVec2::new(node.child_base_idx, (m & 0xff00_0000) | node.imask as u32);
+            prims = UVec2::new(node.primitive_base_idx, m & 0x00ff_ffff);
+        } else {
+            current = UVec2::ZERO;
+        }
+        if prims.y == 0 && current.y & 0xff00_0000 == 0 {
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            current = stack[sp];
+        }
+    }
+}
+
 impl Accel {
     /// Closest hit: spheres first (few, cheap, and a hit shortens the triangle search), then
     /// triangles with `tmax` shrunk to the best hit so far.
@@ -213,36 +267,10 @@ impl Accel {
         if self.spheres.is_some() && self.occluded_spheres(r) {
             return true;
         }
-        if let Some(b) = &self.tris {
-            let mut state = new_traversal(r);
-            let mut node;
-            let mut hit = false;
-            'tris: {
-                obvhs::traverse!(
-                    b,
-                    node,
-                    state,
-                    {
-                        let m = node_test::<AVX2>(node, r, r.tmax, state.oct_inv4);
-                        prefetch_hits(b, node, m, state.oct_inv4);
-                        m
-                    },
-                    {
-                        // SAFETY: primitive ids from the BVH index its own primitive array.
-                        let v = &unsafe { b.prims.get_unchecked(state.primitive_id as usize) }.v;
-                        if triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
-                        {
-                            hit = true;
-                            break 'tris;
-                        }
-                    }
-                );
-            }
-            if hit {
-                return true;
-            }
+        match &self.tris {
+            Some(b) => any_tri::<AVX2, KZ>(b, r),
+            None => false,
         }
-        false
     }
 
     /// The closest sphere hit (scalar node test: sphere BVHs are tiny).
