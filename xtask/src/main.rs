@@ -2,6 +2,7 @@
 //! xtask — plain Rust instead of shell scripts, so it runs wherever cargo does.
 
 mod bench;
+mod converge;
 mod gen_scenes;
 
 use clap::{Parser, Subcommand};
@@ -19,11 +20,14 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Writes the generated assets under scenes/ (sky, knot models, measured pack).
     GenScenes,
+    /// Convergence report: MSE against a reference, per strategy, over an spp ladder.
+    Converge(converge::ConvergeArgs),
 }
 
 fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Bench(args) => bench::run(&args),
         Command::GenScenes => gen_scenes::run(),
+        Command::Converge(args) => converge::run(&args),
     }
 }

@@ -357,10 +357,10 @@ fn filtered_weights_cover_the_filter_footprint_of_a_lit_texel() {
         .flat_map(|b| (0..3).map(move |a| (a, b)))
         .map(|(a, b)| w(a, b))
         .sum();
-    for b in 0..3 {
-        for a in 0..3 {
+    for (b, row) in counts.iter().enumerate() {
+        for (a, &count) in row.iter().enumerate() {
             let expected = w(a, b) / total;
-            let got = counts[b][a] as f64 / n as f64;
+            let got = count as f64 / n as f64;
             assert!(
                 (got - expected).abs() < 0.01 * expected.max(0.01) + 2e-3,
                 "cell ({a}, {b}): {got} vs {expected}"
