@@ -98,6 +98,11 @@ fn node_test_t<const AVX2: bool>(
     node::intersect_node_scalar_t(node, r, tmax, oct_inv4)
 }
 
+/// Up to this many primitives, a BVH is not traversed but its primitives tested in a flat
+/// loop: the root node's test and the traversal set-up cost more than a few primitive tests
+/// (shipped scenes of a few spheres on a plane trace 2–3× faster so).
+const FLAT: usize = 8;
+
 /// Stack entries of the closest-hit traversal; CWBVH trees from obvhs are far shallower
 /// (obvhs itself validates depth < 32), the rest is margin.
 const STACK: usize = 64;
@@ -113,6 +118,17 @@ fn closest_tris<const AVX2: bool, const KZ: usize>(
     r: &QueryRay,
     tmax: &mut f32,
 ) -> (usize, f32, f32) {
+    if b.prims.len() <= FLAT {
+        let mut best = (usize::MAX, 0.0, 0.0);
+        for (id, p) in b.prims.iter().enumerate() {
+            let v = &p.v;
+            if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], *tmax) {
+                *tmax = h.t;
+                best = (id, h.b1, h.b2);
+            }
+        }
+        return best;
+    }
     let oct_inv4 = (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
         | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
         | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 });
@@ -191,6 +207,12 @@ fn any_tri<const AVX2: bool, const KZ: usize>(
     b: &crate::Blas<crate::TriVerts>,
     r: &QueryRay,
 ) -> bool {
+    if b.prims.len() <= FLAT {
+        return b.prims.iter().any(|p| {
+            let v = &p.v;
+            triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
+        });
+    }
     let oct_inv4 = (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
         | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
         | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 });
@@ -278,6 +300,22 @@ impl Accel {
         let b = self.spheres.as_ref()?;
         let mut best = None;
         let mut tmax = r.tmax;
+        if b.prims.len() <= FLAT {
+            for (id, s) in b.prims.iter().enumerate() {
+                if let Some(t) =
+                    sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
+                {
+                    tmax = t;
+                    best = Some(Hit {
+                        t,
+                        prim: PrimRef::Sphere(b.ids[id]),
+                        b1: 0.0,
+                        b2: 0.0,
+                    });
+                }
+            }
+            return best;
+        }
         let mut state = new_traversal(r);
         let mut node;
         obvhs::traverse!(
@@ -309,6 +347,11 @@ impl Accel {
         let Some(b) = &self.spheres else {
             return false;
         };
+        if b.prims.len() <= FLAT {
+            return b.prims.iter().any(|s| {
+                sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax).is_some()
+            });
+        }
         let mut state = new_traversal(r);
         let mut node;
         let mut hit = false;

@@ -218,6 +218,21 @@ fn closest_hit_matches_brute_force_on_random_soups_and_spheres() {
 }
 
 #[test]
+fn few_primitive_scenes_match_brute_force() {
+    // Up to 8 primitives of a kind are tested in a flat loop instead of traversed: check both
+    // sides of that threshold, with the two kinds mixed.
+    let mut r = rng(5);
+    for (nt, ns) in [(1, 0), (2, 1), (8, 8), (9, 9), (3, 12), (16, 2)] {
+        let tris = soup(&mut r, nt, 1.0, Vec3::ZERO);
+        let sph = spheres(&mut r, ns, 1.0, Vec3::ZERO);
+        let mut accel = Accel::build(&tris, &sph);
+        let rays = random_rays(&mut r, 2000, 1.0, Vec3::ZERO, nt % 2 == 0);
+        let ties = check_against_reference(&mut accel, &tris, &sph, &rays, 1.0);
+        assert!(ties <= 1, "{nt} triangles, {ns} spheres: {ties} ties");
+    }
+}
+
+#[test]
 fn larger_mesh_matches_brute_force() {
     // A deeper tree: 20k small triangles.
     let mut r = rng(2);

@@ -3,7 +3,8 @@
 //!
 //! A distribution over `n` equal bins of [0, 1) with bin weights `f[i] ≥ 0` has the density
 //! `p(x) = f[i] / (Σf / n)` on bin `i`. Sampling inverts the CDF with a binary search
-//! (O(log n)); the density of any point is O(1), and the two agree exactly, which multiple
+//! (O(log n), but started from a guide table so that it touches one or two CDF entries on
+//! average); the density of any point is O(1), and the two agree exactly, which multiple
 //! importance sampling relies on.
 
 use glam::Vec2;
@@ -14,6 +15,10 @@ pub struct Distribution1D {
     func: Vec<f32>,
     /// `cdf[0] = 0`, `cdf[n] = 1`, non-decreasing.
     cdf: Vec<f32>,
+    /// `guide[k]` = how many CDF entries are ≤ k/n, for k = 0..=n: the answer of the search
+    /// for a `u` in [k/n, (k+1)/n) lies between `guide[k]` and `guide[k+1]` (Chen and Asau's
+    /// guide table; the inversion, and so every sample, is exactly the plain binary search's).
+    guide: Vec<u32>,
     /// ∫₀¹ f = Σf / n.
     integral: f64,
 }
@@ -54,9 +59,19 @@ impl Distribution1D {
             }
         }
         cdf[n] = 1.0;
+        let mut guide = Vec::with_capacity(n + 1);
+        let mut count = 0usize;
+        for k in 0..=n {
+            let t = k as f32 / n as f32;
+            while count < cdf.len() && cdf[count] <= t {
+                count += 1;
+            }
+            guide.push(count as u32);
+        }
         Distribution1D {
             func,
             cdf,
+            guide,
             integral: total / n as f64,
         }
     }
@@ -88,8 +103,18 @@ impl Distribution1D {
     /// The bin containing `u`: the `i` with `cdf[i] ≤ u < cdf[i+1]`, skipping empty bins.
     #[inline]
     fn find(&self, u: f32) -> usize {
-        let i = self.cdf.partition_point(|&c| c <= u);
-        i.saturating_sub(1).min(self.func.len() - 1)
+        let n = self.func.len();
+        let k = ((u * n as f32) as usize).min(n - 1);
+        let (lo, hi) = (self.guide[k] as usize, self.guide[k + 1] as usize);
+        // The guide's bounds hold unless rounding put `u` across a k/n boundary (or u is out
+        // of [0, 1)): check them, and fall back to the whole search then.
+        let i = if (lo == 0 || self.cdf[lo - 1] <= u) && (hi >= self.cdf.len() || self.cdf[hi] > u)
+        {
+            lo + self.cdf[lo..hi].partition_point(|&c| c <= u)
+        } else {
+            self.cdf.partition_point(|&c| c <= u)
+        };
+        i.saturating_sub(1).min(n - 1)
     }
 
     /// Probability of bin `i` (discrete sampling).
@@ -234,6 +259,53 @@ mod tests {
         // The pdf integrates to one.
         let total: f32 = (0..6).map(|i| d.pdf_bin(i) / 6.0).sum();
         assert!((total - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn guided_search_is_the_plain_binary_search() {
+        // Peaked, sparse and flat weights; u on a fine grid, at every CDF value and its float
+        // neighbours (where rounding can put u across a guide boundary), and out of range.
+        let mut h = 0x9e37_79b9u32;
+        let mut rnd = move || {
+            h ^= h << 13;
+            h ^= h >> 17;
+            h ^= h << 5;
+            h
+        };
+        for n in [1usize, 2, 3, 7, 64, 500] {
+            for shape in 0..3 {
+                let f: Vec<f32> = (0..n)
+                    .map(|i| match shape {
+                        0 => (if i == n / 3 { 1e6 } else { 1.0 }),
+                        1 => {
+                            (if rnd() % 4 == 0 {
+                                (rnd() % 1000) as f32
+                            } else {
+                                0.0
+                            })
+                        }
+                        _ => 1.0,
+                    })
+                    .collect();
+                let d = Distribution1D::new(&f);
+                let plain = |u: f32| {
+                    let i = d.cdf.partition_point(|&c| c <= u);
+                    i.saturating_sub(1).min(n - 1)
+                };
+                let mut us: Vec<f32> = (0..=4096).map(|k| k as f32 / 4096.0).collect();
+                for &c in &d.cdf {
+                    us.extend([
+                        c,
+                        f32::from_bits(c.to_bits().saturating_sub(1)),
+                        f32::from_bits(c.to_bits() + 1),
+                    ]);
+                }
+                us.extend([-0.5, 1.0, 1.5, crate::ONE_MINUS_EPSILON, f32::NAN]);
+                for u in us {
+                    assert_eq!(d.find(u), plain(u), "n {n} shape {shape} u {u:e}");
+                }
+            }
+        }
     }
 
     #[test]

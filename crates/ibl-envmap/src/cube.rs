@@ -205,8 +205,10 @@ impl Cube {
         let y = self.placement.texel_coord(st.y, self.n) + 1.0;
         let g = &self.padded[f];
         let m = g.w as isize - 1;
-        g.bilinear(x, y, |i, j| {
-            g.at(i.clamp(0, m) as usize, j.clamp(0, m) as usize)
+        g.bilinear_interior(x, y).unwrap_or_else(|| {
+            g.bilinear(x, y, |i, j| {
+                g.at(i.clamp(0, m) as usize, j.clamp(0, m) as usize)
+            })
         })
     }
 }

@@ -441,6 +441,26 @@ impl EnvMap {
         }
     }
 
+    /// [`Self::eval`] and [`Self::pdf`] of one direction together, mapping it into the chart
+    /// once (what a BRDF-sampled direction weighted by MIS needs); the same values as the two
+    /// calls.
+    #[inline]
+    pub fn eval_pdf(&self, dir: Vec3) -> (Rgb, f32) {
+        match (&self.source, &self.sampler) {
+            (Source::Chart(chart @ (Chart::LatLong(_) | Chart::Cube(_))), Some(s)) => {
+                let d = (self.map_from_world * dir).normalize_or(Vec3::Z);
+                let (sheet, st) = chart
+                    .dir_to_st(d)
+                    .expect("lat-long and cube cover the sphere");
+                (
+                    chart.lookup_st(sheet, st) * self.scale,
+                    s.pdf_st(chart, sheet, st),
+                )
+            }
+            _ => (self.eval(dir), self.pdf(dir)),
+        }
+    }
+
     /// The solid-angle density with which [`Self::sample`] draws world direction `dir`.
     #[inline]
     pub fn pdf(&self, dir: Vec3) -> f32 {

@@ -132,6 +132,28 @@ impl Grid {
         g
     }
 
+    /// [`Self::bilinear`] where all four texels are inside the grid (`None` elsewhere): the
+    /// same arithmetic, in the same order, on whole RGBA texels and without the neighbour
+    /// resolution, which is most lookups' cost otherwise.
+    #[inline]
+    pub fn bilinear_interior(&self, x: f32, y: f32) -> Option<Vec3> {
+        // Truncation is the floor for the non-negative coordinates this path takes (and,
+        // unlike `floor`, needs no libm call without SSE4.1).
+        if !(x >= 0.0 && y >= 0.0) {
+            return None;
+        }
+        let (i, j) = (x as usize, y as usize);
+        if i >= self.w.saturating_sub(1) || j >= self.h.saturating_sub(1) {
+            return None;
+        }
+        let (fx, fy) = (x - i as f32, y - j as f32);
+        let k = j * self.w + i;
+        let (r0, r1) = (&self.data[k..k + 2], &self.data[k + self.w..k + self.w + 2]);
+        let a = r0[0] * (1.0 - fx) + r0[1] * fx;
+        let b = r1[0] * (1.0 - fx) + r1[1] * fx;
+        Some((a * (1.0 - fy) + b * fy).truncate())
+    }
+
     /// Bilinear interpolation at continuous texel coordinates (texel centres at integers),
     /// with `fetch` resolving out-of-range neighbours (wrapping, clamping, other faces).
     #[inline]

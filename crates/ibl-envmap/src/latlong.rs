@@ -130,6 +130,8 @@ impl LatLong {
     pub fn lookup_uv(&self, uv: Vec2) -> Vec3 {
         let x = self.placement.texel_coord(uv.x, self.grid.w);
         let y = self.placement.texel_coord(uv.y, self.grid.h);
-        self.grid.bilinear(x, y, |i, j| self.fetch(i, j))
+        self.grid
+            .bilinear_interior(x, y)
+            .unwrap_or_else(|| self.grid.bilinear(x, y, |i, j| self.fetch(i, j)))
     }
 }

@@ -311,6 +311,16 @@ impl Sampler {
         let Some((sheet, st)) = chart.dir_to_st(d) else {
             return 0.0;
         };
+        self.pdf_st(chart, sheet, st)
+    }
+
+    /// [`Self::pdf`] of the direction at cell coordinates `st` of `sheet`, as
+    /// [`Chart::dir_to_st`] gives them.
+    #[inline]
+    pub fn pdf_st(&self, chart: &Chart, sheet: usize, st: Vec2) -> f32 {
+        if self.uniform {
+            return INV_4PI;
+        }
         let col = ((st.x * self.w as f32) as usize).min(self.w - 1);
         let j = ((st.y * self.h as f32).max(0.0) as usize).min(self.h - 1);
         let row = sheet * self.h + j;

@@ -120,12 +120,12 @@ impl Direct<'_> {
         if !self.visible(sp, wi, f32::INFINITY, rays) {
             return Rgb::ZERO;
         }
-        let w = if mis {
-            power(bs.pdf, self.lighting.env.pdf(wi))
+        if mis {
+            let (le, pe) = self.lighting.env.eval_pdf(wi);
+            le * bs.weight * power(bs.pdf, pe)
         } else {
-            1.0
-        };
-        self.lighting.env.eval(wi) * bs.weight * w
+            self.lighting.env.eval(wi) * bs.weight
+        }
     }
 
     /// The environment-sampling estimator (MIS-weighted against BRDF sampling when `mis`).
