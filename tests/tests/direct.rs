@@ -8,21 +8,31 @@ use ibl_scene::{Mode, Scene, Strategy};
 use ibl_tests::write_file;
 use std::path::Path;
 
-const STRATEGIES: [Strategy; 4] = [
-    Strategy::Brdf,
-    Strategy::Env,
-    Strategy::Mis,
-    Strategy::Product,
+/// Every estimator: each strategy, and `mis` and `product` also with the MIS-compensated
+/// environment density (the scene default).
+const STRATEGIES: [(Strategy, bool); 6] = [
+    (Strategy::Brdf, false),
+    (Strategy::Env, false),
+    (Strategy::Mis, false),
+    (Strategy::Mis, true),
+    (Strategy::Product, false),
+    (Strategy::Product, true),
 ];
+
+/// The strategies that sample the environment (all but `brdf`).
+fn env_sampling() -> impl Iterator<Item = (Strategy, bool)> {
+    STRATEGIES.into_iter().filter(|s| s.0 != Strategy::Brdf)
+}
 
 fn load(dir: &Path, text: &str) -> Scene {
     Scene::load(&write_file(dir, "scene.toml", text)).unwrap()
 }
 
-fn opts(scene: &Scene, strategy: Strategy) -> RenderOptions {
+fn opts(scene: &Scene, (strategy, compensated): (Strategy, bool)) -> RenderOptions {
     let mut o = RenderOptions::from_scene(scene);
     o.mode = Mode::Direct;
     o.strategy = strategy;
+    o.compensated = compensated;
     o.progress = false;
     o
 }
@@ -86,7 +96,7 @@ fn white_furnace() {
         assert!(inner.len() > 100);
         let mean: f32 = inner.iter().map(|p| p.x).sum::<f32>() / inner.len() as f32;
         assert!((mean - 1.0).abs() < 0.01, "{st:?}: furnace mean {mean}");
-        if st == Strategy::Brdf {
+        if st.0 == Strategy::Brdf {
             // Cosine sampling of a white diffuse surface under a constant sky is exact.
             assert!(inner.iter().all(|p| (p.x - 1.0).abs() < 1e-5), "{st:?}");
         }
@@ -145,7 +155,7 @@ fn all_strategies_agree() {
     ];
     for target in probes {
         let ray = Ray::new(eye, (target - eye).normalize(), f32::INFINITY);
-        let results: Vec<(Strategy, Rgb, Rgb)> = STRATEGIES
+        let results: Vec<((Strategy, bool), Rgb, Rgb)> = STRATEGIES
             .iter()
             .map(|&st| {
                 let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 15);
@@ -216,7 +226,7 @@ fn diffuse_sphere_matches_texel_quadrature() {
         let ray = Ray::new(-d * 5.0, d, f32::INFINITY);
         let n = -d; // the hit's normal faces back along the ray
         let exact = quadrature(n);
-        for st in [Strategy::Env, Strategy::Mis, Strategy::Product] {
+        for st in env_sampling() {
             let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 15);
             let tol = se * 4.0 + exact * 0.01;
             assert!(
@@ -260,7 +270,7 @@ fn shadows_from_analytic_lights() {
     );
     let d = Vec3::new(0.0, 3.0, 0.0) - Vec3::new(3.0, 0.0, 0.0);
     let point = 100.0 * (d.normalize().y) / d.length_squared() * 0.5 / std::f32::consts::PI;
-    let (m, _) = estimate(&s, &opts(&s, Strategy::Mis), &ray, 16);
+    let (m, _) = estimate(&s, &opts(&s, (Strategy::Mis, true)), &ray, 16);
     assert!(
         (m - (expected + Rgb::splat(point))).abs().max_element() < 1e-4,
         "{m}"
@@ -314,8 +324,8 @@ fn a_one_texel_sun_is_seen_fully_by_every_strategy() {
         Vec3::new(0.0, -1.0, 0.0),
         f32::INFINITY,
     );
-    let (brdf, se_b) = estimate(&s, &opts(&s, Strategy::Brdf), &ray, 1 << 18);
-    for st in [Strategy::Env, Strategy::Mis, Strategy::Product] {
+    let (brdf, se_b) = estimate(&s, &opts(&s, (Strategy::Brdf, false)), &ray, 1 << 18);
+    for st in env_sampling() {
         let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 14);
         let bound = 5.0 * (se.x * se.x + se_b.x * se_b.x).sqrt();
         assert!(

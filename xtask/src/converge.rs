@@ -49,7 +49,11 @@ pub struct ConvergeArgs {
     pub max_spp: u32,
     /// Strategies to compare, comma-separated: brdf, env, mis, product, and mis+comp /
     /// product+comp for the MIS-compensated environment sampler.
-    #[arg(long, value_delimiter = ',', default_value = "brdf,env,mis,product")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "brdf,env,mis,mis+comp,product,product+comp"
+    )]
     pub strategies: Vec<String>,
     /// Product (RIS) candidates drawn from the environment sampler.
     #[arg(long)]
@@ -305,7 +309,6 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     if ris.brdf < 1 || ris.env + ris.brdf > MAX_RIS_CANDIDATES {
         bail!("--ris-brdf must be ≥ 1 and --ris-env + --ris-brdf ≤ {MAX_RIS_CANDIDATES}");
     }
-    let ris_default = ris == RisCandidates::default();
 
     let mut scene = Scene::load(&args.scene)?;
     let (w, h) = (
@@ -427,9 +430,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     for (v, row) in variants.iter().zip(&points) {
         let fit: Vec<(u32, f64)> = row.iter().map(|p| (p.spp, p.seconds)).collect();
         let spp = spp_for_budget(&fit, budget);
-        let by_process = render_bin
-            .as_ref()
-            .filter(|_| !v.compensated && (ris_default || v.strategy != Strategy::Product));
+        let by_process = render_bin.as_ref();
         let (seconds, pixels, timed) = match by_process {
             Some(bin) => {
                 let (s, p) = render_process(
@@ -441,6 +442,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
                     spp,
                     args.seed,
                     v,
+                    base.ris,
                     args.threads,
                 )?;
                 (s, p, "process")
@@ -486,7 +488,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     let table = report_markdown(
         &ctx, &variants, &regions, &labels, &ref_noise, &points, &equal,
     );
-    write_atomically(&out_dir.join("table.md"), table.as_bytes())?;
+    ibl_image::atomic::write_bytes_atomically(&out_dir.join("table.md"), table.as_bytes())?;
     println!("{table}");
 
     let mut panels = vec![("all pixels".to_string(), series(&variants, &points, 0))];
@@ -580,6 +582,7 @@ fn render_process(
     spp: u32,
     seed: u64,
     v: &Variant,
+    ris: RisCandidates,
     threads: Option<usize>,
 ) -> Result<(f64, Vec<Vec4>)> {
     let tmp = tempfile::Builder::new()
@@ -611,6 +614,11 @@ fn render_process(
     ]);
     if let Some(t) = threads {
         cmd.args(["--threads", &t.to_string()]);
+    }
+    // Explicit either way: the scene file's default is compensated.
+    cmd.arg(format!("--compensated={}", v.compensated));
+    if v.strategy == Strategy::Product {
+        cmd.args(["--ris", &format!("{},{}", ris.env, ris.brdf)]);
     }
     let t = Instant::now();
     let status = cmd
@@ -872,22 +880,6 @@ fn report_markdown(
     o
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same directory.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("cannot create a file in {}", dir.display()))?;
-    std::io::Write::write_all(&mut tmp, bytes)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
-        .map_err(|e| e.error)
-        .with_context(|| format!("cannot move {} into place", path.display()))?;
-    Ok(())
-}
-
 fn write_png_rgb8(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
     let mut bytes = Vec::new();
     image::ImageEncoder::write_image(
@@ -898,7 +890,7 @@ fn write_png_rgb8(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
         image::ExtendedColorType::Rgb8,
     )
     .with_context(|| format!("cannot encode {}", path.display()))?;
-    write_atomically(path, &bytes)
+    ibl_image::atomic::write_bytes_atomically(path, &bytes)
 }
 
 const COLORS: [RGBColor; 6] = [

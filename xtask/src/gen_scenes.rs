@@ -383,14 +383,5 @@ fn write_measured(path: &Path) -> Result<()> {
 }
 
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let mut f = tempfile::NamedTempFile::new_in(dir)?;
-    std::io::Write::write_all(&mut f, bytes)?;
-    let f = f
-        .persist(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    // Temp files are created owner-only; shipped assets are ordinary files.
-    #[cfg(unix)]
-    f.set_permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644))?;
-    Ok(())
+    ibl_image::atomic::write_bytes_atomically(path, bytes)
 }

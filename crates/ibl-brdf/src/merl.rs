@@ -16,7 +16,7 @@
 
 use anyhow::{Context, Result, bail};
 use ibl_core::{Rgb, Vec3};
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::Path;
 
 use crate::half_diff::{HalfDiff, HalfDiffTable, from_half_diff};
@@ -229,12 +229,6 @@ fn fill_no_data(values: &mut [f32], valid: &mut [bool]) -> Result<()> {
 /// header dimensions, atomically. Meant for tests and generated demo materials; `dims` and the
 /// value count are written as given so that malformed files can be produced on purpose.
 pub fn write_raw(path: &Path, dims: [i32; 3], values: &[f64]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     let mut buf = Vec::with_capacity(12 + values.len() * 8);
     for d in dims {
         buf.extend_from_slice(&d.to_le_bytes());
@@ -242,11 +236,7 @@ pub fn write_raw(path: &Path, dims: [i32; 3], values: &[f64]) -> Result<()> {
     for v in values {
         buf.extend_from_slice(&v.to_le_bytes());
     }
-    tmp.write_all(&buf)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    ibl_image::atomic::write_bytes_atomically(path, &buf)
 }
 
 /// The raw (unscaled) MERL values of `f(ωi, ωo)` sampled at the bin centres (φh = 0), in file

@@ -8,7 +8,7 @@
 
 use anyhow::{Context, Result, bail};
 use ibl_core::Rgb;
-use std::io::{Read, Write};
+use std::io::Read;
 use std::path::Path;
 
 use crate::half_diff::HalfDiffTable;
@@ -368,15 +368,6 @@ pub fn write_pack(
     no_data: u64,
 ) -> Result<u64> {
     let bytes = encode(table, precision, source, no_data)?;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
-    tmp.write_all(&bytes)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    ibl_image::atomic::write_bytes_atomically(path, &bytes)?;
     Ok(bytes.len() as u64)
 }

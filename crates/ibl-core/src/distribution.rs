@@ -276,14 +276,9 @@ mod tests {
             for shape in 0..3 {
                 let f: Vec<f32> = (0..n)
                     .map(|i| match shape {
-                        0 => (if i == n / 3 { 1e6 } else { 1.0 }),
-                        1 => {
-                            (if rnd() % 4 == 0 {
-                                (rnd() % 1000) as f32
-                            } else {
-                                0.0
-                            })
-                        }
+                        0 if i == n / 3 => 1e6,
+                        1 if rnd() % 4 == 0 => (rnd() % 1000) as f32,
+                        1 => 0.0,
                         _ => 1.0,
                     })
                     .collect();

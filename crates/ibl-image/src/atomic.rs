@@ -2,7 +2,7 @@
 //!
 //! A rename within one directory is atomic on POSIX file systems, so readers see either the
 //! old file or the complete new one, and a failed encoder leaves nothing behind (the temporary
-//! file is deleted when dropped).
+//! file is deleted when dropped). Every crate and tool that writes files goes through here.
 
 use anyhow::{Context, Result};
 use std::fs::File;
@@ -10,8 +10,9 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 /// Runs `encode` on a buffered temporary file in `path`'s directory and renames the result to
-/// `path` only if encoding succeeded.
-pub(crate) fn write_atomically(
+/// `path` only if encoding succeeded. The file gets ordinary permissions (0666 less the
+/// umask), not the owner-only ones of a temporary file.
+pub fn write_atomically(
     path: &Path,
     encode: impl FnOnce(&mut BufWriter<&mut File>) -> Result<()>,
 ) -> Result<()> {
@@ -24,9 +25,12 @@ pub(crate) fn write_atomically(
         .with_context(|| "the output path has no file name")?
         .to_string_lossy()
         .into_owned();
-    let mut tmp = tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(".tmp")
+    let prefix = format!(".{name}.");
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".tmp");
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    let mut tmp = builder
         .tempfile_in(dir)
         .with_context(|| format!("cannot create a temporary file in {}", dir.display()))?;
     {
@@ -39,4 +43,42 @@ pub(crate) fn write_atomically(
         .map_err(|e| e.error)
         .context("cannot move the temporary file into place")?;
     Ok(())
+}
+
+/// Writes `bytes` to `path` atomically (see [`write_atomically`]); errors name the file.
+pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_atomically(path, |w| {
+        w.write_all(bytes)?;
+        Ok(())
+    })
+    .with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn replaces_the_file_whole_with_ordinary_permissions() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.bin");
+        write_bytes_atomically(&p, b"first").unwrap();
+        write_bytes_atomically(&p, b"second").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"second");
+        #[cfg(unix)]
+        {
+            // The same mode as a file created the ordinary way (0666 less the umask).
+            use std::os::unix::fs::PermissionsExt;
+            let plain = dir.path().join("plain");
+            std::fs::write(&plain, b"").unwrap();
+            let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode(&p), mode(&plain));
+            std::fs::remove_file(&plain).unwrap();
+        }
+        // A failing encoder leaves the old file and no temporary behind.
+        let r = write_atomically(&p, |_| anyhow::bail!("encoder failed"));
+        assert!(r.is_err());
+        assert_eq!(std::fs::read(&p).unwrap(), b"second");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
 }

@@ -20,7 +20,7 @@
 
 #![warn(missing_docs)]
 
-mod atomic;
+pub mod atomic;
 mod buffer;
 mod exr_io;
 mod format;

@@ -29,7 +29,10 @@ pub struct RisCandidates {
 
 impl Default for RisCandidates {
     fn default() -> Self {
-        RisCandidates { env: 8, brdf: 2 }
+        // Measured on the default scene (docs/converge.md): 3 + 1 candidates are more
+        // efficient than 8 + 2 over the whole image and on all materials but one (n = 20,
+        // −13 %); more candidates sharpen the choice less than they cost.
+        RisCandidates { env: 3, brdf: 1 }
     }
 }
 

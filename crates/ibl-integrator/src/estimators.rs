@@ -9,7 +9,7 @@ use crate::lighting::Lighting;
 use crate::materials::Materials;
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
-use ibl_scene::{Mode, Scene, SurfacePoint};
+use ibl_scene::{Mode, Scene, Strategy, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
 /// attempts (a practically impossible event: at least ~half of any lobe around a mirror
@@ -34,7 +34,7 @@ impl<'a> Estimator<'a> {
         let eps = scene.ray_epsilon();
         let direct = if opts.mode == Mode::Direct {
             let mut lighting = Lighting::from_scene(scene)?;
-            if opts.compensated {
+            if opts.compensated && matches!(opts.strategy, Strategy::Mis | Strategy::Product) {
                 lighting.env = lighting.env.with_compensated_sampling(true);
             }
             let materials = Materials::load(scene)?;
@@ -49,16 +49,6 @@ impl<'a> Estimator<'a> {
         } else {
             None
         };
-        if opts.compensated
-            && !matches!(
-                opts.strategy,
-                ibl_scene::Strategy::Mis | ibl_scene::Strategy::Product
-            )
-        {
-            anyhow::bail!(
-                "the compensated environment sampler is biased on its own: use it with strategy mis or product"
-            );
-        }
         Ok(Estimator {
             scene,
             mode: opts.mode,

@@ -41,8 +41,8 @@ pub struct RenderOptions {
     pub strategy: Strategy,
     /// Candidates per product (RIS) sample.
     pub ris: RisCandidates,
-    /// Sample the environment with the MIS-compensated density (Karlík et al. 2019); only
-    /// valid with `mis` and `product`, whose BRDF samples cover what it leaves out.
+    /// Sample the environment with the MIS-compensated density (Karlík et al. 2019) in `mis`
+    /// and `product`, whose BRDF samples cover what it leaves out; `brdf` and `env` ignore it.
     pub compensated: bool,
     /// Worker threads (`None` = all cores). Does not change the result.
     pub threads: Option<usize>,
@@ -62,7 +62,7 @@ impl RenderOptions {
             ro_exponent: s.ro_exponent,
             strategy: s.strategy,
             ris: RisCandidates::default(),
-            compensated: false,
+            compensated: s.compensated,
             threads: None,
             progress: true,
         }

@@ -50,6 +50,7 @@ struct RenderSpec {
     max_distance: Option<f32>,
     ro_exponent: Option<f32>,
     strategy: Option<Strategy>,
+    compensated: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -484,6 +485,7 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
         s.max_distance = r.max_distance.unwrap_or(s.max_distance);
         s.ro_exponent = r.ro_exponent.unwrap_or(s.ro_exponent);
         s.strategy = r.strategy.unwrap_or(s.strategy);
+        s.compensated = r.compensated.unwrap_or(s.compensated);
     }
     if let Some(e) = file.environment {
         let source = match (e.file, e.constant) {

@@ -70,6 +70,11 @@ pub struct RenderSettings {
     pub ro_exponent: f32,
     /// Direct-illumination strategy.
     pub strategy: Strategy,
+    /// Whether `mis` and `product` draw environment samples from the MIS-compensated density
+    /// (Karlík et al. 2019), which leaves what the BRDF samples cover to them; `brdf` and
+    /// `env` ignore it (alone, the compensated density would be biased). Measured to help on
+    /// every material of the default scene (docs/converge.md).
+    pub compensated: bool,
 }
 
 impl Default for RenderSettings {
@@ -80,7 +85,10 @@ impl Default for RenderSettings {
             seed: 0,
             max_distance: f32::INFINITY,
             ro_exponent: 50.0,
-            strategy: Strategy::Mis,
+            // Both chosen by measurement: the most efficient on the default scene
+            // (docs/converge.md).
+            strategy: Strategy::Product,
+            compensated: true,
         }
     }
 }

@@ -26,9 +26,10 @@ struct Args {
     /// Candidates per product sample, from the environment and from the BRDF: ENV,BRDF.
     #[arg(long, value_name = "ENV,BRDF")]
     ris: Option<String>,
-    /// Sample the environment with the MIS-compensated density (with --strategy mis or product).
-    #[arg(long)]
-    compensated: bool,
+    /// MIS-compensated environment sampling in mis and product (overrides the scene file,
+    /// whose default is true); `--compensated` alone means true.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    compensated: Option<bool>,
     /// Camera samples per pixel.
     #[arg(long)]
     spp: Option<u32>,
@@ -136,7 +137,14 @@ fn run(args: Args) -> Result<()> {
     if let Some(r) = &args.ris {
         opts.ris = parse_ris(r)?;
     }
-    opts.compensated = args.compensated;
+    if let Some(c) = args.compensated {
+        if c && !matches!(opts.strategy, Strategy::Mis | Strategy::Product) {
+            bail!(
+                "--compensated: the compensated environment sampler is biased on its own; use it with strategy mis or product"
+            );
+        }
+        opts.compensated = c;
+    }
     if let Some(spp) = args.spp {
         if spp == 0 {
             bail!("--spp must be at least 1");
