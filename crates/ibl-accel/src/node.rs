@@ -79,44 +79,9 @@ pub(crate) unsafe fn intersect_node_avx2(
     tmax: f32,
     oct_inv4: u32,
 ) -> u32 {
-    use std::arch::x86_64::*;
-    #[inline(always)]
-    fn load8(b: &[u8; 8]) -> __m256 {
-        // SAFETY: reads exactly the 8 bytes of `b`; AVX2 is enabled in the caller.
-        unsafe {
-            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
-                b.as_ptr() as *const __m128i
-            )))
-        }
-    }
-    let adj_d = node.compute_extent() * r.inv_d;
-    let adj_o = (Vec3A::from(node.p) - r.o) * r.inv_d;
-    let pad = slab_pad(adj_d, adj_o);
-    let (o_near, o_far) = (adj_o - pad, adj_o + pad);
-    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-    let (lx, hx) = (load8(&node.child_min_x), load8(&node.child_max_x));
-    let (ly, hy) = (load8(&node.child_min_y), load8(&node.child_max_y));
-    let (lz, hz) = (load8(&node.child_min_z), load8(&node.child_max_z));
-    let (nx, fx) = if r.inv_d.x < 0.0 { (hx, lx) } else { (lx, hx) };
-    let (ny, fy) = if r.inv_d.y < 0.0 { (hy, ly) } else { (ly, hy) };
-    let (nz, fz) = if r.inv_d.z < 0.0 { (hz, lz) } else { (lz, hz) };
-    let s = _mm256_set1_ps;
-    let tminx = _mm256_fmadd_ps(nx, s(adj_d.x), s(o_near.x));
-    let tminy = _mm256_fmadd_ps(ny, s(adj_d.y), s(o_near.y));
-    let tminz = _mm256_fmadd_ps(nz, s(adj_d.z), s(o_near.z));
-    let tmaxx = _mm256_fmadd_ps(fx, s(adj_d.x), s(o_far.x));
-    let tmaxy = _mm256_fmadd_ps(fy, s(adj_d.y), s(o_far.y));
-    let tmaxz = _mm256_fmadd_ps(fz, s(adj_d.z), s(o_far.z));
-    let t0 = _mm256_max_ps(_mm256_max_ps(tminx, tminy), _mm256_max_ps(tminz, s(r.tmin)));
-    let t1 = _mm256_min_ps(_mm256_min_ps(tmaxx, tmaxy), _mm256_min_ps(tmaxz, s(tmax)));
-    let hit = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1));
-    let cb = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(child_bits8 as i64));
-    let bi = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bit_index8 as i64));
-    let v = _mm256_and_si256(_mm256_sllv_epi32(cb, bi), hit);
-    let v = _mm_or_si128(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
-    let v = _mm_or_si128(v, _mm_unpackhi_epi64(v, v));
-    let v = _mm_or_si128(v, _mm_srli_epi64::<32>(v));
-    _mm_cvtsi128_si32(v) as u32
+    // The entry distances are dead here and their store folds away once inlined.
+    // SAFETY: same target features as this function.
+    unsafe { intersect_node_avx2_t(node, r, tmax, oct_inv4).0 }
 }
 
 /// [`intersect_node_scalar`] that also returns every child's entry distance (by child slot;

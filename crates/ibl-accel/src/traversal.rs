@@ -259,6 +259,27 @@ fn any_tri<const AVX2: bool, const KZ: usize>(
     }
 }
 
+/// Tests BVH-order sphere `id`; a hit nearer than `tmax` becomes `best` and shrinks `tmax`.
+#[inline(always)]
+fn closer_sphere(
+    b: &crate::Blas<crate::SphereData>,
+    id: usize,
+    r: &QueryRay,
+    tmax: &mut f32,
+    best: &mut Option<Hit>,
+) {
+    let s = &b.prims[id];
+    if let Some(t) = sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, *tmax) {
+        *tmax = t;
+        *best = Some(Hit {
+            t,
+            prim: PrimRef::Sphere(b.ids[id]),
+            b1: 0.0,
+            b2: 0.0,
+        });
+    }
+}
+
 impl Accel {
     /// Closest hit: spheres first (few, cheap, and a hit shortens the triangle search), then
     /// triangles with `tmax` shrunk to the best hit so far.
@@ -301,18 +322,8 @@ impl Accel {
         let mut best = None;
         let mut tmax = r.tmax;
         if b.prims.len() <= FLAT {
-            for (id, s) in b.prims.iter().enumerate() {
-                if let Some(t) =
-                    sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
-                {
-                    tmax = t;
-                    best = Some(Hit {
-                        t,
-                        prim: PrimRef::Sphere(b.ids[id]),
-                        b1: 0.0,
-                        b2: 0.0,
-                    });
-                }
+            for id in 0..b.prims.len() {
+                closer_sphere(b, id, r, &mut tmax, &mut best);
             }
             return best;
         }
@@ -323,21 +334,7 @@ impl Accel {
             node,
             state,
             node_test::<false>(node, r, tmax, state.oct_inv4),
-            {
-                let id = state.primitive_id as usize;
-                let s = &b.prims[id];
-                if let Some(t) =
-                    sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, tmax)
-                {
-                    tmax = t;
-                    best = Some(Hit {
-                        t,
-                        prim: PrimRef::Sphere(b.ids[id]),
-                        b1: 0.0,
-                        b2: 0.0,
-                    });
-                }
-            }
+            closer_sphere(b, state.primitive_id as usize, r, &mut tmax, &mut best)
         );
         best
     }

@@ -72,8 +72,9 @@ pub struct RenderSettings {
     pub strategy: Strategy,
     /// Whether `mis` and `product` draw environment samples from the MIS-compensated density
     /// (Karlík et al. 2019), which leaves what the BRDF samples cover to them; `brdf` and
-    /// `env` ignore it (alone, the compensated density would be biased). Measured to help on
-    /// every material of the default scene (docs/converge.md).
+    /// `env` ignore it (alone, the compensated density would be biased). Measured on the
+    /// default scene: 1.3–12× the efficiency of plain `mis` on the ground and the spheres up to
+    /// n = 200, within run-to-run noise on the n = 10 000 one (docs/converge.md).
     pub compensated: bool,
 }
 
@@ -87,7 +88,7 @@ impl Default for RenderSettings {
             ro_exponent: 50.0,
             // Both chosen by measurement: the most efficient on the default scene
             // (docs/converge.md).
-            strategy: Strategy::Product,
+            strategy: Strategy::Mis,
             compensated: true,
         }
     }
