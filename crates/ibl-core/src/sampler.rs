@@ -16,17 +16,26 @@ use glam::Vec2;
 /// structure of Owen scrambling into a hash that carries only upward.
 #[inline]
 fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
-    let mut x = x.reverse_bits();
+    owen_reversed(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// The scramble in the bit-reversed domain: `nested_uniform_scramble(x, s)` is
+/// `owen_reversed(x.reverse_bits(), s).reverse_bits()`. Sobol dimension 0 *is* a bit reversal,
+/// so the sampler can skip reversals that cancel (a bit reversal is a dozen instructions on
+/// baseline x86-64, and a 2D sample used seven).
+#[inline]
+fn owen_reversed(mut x: u32, seed: u32) -> u32 {
     x = x.wrapping_add(seed);
     x ^= x.wrapping_mul(0x6c50_b47c);
     x ^= x.wrapping_mul(0xb82f_1e52);
     x ^= x.wrapping_mul(0xc7af_e638);
     x ^= x.wrapping_mul(0x8d22_f6e6);
-    x.reverse_bits()
+    x
 }
 
-/// Sobol dimension 0 (the van der Corput sequence in base 2).
-#[inline]
+/// Sobol dimension 0 (the van der Corput sequence in base 2). The stream folds it into the
+/// scramble (see [`owen_reversed`]); the tests use it to state what the stream computes.
+#[cfg(test)]
 fn sobol0(index: u32) -> u32 {
     index.reverse_bits()
 }
@@ -88,7 +97,8 @@ fn to_unit(x: u32) -> f32 {
 #[derive(Clone, Debug)]
 pub struct SampleStream {
     pixel_seed: u32,
-    index: u32,
+    /// The sample index, bit-reversed (what the index shuffle starts from).
+    index_reversed: u32,
     dim: u32,
 }
 
@@ -99,7 +109,18 @@ impl SampleStream {
         let pixel_seed = hash_words(&[seed as u32, (seed >> 32) as u32, x, y]);
         SampleStream {
             pixel_seed,
-            index,
+            index_reversed: index.reverse_bits(),
+            dim: 0,
+        }
+    }
+
+    /// The stream of sample `index` of the same pixel and seed, from its first dimension: what
+    /// [`Self::new`] returns for them, without hashing the pixel again.
+    #[inline]
+    pub fn for_index(&self, index: u32) -> Self {
+        SampleStream {
+            pixel_seed: self.pixel_seed,
+            index_reversed: index.reverse_bits(),
             dim: 0,
         }
     }
@@ -115,8 +136,10 @@ impl SampleStream {
     pub fn next_2d(&mut self) -> Vec2 {
         let dim_seed = hash_u32(self.pixel_seed ^ hash_u32(self.dim));
         self.dim += 1;
-        let i = nested_uniform_scramble(self.index, dim_seed);
-        let x = nested_uniform_scramble(sobol0(i), hash_u32(dim_seed ^ 0x5bd1_e995));
+        // i = nested_uniform_scramble(index, dim_seed); its reversal is sobol0(i), and
+        // nested_uniform_scramble(sobol0(i), s) = owen_reversed(i, s).reverse_bits().
+        let i = owen_reversed(self.index_reversed, dim_seed).reverse_bits();
+        let x = owen_reversed(i, hash_u32(dim_seed ^ 0x5bd1_e995)).reverse_bits();
         let y = nested_uniform_scramble(sobol1(i), hash_u32(dim_seed ^ 0x68e3_1da4));
         Vec2::new(to_unit(x), to_unit(y))
     }
@@ -126,11 +149,8 @@ impl SampleStream {
     pub fn next_1d(&mut self) -> f32 {
         let dim_seed = hash_u32(self.pixel_seed ^ hash_u32(self.dim));
         self.dim += 1;
-        let i = nested_uniform_scramble(self.index, dim_seed);
-        to_unit(nested_uniform_scramble(
-            sobol0(i),
-            hash_u32(dim_seed ^ 0x1b87_3593),
-        ))
+        let i = owen_reversed(self.index_reversed, dim_seed).reverse_bits();
+        to_unit(owen_reversed(i, hash_u32(dim_seed ^ 0x1b87_3593)).reverse_bits())
     }
 
     /// How many dimensions this stream has handed out.
@@ -169,6 +189,42 @@ mod tests {
             x = crate::hash::hash_u32(x ^ i);
             assert_eq!(sobol1(x), sobol1_slow(x));
             assert_eq!(sobol1(i), sobol1_slow(i));
+        }
+    }
+
+    #[test]
+    fn stream_is_the_plain_composition_of_scrambles() {
+        // The reversal-saving formulation of next_2d / next_1d against the definition.
+        for (seed, x, y) in [(0u64, 0u32, 0u32), (7, 3, 9), (u64::MAX, 511, 4)] {
+            for index in [0u32, 1, 2, 3, 255, 1 << 20, u32::MAX] {
+                let mut s = SampleStream::new(seed, x, y, index);
+                for dim in 0..8u32 {
+                    let dim_seed = hash_u32(s.pixel_seed ^ hash_u32(dim));
+                    let i = nested_uniform_scramble(index, dim_seed);
+                    if dim % 3 == 2 {
+                        let v =
+                            nested_uniform_scramble(sobol0(i), hash_u32(dim_seed ^ 0x1b87_3593));
+                        assert_eq!(s.next_1d(), to_unit(v));
+                    } else {
+                        let a =
+                            nested_uniform_scramble(sobol0(i), hash_u32(dim_seed ^ 0x5bd1_e995));
+                        let b =
+                            nested_uniform_scramble(sobol1(i), hash_u32(dim_seed ^ 0x68e3_1da4));
+                        assert_eq!(s.next_2d(), Vec2::new(to_unit(a), to_unit(b)));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn for_index_is_new_for_that_index() {
+        let base = SampleStream::new(5, 17, 3, 0);
+        for i in [0u32, 1, 9, 1 << 30] {
+            let (mut a, mut b) = (base.for_index(i), SampleStream::new(5, 17, 3, i));
+            for _ in 0..4 {
+                assert_eq!(a.next_2d(), b.next_2d());
+            }
         }
     }
 

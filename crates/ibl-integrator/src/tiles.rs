@@ -116,8 +116,9 @@ fn render_tile(
         for x in x0..x1 {
             let mut rgb = ibl_core::Rgb::ZERO;
             let mut hits = 0u32;
+            let pixel = SampleStream::new(opts.seed, x, y, 0);
             for i in 0..opts.spp {
-                let mut s = SampleStream::new(opts.seed, x, y, i);
+                let mut s = pixel.for_index(i);
                 let ray = cam.ray(x, y, s.next_2d());
                 match scene.intersect(&ray) {
                     Some(sp) => {
