@@ -211,7 +211,7 @@ impl Chart {
     /// [`Self::cell_luminance`] and [`Self::cell_solid_angle`], with fast paths where cells are
     /// texels: a lat-long row shares one solid angle). With `filtered`, texel cells report the
     /// mean of the bilinearly filtered map over the cell instead of the texel's own value
-    /// (see [`crate::grid::cell_mean_luminance`]).
+    /// (see [`crate::grid::cell_mean_luminance`]; discs: [`crate::disc::Disc::cell_filtered_luminance`]).
     pub fn row_terms(
         &self,
         sheet: usize,
@@ -258,10 +258,10 @@ impl Chart {
             _ => {
                 for i in 0..w {
                     omega[i] = self.cell_solid_angle(sheet, i, j);
-                    lum[i] = if omega[i] > 0.0 {
-                        self.cell_luminance(sheet, i, j)
-                    } else {
-                        0.0
+                    lum[i] = match self {
+                        _ if omega[i] <= 0.0 => 0.0,
+                        Chart::Disc(m) if filtered => m.cell_filtered_luminance(i, j),
+                        _ => self.cell_luminance(sheet, i, j),
                     };
                 }
             }

@@ -196,6 +196,36 @@ impl Disc {
         p.length_squared() <= self.radius * self.radius
     }
 
+    /// A sampling weight for texel (i, j)'s cell that is positive wherever
+    /// [`Self::lookup_xy`] can see light in it: inside the disc, the mean of the bilinear
+    /// interpolant over the cell (3×3 kernel, texels outside the disc count as black); in the
+    /// rim band, where the lookup renormalizes over fewer texels and may be pulled up to two
+    /// texels inward, at least the brightest valid texel within two texels. Cells outside the
+    /// disc weigh 0.
+    pub fn cell_filtered_luminance(&self, i: usize, j: usize) -> f32 {
+        if self.texel_area_in_disc(i, j) <= 0.0 {
+            return 0.0;
+        }
+        let (i, j) = (i as isize, j as isize);
+        let lum = |a: isize, b: isize| {
+            if self.texel_valid(a, b) {
+                ibl_core::luminance(self.grid.at(a as usize, b as usize))
+            } else {
+                0.0
+            }
+        };
+        let mean = crate::grid::cell_mean_luminance(i, j, |a, b| Vec3::splat(lum(a, b)));
+        let mut rim = false;
+        let mut brightest = 0.0f32;
+        for b in j - 2..=j + 2 {
+            for a in i - 2..=i + 2 {
+                rim |= !self.texel_valid(a, b);
+                brightest = brightest.max(lum(a, b));
+            }
+        }
+        if rim { mean.max(brightest) } else { mean }
+    }
+
     /// Bilinear lookup at unit-disc point `xy`, renormalized over the texels inside the disc.
     pub fn lookup_xy(&self, xy: Vec2) -> Vec3 {
         for shrink in [

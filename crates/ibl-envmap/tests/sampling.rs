@@ -197,6 +197,16 @@ fn disc_samplers_match_their_pdfs() {
         &as_mapping(Mapping::Angular, false).with_compensated_sampling(true),
         -Vec3::Z,
     );
+    check(
+        "mirror ball filtered",
+        &as_mapping(Mapping::MirrorBall, false).with_filtered_sampling(true),
+        Vec3::Z,
+    );
+    check(
+        "angular filtered",
+        &as_mapping(Mapping::Angular, false).with_filtered_sampling(true),
+        Vec3::X,
+    );
     let out = convert(
         &base(),
         &ConvertOptions {
@@ -366,6 +376,36 @@ fn filtered_weights_cover_the_filter_footprint_of_a_lit_texel() {
                 "cell ({a}, {b}): {got} vs {expected}"
             );
         }
+    }
+}
+
+#[test]
+fn filtered_disc_weights_cover_what_the_lookup_sees() {
+    // One lit texel inside a mirror ball and one on its rim (where the lookup renormalizes and
+    // pulls points inward): wherever a lookup sees light, the filtered sampler's pdf is positive.
+    for (x, y) in [(20usize, 12usize), (20, 1), (39, 20)] {
+        let mut img = Image::new(40, 40).unwrap();
+        img.set(x, y, glam::Vec4::ONE);
+        let env = EnvMap::from_image(&img, None, Mapping::MirrorBall, &Transform::default())
+            .unwrap()
+            .with_filtered_sampling(true);
+        let mut lit = 0;
+        for j in 0..200 {
+            for i in 0..400 {
+                let (u, v) = ((i as f32 + 0.5) / 400.0, (j as f32 + 0.5) / 200.0);
+                let (phi, theta) = (u * std::f32::consts::TAU, v * std::f32::consts::PI);
+                let d = Vec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.cos(),
+                    theta.sin() * phi.sin(),
+                );
+                if env.eval(d).x > 0.0 {
+                    lit += 1;
+                    assert!(env.pdf(d) > 0.0, "texel ({x}, {y}): lit {d} has zero pdf");
+                }
+            }
+        }
+        assert!(lit > 0, "texel ({x}, {y}) is never seen");
     }
 }
 
