@@ -230,12 +230,13 @@ impl Direct<'_> {
                 continue;
             };
             let dir = f.to_world(bs.wi);
-            let contrib = env.eval(dir) * bs.weight * bs.pdf;
+            let (le, pe) = env.eval_pdf(dir);
+            let contrib = le * bs.weight * bs.pdf;
             let target = luminance(contrib);
             consider(
                 dir,
                 contrib,
-                target / q(env.pdf(dir), bs.pdf),
+                target / q(pe, bs.pdf),
                 &mut total,
                 &mut chosen,
             );
