@@ -10,7 +10,7 @@
 //! [`Accel::occluded`](crate::Accel::occluded).
 
 use crate::query_ray::QueryRay;
-use crate::traversal::{node_test, prefetch_hits};
+use crate::traversal::{FLAT, node_test, prefetch_hits};
 use crate::{Accel, Blas, Hit, Kernel, PrimRef, TriVerts, triangle};
 use glam::uvec2;
 use obvhs::cwbvh::Traversal;
@@ -126,11 +126,16 @@ impl Accel {
             out.len(),
             "intersect_batch: rays and out differ in length"
         );
-        let Some(b) = &self.tris else {
-            for (o, r) in out.iter_mut().zip(rays) {
-                *o = self.intersect(r);
+        // Flat (tiny) triangle sets have no traversal to interleave; the single-ray path also
+        // breaks ties between equal-distance hits the same way.
+        let b = match &self.tris {
+            Some(b) if b.prims.len() > FLAT => b,
+            _ => {
+                for (o, r) in out.iter_mut().zip(rays) {
+                    *o = self.intersect(r);
+                }
+                return;
             }
-            return;
         };
         let mut by_axis: [Vec<(u32, QueryRay)>; 3] = Default::default();
         for (i, ray) in rays.iter().enumerate() {
@@ -176,11 +181,14 @@ impl Accel {
             out.len(),
             "occluded_batch: rays and out differ in length"
         );
-        let Some(b) = &self.tris else {
-            for (o, r) in out.iter_mut().zip(rays) {
-                *o = self.occluded(r);
+        let b = match &self.tris {
+            Some(b) if b.prims.len() > FLAT => b,
+            _ => {
+                for (o, r) in out.iter_mut().zip(rays) {
+                    *o = self.occluded(r);
+                }
+                return;
             }
-            return;
         };
         // Spheres (few, cheap) and untraceable rays are answered directly; the rest is
         // grouped by dominant axis so the triangle test stays monomorphic.

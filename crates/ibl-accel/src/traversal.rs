@@ -101,7 +101,7 @@ fn node_test_t<const AVX2: bool>(
 /// Up to this many primitives, a BVH is not traversed but its primitives tested in a flat
 /// loop: the root node's test and the traversal set-up cost more than a few primitive tests
 /// (shipped scenes of a few spheres on a plane trace 2–3× faster so).
-const FLAT: usize = 8;
+pub(crate) const FLAT: usize = 8;
 
 /// Stack entries of the closest-hit traversal; CWBVH trees from obvhs are far shallower
 /// (obvhs itself validates depth < 32), the rest is margin.

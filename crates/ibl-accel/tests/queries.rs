@@ -553,10 +553,25 @@ fn batched_queries_equal_single_ray_queries() {
     let sph = spheres(&mut r, 5, 1.0, Vec3::ZERO);
     let mut rays = random_rays(&mut r, 3000, 1.0, Vec3::ZERO, true);
     rays.push(Ray::new(Vec3::ZERO, Vec3::ZERO, 1.0)); // untraceable
+    // A quad (tested in a flat loop, not traversed) and rays along its shared diagonal, where
+    // both triangles are hit at the same distance: both paths must pick the same one.
+    let (a, b, c, d) = (
+        Vec3::new(-1.0, -1.0, 0.1),
+        Vec3::new(1.0, -1.0, 0.1),
+        Vec3::new(1.0, 1.0, 0.1),
+        Vec3::new(-1.0, 1.0, 0.1),
+    );
+    let quad = [[a, b, c], [a, c, d]];
+    for k in 0..64 {
+        let t = -0.9 + 1.8 * k as f32 / 63.0;
+        rays.push(Ray::new(Vec3::new(t, t, 2.0), -Vec3::Z, f32::INFINITY));
+    }
     for (t, s) in [
         (&tris[..], &sph[..]),
         (&tris[..], &[][..]),
         (&[][..], &sph[..]),
+        (&quad[..], &[][..]),
+        (&tris[..7], &sph[..2]),
     ] {
         let mut accel = Accel::build(t, s);
         each_kernel(&mut accel, |accel| {

@@ -261,6 +261,9 @@ impl Chart {
                     lum[i] = match self {
                         _ if omega[i] <= 0.0 => 0.0,
                         Chart::Disc(m) if filtered => m.cell_filtered_luminance(i, j),
+                        // Only OpenEXR-placed maps get here (centred ones took the arms above).
+                        Chart::LatLong(m) if filtered => m.cell_support_luminance(i, j),
+                        Chart::Cube(m) if filtered => m.cell_support_luminance(sheet, i, j),
                         _ => self.cell_luminance(sheet, i, j),
                     };
                 }

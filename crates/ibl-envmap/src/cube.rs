@@ -198,6 +198,21 @@ impl Cube {
         })
     }
 
+    /// A filtered-sampling weight for cell (i, j) of face `f` with OpenEXR's texel placement:
+    /// the brightest texel (of the padded face, which holds the neighbours' border) that a
+    /// lookup in the cell can blend.
+    pub fn cell_support_luminance(&self, f: usize, i: usize, j: usize) -> f32 {
+        let n = self.n;
+        let c = |s: f32| self.placement.texel_coord(s, n) + 1.0;
+        crate::grid::support_max_luminance(
+            &self.padded[f],
+            c(i as f32 / n as f32),
+            c((i + 1) as f32 / n as f32),
+            c(j as f32 / n as f32),
+            c((j + 1) as f32 / n as f32),
+        )
+    }
+
     /// Bilinearly filtered radiance at face coordinates.
     #[inline]
     pub fn lookup_face(&self, f: usize, st: Vec2) -> Vec3 {

@@ -167,6 +167,23 @@ impl Grid {
     }
 }
 
+/// The largest texel luminance among the texels a bilinear lookup anywhere in the texel
+/// coordinate box [x0, x1] × [y0, y1] can blend (clamped to the grid): a sampling weight that is
+/// positive wherever such lookups can be, for cells that are not aligned with texels (OpenEXR's
+/// placement).
+pub fn support_max_luminance(g: &Grid, x0: f32, x1: f32, y0: f32, y1: f32) -> f32 {
+    let clamp = |v: f32, n: usize| (v.max(0.0) as usize).min(n - 1);
+    let (i0, i1) = (clamp(x0.floor(), g.w), clamp(x1.ceil(), g.w));
+    let (j0, j1) = (clamp(y0.floor(), g.h), clamp(y1.ceil(), g.h));
+    let mut m = 0.0f32;
+    for j in j0..=j1 {
+        for i in i0..=i1 {
+            m = m.max(ibl_core::luminance(g.at(i, j)));
+        }
+    }
+    m
+}
+
 /// Weights of the 3×3 texel neighbourhood in the mean of the bilinear interpolant over one
 /// texel's cell: the integral of a unit tent over [−½, ½] is ¾ for its own texel and ⅛ for
 /// each neighbour, per axis.

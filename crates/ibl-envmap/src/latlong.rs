@@ -66,6 +66,22 @@ impl LatLong {
         crate::grid::cell_mean_luminance(i as isize, j as isize, |a, b| self.fetch(a, b))
     }
 
+    /// A filtered-sampling weight for cell (i, j) of a map with OpenEXR's texel placement,
+    /// where cells and texels do not line up: the brightest texel a lookup in the cell can
+    /// blend (see [`crate::grid::support_max_luminance`]).
+    pub fn cell_support_luminance(&self, i: usize, j: usize) -> f32 {
+        let (w, h) = (self.grid.w, self.grid.h);
+        let x = |s: f32| self.placement.texel_coord(s, w);
+        let y = |s: f32| self.placement.texel_coord(s, h);
+        crate::grid::support_max_luminance(
+            &self.grid,
+            x(i as f32 / w as f32),
+            x((i + 1) as f32 / w as f32),
+            y(j as f32 / h as f32),
+            y((j + 1) as f32 / h as f32),
+        )
+    }
+
     /// [`Self::cell_mean_luminance`] of every texel of row `j` (centred placement): the
     /// separable 3×3 kernel as one vertical blend of three rows (reflected across the poles
     /// like the lookup) and one horizontal blend wrapping in φ.

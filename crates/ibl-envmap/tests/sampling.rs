@@ -380,6 +380,60 @@ fn filtered_weights_cover_the_filter_footprint_of_a_lit_texel() {
 }
 
 #[test]
+fn filtered_openexr_placed_maps_cover_what_the_lookup_sees() {
+    // OpenEXR's placement puts texel centres on the ends of the range, so cells and texels do
+    // not line up: a lit first column is seen by lookups in the second cell too.
+    let mut img = Image::new(100, 50).unwrap();
+    img.set(0, 20, glam::Vec4::ONE);
+    img.set(57, 0, glam::Vec4::ONE);
+    let env = EnvMap::from_image(
+        &img,
+        Some(EnvmapAttr::LatLong),
+        Mapping::LatLong,
+        &Transform::default(),
+    )
+    .unwrap()
+    .with_filtered_sampling(true);
+    let mut lit = 0;
+    // A coarse grid over the sphere, and a fine one around the first column's texel, whose
+    // light reaches into the second cell over a strip 1/9900 wide.
+    let coarse = (0..500).flat_map(|j| {
+        (0..1000).map(move |i| ((i as f32 + 0.5) / 1000.0, (j as f32 + 0.5) / 500.0))
+    });
+    let fine = (0..40).flat_map(|j| {
+        (0..3000).map(move |i| {
+            (
+                i as f32 / 3000.0 * 0.03,
+                20.0 / 49.0 + (j as f32 - 20.0) * 1e-3,
+            )
+        })
+    });
+    for (u, v) in coarse.chain(fine) {
+        let (phi, theta) = ((0.5 - u) * std::f32::consts::TAU, v * std::f32::consts::PI);
+        let d = Vec3::new(
+            theta.sin() * phi.sin(),
+            theta.cos(),
+            theta.sin() * phi.cos(),
+        );
+        if env.eval(d).x > 0.0 {
+            lit += 1;
+            assert!(env.pdf(d) > 0.0, "lit {d} (u {u}, v {v}) has zero pdf");
+        }
+    }
+    assert!(lit > 0);
+    check(
+        "lat-long, OpenEXR placement, filtered",
+        &as_mapping(Mapping::LatLong, true).with_filtered_sampling(true),
+        Vec3::Y,
+    );
+    check(
+        "cube, OpenEXR placement, filtered",
+        &as_mapping(Mapping::Cube, true).with_filtered_sampling(true),
+        Vec3::X,
+    );
+}
+
+#[test]
 fn filtered_disc_weights_cover_what_the_lookup_sees() {
     // One lit texel inside a mirror ball and one on its rim (where the lookup renormalizes and
     // pulls points inward): wherever a lookup sees light, the filtered sampler's pdf is positive.

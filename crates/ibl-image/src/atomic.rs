@@ -25,7 +25,10 @@ pub fn write_atomically(
         .with_context(|| "the output path has no file name")?
         .to_string_lossy()
         .into_owned();
-    let prefix = format!(".{name}.");
+    // Named after the target so a stray one is recognisable, but short enough that a
+    // target name near the file-system limit (255 bytes) still leaves room for it.
+    let short: String = name.chars().take(64).collect();
+    let prefix = format!(".{short}.");
     let mut builder = tempfile::Builder::new();
     builder.prefix(&prefix).suffix(".tmp");
     #[cfg(unix)]
@@ -38,7 +41,9 @@ pub fn write_atomically(
         encode(&mut w)?;
         w.flush().context("cannot flush the output")?;
     }
-    tmp.as_file().sync_all().ok();
+    tmp.as_file()
+        .sync_all()
+        .with_context(|| format!("cannot flush {} to disk", path.display()))?;
     tmp.persist(path)
         .map_err(|e| e.error)
         .context("cannot move the temporary file into place")?;
@@ -75,6 +80,11 @@ mod tests {
             assert_eq!(mode(&p), mode(&plain));
             std::fs::remove_file(&plain).unwrap();
         }
+        // A name at the usual 255-byte limit still gets a temporary beside it.
+        let long = dir.path().join("n".repeat(250) + ".bin");
+        write_bytes_atomically(&long, b"long").unwrap();
+        assert_eq!(std::fs::read(&long).unwrap(), b"long");
+        std::fs::remove_file(&long).unwrap();
         // A failing encoder leaves the old file and no temporary behind.
         let r = write_atomically(&p, |_| anyhow::bail!("encoder failed"));
         assert!(r.is_err());

@@ -28,7 +28,7 @@ struct Args {
     ris: Option<String>,
     /// MIS-compensated environment sampling in mis and product (overrides the scene file,
     /// whose default is true); `--compensated` alone means true.
-    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_missing_value = "true")]
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, require_equals = true, default_missing_value = "true")]
     compensated: Option<bool>,
     /// Camera samples per pixel.
     #[arg(long)]

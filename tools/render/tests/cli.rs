@@ -86,6 +86,30 @@ fn flags_override_the_scene_and_the_summary_is_printed() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.path().join("ro.png").is_file());
+    // --compensated alone is a switch (the scene path after it is not its value); =BOOL sets it.
+    for flag in ["--compensated", "--compensated=false", "--compensated=true"] {
+        let o = render(
+            &[
+                flag,
+                "s.toml",
+                "-o",
+                "d.exr",
+                "--mode",
+                "direct",
+                "--strategy",
+                "mis",
+                "--spp",
+                "1",
+                "--width",
+                "8",
+                "--height",
+                "4",
+                "-q",
+            ],
+            dir.path(),
+        );
+        assert!(o.status.success(), "{flag}: {}", stderr(&o));
+    }
 }
 
 #[test]
@@ -103,6 +127,23 @@ fn bad_input_fails_cleanly_without_output() {
         (&["s.toml", "-o", "f.png", "--threads", "0"], "--threads"),
         (&["s.toml", "-o", "g.png", "--ris", "4,0"], "--ris"),
         (&["s.toml", "-o", "s.toml"], "unknown output format"),
+        (
+            &[
+                "s.toml",
+                "-o",
+                "h.png",
+                "--mode",
+                "direct",
+                "--strategy",
+                "env",
+                "--compensated",
+            ],
+            "--compensated",
+        ),
+        (
+            &["s.toml", "-o", "i.png", "--compensated=maybe"],
+            "--compensated",
+        ),
     ];
     for (args, needle) in cases {
         let o = render(args, d);
