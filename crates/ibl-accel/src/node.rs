@@ -24,35 +24,8 @@ pub(crate) fn intersect_node_scalar(
     tmax: f32,
     oct_inv4: u32,
 ) -> u32 {
-    let adj_d = node.compute_extent() * r.inv_d;
-    let adj_o = (Vec3A::from(node.p) - r.o) * r.inv_d;
-    let pad = slab_pad(adj_d, adj_o);
-    let (o_near, o_far) = (adj_o - pad, adj_o + pad);
-    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-    let neg = r.inv_d.cmplt(Vec3A::ZERO);
-    let mut mask = 0u32;
-    for ch in 0..8 {
-        let lo = Vec3A::new(
-            node.child_min_x[ch] as f32,
-            node.child_min_y[ch] as f32,
-            node.child_min_z[ch] as f32,
-        );
-        let hi = Vec3A::new(
-            node.child_max_x[ch] as f32,
-            node.child_max_y[ch] as f32,
-            node.child_max_z[ch] as f32,
-        );
-        let near = Vec3A::select(neg, hi, lo) * adj_d + o_near;
-        let far = Vec3A::select(neg, lo, hi) * adj_d + o_far;
-        let t0 = near.max_element().max(r.tmin);
-        let t1 = far.min_element().min(tmax);
-        if t0 <= t1 {
-            let bits = ((child_bits8 >> (ch * 8)) & 0xff) as u32;
-            let index = ((bit_index8 >> (ch * 8)) & 0xff) as u32;
-            mask |= bits << index;
-        }
-    }
-    mask
+    // The entry distances are dead here and fold away once inlined.
+    intersect_node_scalar_t(node, r, tmax, oct_inv4).0
 }
 
 /// Per-axis bound on the rounding error of a child's slab distance `q·adj_d + adj_o`

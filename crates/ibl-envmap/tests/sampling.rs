@@ -342,13 +342,7 @@ fn filtered_weights_cover_the_filter_footprint_of_a_lit_texel() {
     // The converse, directly: wherever a filtered lookup sees light, the pdf is positive.
     for j in 0..256 {
         for i in 0..512 {
-            let (u, v) = ((i as f32 + 0.5) / 512.0, (j as f32 + 0.5) / 256.0);
-            let (phi, theta) = ((0.5 - u) * std::f32::consts::TAU, v * std::f32::consts::PI);
-            let d = Vec3::new(
-                theta.sin() * phi.sin(),
-                theta.cos(),
-                theta.sin() * phi.cos(),
-            );
+            let d = latlong_dir(i, j, 512, 256);
             if env.eval(d).x > 0.0 {
                 assert!(env.pdf(d) > 0.0, "lit direction {d} has zero pdf");
             }
@@ -409,12 +403,7 @@ fn filtered_openexr_placed_maps_cover_what_the_lookup_sees() {
         })
     });
     for (u, v) in coarse.chain(fine) {
-        let (phi, theta) = ((0.5 - u) * std::f32::consts::TAU, v * std::f32::consts::PI);
-        let d = Vec3::new(
-            theta.sin() * phi.sin(),
-            theta.cos(),
-            theta.sin() * phi.cos(),
-        );
+        let d = latlong_uv_dir(u, v);
         if env.eval(d).x > 0.0 {
             lit += 1;
             assert!(env.pdf(d) > 0.0, "lit {d} (u {u}, v {v}) has zero pdf");
@@ -446,13 +435,7 @@ fn filtered_disc_weights_cover_what_the_lookup_sees() {
         let mut lit = 0;
         for j in 0..200 {
             for i in 0..400 {
-                let (u, v) = ((i as f32 + 0.5) / 400.0, (j as f32 + 0.5) / 200.0);
-                let (phi, theta) = (u * std::f32::consts::TAU, v * std::f32::consts::PI);
-                let d = Vec3::new(
-                    theta.sin() * phi.cos(),
-                    theta.cos(),
-                    theta.sin() * phi.sin(),
-                );
+                let d = latlong_dir(i, j, 400, 200);
                 if env.eval(d).x > 0.0 {
                     lit += 1;
                     assert!(env.pdf(d) > 0.0, "texel ({x}, {y}): lit {d} has zero pdf");

@@ -25,8 +25,11 @@ pub fn shared_asset(rel: &str) -> Option<PathBuf> {
 /// The direction of lat-long texel (i, j) of a w × h map (our centred placement), written
 /// out from the formulas of the issue, independently of the crate.
 pub fn latlong_dir(i: usize, j: usize, w: usize, h: usize) -> Vec3 {
-    let u = (i as f32 + 0.5) / w as f32;
-    let v = (j as f32 + 0.5) / h as f32;
+    latlong_uv_dir((i as f32 + 0.5) / w as f32, (j as f32 + 0.5) / h as f32)
+}
+
+/// The direction of lat-long coordinates (u, v), from the issue's formulas.
+pub fn latlong_uv_dir(u: f32, v: f32) -> Vec3 {
     let phi = (0.5 - u) * std::f32::consts::TAU;
     let theta = v * std::f32::consts::PI;
     Vec3::new(
