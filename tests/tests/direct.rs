@@ -153,15 +153,44 @@ fn all_strategies_agree() {
         Vec3::new(0.0, 0.5, 0.5),
         Vec3::new(0.35, 0.75, 0.2),
     ];
-    for target in probes {
+    assert_strategies_agree(&s, eye, &probes);
+}
+
+#[test]
+fn all_strategies_agree_on_a_measured_material() {
+    // The shipped gold pack (a GGX-like lobe in MERL's half/difference layout, made by
+    // brdf-pack): every estimator, table importance sampling included, finds the same value.
+    let dir = tempfile::tempdir().unwrap();
+    write_sky(dir.path(), 128, true);
+    let gold = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/materials/gold.ibrdf");
+    let s = load(
+        dir.path(),
+        &format!(
+            "[environment]\nfile = \"sky.exr\"\n\
+             [[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 50.0 }}\nmaterial = {{ type = \"measured\", file = {:?} }}\n",
+            gold.to_str().unwrap()
+        ),
+    );
+    let eye = Vec3::new(0.0, 1.5, 4.0);
+    let probes = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(-0.8, 0.0, -1.0)];
+    assert_strategies_agree(&s, eye, &probes);
+}
+
+/// Every estimator's mean at the hit of each probe ray agrees with every other's within five
+/// standard errors of their difference.
+fn assert_strategies_agree(s: &Scene, eye: Vec3, probes: &[Vec3]) {
+    for &target in probes {
         let ray = Ray::new(eye, (target - eye).normalize(), f32::INFINITY);
         let results: Vec<((Strategy, bool), Rgb, Rgb)> = STRATEGIES
             .iter()
             .map(|&st| {
-                let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 15);
+                let (m, se) = estimate(s, &opts(s, st), &ray, 1 << 15);
                 (st, m, se)
             })
             .collect();
+        for r in &results {
+            assert!(r.1.min_element() > 0.0, "{target}: {:?} sees no light", r.0);
+        }
         for (i, a) in results.iter().enumerate() {
             for b in &results[i + 1..] {
                 let diff = (a.1 - b.1).abs();
