@@ -73,8 +73,7 @@ impl<'a> Estimator<'a> {
     #[inline]
     pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
         match self.mode {
-            Mode::Ao => self.ambient_occlusion(sp, s),
-            Mode::Ro => self.reflection_occlusion(sp, wo, s),
+            Mode::Ao | Mode::Ro => self.occlusion(sp, wo, s),
             Mode::Direct => self
                 .direct
                 .as_ref()
@@ -83,47 +82,51 @@ impl<'a> Estimator<'a> {
         }
     }
 
-    /// V = 1 when nothing within `max_distance` blocks `d` from `sp`; directions into the
-    /// geometric surface are blocked by the surface itself.
-    #[inline]
-    fn visible(&self, sp: &SurfacePoint, d: Vec3) -> (bool, u32) {
+    /// The occlusion ray of an AO or RO sample at `sp`: the estimate is 1 when nothing blocks
+    /// it, 0 otherwise, and 0 without a ray (a direction into the geometric surface, which
+    /// blocks it). Other modes have none.
+    fn occlusion_ray(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Option<Ray> {
+        let d = match self.mode {
+            Mode::Ao => self.ambient_occlusion_dir(sp, s),
+            Mode::Ro => self.reflection_occlusion_dir(sp, wo, s),
+            Mode::Direct => return None,
+        };
         if d.dot(sp.ng) <= 0.0 {
-            return (false, 0);
+            return None;
         }
         let o = offset_origin(sp.p, sp.ng, d, self.eps);
-        (!self.scene.occluded(&Ray::new(o, d, self.max_distance)), 1)
+        Some(Ray::new(o, d, self.max_distance))
+    }
+
+    /// AO and RO: V = 1 when nothing within `max_distance` blocks the sample's ray.
+    #[inline]
+    fn occlusion(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+        match self.occlusion_ray(sp, wo, s) {
+            Some(r) => (Rgb::splat(!self.scene.occluded(&r) as u32 as f32), 1),
+            None => (Rgb::ZERO, 0),
+        }
     }
 
     /// AO(x) = (1/π)∫ V cos θ dω: with cosine-weighted directions the estimate is just V.
-    fn ambient_occlusion(&self, sp: &SurfacePoint, s: &mut SampleStream) -> (Rgb, u32) {
+    fn ambient_occlusion_dir(&self, sp: &SurfacePoint, s: &mut SampleStream) -> Vec3 {
         let f = Frame::from_normal(sp.ns);
-        let d = f.to_world(warp::square_to_cosine_hemisphere(s.next_2d()));
-        let (v, rays) = self.visible(sp, d);
-        (Rgb::splat(v as u32 as f32), rays)
+        f.to_world(warp::square_to_cosine_hemisphere(s.next_2d()))
     }
 
     /// RO(x) = ∫ V cosⁿ(R·ω) dω / ∫ cosⁿ(R·ω) dω over the upper hemisphere: drawing from the
     /// lobe restricted to the hemisphere (rejection) makes the estimate just V.
-    fn reflection_occlusion(
-        &self,
-        sp: &SurfacePoint,
-        wo: Vec3,
-        s: &mut SampleStream,
-    ) -> (Rgb, u32) {
+    fn reflection_occlusion_dir(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Vec3 {
         let n = self.scene.materials[sp.material as usize]
             .phong_exponent()
             .unwrap_or(self.ro_exponent);
         let r = (2.0 * sp.ns.dot(wo) * sp.ns - wo).normalize();
         let f = Frame::from_normal(r);
-        let mut d = r;
         for _ in 0..MAX_LOBE_ATTEMPTS {
             let c = f.to_world(warp::square_to_phong_lobe(s.next_2d(), n));
             if c.dot(sp.ns) > 0.0 {
-                d = c;
-                break;
+                return c;
             }
         }
-        let (v, rays) = self.visible(sp, d);
-        (Rgb::splat(v as u32 as f32), rays)
+        r
     }
 }

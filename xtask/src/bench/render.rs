@@ -179,6 +179,22 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             "## render: {} triangles under a 4096x2048 map, 256x256 x 4 spp: {s:.2} s, peak RSS {rss} MiB\n",
             tris.len()
         );
+        // AO over the same mesh: incoherent occlusion rays into a BVH far larger than the
+        // caches, which the integrator issues a pixel's worth at a time (batched).
+        let ao = dir.join("big-ao.toml");
+        std::fs::write(
+            &ao,
+            "[camera]\nwidth = 256\nheight = 256\n[render]\nmode = \"ao\"\nspp = 64\n[[object]]\nmesh = \"blob.glb\"\n",
+        )?;
+        let mut times = Vec::new();
+        for _ in 0..reps {
+            times.push(run_render(&bin, &[ao.to_str().unwrap(), "-o", out_s])?.0);
+        }
+        println!(
+            "## render: AO of the {} triangles, 256x256 x 64 spp (whole process): {:.2} s median\n",
+            tris.len(),
+            median(times)
+        );
     }
     Ok(())
 }
