@@ -114,6 +114,13 @@ fn step<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
 }
 
 impl Accel {
+    /// The triangle BVH when batches should traverse it: none for flat (tiny) triangle sets,
+    /// which have no traversal to interleave, and whose single-ray path also breaks ties
+    /// between equal-distance hits its own way.
+    fn batch_tris(&self) -> Option<&Blas<TriVerts>> {
+        self.tris.as_ref().filter(|b| b.prims.len() > FLAT)
+    }
+
     /// Closest hits for many rays at once: `out[i] = self.intersect(&rays[i])`, computed with
     /// several traversals interleaved to hide memory latency (helps incoherent rays such as
     /// bounce rays; camera rays are usually as fast one at a time). Identical answers.
@@ -126,16 +133,11 @@ impl Accel {
             out.len(),
             "intersect_batch: rays and out differ in length"
         );
-        // Flat (tiny) triangle sets have no traversal to interleave; the single-ray path also
-        // breaks ties between equal-distance hits the same way.
-        let b = match &self.tris {
-            Some(b) if b.prims.len() > FLAT => b,
-            _ => {
-                for (o, r) in out.iter_mut().zip(rays) {
-                    *o = self.intersect(r);
-                }
-                return;
+        let Some(b) = self.batch_tris() else {
+            for (o, r) in out.iter_mut().zip(rays) {
+                *o = self.intersect(r);
             }
+            return;
         };
         let mut by_axis: [Vec<(u32, QueryRay)>; 3] = Default::default();
         for (i, ray) in rays.iter().enumerate() {
@@ -181,14 +183,11 @@ impl Accel {
             out.len(),
             "occluded_batch: rays and out differ in length"
         );
-        let b = match &self.tris {
-            Some(b) if b.prims.len() > FLAT => b,
-            _ => {
-                for (o, r) in out.iter_mut().zip(rays) {
-                    *o = self.occluded(r);
-                }
-                return;
+        let Some(b) = self.batch_tris() else {
+            for (o, r) in out.iter_mut().zip(rays) {
+                *o = self.occluded(r);
             }
+            return;
         };
         // Spheres (few, cheap) and untraceable rays are answered directly; the rest is
         // grouped by dominant axis so the triangle test stays monomorphic.
