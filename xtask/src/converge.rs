@@ -96,7 +96,7 @@ impl Variant {
         let strategy: Strategy = base
             .parse()
             .with_context(|| format!("--strategies: `{s}`"))?;
-        if compensated && !matches!(strategy, Strategy::Mis | Strategy::Product) {
+        if compensated && !strategy.can_compensate() {
             bail!("--strategies: `{s}`: the compensated sampler needs mis or product");
         }
         Ok(Variant {

@@ -332,20 +332,33 @@ impl EnvMap {
     /// 2019) when `on`, or the plain one. Use the compensated sampler only together with BSDF
     /// sampling under MIS: alone it never samples the map's dimmer-than-average part.
     pub fn with_compensated_sampling(self, on: bool) -> EnvMap {
-        let kind = self
-            .sampler
-            .as_ref()
-            .map_or(SamplerKind::default(), |s| s.kind());
-        self.with_sampler(kind, on)
+        let (kind, _, filtered) = self.sampling();
+        self.with_sampling(kind, on, filtered)
     }
 
     /// Rebuilds the sampler with the given discrete sampler (alias tables or CDF inversion).
-    pub fn with_sampler(mut self, kind: SamplerKind, compensated: bool) -> EnvMap {
-        let filtered = self.sampler.as_ref().is_some_and(|s| s.filtered());
+    pub fn with_sampler(self, kind: SamplerKind, compensated: bool) -> EnvMap {
+        let (_, _, filtered) = self.sampling();
+        self.with_sampling(kind, compensated, filtered)
+    }
+
+    /// Rebuilds the sampler once with all three choices (see [`Self::with_sampler`],
+    /// [`Self::with_compensated_sampling`], [`Self::with_filtered_sampling`]): a sampler build
+    /// is a pass over every texel, so set-up code that changes several should call this.
+    pub fn with_sampling(mut self, kind: SamplerKind, compensated: bool, filtered: bool) -> EnvMap {
         if let Source::Chart(c) = &self.source {
             self.sampler = Some(Sampler::with_weights(c, kind, compensated, filtered));
         }
         self
+    }
+
+    /// The current sampler's (kind, compensated, filtered).
+    fn sampling(&self) -> (SamplerKind, bool, bool) {
+        self.sampler
+            .as_ref()
+            .map_or((SamplerKind::default(), false, false), |s| {
+                (s.kind(), s.compensated(), s.filtered())
+            })
     }
 
     /// Rebuilds the sampler with cell weights from the bilinearly *filtered* map (`on`) or from
@@ -353,11 +366,9 @@ impl EnvMap {
     /// has zero density in the rim of filtered light around a bright texel: fine under MIS with
     /// a BRDF sampler (which covers that rim), but an estimator that samples only the map must
     /// use the filtered weights to stay unbiased.
-    pub fn with_filtered_sampling(mut self, on: bool) -> EnvMap {
-        if let (Source::Chart(c), Some(s)) = (&self.source, &self.sampler) {
-            self.sampler = Some(Sampler::with_weights(c, s.kind(), s.compensated(), on));
-        }
-        self
+    pub fn with_filtered_sampling(self, on: bool) -> EnvMap {
+        let (kind, compensated, _) = self.sampling();
+        self.with_sampling(kind, compensated, on)
     }
 
     /// Whether sampling follows the MIS-compensated density.

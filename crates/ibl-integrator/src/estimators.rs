@@ -9,7 +9,7 @@ use crate::lighting::Lighting;
 use crate::materials::Materials;
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
-use ibl_scene::{Mode, Scene, Strategy, SurfacePoint};
+use ibl_scene::{Mode, Scene, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
 /// attempts (a practically impossible event: at least ~half of any lobe around a mirror
@@ -33,10 +33,8 @@ impl<'a> Estimator<'a> {
     pub fn new(scene: &'a Scene, opts: &RenderOptions) -> anyhow::Result<Self> {
         let eps = scene.ray_epsilon();
         let direct = if opts.mode == Mode::Direct {
-            let mut lighting = Lighting::from_scene(scene)?;
-            if opts.compensated && matches!(opts.strategy, Strategy::Mis | Strategy::Product) {
-                lighting.env = lighting.env.with_compensated_sampling(true);
-            }
+            let lighting =
+                Lighting::from_scene(scene, opts.compensated && opts.strategy.can_compensate())?;
             let materials = Materials::load(scene)?;
             Some(Direct {
                 scene,

@@ -41,7 +41,9 @@ impl Lighting {
     /// stratification), and weights cells by the *filtered* map, because radiance is looked up
     /// bilinearly: with texel weights, the `env` strategy would never sample the rim that
     /// filtering spreads around a bright texel (44 % of a one-texel sun's light).
-    pub fn from_scene(scene: &Scene) -> Result<Lighting> {
+    /// With `compensated`, environment samples follow the MIS-compensated density (for the
+    /// strategies that pair them with BRDF samples). The sampler is built once, with all of it.
+    pub fn from_scene(scene: &Scene, compensated: bool) -> Result<Lighting> {
         let e = &scene.environment;
         let t = Transform {
             rotate_y_deg: e.rotate_y,
@@ -66,8 +68,7 @@ impl Lighting {
                             path.display()
                         )
                     })?
-                    .with_sampler(SamplerKind::Cdf, false)
-                    .with_filtered_sampling(true)
+                    .with_sampling(SamplerKind::Cdf, compensated, true)
             }
         };
         let lights = scene

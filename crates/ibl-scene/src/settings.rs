@@ -42,6 +42,15 @@ pub enum Strategy {
     Product,
 }
 
+impl Strategy {
+    /// Whether BRDF samples, weighted by MIS, back up the environment samples (`mis` and
+    /// `product`): only then may the environment be sampled with the compensated density,
+    /// which alone would be biased.
+    pub fn can_compensate(self) -> bool {
+        matches!(self, Strategy::Mis | Strategy::Product)
+    }
+}
+
 impl FromStr for Strategy {
     type Err = anyhow::Error;
     fn from_str(s: &str) -> anyhow::Result<Strategy> {

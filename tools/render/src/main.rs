@@ -138,7 +138,7 @@ fn run(args: Args) -> Result<()> {
         opts.ris = parse_ris(r)?;
     }
     if let Some(c) = args.compensated {
-        if c && !matches!(opts.strategy, Strategy::Mis | Strategy::Product) {
+        if c && !opts.strategy.can_compensate() {
             bail!(
                 "--compensated: the compensated environment sampler is biased on its own; use it with strategy mis or product"
             );
