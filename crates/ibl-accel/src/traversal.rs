@@ -98,6 +98,15 @@ fn node_test_t<const AVX2: bool>(
     node::intersect_node_scalar_t(node, r, tmax, oct_inv4)
 }
 
+/// The ray's octant code as obvhs' child ordering wants it (three bits, inverted, repeated in
+/// each byte).
+#[inline(always)]
+fn oct_inv4(r: &QueryRay) -> u32 {
+    (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
+        | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
+        | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 })
+}
+
 /// Up to this many primitives, a BVH is not traversed but its primitives tested in a flat
 /// loop: the root node's test and the traversal set-up cost more than a few primitive tests
 /// (shipped scenes of a few spheres on a plane trace 2–3× faster so).
@@ -129,9 +138,7 @@ fn closest_tris<const AVX2: bool, const KZ: usize>(
         }
         return best;
     }
-    let oct_inv4 = (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
-        | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
-        | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 });
+    let oct_inv4 = oct_inv4(r);
     let mut stack = [(UVec2::ZERO, 0f32); STACK];
     let mut sp = 0usize;
     let mut current = UVec2::new(0, 0x8000_0000);
@@ -213,9 +220,7 @@ fn any_tri<const AVX2: bool, const KZ: usize>(
             triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
         });
     }
-    let oct_inv4 = (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
-        | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
-        | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 });
+    let oct_inv4 = oct_inv4(r);
     let mut stack = [UVec2::ZERO; STACK];
     let mut sp = 0usize;
     let mut current = UVec2::new(0, 0x8000_0000);

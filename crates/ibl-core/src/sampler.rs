@@ -134,11 +134,8 @@ impl SampleStream {
     /// The next 2D sample in [0, 1)².
     #[inline]
     pub fn next_2d(&mut self) -> Vec2 {
-        let dim_seed = hash_u32(self.pixel_seed ^ hash_u32(self.dim));
-        self.dim += 1;
-        // i = nested_uniform_scramble(index, dim_seed); its reversal is sobol0(i), and
+        let (dim_seed, i) = self.next_dimension();
         // nested_uniform_scramble(sobol0(i), s) = owen_reversed(i, s).reverse_bits().
-        let i = owen_reversed(self.index_reversed, dim_seed).reverse_bits();
         let x = owen_reversed(i, hash_u32(dim_seed ^ 0x5bd1_e995)).reverse_bits();
         let y = nested_uniform_scramble(sobol1(i), hash_u32(dim_seed ^ 0x68e3_1da4));
         Vec2::new(to_unit(x), to_unit(y))
@@ -147,10 +144,20 @@ impl SampleStream {
     /// The next 1D sample in [0, 1).
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
+        let (dim_seed, i) = self.next_dimension();
+        to_unit(owen_reversed(i, hash_u32(dim_seed ^ 0x1b87_3593)).reverse_bits())
+    }
+
+    /// Advances to the next dimension: its seed and the sample index shuffled for it,
+    /// i = nested_uniform_scramble(index, seed), whose bit reversal is sobol0(i).
+    #[inline]
+    fn next_dimension(&mut self) -> (u32, u32) {
         let dim_seed = hash_u32(self.pixel_seed ^ hash_u32(self.dim));
         self.dim += 1;
-        let i = owen_reversed(self.index_reversed, dim_seed).reverse_bits();
-        to_unit(owen_reversed(i, hash_u32(dim_seed ^ 0x1b87_3593)).reverse_bits())
+        (
+            dim_seed,
+            owen_reversed(self.index_reversed, dim_seed).reverse_bits(),
+        )
     }
 
     /// How many dimensions this stream has handed out.

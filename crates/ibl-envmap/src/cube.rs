@@ -202,15 +202,12 @@ impl Cube {
     /// the brightest texel (of the padded face, which holds the neighbours' border) that a
     /// lookup in the cell can blend.
     pub fn cell_support_luminance(&self, f: usize, i: usize, j: usize) -> f32 {
-        let n = self.n;
-        let c = |s: f32| self.placement.texel_coord(s, n) + 1.0;
-        crate::grid::support_max_luminance(
-            &self.padded[f],
-            c(i as f32 / n as f32),
-            c((i + 1) as f32 / n as f32),
-            c(j as f32 / n as f32),
-            c((j + 1) as f32 / n as f32),
-        )
+        // Padded-face texel coordinates are one more than the face's own.
+        let span = |k: usize| {
+            let (a, b) = self.placement.cell_span(k, self.n);
+            (a + 1.0, b + 1.0)
+        };
+        crate::grid::support_max_luminance(&self.padded[f], span(i), span(j))
     }
 
     /// Bilinearly filtered radiance at face coordinates.

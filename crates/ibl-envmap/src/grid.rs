@@ -23,6 +23,15 @@ impl Placement {
         }
     }
 
+    /// The texel-coordinate range [x0, x1] that cell `i` of `n` (s ∈ [i/n, (i+1)/n]) covers.
+    #[inline]
+    pub fn cell_span(self, i: usize, n: usize) -> (f32, f32) {
+        (
+            self.texel_coord(i as f32 / n as f32, n),
+            self.texel_coord((i + 1) as f32 / n as f32, n),
+        )
+    }
+
     /// The normalized coordinate of texel coordinate `x` (inverse of [`Self::texel_coord`]).
     #[inline]
     pub fn coord_to_s(self, x: f32, n: usize) -> f32 {
@@ -168,10 +177,10 @@ impl Grid {
 }
 
 /// The largest texel luminance among the texels a bilinear lookup anywhere in the texel
-/// coordinate box [x0, x1] × [y0, y1] can blend (clamped to the grid): a sampling weight that is
+/// coordinate box `xs` × `ys` can blend (clamped to the grid): a sampling weight that is
 /// positive wherever such lookups can be, for cells that are not aligned with texels (OpenEXR's
 /// placement).
-pub fn support_max_luminance(g: &Grid, x0: f32, x1: f32, y0: f32, y1: f32) -> f32 {
+pub fn support_max_luminance(g: &Grid, (x0, x1): (f32, f32), (y0, y1): (f32, f32)) -> f32 {
     let clamp = |v: f32, n: usize| (v.max(0.0) as usize).min(n - 1);
     let (i0, i1) = (clamp(x0.floor(), g.w), clamp(x1.ceil(), g.w));
     let (j0, j1) = (clamp(y0.floor(), g.h), clamp(y1.ceil(), g.h));

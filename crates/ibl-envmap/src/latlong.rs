@@ -70,15 +70,11 @@ impl LatLong {
     /// where cells and texels do not line up: the brightest texel a lookup in the cell can
     /// blend (see [`crate::grid::support_max_luminance`]).
     pub fn cell_support_luminance(&self, i: usize, j: usize) -> f32 {
-        let (w, h) = (self.grid.w, self.grid.h);
-        let x = |s: f32| self.placement.texel_coord(s, w);
-        let y = |s: f32| self.placement.texel_coord(s, h);
+        let p = self.placement;
         crate::grid::support_max_luminance(
             &self.grid,
-            x(i as f32 / w as f32),
-            x((i + 1) as f32 / w as f32),
-            y(j as f32 / h as f32),
-            y((j + 1) as f32 / h as f32),
+            p.cell_span(i, self.grid.w),
+            p.cell_span(j, self.grid.h),
         )
     }
 
