@@ -424,7 +424,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     let render_bin = if args.no_process {
         None
     } else {
-        Some(render_binary()?)
+        Some(crate::render_bin::render_binary()?)
     };
     let mut equal = Vec::new();
     for (v, row) in variants.iter().zip(&points) {
@@ -543,32 +543,6 @@ fn series(
             (v.name.clone(), pts)
         })
         .collect()
-}
-
-/// The `render` binary beside this one, built (release) first if needed.
-fn render_binary() -> Result<PathBuf> {
-    let exe = std::env::current_exe().context("cannot locate the xtask binary")?;
-    let dir = exe.parent().context("the xtask binary has no directory")?;
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--quiet", "-p", "render"]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
-    let status = cmd
-        .status()
-        .context("cannot run cargo to build the render binary")?;
-    if !status.success() {
-        bail!("building the render binary failed");
-    }
-    let bin = dir.join(format!("render{}", std::env::consts::EXE_SUFFIX));
-    if !bin.is_file() {
-        bail!(
-            "{}: the render binary is missing after the build",
-            bin.display()
-        );
-    }
-    Ok(bin)
 }
 
 /// Runs the `render` binary to a temporary EXR and returns (whole-process seconds, pixels).

@@ -4,6 +4,7 @@
 mod bench;
 mod converge;
 mod gen_scenes;
+mod render_bin;
 
 use clap::{Parser, Subcommand};
 

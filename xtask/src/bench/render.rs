@@ -10,19 +10,9 @@
 use super::{BenchArgs, median};
 use crate::gen_scenes::{glb_container, repo_root, write_atomic, write_sky};
 use anyhow::{Context, Result, bail};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
-
-fn render_binary() -> Result<PathBuf> {
-    let status = Command::new(env!("CARGO"))
-        .args(["build", "--quiet", "--release", "-p", "render"])
-        .status()?;
-    if !status.success() {
-        bail!("cannot build render");
-    }
-    Ok(repo_root().join("target/release/render"))
-}
 
 /// Runs `render` once; returns (wall seconds, stderr).
 fn run_render(bin: &Path, args: &[&str]) -> Result<(f64, String)> {
@@ -65,7 +55,7 @@ material = { type = "diffuse", albedo = [0.5, 0.5, 0.5] }
 
 /// Runs the render benchmarks.
 pub fn run(args: &BenchArgs) -> Result<()> {
-    let bin = render_binary()?;
+    let bin = crate::render_bin::render_binary()?;
     let tmp = tempfile::tempdir()?;
     let dir = tmp.path();
     write_sky(&dir.join("sky512.hdr"), 512)?;
