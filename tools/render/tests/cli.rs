@@ -86,30 +86,38 @@ fn flags_override_the_scene_and_the_summary_is_printed() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.path().join("ro.png").is_file());
-    // --compensated alone is a switch (the scene path after it is not its value); =BOOL sets it.
-    for flag in ["--compensated", "--compensated=false", "--compensated=true"] {
-        let o = render(
-            &[
-                flag,
-                "s.toml",
-                "-o",
-                "d.exr",
-                "--mode",
-                "direct",
-                "--strategy",
-                "mis",
-                "--spp",
-                "1",
-                "--width",
-                "8",
-                "--height",
-                "4",
-                "-q",
-            ],
-            dir.path(),
-        );
-        assert!(o.status.success(), "{flag}: {}", stderr(&o));
-    }
+    // --compensated alone is a switch (the scene path after it is not its value) and overrides
+    // the scene file's `compensated = false`, as `=true` does; `=false` keeps the file's choice.
+    let sky = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/probes/sky.hdr");
+    std::fs::write(
+        dir.path().join("sky.toml"),
+        format!(
+            "{SCENE}[environment]\nfile = {:?}\n[render]\nmode = \"direct\"\nstrategy = \"mis\"\ncompensated = false\n",
+            sky.to_str().unwrap()
+        )
+        .replace("[render]\nspp = 2\n", ""),
+    )
+    .unwrap();
+    let image_with = |flag: Option<&str>| {
+        // The flag goes first, right before the scene path.
+        let mut args: Vec<&str> = flag.into_iter().collect();
+        args.extend(["sky.toml", "-o", "d.exr", "--spp", "4", "-q"]);
+        let o = render(&args, dir.path());
+        assert!(o.status.success(), "{flag:?}: {}", stderr(&o));
+        ibl_image::read(&dir.path().join("d.exr"))
+            .unwrap()
+            .image
+            .pixels
+    };
+    let (file, on, on_eq, off) = (
+        image_with(None),
+        image_with(Some("--compensated")),
+        image_with(Some("--compensated=true")),
+        image_with(Some("--compensated=false")),
+    );
+    assert_eq!(on, on_eq);
+    assert_eq!(off, file);
+    assert_ne!(on, off, "compensation changed nothing");
 }
 
 #[test]
