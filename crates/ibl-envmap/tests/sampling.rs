@@ -340,14 +340,8 @@ fn filtered_weights_cover_the_filter_footprint_of_a_lit_texel() {
         counts[(cj - 2) as usize][(ci - 4) as usize] += 1;
     }
     // The converse, directly: wherever a filtered lookup sees light, the pdf is positive.
-    for j in 0..256 {
-        for i in 0..512 {
-            let d = latlong_dir(i, j, 512, 256);
-            if env.eval(d).x > 0.0 {
-                assert!(env.pdf(d) > 0.0, "lit direction {d} has zero pdf");
-            }
-        }
-    }
+    let grid = (0..256).flat_map(|j| (0..512).map(move |i| latlong_dir(i, j, 512, 256)));
+    assert!(lit_directions_have_pdf(&env, grid) > 0);
     let k = [0.125f64, 0.75, 0.125];
     let omega = |j: usize| {
         let (t0, t1) = (
@@ -388,7 +382,6 @@ fn filtered_openexr_placed_maps_cover_what_the_lookup_sees() {
     )
     .unwrap()
     .with_filtered_sampling(true);
-    let mut lit = 0;
     // A coarse grid over the sphere, and a fine one around the first column's texel, whose
     // light reaches into the second cell over a strip 1/9900 wide.
     let coarse = (0..500).flat_map(|j| {
@@ -402,14 +395,8 @@ fn filtered_openexr_placed_maps_cover_what_the_lookup_sees() {
             )
         })
     });
-    for (u, v) in coarse.chain(fine) {
-        let d = latlong_uv_dir(u, v);
-        if env.eval(d).x > 0.0 {
-            lit += 1;
-            assert!(env.pdf(d) > 0.0, "lit {d} (u {u}, v {v}) has zero pdf");
-        }
-    }
-    assert!(lit > 0);
+    let dirs = coarse.chain(fine).map(|(u, v)| latlong_uv_dir(u, v));
+    assert!(lit_directions_have_pdf(&env, dirs) > 0);
     check(
         "lat-long, OpenEXR placement, filtered",
         &as_mapping(Mapping::LatLong, true).with_filtered_sampling(true),
@@ -432,18 +419,25 @@ fn filtered_disc_weights_cover_what_the_lookup_sees() {
         let env = EnvMap::from_image(&img, None, Mapping::MirrorBall, &Transform::default())
             .unwrap()
             .with_filtered_sampling(true);
-        let mut lit = 0;
-        for j in 0..200 {
-            for i in 0..400 {
-                let d = latlong_dir(i, j, 400, 200);
-                if env.eval(d).x > 0.0 {
-                    lit += 1;
-                    assert!(env.pdf(d) > 0.0, "texel ({x}, {y}): lit {d} has zero pdf");
-                }
-            }
-        }
-        assert!(lit > 0, "texel ({x}, {y}) is never seen");
+        let grid = (0..200).flat_map(|j| (0..400).map(move |i| latlong_dir(i, j, 400, 200)));
+        assert!(
+            lit_directions_have_pdf(&env, grid) > 0,
+            "texel ({x}, {y}) is never seen"
+        );
     }
+}
+
+/// Asserts a positive pdf at every direction of `dirs` where `env` looks up any light (what an
+/// estimator that samples the map alone needs to be unbiased); returns how many were lit.
+fn lit_directions_have_pdf(env: &EnvMap, dirs: impl Iterator<Item = Vec3>) -> usize {
+    let mut lit = 0;
+    for d in dirs {
+        if env.eval(d).x > 0.0 {
+            lit += 1;
+            assert!(env.pdf(d) > 0.0, "lit direction {d} has zero pdf");
+        }
+    }
+    lit
 }
 
 #[test]
