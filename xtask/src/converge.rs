@@ -16,7 +16,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use ibl_core::{Vec2, Vec4, color::linear_to_srgb8};
-use ibl_integrator::{MAX_RIS_CANDIDATES, RenderOptions, RisCandidates, render};
+use ibl_integrator::{RenderOptions, RisCandidates, render};
 use ibl_scene::{Material, Mode, Scene, Strategy};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -55,12 +55,10 @@ pub struct ConvergeArgs {
         default_value = "brdf,env,mis,mis+comp,product,product+comp"
     )]
     pub strategies: Vec<String>,
-    /// Product (RIS) candidates drawn from the environment sampler.
-    #[arg(long)]
-    pub ris_env: Option<u32>,
-    /// Product (RIS) candidates drawn from the BRDF sampler.
-    #[arg(long)]
-    pub ris_brdf: Option<u32>,
+    /// Product (RIS) candidates from the environment and from the BRDF sampler, as
+    /// `render --ris` (default: the renderer's).
+    #[arg(long, value_name = "ENV,BRDF")]
+    pub ris: Option<String>,
     /// Seed of the ladder and equal-time renders (the reference uses others).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -299,16 +297,10 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     if args.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
-    let mut ris = RisCandidates::default();
-    if let Some(e) = args.ris_env {
-        ris.env = e;
-    }
-    if let Some(b) = args.ris_brdf {
-        ris.brdf = b;
-    }
-    if ris.brdf < 1 || ris.env + ris.brdf > MAX_RIS_CANDIDATES {
-        bail!("--ris-brdf must be ≥ 1 and --ris-env + --ris-brdf ≤ {MAX_RIS_CANDIDATES}");
-    }
+    let ris = match &args.ris {
+        Some(r) => r.parse().with_context(|| format!("--ris {r}"))?,
+        None => RisCandidates::default(),
+    };
 
     let mut scene = Scene::load(&args.scene)?;
     let (w, h) = (

@@ -39,6 +39,26 @@ impl Default for RisCandidates {
 /// The most candidates one product sample may use.
 pub const MAX_RIS_CANDIDATES: u32 = 64;
 
+impl std::str::FromStr for RisCandidates {
+    type Err = anyhow::Error;
+
+    /// `ENV,BRDF` candidate counts (as `render --ris` takes them): at least one BRDF candidate,
+    /// so that the mixture covers the BRDF's support, and at most [`MAX_RIS_CANDIDATES`].
+    fn from_str(s: &str) -> anyhow::Result<RisCandidates> {
+        let parts: Vec<&str> = s.split(',').collect();
+        let [e, b] = parts.as_slice() else {
+            anyhow::bail!("expected ENV,BRDF candidate counts, got `{s}`")
+        };
+        let (env, brdf): (u32, u32) = (e.trim().parse()?, b.trim().parse()?);
+        if brdf == 0 || env.saturating_add(brdf) > MAX_RIS_CANDIDATES {
+            anyhow::bail!(
+                "`{s}`: need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all"
+            );
+        }
+        Ok(RisCandidates { env, brdf })
+    }
+}
+
 /// The direct-illumination estimator's state for one render.
 pub(crate) struct Direct<'a> {
     pub scene: &'a Scene,
@@ -288,5 +308,20 @@ impl Direct<'_> {
             return Rgb::ZERO;
         }
         fr * e * wi.z
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ris_candidates_parse_and_are_bounded() {
+        let ok = |s: &str| s.parse::<RisCandidates>().unwrap();
+        assert_eq!(ok("3,1"), RisCandidates { env: 3, brdf: 1 });
+        assert_eq!(ok(" 0 , 64 "), RisCandidates { env: 0, brdf: 64 });
+        for bad in ["4,0", "60,5", "3", "3,1,2", "a,b", "-1,2", "4294967295,2"] {
+            assert!(bad.parse::<RisCandidates>().is_err(), "`{bad}` accepted");
+        }
     }
 }

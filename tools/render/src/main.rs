@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use ibl_integrator::{MAX_RIS_CANDIDATES, RenderOptions, RisCandidates, render};
+use ibl_integrator::{RenderOptions, render};
 use ibl_scene::{Mode, Scene, Strategy};
 use std::path::{Path, PathBuf};
 
@@ -66,20 +66,6 @@ fn default_scene() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.toml")
 }
 
-fn parse_ris(s: &str) -> Result<RisCandidates> {
-    let parts: Vec<&str> = s.split(',').collect();
-    let [e, b] = parts.as_slice() else {
-        bail!("--ris takes ENV,BRDF candidate counts, got `{s}`")
-    };
-    let (env, brdf): (u32, u32) = (e.trim().parse()?, b.trim().parse()?);
-    if brdf == 0 || env + brdf > MAX_RIS_CANDIDATES {
-        bail!(
-            "--ris {s}: need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all"
-        );
-    }
-    Ok(RisCandidates { env, brdf })
-}
-
 const OUTPUT_EXTENSIONS: [&str; 4] = ["exr", "png", "hdr", "pfm"];
 
 fn run(args: Args) -> Result<()> {
@@ -135,7 +121,7 @@ fn run(args: Args) -> Result<()> {
         opts.strategy = s.parse::<Strategy>()?;
     }
     if let Some(r) = &args.ris {
-        opts.ris = parse_ris(r)?;
+        opts.ris = r.parse().with_context(|| format!("--ris {r}"))?;
     }
     if let Some(c) = args.compensated {
         if c && !opts.strategy.can_compensate() {
