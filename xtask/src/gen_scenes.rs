@@ -11,6 +11,7 @@
 
 use anyhow::{Context, Result, bail};
 use ibl_core::{Rgb, Vec2, Vec3};
+use ibl_image::atomic::write_bytes_atomically;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -215,11 +216,11 @@ fn write_obj(dir: &Path, k: &Knot) -> Result<()> {
         let [a, b, c] = t.map(|i| i + 1);
         writeln!(s, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}")?;
     }
-    write_atomic(&dir.join("knot.obj"), s.as_bytes())?;
+    write_bytes_atomically(&dir.join("knot.obj"), s.as_bytes())?;
     let mtl = "# Phong materials for knot.obj (Kd diffuse, Ks specular, Ns exponent)\n\
                newmtl copper\nKd 0.12 0.05 0.03\nKs 0.75 0.45 0.3\nNs 120\n\n\
                newmtl porcelain\nKd 0.7 0.7 0.68\nKs 0.25 0.25 0.25\nNs 800\n";
-    write_atomic(&dir.join("knot.mtl"), mtl.as_bytes())
+    write_bytes_atomically(&dir.join("knot.mtl"), mtl.as_bytes())
 }
 
 /// A checker texture for the glTF knot, as PNG bytes.
@@ -311,7 +312,7 @@ fn write_glb(path: &Path, k: &Knot) -> Result<()> {
         bin.len()
     );
     let out = glb_container(&json, &bin);
-    write_atomic(path, &out)
+    write_bytes_atomically(path, &out)
 }
 
 /// Wraps glTF JSON and its binary buffer into a `.glb` (both chunks padded to 4 bytes).
@@ -380,8 +381,4 @@ fn write_measured(path: &Path) -> Result<()> {
         bail!("brdf-pack failed on the generated MERL file");
     }
     Ok(())
-}
-
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    ibl_image::atomic::write_bytes_atomically(path, bytes)
 }

@@ -8,8 +8,9 @@
 //! - Peak RSS of a 1M-triangle scene under a 4096×2048 map (from `render`'s summary line).
 
 use super::{BenchArgs, median};
-use crate::gen_scenes::{glb_container, repo_root, write_atomic, write_sky};
+use crate::gen_scenes::{glb_container, repo_root, write_sky};
 use anyhow::{Context, Result, bail};
+use ibl_image::atomic::write_bytes_atomically;
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
@@ -152,7 +153,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             bin_data.len(),
             bin_data.len()
         );
-        write_atomic(&dir.join("blob.glb"), &glb_container(&json, &bin_data))?;
+        write_bytes_atomically(&dir.join("blob.glb"), &glb_container(&json, &bin_data))?;
         write_sky(&dir.join("sky4k.hdr"), 4096)?;
         let big = dir.join("big.toml");
         std::fs::write(
