@@ -24,7 +24,7 @@ pub use color::{Rgb, luminance};
 pub use frame::Frame;
 pub use glam::{Mat3, Mat4, Quat, UVec2, Vec2, Vec3, Vec3A, Vec4};
 pub use ray::Ray;
-pub use sampler::SampleStream;
+pub use sampler::{PixelSeeds, SampleStream};
 
 /// π as f32, re-exported so every crate spells it the same way.
 pub const PI: f32 = std::f32::consts::PI;

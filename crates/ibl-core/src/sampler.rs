@@ -89,39 +89,100 @@ fn to_unit(x: u32) -> f32 {
     (x >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
+/// The scramble seeds of one dimension of one pixel: functions of (seed, pixel, dimension)
+/// only, so a pixel computes them once for all its samples (see [`PixelSeeds`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct DimSeeds {
+    /// Seeds the Owen shuffle of the sample index.
+    index: u32,
+    /// Scramble of a 2D sample's first coordinate.
+    x: u32,
+    /// Scramble of a 2D sample's second coordinate.
+    y: u32,
+    /// Scramble of a 1D sample.
+    one: u32,
+}
+
+impl DimSeeds {
+    #[inline]
+    fn new(pixel_seed: u32, dim: u32) -> Self {
+        let index = hash_u32(pixel_seed ^ hash_u32(dim));
+        DimSeeds {
+            index,
+            x: hash_u32(index ^ 0x5bd1_e995),
+            y: hash_u32(index ^ 0x68e3_1da4),
+            one: hash_u32(index ^ 0x1b87_3593),
+        }
+    }
+}
+
+/// Dimensions whose seeds [`PixelSeeds`] precomputes: more than a direct-lighting camera
+/// sample draws with the default strategies (camera, BRDF, environment, a few RIS
+/// candidates); later dimensions are hashed as they are drawn.
+const CACHED_DIMS: usize = 8;
+
+/// The per-pixel half of the sample streams: the scramble seeds of the pixel's first
+/// dimensions, hashed once and shared by all its samples (a camera sample of the default
+/// strategy spends about as long hashing seeds as drawing its points otherwise). Streams made
+/// from it are bit for bit those of [`SampleStream::new`].
+#[derive(Clone, Debug)]
+pub struct PixelSeeds {
+    pixel_seed: u32,
+    dims: [DimSeeds; CACHED_DIMS],
+}
+
+impl PixelSeeds {
+    /// The seeds of pixel `(x, y)` in a render seeded with `seed`.
+    pub fn new(seed: u64, x: u32, y: u32) -> Self {
+        let pixel_seed = pixel_seed(seed, x, y);
+        PixelSeeds {
+            pixel_seed,
+            dims: std::array::from_fn(|d| DimSeeds::new(pixel_seed, d as u32)),
+        }
+    }
+
+    /// The stream of sample `index` of this pixel: [`SampleStream::new`] for it.
+    #[inline]
+    pub fn stream(&self, index: u32) -> SampleStream<'_> {
+        SampleStream {
+            pixel_seed: self.pixel_seed,
+            index_reversed: index.reverse_bits(),
+            dim: 0,
+            cached: Some(&self.dims),
+        }
+    }
+}
+
+#[inline]
+fn pixel_seed(seed: u64, x: u32, y: u32) -> u32 {
+    hash_words(&[seed as u32, (seed >> 32) as u32, x, y])
+}
+
 /// The sample values one camera sample consumes, dimension by dimension.
 ///
 /// Create one per (pixel, sample index) and draw from it in a fixed order: each call advances
 /// the dimension. Different pixels get independent scrambles, so neighbouring pixels' errors
 /// are uncorrelated, while the samples within one pixel stay stratified across sample indices.
+/// A renderer makes them from the pixel's [`PixelSeeds`] (the lifetime is that borrow);
+/// [`SampleStream::new`] makes a self-contained one.
 #[derive(Clone, Debug)]
-pub struct SampleStream {
+pub struct SampleStream<'a> {
     pixel_seed: u32,
     /// The sample index, bit-reversed (what the index shuffle starts from).
     index_reversed: u32,
     dim: u32,
+    cached: Option<&'a [DimSeeds; CACHED_DIMS]>,
 }
 
-impl SampleStream {
+impl SampleStream<'static> {
     /// The stream of sample `index` of pixel `(x, y)` in a render seeded with `seed`.
     #[inline]
     pub fn new(seed: u64, x: u32, y: u32, index: u32) -> Self {
-        let pixel_seed = hash_words(&[seed as u32, (seed >> 32) as u32, x, y]);
         SampleStream {
-            pixel_seed,
+            pixel_seed: pixel_seed(seed, x, y),
             index_reversed: index.reverse_bits(),
             dim: 0,
-        }
-    }
-
-    /// The stream of sample `index` of the same pixel and seed, from its first dimension: what
-    /// [`Self::new`] returns for them, without hashing the pixel again.
-    #[inline]
-    pub fn for_index(&self, index: u32) -> Self {
-        SampleStream {
-            pixel_seed: self.pixel_seed,
-            index_reversed: index.reverse_bits(),
-            dim: 0,
+            cached: None,
         }
     }
 
@@ -130,33 +191,38 @@ impl SampleStream {
     pub fn from_seed(seed: u64, index: u32) -> Self {
         Self::new(seed, u32::MAX, u32::MAX, index)
     }
+}
 
+impl SampleStream<'_> {
     /// The next 2D sample in [0, 1)².
     #[inline]
     pub fn next_2d(&mut self) -> Vec2 {
-        let (dim_seed, i) = self.next_dimension();
+        let (seeds, i) = self.next_dimension();
         // nested_uniform_scramble(sobol0(i), s) = owen_reversed(i, s).reverse_bits().
-        let x = owen_reversed(i, hash_u32(dim_seed ^ 0x5bd1_e995)).reverse_bits();
-        let y = nested_uniform_scramble(sobol1(i), hash_u32(dim_seed ^ 0x68e3_1da4));
+        let x = owen_reversed(i, seeds.x).reverse_bits();
+        let y = nested_uniform_scramble(sobol1(i), seeds.y);
         Vec2::new(to_unit(x), to_unit(y))
     }
 
     /// The next 1D sample in [0, 1).
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
-        let (dim_seed, i) = self.next_dimension();
-        to_unit(owen_reversed(i, hash_u32(dim_seed ^ 0x1b87_3593)).reverse_bits())
+        let (seeds, i) = self.next_dimension();
+        to_unit(owen_reversed(i, seeds.one).reverse_bits())
     }
 
-    /// Advances to the next dimension: its seed and the sample index shuffled for it,
+    /// Advances to the next dimension: its seeds and the sample index shuffled for it,
     /// i = nested_uniform_scramble(index, seed), whose bit reversal is sobol0(i).
     #[inline]
-    fn next_dimension(&mut self) -> (u32, u32) {
-        let dim_seed = hash_u32(self.pixel_seed ^ hash_u32(self.dim));
+    fn next_dimension(&mut self) -> (DimSeeds, u32) {
+        let seeds = match self.cached {
+            Some(c) if (self.dim as usize) < CACHED_DIMS => c[self.dim as usize],
+            _ => DimSeeds::new(self.pixel_seed, self.dim),
+        };
         self.dim += 1;
         (
-            dim_seed,
-            owen_reversed(self.index_reversed, dim_seed).reverse_bits(),
+            seeds,
+            owen_reversed(self.index_reversed, seeds.index).reverse_bits(),
         )
     }
 
@@ -225,12 +291,20 @@ mod tests {
     }
 
     #[test]
-    fn for_index_is_new_for_that_index() {
-        let base = SampleStream::new(5, 17, 3, 0);
-        for i in [0u32, 1, 9, 1 << 30] {
-            let (mut a, mut b) = (base.for_index(i), SampleStream::new(5, 17, 3, i));
-            for _ in 0..4 {
-                assert_eq!(a.next_2d(), b.next_2d());
+    fn pixel_seed_streams_are_new_for_that_index() {
+        // Past the cached dimensions too, and for every index shape.
+        for (seed, x, y) in [(5u64, 17u32, 3u32), (0, 0, 0), (u64::MAX, 4095, 2047)] {
+            let pixel = PixelSeeds::new(seed, x, y);
+            for i in [0u32, 1, 9, 1 << 30, u32::MAX] {
+                let (mut a, mut b) = (pixel.stream(i), SampleStream::new(seed, x, y, i));
+                for d in 0..2 * CACHED_DIMS {
+                    if d % 3 == 1 {
+                        assert_eq!(a.next_1d(), b.next_1d());
+                    } else {
+                        assert_eq!(a.next_2d(), b.next_2d());
+                    }
+                }
+                assert_eq!(a.dimension(), b.dimension());
             }
         }
     }

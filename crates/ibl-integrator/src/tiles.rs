@@ -4,7 +4,7 @@ use crate::RenderOptions;
 use crate::estimators::Estimator;
 use crate::film::Film;
 use anyhow::{Context, Result};
-use ibl_core::{SampleStream, Vec4};
+use ibl_core::{PixelSeeds, Vec4};
 use ibl_scene::Scene;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -116,9 +116,9 @@ fn render_tile(
         for x in x0..x1 {
             let mut rgb = ibl_core::Rgb::ZERO;
             let mut hits = 0u32;
-            let pixel = SampleStream::new(opts.seed, x, y, 0);
+            let pixel = PixelSeeds::new(opts.seed, x, y);
             for i in 0..opts.spp {
-                let mut s = pixel.for_index(i);
+                let mut s = pixel.stream(i);
                 let ray = cam.ray(x, y, s.next_2d());
                 match scene.intersect(&ray) {
                     Some(sp) => {
