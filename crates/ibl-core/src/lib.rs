@@ -18,6 +18,7 @@ pub mod frame;
 pub mod hash;
 pub mod ray;
 pub mod sampler;
+pub mod trig;
 pub mod warp;
 
 pub use color::{Rgb, luminance};

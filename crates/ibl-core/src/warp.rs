@@ -3,7 +3,7 @@
 //! All directions are in a local frame whose z axis is the hemisphere's (or lobe's) axis. Pdfs
 //! are per unit solid angle.
 
-use crate::{INV_2PI, INV_4PI, INV_PI, PI};
+use crate::{INV_2PI, INV_4PI, INV_PI, PI, trig};
 use glam::{Vec2, Vec3};
 
 /// Shirley–Chiu concentric map from the square to the unit disk (area-preserving, low
@@ -14,12 +14,15 @@ pub fn square_to_concentric_disk(u: Vec2) -> Vec2 {
     if a.x == 0.0 && a.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) = if a.x.abs() > a.y.abs() {
-        (a.x, (PI / 4.0) * (a.y / a.x))
+    // θ = (π/4)·t in the first case and π/2 − (π/4)·t in the second, |t| ≤ 1: the sine and
+    // cosine of (π/4)·t, swapped for the second.
+    if a.x.abs() > a.y.abs() {
+        let (s, c) = trig::sin_cos_small((PI / 4.0) * (a.y / a.x));
+        Vec2::new(a.x * c, a.x * s)
     } else {
-        (a.y, PI / 2.0 - (PI / 4.0) * (a.x / a.y))
-    };
-    Vec2::new(r * theta.cos(), r * theta.sin())
+        let (s, c) = trig::sin_cos_small((PI / 4.0) * (a.x / a.y));
+        Vec2::new(a.y * s, a.y * c)
+    }
 }
 
 /// Cosine-weighted hemisphere around +z (Malley's method on the concentric disk).
@@ -41,8 +44,8 @@ pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
 pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
     let z = 1.0 - 2.0 * u.x;
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = 2.0 * PI * u.y;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    let (s, c) = trig::sin_cos_pi(2.0 * u.y); // φ = 2π·u.y
+    Vec3::new(r * c, r * s, z)
 }
 
 /// Pdf of [`square_to_uniform_sphere`].
@@ -56,8 +59,8 @@ pub fn uniform_sphere_pdf() -> f32 {
 pub fn square_to_uniform_hemisphere(u: Vec2) -> Vec3 {
     let z = u.x;
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let phi = 2.0 * PI * u.y;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    let (s, c) = trig::sin_cos_pi(2.0 * u.y); // φ = 2π·u.y
+    Vec3::new(r * c, r * s, z)
 }
 
 /// Pdf of [`square_to_uniform_hemisphere`].
@@ -79,10 +82,11 @@ pub fn square_to_phong_lobe(u: Vec2, exponent: f32) -> Vec3 {
     let one_minus_cos = -l.exp_m1(); // 1 - cos α, exact-ish for tiny values
     let cos = 1.0 - one_minus_cos;
     let sin = (one_minus_cos * (1.0 + cos)).max(0.0).sqrt();
-    let phi = 2.0 * std::f64::consts::PI * u.y as f64;
+    // φ = 2π·u.y needs no more than f32: only sin α needed f64.
+    let (sp, cp) = trig::sin_cos_pi(2.0 * u.y);
     Vec3::new(
-        (sin * phi.cos()) as f32,
-        (sin * phi.sin()) as f32,
+        (sin * cp as f64) as f32,
+        (sin * sp as f64) as f32,
         cos as f32,
     )
 }

@@ -6,40 +6,42 @@
 
 use crate::grid::{Grid, Placement};
 use glam::{Vec2, Vec3};
-use ibl_core::PI;
+use ibl_core::{INV_PI, PI, trig};
 use std::f32::consts::TAU;
 
 /// Normalized lat-long coordinates (u, v) ∈ [0, 1)×[0, 1] of a unit direction.
 #[inline]
 pub fn dir_to_uv(d: Vec3) -> Vec2 {
-    let phi = d.x.atan2(d.z);
-    let mut u = 0.5 - phi / TAU;
+    let phi = trig::atan2(d.x, d.z);
+    let mut u = 0.5 - phi * (1.0 / TAU);
     if u >= 1.0 {
         u -= 1.0;
     }
     if u < 0.0 {
         u += 1.0;
     }
-    Vec2::new(
-        u.min(ibl_core::ONE_MINUS_EPSILON),
-        d.y.clamp(-1.0, 1.0).acos() / PI,
-    )
+    Vec2::new(u.min(ibl_core::ONE_MINUS_EPSILON), trig::acos(d.y) * INV_PI)
 }
 
 /// The unit direction of lat-long coordinates (u, v).
 #[inline]
 pub fn uv_to_dir(uv: Vec2) -> Vec3 {
-    let phi = (0.5 - uv.x) * TAU;
-    let theta = uv.y * PI;
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = phi.sin_cos();
-    Vec3::new(st * sp, ct, st * cp)
+    uv_to_dir_jacobian(uv).0
+}
+
+/// [`uv_to_dir`] and [`jacobian`] together, sharing sin θ (what the sampler needs).
+#[inline]
+pub fn uv_to_dir_jacobian(uv: Vec2) -> (Vec3, f32) {
+    // φ = (0.5 − u)·2π and θ = v·π, in half turns.
+    let (st, ct) = trig::sin_cos_pi(uv.y);
+    let (sp, cp) = trig::sin_cos_pi(1.0 - 2.0 * uv.x);
+    (Vec3::new(st * sp, ct, st * cp), 2.0 * PI * PI * st)
 }
 
 /// dω / d(u, v) = 2π² sin θ.
 #[inline]
 pub fn jacobian(uv: Vec2) -> f32 {
-    2.0 * PI * PI * (uv.y * PI).sin()
+    2.0 * PI * PI * trig::sin_cos_pi(uv.y).0
 }
 
 /// Exact solid angle of the cell [u0, u1] × [v0, v1].

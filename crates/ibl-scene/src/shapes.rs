@@ -3,7 +3,7 @@
 use crate::material::MaterialId;
 use crate::mesh::Mesh;
 use anyhow::{Result, ensure};
-use ibl_core::{INV_PI, Vec2, Vec3};
+use ibl_core::{INV_PI, Vec2, Vec3, trig};
 
 /// An analytic sphere in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -20,8 +20,8 @@ impl SphereShape {
     /// Lat-long texture coordinates of the point with outward normal `n` (u around +Y from +Z
     /// like the lat-long environment convention, v from the north pole down).
     pub fn uv(&self, n: Vec3) -> Vec2 {
-        let u = 0.5 - n.x.atan2(n.z) * 0.5 * INV_PI;
-        let v = n.y.clamp(-1.0, 1.0).acos() * INV_PI;
+        let u = 0.5 - trig::atan2(n.x, n.z) * 0.5 * INV_PI;
+        let v = trig::acos(n.y) * INV_PI;
         Vec2::new(u, v)
     }
 }
