@@ -61,6 +61,15 @@ impl Chart {
         }
     }
 
+    /// [`Self::st_to_dir`] and [`Self::jacobian`] at once (lat-long shares sin θ).
+    #[inline]
+    pub fn st_to_dir_jacobian(&self, sheet: usize, st: Vec2) -> Option<(Vec3, f32)> {
+        match self {
+            Chart::LatLong(_) => Some(latlong::uv_to_dir_jacobian(st)),
+            _ => Some((self.st_to_dir(sheet, st)?, self.jacobian(st))),
+        }
+    }
+
     /// The sheet and cell coordinates of a direction (`None` where the map has no data).
     #[inline]
     pub fn dir_to_st(&self, d: Vec3) -> Option<(usize, Vec2)> {

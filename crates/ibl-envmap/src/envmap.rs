@@ -64,6 +64,8 @@ pub struct EnvMap {
     mapping: Option<Mapping>,
     world_from_map: Mat3,
     map_from_world: Mat3,
+    /// Whether the transform is the identity (the usual case): lookups skip the matrices.
+    unrotated: bool,
     scale: f32,
     sampler: Option<Sampler>,
     bad_texels: usize,
@@ -308,6 +310,7 @@ impl EnvMap {
             mapping: None,
             world_from_map: Mat3::IDENTITY,
             map_from_world: Mat3::IDENTITY,
+            unrotated: true,
             scale: 1.0,
             sampler: None,
             bad_texels: 0,
@@ -322,6 +325,7 @@ impl EnvMap {
             mapping,
             world_from_map,
             map_from_world: world_from_map.inverse(),
+            unrotated: world_from_map == Mat3::IDENTITY,
             scale: t.scale,
             sampler: Some(sampler),
             bad_texels: bad,
@@ -404,6 +408,16 @@ impl EnvMap {
         self.map_from_world * d_world
     }
 
+    /// World direction (any length) → unit map direction (+Z for the zero vector).
+    #[inline]
+    fn map_dir(&self, dir: Vec3) -> Vec3 {
+        if self.unrotated {
+            dir.normalize_or(Vec3::Z)
+        } else {
+            (self.map_from_world * dir).normalize_or(Vec3::Z)
+        }
+    }
+
     /// The radiance scale of the transform.
     pub fn scale(&self) -> f32 {
         self.scale
@@ -415,7 +429,7 @@ impl EnvMap {
         match &self.source {
             Source::Constant(c) => *c,
             Source::Chart(chart) => {
-                let d = (self.map_from_world * dir).normalize_or(Vec3::Z);
+                let d = self.map_dir(dir);
                 chart.lookup(d) * self.scale
             }
         }
@@ -428,7 +442,11 @@ impl EnvMap {
         match (&self.source, &self.sampler) {
             (Source::Chart(chart), Some(s)) => match s.sample(chart, u) {
                 Some((d, pdf, radiance)) => EnvSample {
-                    dir: (self.world_from_map * d).normalize(),
+                    dir: if self.unrotated {
+                        d
+                    } else {
+                        (self.world_from_map * d).normalize()
+                    },
                     radiance: radiance * self.scale,
                     pdf,
                 },
@@ -459,7 +477,7 @@ impl EnvMap {
     pub fn eval_pdf(&self, dir: Vec3) -> (Rgb, f32) {
         match (&self.source, &self.sampler) {
             (Source::Chart(chart @ (Chart::LatLong(_) | Chart::Cube(_))), Some(s)) => {
-                let d = (self.map_from_world * dir).normalize_or(Vec3::Z);
+                let d = self.map_dir(dir);
                 let (sheet, st) = chart
                     .dir_to_st(d)
                     .expect("lat-long and cube cover the sphere");
@@ -477,7 +495,7 @@ impl EnvMap {
     pub fn pdf(&self, dir: Vec3) -> f32 {
         match (&self.source, &self.sampler) {
             (Source::Chart(chart), Some(s)) => {
-                let d = (self.map_from_world * dir).normalize_or(Vec3::Z);
+                let d = self.map_dir(dir);
                 s.pdf(chart, d)
             }
             _ => INV_4PI,

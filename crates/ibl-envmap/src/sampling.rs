@@ -294,8 +294,7 @@ impl Sampler {
                 return None;
             }
         }
-        let d = chart.st_to_dir(sheet, st)?;
-        let jac = chart.jacobian(st);
+        let (d, jac) = chart.st_to_dir_jacobian(sheet, st)?;
         if jac <= 0.0 {
             return None;
         }
