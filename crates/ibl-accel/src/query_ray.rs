@@ -30,15 +30,14 @@ impl QueryRay {
     pub fn new(ray: &ibl_core::Ray) -> Self {
         let o = Vec3A::from(ray.o);
         let d = Vec3A::from(ray.d);
-        let inv = |x: f32| {
-            1.0 / if x.abs() < MIN_DIR {
-                MIN_DIR.copysign(x)
-            } else {
-                x
-            }
-        };
-        let inv_d = Vec3A::new(inv(d.x), inv(d.y), inv(d.z));
+        // One vector division for the three lanes (the same quotients as three scalar ones).
         let a = d.abs();
+        let safe = Vec3A::select(
+            a.cmplt(Vec3A::splat(MIN_DIR)),
+            Vec3A::splat(MIN_DIR).copysign(d),
+            d,
+        );
+        let inv_d = Vec3A::ONE / safe;
         let kz = if a.x >= a.y && a.x >= a.z {
             0
         } else if a.y >= a.z {

@@ -31,12 +31,15 @@ pub(crate) fn sphere_roots(center: Vec3A, radius: f32, o: Vec3A, d: Vec3A) -> Op
     let a = d.dot(d);
     let f = o - center;
     let b = -f.dot(d); // b' = −b/2
-    // Vector from the centre to the closest point of the line: Δ/a = r² − |f + (b'/a) d|².
-    let l = f + d * (b / a);
-    let disc = a * (radius * radius - l.dot(l));
-    if disc < 0.0 || disc.is_nan() {
+    // a·(the vector from the centre to the closest point of the line), so that a miss — most
+    // shadow rays — is decided without a division: Δ/a = r² − |f + (b'/a) d|², i.e.
+    // a·Δ = a²r² − |a f + b' d|².
+    let la = f * a + d * b;
+    let disc_a = a * a * (radius * radius) - la.dot(la);
+    if disc_a < 0.0 || disc_a.is_nan() {
         return None;
     }
+    let disc = disc_a / a;
     let c = f.dot(f) - radius * radius;
     let q = b + disc.sqrt().copysign(b);
     if q == 0.0 {
