@@ -298,7 +298,7 @@ impl Sampler {
         if jac <= 0.0 {
             return None;
         }
-        Some((d, pmf / area / jac, chart.lookup_st(sheet, st)))
+        Some((d, pmf / (area * jac), chart.lookup_st(sheet, st)))
     }
 
     /// The solid-angle density of [`Self::sample`] at map direction `d` (unit).
@@ -328,6 +328,6 @@ impl Sampler {
         if area <= 0.0 || jac <= 0.0 || !chart.st_valid(st) {
             return 0.0;
         }
-        self.table.pmf(row, col) / area / jac
+        self.table.pmf(row, col) / (area * jac)
     }
 }

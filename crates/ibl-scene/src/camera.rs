@@ -30,7 +30,11 @@ pub struct Camera {
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
-    tan_half: f32,
+    /// Screen-plane extent per pixel, (2·tan(fov/2)·aspect/width, 2·tan(fov/2)/height): the
+    /// per-ray mapping is then multiplications only.
+    pixel_step: Vec2,
+    /// Half the screen plane's extent at distance 1, (tan(fov/2)·aspect, tan(fov/2)).
+    half_extent: Vec2,
 }
 
 impl Camera {
@@ -90,7 +94,11 @@ impl Camera {
             fov_y_deg,
             width,
             height,
-            tan_half,
+            pixel_step: Vec2::new(
+                2.0 * tan_half * (width as f32 / height as f32) / width as f32,
+                2.0 * tan_half / height as f32,
+            ),
+            half_extent: Vec2::new(tan_half * (width as f32 / height as f32), tan_half),
         })
     }
 
@@ -109,9 +117,8 @@ impl Camera {
     /// The ray through raster position `(x + j.x, y + j.y)`, `j` in [0, 1)².
     #[inline]
     pub fn ray(&self, x: u32, y: u32, j: Vec2) -> Ray {
-        let aspect = self.width as f32 / self.height as f32;
-        let sx = (2.0 * (x as f32 + j.x) / self.width as f32 - 1.0) * self.tan_half * aspect;
-        let sy = (1.0 - 2.0 * (y as f32 + j.y) / self.height as f32) * self.tan_half;
+        let sx = (x as f32 + j.x) * self.pixel_step.x - self.half_extent.x;
+        let sy = self.half_extent.y - (y as f32 + j.y) * self.pixel_step.y;
         let d = (self.forward + self.right * sx + self.up * sy).normalize();
         Ray::new(self.from, d, f32::INFINITY)
     }
