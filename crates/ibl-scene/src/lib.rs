@@ -124,6 +124,7 @@ impl Scene {
     }
 
     /// The closest hit along `ray`, as a shading point.
+    #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<SurfacePoint> {
         let hit = self.accel.intersect(ray)?;
         Some(self.surface_point(ray, &hit))
@@ -135,6 +136,7 @@ impl Scene {
         self.accel.occluded(ray)
     }
 
+    #[inline]
     fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         let p = ray.at(hit.t);
         let (mut ng, mut ns, uv, material) = match hit.prim {
