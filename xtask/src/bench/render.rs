@@ -75,35 +75,39 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     println!("| strategy | threads | wall s | M samples/s | scaling |");
     println!("|---|---|---|---|---|");
     for strategy in ["mis", "product", "brdf", "env"] {
+        // The thread counts alternate run by run, so that a burst of load from the machine's
+        // other tenants hits both sides of the scaling ratio alike.
+        let counts = [1, threads];
+        let mut times = vec![Vec::new(); counts.len()];
+        for _ in 0..reps {
+            for (k, t) in counts.iter().enumerate() {
+                let ts = t.to_string();
+                let (s, _) = run_render(
+                    &bin,
+                    &[
+                        scene_s,
+                        "-o",
+                        out_s,
+                        "--spp",
+                        spp,
+                        "--strategy",
+                        strategy,
+                        "--threads",
+                        &ts,
+                        "--quiet",
+                    ],
+                )?;
+                times[k].push(s);
+            }
+        }
         let mut one = 0.0;
-        for t in [1, threads] {
-            let ts = t.to_string();
-            let times: Vec<f64> = (0..reps)
-                .map(|_| {
-                    run_render(
-                        &bin,
-                        &[
-                            scene_s,
-                            "-o",
-                            out_s,
-                            "--spp",
-                            spp,
-                            "--strategy",
-                            strategy,
-                            "--threads",
-                            &ts,
-                            "--quiet",
-                        ],
-                    )
-                    .map(|r| r.0)
-                })
-                .collect::<Result<_>>()?;
+        for (t, times) in counts.iter().zip(times) {
             let s = median(times);
             let rate = samples / s / 1e6;
-            if t == 1 {
+            if *t == 1 {
                 one = rate;
             }
-            let scaling = if t == 1 {
+            let scaling = if *t == 1 {
                 "1.00".to_string()
             } else {
                 format!("{:.2}", rate / one)
