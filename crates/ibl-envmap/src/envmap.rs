@@ -16,6 +16,7 @@ use glam::{Mat3, Vec2, Vec3};
 use ibl_core::{INV_4PI, Rgb, warp};
 use ibl_image::{EnvmapAttr, Image};
 use std::path::Path;
+use std::sync::OnceLock;
 
 /// A direction drawn by [`EnvMap::sample`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -67,7 +68,12 @@ pub struct EnvMap {
     /// Whether the transform is the identity (the usual case): lookups skip the matrices.
     unrotated: bool,
     scale: f32,
-    sampler: Option<Sampler>,
+    /// What the sampler is to be: (kind, compensated, filtered).
+    sampling: (SamplerKind, bool, bool),
+    /// The sampler, built on first use (or by [`EnvMap::prepare`]): a build is a pass over
+    /// every texel, and a map that is only looked up (conversion, statistics) or whose
+    /// sampling is reconfigured before use never needs the default one.
+    sampler: OnceLock<Sampler>,
     bad_texels: usize,
 }
 
@@ -312,14 +318,14 @@ impl EnvMap {
             map_from_world: Mat3::IDENTITY,
             unrotated: true,
             scale: 1.0,
-            sampler: None,
+            sampling: (SamplerKind::default(), false, false),
+            sampler: OnceLock::new(),
             bad_texels: 0,
         }
     }
 
     fn from_chart(chart: Chart, mapping: Option<Mapping>, t: &Transform, bad: usize) -> EnvMap {
         let world_from_map = t.world_from_map();
-        let sampler = Sampler::new(&chart, SamplerKind::default(), false);
         EnvMap {
             source: Source::Chart(chart),
             mapping,
@@ -327,57 +333,67 @@ impl EnvMap {
             map_from_world: world_from_map.inverse(),
             unrotated: world_from_map == Mat3::IDENTITY,
             scale: t.scale,
-            sampler: Some(sampler),
+            sampling: (SamplerKind::default(), false, false),
+            sampler: OnceLock::new(),
             bad_texels: bad,
         }
     }
 
-    /// Rebuilds the sampler with the MIS-compensated density max(0, L − mean L) (Karlík et al.
+    /// Samples the MIS-compensated density max(0, L − mean L) (Karlík et al.
     /// 2019) when `on`, or the plain one. Use the compensated sampler only together with BSDF
     /// sampling under MIS: alone it never samples the map's dimmer-than-average part.
     pub fn with_compensated_sampling(self, on: bool) -> EnvMap {
-        let (kind, _, filtered) = self.sampling();
+        let (kind, _, filtered) = self.sampling;
         self.with_sampling(kind, on, filtered)
     }
 
-    /// Rebuilds the sampler with the given discrete sampler (alias tables or CDF inversion).
+    /// Samples with the given discrete sampler (alias tables or CDF inversion).
     pub fn with_sampler(self, kind: SamplerKind, compensated: bool) -> EnvMap {
-        let (_, _, filtered) = self.sampling();
+        let (_, _, filtered) = self.sampling;
         self.with_sampling(kind, compensated, filtered)
     }
 
-    /// Rebuilds the sampler once with all three choices (see [`Self::with_sampler`],
-    /// [`Self::with_compensated_sampling`], [`Self::with_filtered_sampling`]): a sampler build
-    /// is a pass over every texel, so set-up code that changes several should call this.
+    /// Sets all three sampling choices at once (see [`Self::with_sampler`],
+    /// [`Self::with_compensated_sampling`], [`Self::with_filtered_sampling`]); the sampler is
+    /// built for them on first use, or by [`Self::prepare`].
     pub fn with_sampling(mut self, kind: SamplerKind, compensated: bool, filtered: bool) -> EnvMap {
-        if let Source::Chart(c) = &self.source {
-            self.sampler = Some(Sampler::with_weights(c, kind, compensated, filtered));
-        }
+        self.sampling = (kind, compensated, filtered);
+        self.sampler = OnceLock::new();
         self
     }
 
-    /// The current sampler's (kind, compensated, filtered).
-    fn sampling(&self) -> (SamplerKind, bool, bool) {
-        self.sampler
-            .as_ref()
-            .map_or((SamplerKind::default(), false, false), |s| {
-                (s.kind(), s.compensated(), s.filtered())
-            })
+    /// Builds the sampler now if it is not built yet, so that the first [`Self::sample`] or
+    /// [`Self::pdf`] does not pay for it (a renderer calls this before it starts the clock
+    /// and its threads).
+    pub fn prepare(&self) {
+        self.sampler();
     }
 
-    /// Rebuilds the sampler with cell weights from the bilinearly *filtered* map (`on`) or from
+    /// The importance sampler of a map (`None` for a constant environment).
+    #[inline]
+    fn sampler(&self) -> Option<&Sampler> {
+        match &self.source {
+            Source::Chart(c) => Some(self.sampler.get_or_init(|| {
+                let (kind, compensated, filtered) = self.sampling;
+                Sampler::with_weights(c, kind, compensated, filtered)
+            })),
+            Source::Constant(_) => None,
+        }
+    }
+
+    /// Weights the sampler's cells by the bilinearly *filtered* map (`on`) or from
     /// the texels (the default). [`Self::eval`] filters bilinearly, so a texel-weighted sampler
     /// has zero density in the rim of filtered light around a bright texel: fine under MIS with
     /// a BRDF sampler (which covers that rim), but an estimator that samples only the map must
     /// use the filtered weights to stay unbiased.
     pub fn with_filtered_sampling(self, on: bool) -> EnvMap {
-        let (kind, compensated, _) = self.sampling();
+        let (kind, compensated, _) = self.sampling;
         self.with_sampling(kind, compensated, on)
     }
 
     /// Whether sampling follows the MIS-compensated density.
     pub fn compensated(&self) -> bool {
-        self.sampler.as_ref().is_some_and(|s| s.compensated())
+        matches!(self.source, Source::Chart(_)) && self.sampling.1
     }
 
     /// The parameterization the map was loaded from (`None` for constants).
@@ -439,7 +455,7 @@ impl EnvMap {
     /// [`Self::pdf`] of the returned direction (0 marks a failed draw: skip it).
     #[inline]
     pub fn sample(&self, u: Vec2) -> EnvSample {
-        match (&self.source, &self.sampler) {
+        match (&self.source, self.sampler()) {
             (Source::Chart(chart), Some(s)) => match s.sample(chart, u) {
                 Some((d, pdf, radiance)) => EnvSample {
                     dir: if self.unrotated {
@@ -475,7 +491,7 @@ impl EnvMap {
     /// calls.
     #[inline]
     pub fn eval_pdf(&self, dir: Vec3) -> (Rgb, f32) {
-        match (&self.source, &self.sampler) {
+        match (&self.source, self.sampler()) {
             (Source::Chart(chart @ (Chart::LatLong(_) | Chart::Cube(_))), Some(s)) => {
                 let d = self.map_dir(dir);
                 let (sheet, st) = chart
@@ -493,7 +509,7 @@ impl EnvMap {
     /// The solid-angle density with which [`Self::sample`] draws world direction `dir`.
     #[inline]
     pub fn pdf(&self, dir: Vec3) -> f32 {
-        match (&self.source, &self.sampler) {
+        match (&self.source, self.sampler()) {
             (Source::Chart(chart), Some(s)) => {
                 let d = self.map_dir(dir);
                 s.pdf(chart, d)

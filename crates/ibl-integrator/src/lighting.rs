@@ -91,6 +91,8 @@ impl Lighting {
                 },
             })
             .collect();
+        // Build the sampler here, in the set-up, not in the first render thread to sample.
+        env.prepare();
         Ok(Lighting {
             env,
             hide_env: e.hide,

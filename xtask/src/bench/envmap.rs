@@ -74,6 +74,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             let copy = img.clone();
             let t = Instant::now();
             let e = EnvMap::from_image_owned(copy, None, Mapping::LatLong, &Transform::default())?;
+            e.prepare(); // the sampler is built on first use: time it here
             loads.push(t.elapsed().as_secs_f64());
             drop(e);
         }
@@ -87,7 +88,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             let mut build = Vec::new();
             for _ in 0..reps {
                 let t = Instant::now();
-                env = Some(env.take().expect("map").with_sampler(kind, false));
+                let e = env.take().expect("map").with_sampler(kind, false);
+                e.prepare();
+                env = Some(e);
                 build.push(t.elapsed().as_secs_f64());
             }
             let e = env.as_ref().expect("map");
@@ -119,11 +122,12 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             rates.push(samples);
         }
         let comp = time_median(reps, || {
-            env = Some(
-                env.take()
-                    .expect("map")
-                    .with_sampler(SamplerKind::Alias, true),
-            );
+            let e = env
+                .take()
+                .expect("map")
+                .with_sampler(SamplerKind::Alias, true);
+            e.prepare();
+            env = Some(e);
         });
         println!(
             "{:>10}   EnvMap construction (sanitize + CDF sampler): first {:.1} ms, median {:.1} ms; compensated alias build {:.1} ms; alias/CDF sampling speed {:.2}×",
