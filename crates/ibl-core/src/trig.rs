@@ -41,21 +41,36 @@ pub fn sin_cos_pi(x: f32) -> (f32, f32) {
     if k & 2 == 0 { (s, c) } else { (-s, -c) }
 }
 
+/// c₀ + c₁x + … + c₇x⁷ by Estrin's scheme: three dependent levels instead of Horner's seven.
+#[inline]
+fn estrin7(x: f32, c: [f32; 8]) -> f32 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let p01 = c[0] + c[1] * x;
+    let p23 = c[2] + c[3] * x;
+    let p45 = c[4] + c[5] * x;
+    let p67 = c[6] + c[7] * x;
+    (p01 + p23 * x2) + (p45 + p67 * x2) * x4
+}
+
 /// atan t for t ∈ [0, 1]: Abramowitz & Stegun 4.4.49 (|ε| ≤ 2·10⁻⁸ before rounding), one
-/// polynomial over the whole interval, evaluated by Estrin's scheme: no second division (the
-/// Cephes reduction around π/4 costs one) and a short dependency chain.
+/// polynomial in t² over the whole interval: no second division (the Cephes reduction around
+/// π/4 costs one) and a short dependency chain.
 #[inline]
 fn atan_unit(t: f32) -> f32 {
     let s = t * t;
-    let s2 = s * s;
-    let s4 = s2 * s2;
-    let p01 = 1.0 - 0.333_331_45 * s;
-    let p23 = 0.199_935_51 - 0.142_089 * s;
-    let p45 = 0.106_562_64 - 0.075_289_64 * s;
-    let p67 = 0.042_909_614 - 0.016_165_737 * s;
-    let lo = p01 + p23 * s2;
-    let hi = p45 + p67 * s2 + 0.002_866_225_7 * s4;
-    t * (lo + hi * s4)
+    let s4 = (s * s) * (s * s);
+    let c = [
+        1.0,
+        -0.333_331_45,
+        0.199_935_51,
+        -0.142_089,
+        0.106_562_64,
+        -0.075_289_64,
+        0.042_909_614,
+        -0.016_165_737,
+    ];
+    t * (estrin7(s, c) + 0.002_866_225_7 * (s4 * s4))
 }
 
 /// atan2(y, x) ∈ [−π, π], with the signs of zeros handled like libm's for the cases that
@@ -87,14 +102,17 @@ pub fn atan2(y: f32, x: f32) -> f32 {
 #[allow(clippy::approx_constant)]
 pub fn acos(x: f32) -> f32 {
     let a = x.abs().min(1.0);
-    let a2 = a * a;
-    let a4 = a2 * a2;
-    let p01 = 1.570_796_3 - 0.214_598_8 * a;
-    let p23 = 0.088_978_99 - 0.050_174_303 * a;
-    let p45 = 0.030_891_88 - 0.017_088_126 * a;
-    let p67 = 0.006_670_09 - 0.001_262_491_1 * a;
-    let p = (p01 + p23 * a2) + (p45 + p67 * a2) * a4;
-    let r = (1.0 - a).sqrt() * p;
+    let c = [
+        1.570_796_3,
+        -0.214_598_8,
+        0.088_978_99,
+        -0.050_174_303,
+        0.030_891_88,
+        -0.017_088_126,
+        0.006_670_09,
+        -0.001_262_491_1,
+    ];
+    let r = (1.0 - a).sqrt() * estrin7(a, c);
     let r = if x < 0.0 { PI - r } else { r };
     if x.is_nan() { f32::NAN } else { r }
 }
