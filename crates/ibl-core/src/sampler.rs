@@ -122,9 +122,9 @@ impl DimSeeds {
 const CACHED_DIMS: usize = 8;
 
 /// The per-pixel half of the sample streams: the scramble seeds of the pixel's first
-/// dimensions, hashed once and shared by all its samples (a camera sample of the default
-/// strategy spends about as long hashing seeds as drawing its points otherwise). Streams made
-/// from it are bit for bit those of [`SampleStream::new`].
+/// dimensions, hashed once and shared by all its samples (otherwise every sample re-hashes
+/// four seeds per dimension it draws). Streams made from it are bit for bit those of
+/// [`SampleStream::new`].
 #[derive(Clone, Debug)]
 pub struct PixelSeeds {
     pixel_seed: u32,
