@@ -52,6 +52,14 @@ impl BallView {
     }
 }
 
+/// The choices an environment's sampler is built with (see [`EnvMap::with_sampling`]).
+#[derive(Clone, Copy, Debug, Default)]
+struct SamplingChoice {
+    kind: SamplerKind,
+    compensated: bool,
+    filtered: bool,
+}
+
 enum Source {
     Constant(Rgb),
     Chart(Chart),
@@ -68,8 +76,8 @@ pub struct EnvMap {
     /// Whether the transform is the identity (the usual case): lookups skip the matrices.
     unrotated: bool,
     scale: f32,
-    /// What the sampler is to be: (kind, compensated, filtered).
-    sampling: (SamplerKind, bool, bool),
+    /// What the sampler is to be built as.
+    sampling: SamplingChoice,
     /// The sampler, built on first use (or by [`EnvMap::prepare`]): a build is a pass over
     /// every texel, and a map that is only looked up (conversion, statistics) or whose
     /// sampling is reconfigured before use never needs the default one.
@@ -318,7 +326,7 @@ impl EnvMap {
             map_from_world: Mat3::IDENTITY,
             unrotated: true,
             scale: 1.0,
-            sampling: (SamplerKind::default(), false, false),
+            sampling: SamplingChoice::default(),
             sampler: OnceLock::new(),
             bad_texels: 0,
         }
@@ -333,7 +341,7 @@ impl EnvMap {
             map_from_world: world_from_map.inverse(),
             unrotated: world_from_map == Mat3::IDENTITY,
             scale: t.scale,
-            sampling: (SamplerKind::default(), false, false),
+            sampling: SamplingChoice::default(),
             sampler: OnceLock::new(),
             bad_texels: bad,
         }
@@ -343,13 +351,13 @@ impl EnvMap {
     /// 2019) when `on`, or the plain one. Use the compensated sampler only together with BSDF
     /// sampling under MIS: alone it never samples the map's dimmer-than-average part.
     pub fn with_compensated_sampling(self, on: bool) -> EnvMap {
-        let (kind, _, filtered) = self.sampling;
-        self.with_sampling(kind, on, filtered)
+        let c = self.sampling;
+        self.with_sampling(c.kind, on, c.filtered)
     }
 
     /// Samples with the given discrete sampler (alias tables or CDF inversion).
     pub fn with_sampler(self, kind: SamplerKind, compensated: bool) -> EnvMap {
-        let (_, _, filtered) = self.sampling;
+        let filtered = self.sampling.filtered;
         self.with_sampling(kind, compensated, filtered)
     }
 
@@ -357,7 +365,11 @@ impl EnvMap {
     /// [`Self::with_compensated_sampling`], [`Self::with_filtered_sampling`]); the sampler is
     /// built for them on first use, or by [`Self::prepare`].
     pub fn with_sampling(mut self, kind: SamplerKind, compensated: bool, filtered: bool) -> EnvMap {
-        self.sampling = (kind, compensated, filtered);
+        self.sampling = SamplingChoice {
+            kind,
+            compensated,
+            filtered,
+        };
         self.sampler = OnceLock::new();
         self
     }
@@ -374,8 +386,8 @@ impl EnvMap {
     fn sampler(&self) -> Option<&Sampler> {
         match &self.source {
             Source::Chart(c) => Some(self.sampler.get_or_init(|| {
-                let (kind, compensated, filtered) = self.sampling;
-                Sampler::with_weights(c, kind, compensated, filtered)
+                let s = self.sampling;
+                Sampler::with_weights(c, s.kind, s.compensated, s.filtered)
             })),
             Source::Constant(_) => None,
         }
@@ -387,13 +399,13 @@ impl EnvMap {
     /// a BRDF sampler (which covers that rim), but an estimator that samples only the map must
     /// use the filtered weights to stay unbiased.
     pub fn with_filtered_sampling(self, on: bool) -> EnvMap {
-        let (kind, compensated, _) = self.sampling;
-        self.with_sampling(kind, compensated, on)
+        let c = self.sampling;
+        self.with_sampling(c.kind, c.compensated, on)
     }
 
     /// Whether sampling follows the MIS-compensated density.
     pub fn compensated(&self) -> bool {
-        matches!(self.source, Source::Chart(_)) && self.sampling.1
+        matches!(self.source, Source::Chart(_)) && self.sampling.compensated
     }
 
     /// The parameterization the map was loaded from (`None` for constants).

@@ -81,9 +81,6 @@ pub struct Sampler {
     full_area: f32,
     /// No cell has weight: sample the sphere uniformly.
     uniform: bool,
-    kind: SamplerKind,
-    compensated: bool,
-    filtered: bool,
 }
 
 /// Per-cell luminance and solid angle of a chart, computed in parallel.
@@ -183,11 +180,6 @@ fn build_table(
 }
 
 impl Sampler {
-    /// Builds the sampler of `chart` with weights from the texels' own luminance.
-    pub fn new(chart: &Chart, kind: SamplerKind, compensated: bool) -> Sampler {
-        Self::with_weights(chart, kind, compensated, false)
-    }
-
     /// Builds the sampler of `chart`; with `filtered`, cell weights are the mean of the
     /// bilinearly filtered map over each cell, so that the pdf is positive wherever a filtered
     /// lookup is (what an estimator that samples the map alone needs to be unbiased).
@@ -225,25 +217,7 @@ impl Sampler {
             areas,
             full_area: 1.0 / (w * h) as f32,
             uniform,
-            kind,
-            compensated,
-            filtered,
         }
-    }
-
-    /// Which discrete sampler this is.
-    pub fn kind(&self) -> SamplerKind {
-        self.kind
-    }
-
-    /// Whether this is the MIS-compensated density.
-    pub fn compensated(&self) -> bool {
-        self.compensated
-    }
-
-    /// Whether cell weights follow the filtered map ([`Sampler::with_weights`]).
-    pub fn filtered(&self) -> bool {
-        self.filtered
     }
 
     #[inline]
