@@ -86,6 +86,7 @@ impl Camera {
         }
         let up = right.cross(forward);
         let tan_half = (fov_y_deg.to_radians() * 0.5).tan();
+        let half_extent = Vec2::new(tan_half * (width as f32 / height as f32), tan_half);
         Ok(Camera {
             from,
             forward,
@@ -94,11 +95,8 @@ impl Camera {
             fov_y_deg,
             width,
             height,
-            pixel_step: Vec2::new(
-                2.0 * tan_half * (width as f32 / height as f32) / width as f32,
-                2.0 * tan_half / height as f32,
-            ),
-            half_extent: Vec2::new(tan_half * (width as f32 / height as f32), tan_half),
+            pixel_step: 2.0 * half_extent / Vec2::new(width as f32, height as f32),
+            half_extent,
         })
     }
 
