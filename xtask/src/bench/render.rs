@@ -175,7 +175,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             tris.len()
         );
         // AO over the same mesh: incoherent occlusion rays into a BVH far larger than the
-        // caches, which the integrator issues a pixel's worth at a time (batched).
+        // caches, traced one at a time as the integrator does (docs/accel.md: batching a
+        // pixel's rays measured slower).
         let ao = dir.join("big-ao.toml");
         std::fs::write(
             &ao,
