@@ -441,6 +441,31 @@ fn lit_directions_have_pdf(env: &EnvMap, dirs: impl Iterator<Item = Vec3>) -> us
 }
 
 #[test]
+fn reconfiguring_a_used_map_rebuilds_its_sampler() {
+    // The sampler is built on first use; changing the choices afterwards must replace it. One
+    // lit texel: a quarter texel into its dark neighbour's cell, the bilinear lookup still sees
+    // it, the texel-weighted sampler cannot draw there, and the filtered one must.
+    let mut img = Image::new(64, 32).unwrap();
+    img.set(20, 10, glam::Vec4::ONE);
+    let env = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default()).unwrap();
+    let d = latlong_uv_dir(21.25 / 64.0, 10.5 / 32.0);
+    assert!(env.eval(d).x > 0.0);
+    assert_eq!(
+        env.pdf(d),
+        0.0,
+        "texel weights give the dark cell no density"
+    );
+    let env = env.with_filtered_sampling(true);
+    assert!(env.pdf(d) > 0.0, "the filtered sampler was not rebuilt");
+    let env = env.with_filtered_sampling(false);
+    assert_eq!(
+        env.pdf(d),
+        0.0,
+        "the texel-weighted sampler was not rebuilt"
+    );
+}
+
+#[test]
 fn the_chi2_test_sees_a_wrong_pdf() {
     // Negative control: the compensated sampler's draws judged by the plain pdf must fail.
     let plain = base();
