@@ -10,7 +10,7 @@
 //! [`Accel::occluded`](crate::Accel::occluded).
 
 use crate::query_ray::QueryRay;
-use crate::traversal::{FLAT, node_test, prefetch_hits};
+use crate::traversal::{node_test, prefetch_hits};
 use crate::{Accel, Blas, Hit, Kernel, PrimRef, TriVerts, triangle};
 use glam::uvec2;
 use obvhs::cwbvh::Traversal;
@@ -118,7 +118,7 @@ impl Accel {
     /// which have no traversal to interleave, and whose single-ray path also breaks ties
     /// between equal-distance hits its own way.
     fn batch_tris(&self) -> Option<&Blas<TriVerts>> {
-        self.tris.as_ref().filter(|b| b.prims.len() > FLAT)
+        self.tris.as_ref().filter(|b| !b.is_flat())
     }
 
     /// Closest hits for many rays at once: `out[i] = self.intersect(&rays[i])`, computed with

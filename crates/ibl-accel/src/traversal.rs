@@ -110,7 +110,21 @@ fn oct_inv4(r: &QueryRay) -> u32 {
 /// Up to this many primitives, a BVH is not traversed but its primitives tested in a flat
 /// loop: the root node's test and the traversal set-up cost more than a few primitive tests
 /// (shipped scenes of a few spheres on a plane trace 2–3× faster so).
-pub(crate) const FLAT: usize = 8;
+const FLAT: usize = 8;
+
+impl<P: Copy> crate::Blas<P> {
+    /// Whether this BVH is small enough to test its primitives in a flat loop ([`FLAT`]).
+    #[inline(always)]
+    pub(crate) fn is_flat(&self) -> bool {
+        self.prims.len() <= FLAT
+    }
+}
+
+/// Whether `r` hits sphere `s` within its range.
+#[inline(always)]
+fn hits_sphere(s: &crate::SphereData, r: &QueryRay) -> bool {
+    sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax).is_some()
+}
 
 /// Stack entries of the closest-hit traversal; CWBVH trees from obvhs are far shallower
 /// (obvhs itself validates depth < 32), the rest is margin.
@@ -127,7 +141,7 @@ fn closest_tris<const AVX2: bool, const KZ: usize>(
     r: &QueryRay,
     tmax: &mut f32,
 ) -> (usize, f32, f32) {
-    if b.prims.len() <= FLAT {
+    if b.is_flat() {
         let mut best = (usize::MAX, 0.0, 0.0);
         for (id, p) in b.prims.iter().enumerate() {
             let v = &p.v;
@@ -214,7 +228,7 @@ fn any_tri<const AVX2: bool, const KZ: usize>(
     b: &crate::Blas<crate::TriVerts>,
     r: &QueryRay,
 ) -> bool {
-    if b.prims.len() <= FLAT {
+    if b.is_flat() {
         return b.prims.iter().any(|p| {
             let v = &p.v;
             triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
@@ -326,7 +340,7 @@ impl Accel {
         let b = self.spheres.as_ref()?;
         let mut best = None;
         let mut tmax = r.tmax;
-        if b.prims.len() <= FLAT {
+        if b.is_flat() {
             for id in 0..b.prims.len() {
                 closer_sphere(b, id, r, &mut tmax, &mut best);
             }
@@ -349,10 +363,8 @@ impl Accel {
         let Some(b) = &self.spheres else {
             return false;
         };
-        if b.prims.len() <= FLAT {
-            return b.prims.iter().any(|s| {
-                sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax).is_some()
-            });
+        if b.is_flat() {
+            return b.prims.iter().any(|s| hits_sphere(s, r));
         }
         let mut state = new_traversal(r);
         let mut node;
@@ -363,14 +375,9 @@ impl Accel {
                 node,
                 state,
                 node_test::<false>(node, r, r.tmax, state.oct_inv4),
-                {
-                    let s = &b.prims[state.primitive_id as usize];
-                    if sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax)
-                        .is_some()
-                    {
-                        hit = true;
-                        break 'spheres;
-                    }
+                if hits_sphere(&b.prims[state.primitive_id as usize], r) {
+                    hit = true;
+                    break 'spheres;
                 }
             );
         }
