@@ -42,9 +42,15 @@ pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
 /// Uniform directions on the unit sphere.
 #[inline]
 pub fn square_to_uniform_sphere(u: Vec2) -> Vec3 {
-    let z = 1.0 - 2.0 * u.x;
+    on_circle_of_height(1.0 - 2.0 * u.x, u.y)
+}
+
+/// The unit vector at height `z` and azimuth φ = 2π·`t` (Archimedes: a uniform `z` gives
+/// uniform directions on the zone it spans).
+#[inline]
+fn on_circle_of_height(z: f32, t: f32) -> Vec3 {
     let r = (1.0 - z * z).max(0.0).sqrt();
-    let (s, c) = trig::sin_cos_pi(2.0 * u.y); // φ = 2π·u.y
+    let (s, c) = trig::sin_cos_pi(2.0 * t);
     Vec3::new(r * c, r * s, z)
 }
 
@@ -57,10 +63,7 @@ pub fn uniform_sphere_pdf() -> f32 {
 /// Uniform directions on the hemisphere around +z.
 #[inline]
 pub fn square_to_uniform_hemisphere(u: Vec2) -> Vec3 {
-    let z = u.x;
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    let (s, c) = trig::sin_cos_pi(2.0 * u.y); // φ = 2π·u.y
-    Vec3::new(r * c, r * s, z)
+    on_circle_of_height(u.x, u.y)
 }
 
 /// Pdf of [`square_to_uniform_hemisphere`].
