@@ -117,18 +117,30 @@ fn render_tile(
             let mut rgb = ibl_core::Rgb::ZERO;
             let mut hits = 0u32;
             let pixel = PixelSeeds::new(opts.seed, x, y);
-            for i in 0..opts.spp {
-                let mut s = pixel.stream(i);
-                let ray = cam.ray(x, y, s.next_2d());
-                match scene.intersect(&ray) {
-                    Some(sp) => {
-                        hits += 1;
-                        let (v, rays) = est.shade(&sp, -ray.d, &mut s);
-                        rgb += v;
-                        shadow_rays += rays as u64;
+            // Camera samples go in pairs: the two camera rays are traced back to back, so the
+            // CPU overlaps their independent traversals (measured: docs/speed.md), then each
+            // is shaded in sample order (the sums are those of one-by-one order, bit for bit).
+            let mut i = 0;
+            while i < opts.spp {
+                let pair = (opts.spp - i).min(2);
+                let mut s = [pixel.stream(i), pixel.stream(i + 1)];
+                let rays = [cam.ray(x, y, s[0].next_2d()), cam.ray(x, y, s[1].next_2d())];
+                let hit = [
+                    scene.intersect(&rays[0]),
+                    (pair == 2).then(|| scene.intersect(&rays[1])).flatten(),
+                ];
+                for k in 0..pair as usize {
+                    match &hit[k] {
+                        Some(sp) => {
+                            hits += 1;
+                            let (v, rays) = est.shade(sp, -rays[k].d, &mut s[k]);
+                            rgb += v;
+                            shadow_rays += rays as u64;
+                        }
+                        None => rgb += est.miss(&rays[k]),
                     }
-                    None => rgb += est.miss(&ray),
                 }
+                i += pair;
             }
             let inv = 1.0 / opts.spp as f32;
             out.push((rgb * inv).extend(hits as f32 * inv));
