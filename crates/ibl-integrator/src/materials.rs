@@ -22,25 +22,20 @@ impl Materials {
         let mut brdfs = Vec::with_capacity(scene.materials.len());
         let mut textured = Vec::with_capacity(scene.materials.len());
         for m in &scene.materials {
-            let (brdf, tex) = match m {
-                Material::Diffuse { albedo, texture } => {
-                    (Brdf::diffuse(*albedo), texture.is_some())
-                }
+            let brdf = match m {
+                Material::Diffuse { albedo, .. } => Brdf::diffuse(*albedo),
                 Material::Phong {
-                    kd,
-                    ks,
-                    exponent,
-                    kd_texture,
-                } => (Brdf::phong(*kd, *ks, *exponent), kd_texture.is_some()),
+                    kd, ks, exponent, ..
+                } => Brdf::phong(*kd, *ks, *exponent),
                 Material::Measured { file } => {
                     let t: Tabulated = ibl_brdf::load_pack(file).with_context(|| {
                         format!("{}: measured material", scene.source.display())
                     })?;
-                    (Brdf::measured(Arc::new(t)), false)
+                    Brdf::measured(Arc::new(t))
                 }
             };
             brdfs.push(brdf);
-            textured.push(tex);
+            textured.push(m.is_textured());
         }
         Ok(Materials { brdfs, textured })
     }

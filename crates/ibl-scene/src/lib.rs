@@ -72,7 +72,8 @@ pub struct SurfacePoint {
     pub ng: Vec3,
     /// Shading normal (interpolated or exact), on the same side as `ng`.
     pub ns: Vec3,
-    /// Texture coordinates (0 when the geometry has none).
+    /// Texture coordinates (0 when the geometry has none, and on spheres whose material is
+    /// untextured, where nothing reads them).
     pub uv: Vec2,
     /// The material at the hit.
     pub material: MaterialId,
@@ -147,7 +148,13 @@ impl Scene {
             PrimRef::Sphere(i) => {
                 let s = &self.spheres[i as usize];
                 let n = ((p - s.center) / s.radius).normalize();
-                (n, n, s.uv(n), s.material)
+                // Only a textured material reads uv: two inverse trig functions saved per hit.
+                let uv = if self.materials[s.material as usize].is_textured() {
+                    s.uv(n)
+                } else {
+                    Vec2::ZERO
+                };
+                (n, n, uv, s.material)
             }
         };
         // Surfaces are two-sided: face the normals toward the incoming ray.

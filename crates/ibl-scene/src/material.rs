@@ -52,6 +52,21 @@ impl Material {
         }
     }
 
+    /// Whether a texture modulates the diffuse colour (then, and only then, shading reads
+    /// the hit's texture coordinates).
+    pub fn is_textured(&self) -> bool {
+        matches!(
+            self,
+            Material::Diffuse {
+                texture: Some(_),
+                ..
+            } | Material::Phong {
+                kd_texture: Some(_),
+                ..
+            }
+        )
+    }
+
     /// The diffuse colour at texture coordinates `uv` (the texture times the factor).
     pub fn diffuse_at(&self, textures: &[Texture], uv: Vec2) -> Rgb {
         let (base, tex) = match self {
