@@ -15,7 +15,8 @@ use crate::lighting::{AnalyticLight, Lighting};
 use crate::materials::Materials;
 use ibl_brdf::Brdf;
 use ibl_core::ray::offset_origin;
-use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, luminance};
+use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
+use ibl_envmap::EnvSample;
 use ibl_scene::{Scene, Strategy, SurfacePoint};
 
 /// Candidates per product (RIS) sample.
@@ -110,11 +111,21 @@ impl Direct<'_> {
             return (Rgb::ZERO, 0);
         }
         let mut lo = match self.strategy {
-            Strategy::Brdf => self.sample_brdf(sp, &frame, brdf, wo_l, s, false, &mut rays),
-            Strategy::Env => self.sample_env(sp, &frame, brdf, wo_l, s, false, &mut rays),
+            Strategy::Brdf => {
+                self.sample_brdf(sp, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
+            }
+            Strategy::Env => {
+                let e = self.lighting.env.sample(s.next_2d());
+                self.sample_env(sp, &frame, brdf, wo_l, e, false, &mut rays)
+            }
             Strategy::Mis => {
-                self.sample_brdf(sp, &frame, brdf, wo_l, s, true, &mut rays)
-                    + self.sample_env(sp, &frame, brdf, wo_l, s, true, &mut rays)
+                let (ub, ue) = (s.next_2d(), s.next_2d());
+                // The environment draw first: it is a chain of dependent table and texel
+                // loads, which the CPU then overlaps with the BRDF technique's independent
+                // work instead of waiting for it at the end (measured: docs/speed.md).
+                let e = self.lighting.env.sample(ue);
+                self.sample_brdf(sp, &frame, brdf, wo_l, ub, true, &mut rays)
+                    + self.sample_env(sp, &frame, brdf, wo_l, e, true, &mut rays)
             }
             Strategy::Product => self.sample_product(sp, &frame, brdf, wo_l, s, &mut rays),
         };
@@ -124,7 +135,8 @@ impl Direct<'_> {
         (lo, rays)
     }
 
-    /// The BRDF-sampling estimator (MIS-weighted against environment sampling when `mis`).
+    /// The BRDF-sampling estimator with the BRDF draw from `u` (MIS-weighted against
+    /// environment sampling when `mis`).
     #[allow(clippy::too_many_arguments)]
     fn sample_brdf(
         &self,
@@ -132,11 +144,11 @@ impl Direct<'_> {
         f: &Frame,
         brdf: &Brdf,
         wo: Vec3,
-        s: &mut SampleStream,
+        u: Vec2,
         mis: bool,
         rays: &mut u32,
     ) -> Rgb {
-        let Some(bs) = brdf.sample(wo, s.next_2d()) else {
+        let Some(bs) = brdf.sample(wo, u) else {
             return Rgb::ZERO;
         };
         let wi = f.to_world(bs.wi);
@@ -151,7 +163,8 @@ impl Direct<'_> {
         }
     }
 
-    /// The environment-sampling estimator (MIS-weighted against BRDF sampling when `mis`).
+    /// The environment-sampling estimator of the environment draw `e` (MIS-weighted against
+    /// BRDF sampling when `mis`).
     #[allow(clippy::too_many_arguments)]
     fn sample_env(
         &self,
@@ -159,11 +172,10 @@ impl Direct<'_> {
         f: &Frame,
         brdf: &Brdf,
         wo: Vec3,
-        s: &mut SampleStream,
+        e: EnvSample,
         mis: bool,
         rays: &mut u32,
     ) -> Rgb {
-        let e = self.lighting.env.sample(s.next_2d());
         if !(e.pdf > 0.0) {
             return Rgb::ZERO;
         }
