@@ -80,6 +80,22 @@ impl Chart {
         }
     }
 
+    /// [`Self::dir_to_st`] and the [`Self::jacobian`] there, as the pdf of a direction needs
+    /// them (for lat-long without evaluating a sine).
+    #[inline]
+    pub fn dir_to_st_jacobian(&self, d: Vec3) -> Option<(usize, Vec2, f32)> {
+        match self {
+            Chart::LatLong(_) => {
+                let (st, jac) = latlong::dir_to_uv_jacobian(d);
+                Some((0, st, jac))
+            }
+            _ => {
+                let (sheet, st) = self.dir_to_st(d)?;
+                Some((sheet, st, self.jacobian(st)))
+            }
+        }
+    }
+
     /// dω / d(st) at `st`.
     #[inline]
     pub fn jacobian(&self, st: Vec2) -> f32 {

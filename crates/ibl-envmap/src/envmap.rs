@@ -506,12 +506,12 @@ impl EnvMap {
         match (&self.source, self.sampler()) {
             (Source::Chart(chart @ (Chart::LatLong(_) | Chart::Cube(_))), Some(s)) => {
                 let d = self.map_dir(dir);
-                let (sheet, st) = chart
-                    .dir_to_st(d)
+                let (sheet, st, jac) = chart
+                    .dir_to_st_jacobian(d)
                     .expect("lat-long and cube cover the sphere");
                 (
                     chart.lookup_st(sheet, st) * self.scale,
-                    s.pdf_st(chart, sheet, st),
+                    s.pdf_st(chart, sheet, st, jac),
                 )
             }
             _ => (self.eval(dir), self.pdf(dir)),

@@ -23,6 +23,15 @@ pub fn dir_to_uv(d: Vec3) -> Vec2 {
     Vec2::new(u.min(ibl_core::ONE_MINUS_EPSILON), trig::acos(d.y) * INV_PI)
 }
 
+/// [`dir_to_uv`] and the [`jacobian`] there, with sin θ taken from the direction's y (a
+/// square root beside the inverse trig rather than a sine after it: the pdf of a direction
+/// is on the renderer's critical path). (1 − y)(1 + y) keeps it accurate near the poles.
+#[inline]
+pub fn dir_to_uv_jacobian(d: Vec3) -> (Vec2, f32) {
+    let sin_theta = ((1.0 - d.y) * (1.0 + d.y)).max(0.0).sqrt();
+    (dir_to_uv(d), 2.0 * PI * PI * sin_theta)
+}
+
 /// The unit direction of lat-long coordinates (u, v).
 #[inline]
 pub fn uv_to_dir(uv: Vec2) -> Vec3 {
@@ -147,5 +156,34 @@ impl LatLong {
         self.grid
             .bilinear_interior(x, y)
             .unwrap_or_else(|| self.grid.bilinear(x, y, |i, j| self.fetch(i, j)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn direction_jacobian_is_the_sine_of_the_polar_angle() {
+        // Against f64 sin(θ) of the direction's own polar angle, poles included, where the
+        // sine of an f32 acos would lose most digits.
+        for k in 0..=20_000 {
+            let theta = std::f64::consts::PI * k as f64 / 20_000.0;
+            let phi = 0.37 + k as f64 * 0.01;
+            let d = Vec3::new(
+                (theta.sin() * phi.sin()) as f32,
+                theta.cos() as f32,
+                (theta.sin() * phi.cos()) as f32,
+            );
+            let (uv, jac) = dir_to_uv_jacobian(d);
+            assert_eq!(uv, dir_to_uv(d));
+            let exact = 2.0 * std::f64::consts::PI.powi(2) * (d.y as f64).acos().sin();
+            assert!(
+                (jac as f64 - exact).abs() <= 1e-6 * exact.max(1e-3),
+                "θ = {theta}: {jac} vs {exact}"
+            );
+        }
+        assert_eq!(dir_to_uv_jacobian(Vec3::Y).1, 0.0);
+        assert_eq!(dir_to_uv_jacobian(Vec3::NEG_Y).1, 0.0);
     }
 }

@@ -281,16 +281,16 @@ impl Sampler {
         if self.uniform {
             return INV_4PI;
         }
-        let Some((sheet, st)) = chart.dir_to_st(d) else {
+        let Some((sheet, st, jac)) = chart.dir_to_st_jacobian(d) else {
             return 0.0;
         };
-        self.pdf_st(chart, sheet, st)
+        self.pdf_st(chart, sheet, st, jac)
     }
 
-    /// [`Self::pdf`] of the direction at cell coordinates `st` of `sheet`, as
-    /// [`Chart::dir_to_st`] gives them.
+    /// [`Self::pdf`] of the direction at cell coordinates `st` of `sheet` with Jacobian
+    /// `jac`, as [`Chart::dir_to_st_jacobian`] gives them.
     #[inline]
-    pub fn pdf_st(&self, chart: &Chart, sheet: usize, st: Vec2) -> f32 {
+    pub fn pdf_st(&self, chart: &Chart, sheet: usize, st: Vec2, jac: f32) -> f32 {
         if self.uniform {
             return INV_4PI;
         }
@@ -298,7 +298,6 @@ impl Sampler {
         let j = ((st.y * self.h as f32).max(0.0) as usize).min(self.h - 1);
         let row = sheet * self.h + j;
         let area = self.area(row, col);
-        let jac = chart.jacobian(st);
         if area <= 0.0 || jac <= 0.0 || !chart.st_valid(st) {
             return 0.0;
         }
