@@ -237,25 +237,35 @@ impl Direct<'_> {
             }
             u = u.min(ibl_core::ONE_MINUS_EPSILON);
         };
-        for _ in 0..me {
-            let e = env.sample(s.next_2d());
-            if !(e.pdf > 0.0) {
-                continue;
+        // Environment candidates drawn a few at a time before any is weighed: each draw is a
+        // chain of dependent table and texel loads, and independent draws side by side
+        // overlap (measured: docs/speed.md). Same draws in the same order.
+        const AHEAD: u32 = 4;
+        let mut drawn = 0;
+        while drawn < me {
+            let n = (me - drawn).min(AHEAD);
+            let draws: [_; AHEAD as usize] =
+                std::array::from_fn(|k| ((k as u32) < n).then(|| env.sample(s.next_2d())));
+            drawn += n;
+            for e in draws.into_iter().flatten() {
+                if !(e.pdf > 0.0) {
+                    continue;
+                }
+                let wi = f.to_local(e.dir);
+                if wi.z <= 0.0 {
+                    continue;
+                }
+                let (fr, pb) = brdf.eval_pdf(wi, wo);
+                let contrib = e.radiance * fr * wi.z;
+                let target = luminance(contrib);
+                consider(
+                    e.dir,
+                    contrib,
+                    target / q(e.pdf, pb),
+                    &mut total,
+                    &mut chosen,
+                );
             }
-            let wi = f.to_local(e.dir);
-            if wi.z <= 0.0 {
-                continue;
-            }
-            let (fr, pb) = brdf.eval_pdf(wi, wo);
-            let contrib = e.radiance * fr * wi.z;
-            let target = luminance(contrib);
-            consider(
-                e.dir,
-                contrib,
-                target / q(e.pdf, pb),
-                &mut total,
-                &mut chosen,
-            );
         }
         for _ in 0..mb {
             let Some(bs) = brdf.sample(wo, s.next_2d()) else {
