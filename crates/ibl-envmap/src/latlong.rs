@@ -93,14 +93,27 @@ impl LatLong {
     /// separable 3×3 kernel as one vertical blend of three rows (reflected across the poles
     /// like the lookup) and one horizontal blend wrapping in φ.
     pub fn row_mean_luminance(&self, j: usize, out: &mut [f32]) {
-        let w = self.grid.w;
+        let (w, h) = (self.grid.w, self.grid.h as isize);
+        // Row jj as `fetch` resolves it: across a pole, the reflected row half a turn round.
+        let row = |jj: isize| {
+            let (r, shift) = if jj < 0 {
+                (-1 - jj, w / 2)
+            } else if jj >= h {
+                (2 * h - 1 - jj, w / 2)
+            } else {
+                (jj, 0)
+            };
+            let r = r.clamp(0, h - 1) as usize;
+            (&self.grid.data[r * w..(r + 1) * w], shift)
+        };
         let j = j as isize;
-        let col: Vec<f32> = (0..w as isize)
-            .map(|i| {
-                0.125 * ibl_core::luminance(self.fetch(i, j - 1))
-                    + 0.75 * ibl_core::luminance(self.fetch(i, j))
-                    + 0.125 * ibl_core::luminance(self.fetch(i, j + 1))
-            })
+        let ((above, sa), (mid, _), (below, sb)) = (row(j - 1), row(j), row(j + 1));
+        let lum = |r: &[glam::Vec4], i: usize, shift: usize| {
+            let i = i + shift;
+            ibl_core::luminance(r[if i >= w { i - w } else { i }].truncate())
+        };
+        let col: Vec<f32> = (0..w)
+            .map(|i| 0.125 * lum(above, i, sa) + 0.75 * lum(mid, i, 0) + 0.125 * lum(below, i, sb))
             .collect();
         for i in 0..w {
             let (l, r) = (col[(i + w - 1) % w], col[(i + 1) % w]);
@@ -162,6 +175,33 @@ impl LatLong {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn row_means_are_the_cell_means() {
+        // Every row, poles and seam included, on even and odd widths and a one-row map.
+        for (w, h) in [(8usize, 4usize), (6, 3), (5, 2), (2, 1)] {
+            let mut grid = Grid::new(w, h);
+            for (k, t) in grid.data.iter_mut().enumerate() {
+                let x = ibl_core::hash::hash_u32(k as u32) as f32 / u32::MAX as f32;
+                *t = glam::Vec4::new(x, 1.0 - x, x * x * 10.0, 0.0);
+            }
+            let map = LatLong {
+                grid,
+                placement: Placement::Centred,
+            };
+            let mut row = vec![0.0; w];
+            for j in 0..h {
+                map.row_mean_luminance(j, &mut row);
+                for (i, &r) in row.iter().enumerate() {
+                    let c = map.cell_mean_luminance(i, j);
+                    assert!(
+                        (r - c).abs() <= 1e-6 * c.abs().max(1.0),
+                        "{w}×{h} ({i}, {j}): {r} vs {c}"
+                    );
+                }
+            }
+        }
+    }
 
     #[test]
     fn direction_jacobian_is_the_sine_of_the_polar_angle() {
