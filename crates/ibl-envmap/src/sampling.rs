@@ -237,7 +237,13 @@ impl Sampler {
             return Some((d, INV_4PI, chart.lookup(d)));
         }
         let (row, col, pmf, mut du) = self.table.sample(u);
-        let (sheet, j) = (row / self.h, row % self.h);
+        // Only cube maps have more than one sheet: spare the others an integer division on
+        // the path from the drawn cell to its texels.
+        let (sheet, j) = if row < self.h {
+            (0, row)
+        } else {
+            (row / self.h, row % self.h)
+        };
         let area = self.area(row, col);
         if area <= 0.0 || pmf <= 0.0 {
             return None;
