@@ -15,6 +15,9 @@ use std::time::Instant;
 /// scheduling costs nothing.
 const TILE: u32 = 16;
 
+/// Camera samples of a pixel traced together before any is shaded.
+const GROUP: u32 = 4;
+
 /// What a render did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RenderStats {
@@ -117,19 +120,28 @@ fn render_tile(
             let mut rgb = ibl_core::Rgb::ZERO;
             let mut hits = 0u32;
             let pixel = PixelSeeds::new(opts.seed, x, y);
-            // Camera samples go in pairs: the two camera rays are traced back to back, so the
-            // CPU overlaps their independent traversals (measured: docs/speed.md), then each
-            // is shaded in sample order (the sums are those of one-by-one order, bit for bit).
+            // Camera samples go in groups of four: their camera rays are traced back to back,
+            // so the CPU overlaps the independent traversals (measured: docs/speed.md), then
+            // each is shaded in sample order (the sums are those of one-by-one order, bit for
+            // bit).
             let mut i = 0;
             while i < opts.spp {
-                let pair = (opts.spp - i).min(2);
-                let mut s = [pixel.stream(i), pixel.stream(i + 1)];
-                let rays = [cam.ray(x, y, s[0].next_2d()), cam.ray(x, y, s[1].next_2d())];
-                let hit = [
-                    scene.intersect(&rays[0]),
-                    (pair == 2).then(|| scene.intersect(&rays[1])).flatten(),
+                let n = (opts.spp - i).min(GROUP);
+                let stream = |k: u32| pixel.stream(i.wrapping_add(k));
+                let mut s = [stream(0), stream(1), stream(2), stream(3)];
+                let rays = [
+                    cam.ray(x, y, s[0].next_2d()),
+                    cam.ray(x, y, s[1].next_2d()),
+                    cam.ray(x, y, s[2].next_2d()),
+                    cam.ray(x, y, s[3].next_2d()),
                 ];
-                for k in 0..pair as usize {
+                let trace = |k: u32| {
+                    (k < n)
+                        .then(|| scene.intersect(&rays[k as usize]))
+                        .flatten()
+                };
+                let hit = [trace(0), trace(1), trace(2), trace(3)];
+                for k in 0..n as usize {
                     match &hit[k] {
                         Some(sp) => {
                             hits += 1;
@@ -140,7 +152,7 @@ fn render_tile(
                         None => rgb += est.miss(&rays[k]),
                     }
                 }
-                i += pair;
+                i += n;
             }
             let inv = 1.0 / opts.spp as f32;
             out.push((rgb * inv).extend(hits as f32 * inv));
