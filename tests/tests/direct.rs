@@ -307,6 +307,60 @@ fn shadows_from_analytic_lights() {
 }
 
 #[test]
+fn tiled_render_is_the_plain_sample_loop_bit_for_bit() {
+    // The tile loop traces camera samples in groups and reorders work inside a sample for
+    // the CPU; a pixel must still be the plain mean of its samples, each shaded from its own
+    // stream and summed in index order. Sample counts below, at and past a group, with tails.
+    let dir = tempfile::tempdir().unwrap();
+    write_sky(dir.path(), 64, true);
+    let s = load(
+        dir.path(),
+        "[camera]\nfrom = [0.0, 1.2, 3.0]\nto = [0.0, 0.4, 0.0]\nwidth = 19\nheight = 13\n[render]\nspp = 1\n[environment]\nfile = \"sky.exr\"\n\
+         [[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 50.0 }\n\
+         [[object]]\nsphere = { center = [0.0, 0.5, 0.0], radius = 0.5 }\nmaterial = { type = \"phong\", kd = [0.2, 0.2, 0.2], ks = [0.6, 0.6, 0.6], exponent = 20 }\n",
+    );
+    let cases = [
+        ((Strategy::Mis, true), 1),
+        ((Strategy::Mis, false), 6),
+        ((Strategy::Brdf, false), 9),
+        ((Strategy::Env, false), 5),
+        ((Strategy::Product, true), 3),
+    ];
+    for (st, spp) in cases {
+        let mut o = opts(&s, st);
+        o.spp = spp;
+        o.threads = Some(2);
+        let (film, _) = render(&s, &o).unwrap();
+        let est = Estimator::new(&s, &o).unwrap();
+        let cam = &s.camera;
+        for y in 0..cam.height {
+            for x in 0..cam.width {
+                let (mut rgb, mut hits) = (Rgb::ZERO, 0u32);
+                for i in 0..spp {
+                    let mut stream = SampleStream::new(o.seed, x, y, i);
+                    let ray = cam.ray(x, y, stream.next_2d());
+                    match s.intersect(&ray) {
+                        Some(sp) => {
+                            hits += 1;
+                            rgb += est.shade(&sp, -ray.d, &mut stream).0;
+                        }
+                        None => rgb += est.miss(&ray),
+                    }
+                }
+                let inv = 1.0 / spp as f32;
+                let want = (rgb * inv).extend(hits as f32 * inv);
+                let got = film.pixels[(y * cam.width + x) as usize];
+                assert_eq!(
+                    got.to_array().map(f32::to_bits),
+                    want.to_array().map(f32::to_bits),
+                    "{st:?}, {spp} spp, pixel ({x}, {y}): {got} vs {want}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn every_strategy_is_deterministic_across_thread_counts() {
     let dir = tempfile::tempdir().unwrap();
     write_sky(dir.path(), 64, true);
