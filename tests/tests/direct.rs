@@ -306,19 +306,28 @@ fn shadows_from_analytic_lights() {
     );
 }
 
+/// A Phong sphere of exponent `n` on a large plane under the sunny sky, seen from above.
+fn glossy_sphere_on_plane(dir: &Path, width: u32, height: u32, spp: u32, n: f32) -> Scene {
+    write_sky(dir, 64, true);
+    load(
+        dir,
+        &format!(
+            "[camera]\nfrom = [0.0, 1.2, 3.0]\nto = [0.0, 0.4, 0.0]\nwidth = {width}\nheight = {height}\n\
+             [render]\nspp = {spp}\n[environment]\nfile = \"sky.exr\"\n\
+             [[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 50.0 }}\n\
+             [[object]]\nsphere = {{ center = [0.0, 0.5, 0.0], radius = 0.5 }}\n\
+             material = {{ type = \"phong\", kd = [0.2, 0.2, 0.2], ks = [0.6, 0.6, 0.6], exponent = {n} }}\n"
+        ),
+    )
+}
+
 #[test]
 fn tiled_render_is_the_plain_sample_loop_bit_for_bit() {
     // The tile loop traces camera samples in groups and reorders work inside a sample for
     // the CPU; a pixel must still be the plain mean of its samples, each shaded from its own
     // stream and summed in index order. Sample counts below, at and past a group, with tails.
     let dir = tempfile::tempdir().unwrap();
-    write_sky(dir.path(), 64, true);
-    let s = load(
-        dir.path(),
-        "[camera]\nfrom = [0.0, 1.2, 3.0]\nto = [0.0, 0.4, 0.0]\nwidth = 19\nheight = 13\n[render]\nspp = 1\n[environment]\nfile = \"sky.exr\"\n\
-         [[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 50.0 }\n\
-         [[object]]\nsphere = { center = [0.0, 0.5, 0.0], radius = 0.5 }\nmaterial = { type = \"phong\", kd = [0.2, 0.2, 0.2], ks = [0.6, 0.6, 0.6], exponent = 20 }\n",
-    );
+    let s = glossy_sphere_on_plane(dir.path(), 19, 13, 1, 20.0);
     let cases = [
         ((Strategy::Mis, true), 1),
         ((Strategy::Mis, false), 6),
@@ -363,13 +372,7 @@ fn tiled_render_is_the_plain_sample_loop_bit_for_bit() {
 #[test]
 fn every_strategy_is_deterministic_across_thread_counts() {
     let dir = tempfile::tempdir().unwrap();
-    write_sky(dir.path(), 64, true);
-    let s = load(
-        dir.path(),
-        "[camera]\nfrom = [0.0, 1.2, 3.0]\nto = [0.0, 0.4, 0.0]\nwidth = 32\nheight = 20\n[render]\nspp = 4\n[environment]\nfile = \"sky.exr\"\n\
-         [[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 50.0 }\n\
-         [[object]]\nsphere = { center = [0.0, 0.5, 0.0], radius = 0.5 }\nmaterial = { type = \"phong\", kd = [0.2, 0.2, 0.2], ks = [0.6, 0.6, 0.6], exponent = 200 }\n",
-    );
+    let s = glossy_sphere_on_plane(dir.path(), 32, 20, 4, 200.0);
     for st in STRATEGIES {
         let mut o = opts(&s, st);
         o.threads = Some(1);
