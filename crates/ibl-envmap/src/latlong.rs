@@ -93,18 +93,11 @@ impl LatLong {
     /// separable 3×3 kernel as one vertical blend of three rows (reflected across the poles
     /// like the lookup) and one horizontal blend wrapping in φ.
     pub fn row_mean_luminance(&self, j: usize, out: &mut [f32]) {
-        let (w, h) = (self.grid.w, self.grid.h as isize);
-        // Row jj as `fetch` resolves it: across a pole, the reflected row half a turn round.
-        let row = |jj: isize| {
-            let (r, shift) = if jj < 0 {
-                (-1 - jj, w / 2)
-            } else if jj >= h {
-                (2 * h - 1 - jj, w / 2)
-            } else {
-                (jj, 0)
-            };
-            let r = r.clamp(0, h - 1) as usize;
-            (&self.grid.data[r * w..(r + 1) * w], shift)
+        let w = self.grid.w;
+        // The three rows as slices, each with the column shift `fetch` applies to it.
+        let row = |j: isize| {
+            let (r, shift) = self.across_pole(j);
+            (&self.grid.data[r * w..(r + 1) * w], shift as usize)
         };
         let j = j as isize;
         let ((above, sa), (mid, _), (below, sb)) = (row(j - 1), row(j), row(j + 1));
@@ -121,20 +114,29 @@ impl LatLong {
         }
     }
 
+    /// Where row `j` of the centred placement really is: rows past a pole are the rows
+    /// mirrored across it, half a turn round. Returns (row in the grid, columns to shift by).
+    #[inline]
+    fn across_pole(&self, j: isize) -> (usize, isize) {
+        let (w, h) = (self.grid.w as isize, self.grid.h as isize);
+        let (j, shift) = if j < 0 {
+            (-1 - j, w / 2)
+        } else if j >= h {
+            (2 * h - 1 - j, w / 2)
+        } else {
+            (j, 0)
+        };
+        (j.clamp(0, h - 1) as usize, shift)
+    }
+
     /// The texel at (i, j) with i wrapped in φ and j reflected across the poles.
     #[inline]
     fn fetch(&self, i: isize, j: isize) -> Vec3 {
         let (w, h) = (self.grid.w as isize, self.grid.h as isize);
         match self.placement {
             Placement::Centred => {
-                let (mut i, mut j) = (i, j);
-                if j < 0 {
-                    j = -1 - j;
-                    i += w / 2;
-                } else if j >= h {
-                    j = 2 * h - 1 - j;
-                    i += w / 2;
-                }
+                let (j, shift) = self.across_pole(j);
+                let i = i + shift;
                 // At most one and a half turns out of range: wrap without a division.
                 let i = if i < 0 {
                     i + w
@@ -144,8 +146,7 @@ impl LatLong {
                     i
                 };
                 let i = if i >= w { i - w } else { i };
-                self.grid
-                    .at(i.clamp(0, w - 1) as usize, j.clamp(0, h - 1) as usize)
+                self.grid.at(i.clamp(0, w - 1) as usize, j)
             }
             // The first and last columns coincide and the end rows are the poles: clamping
             // is exact.
