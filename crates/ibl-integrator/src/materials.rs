@@ -10,17 +10,14 @@ use std::sync::Arc;
 
 /// The BRDF of every scene material, built once per render.
 pub struct Materials {
-    /// One BRDF per material, with untextured parameters.
+    /// One BRDF per material, with untextured parameters (a textured one is rebuilt per hit).
     brdfs: Vec<Brdf>,
-    /// Whether the material's diffuse colour is textured (then it is rebuilt per hit).
-    textured: Vec<bool>,
 }
 
 impl Materials {
     /// Loads the measured tables the scene's materials name.
     pub fn load(scene: &Scene) -> Result<Materials> {
         let mut brdfs = Vec::with_capacity(scene.materials.len());
-        let mut textured = Vec::with_capacity(scene.materials.len());
         for m in &scene.materials {
             let brdf = match m {
                 Material::Diffuse { albedo, .. } => Brdf::diffuse(*albedo),
@@ -35,9 +32,8 @@ impl Materials {
                 }
             };
             brdfs.push(brdf);
-            textured.push(m.is_textured());
         }
-        Ok(Materials { brdfs, textured })
+        Ok(Materials { brdfs })
     }
 
     /// The BRDF of material `id` at texture coordinates `uv`: borrowed when the material is
@@ -46,10 +42,10 @@ impl Materials {
     #[inline]
     pub fn brdf<'a>(&'a self, scene: &Scene, id: u32, uv: Vec2) -> Cow<'a, Brdf> {
         let i = id as usize;
-        if !self.textured[i] {
+        let m = &scene.materials[i];
+        if !m.is_textured() {
             return Cow::Borrowed(&self.brdfs[i]);
         }
-        let m = &scene.materials[i];
         Cow::Owned(match m {
             Material::Phong { ks, exponent, .. } => {
                 Brdf::phong(m.diffuse_at(&scene.textures, uv), *ks, *exponent)
