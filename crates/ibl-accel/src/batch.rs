@@ -9,115 +9,92 @@
 //! lane runs exactly the single-ray algorithm, so the answers are identical to
 //! [`Accel::occluded`](crate::Accel::occluded).
 
+use crate::bvh8::{Node8, NodeRay, block_parts};
 use crate::query_ray::QueryRay;
-use crate::traversal::{node_test, prefetch_hits};
-use crate::{Accel, Blas, Hit, Kernel, PrimRef, TriVerts, triangle};
-use glam::uvec2;
-use obvhs::cwbvh::Traversal;
-use obvhs::faststack::FastStack;
+use crate::traversal::{TriLeaves, Walk, node_test, prefetch};
+use crate::triangle::Tri4;
+use crate::{Accel, Blas, Hit, Kernel, PrimRef};
 
 /// Rays in flight per batch traversal (enough misses in flight to cover the latency of the
-/// last-level cache, few enough that the lanes' stacks stay in L1).
+/// last-level cache, few enough that the lanes' stack tops stay in L1).
 const LANES: usize = 8;
-const NO_NODE: u32 = u32::MAX;
 
 /// One ray's traversal in progress.
 struct Lane {
     r: QueryRay,
-    st: Traversal,
-    /// Node whose test is due (already prefetched), or NO_NODE.
-    pending: u32,
+    nr: NodeRay,
+    w: Walk,
+    /// The node being visited (already prefetched).
+    node: u32,
+    /// Whether `node`'s test is due; else its test result below waits for `after_test`.
+    test_due: bool,
+    mask: u32,
+    entry: [f32; 8],
     /// Index of the ray in the batch.
     idx: usize,
-    /// Closest-hit queries: BVH-order id of the best triangle so far (u32::MAX: none) and its
-    /// barycentrics; `r.tmax` is its distance.
+    /// Whether an occlusion query found a hit.
+    hit: bool,
+    /// Closest-hit queries: BVH-order slot of the best triangle so far (u32::MAX: none) and
+    /// its barycentrics; `w.tmax` is its distance.
     best: u32,
     bary: (f32, f32),
 }
 
-/// Removes the nearest child from `group` and returns its node index (obvhs' traverse! order).
-#[inline(always)]
-fn pick_child(st: &mut Traversal) -> u32 {
-    let hits_imask = st.current_group.y;
-    let child_index_offset = 31 - hits_imask.leading_zeros();
-    st.current_group.y &= !(1u32 << child_index_offset);
-    if st.current_group.y & 0xff00_0000 != 0 {
-        st.stack.push(st.current_group);
-    }
-    let slot_index = (child_index_offset - 24) ^ (st.oct_inv4 & 0xff);
-    let relative_index = (hits_imask & !(0xffff_ffffu32 << slot_index)).count_ones();
-    st.current_group.x + relative_index
-}
+/// Cache lines of one node and of one leaf block.
+const NODE_LINES: usize = size_of::<Node8>() / 64;
+const BLOCK_LINES: usize = size_of::<Tri4>().div_ceil(64);
 
-#[inline(always)]
-fn prefetch_node<P: Copy>(b: &Blas<P>, k: u32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let p = b.nodes.as_ptr().wrapping_add(k as usize) as *const i8;
-        // SAFETY: prefetching is a hint and never faults.
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T0>(p);
-            _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (b, k);
-}
-
-/// Advances one lane by one node test or one round of primitive tests. Returns whether
-/// something was hit when the lane's traversal has finished (for `CLOSEST`, after the whole
-/// tree was searched with `tmax` shrinking to the best hit; otherwise at the first hit).
+/// Advances one lane by one node test or by the leaf tests and child choice that follow it.
+/// Returns whether something was hit when the lane's traversal has finished (for `CLOSEST`,
+/// after the whole tree was searched; otherwise at the first hit). The lane runs exactly the
+/// steps of the single-ray walk, so the answers are the same.
 #[inline(always)]
 fn step<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
-    b: &Blas<TriVerts>,
+    b: &Blas<Tri4>,
     l: &mut Lane,
 ) -> Option<bool> {
-    if l.pending != NO_NODE {
-        // SAFETY: node indices come from the BVH itself.
-        let node = unsafe { b.nodes.get_unchecked(l.pending as usize) };
-        l.pending = NO_NODE;
-        let m = node_test::<AVX2>(node, &l.r, l.r.tmax, l.st.oct_inv4);
-        prefetch_hits(b, node, m, l.st.oct_inv4);
-        l.st.current_group = uvec2(node.child_base_idx, (m & 0xff00_0000) | node.imask as u32);
-        l.st.primitive_group = uvec2(node.primitive_base_idx, m & 0x00ff_ffff);
-        if l.st.primitive_group.y != 0 {
+    // SAFETY: node indices come from the BVH itself.
+    let node = unsafe { b.nodes.get_unchecked(l.node as usize) };
+    if l.test_due {
+        (l.mask, l.entry) = node_test::<AVX2>(node, &l.r, &l.nr, l.w.tmax);
+        l.test_due = false;
+        let mut leaves = l.mask & u32::from(node.leaf_mask);
+        if leaves != 0 {
+            while leaves != 0 {
+                let ch = leaves.trailing_zeros() as usize;
+                leaves &= leaves - 1;
+                let blk = block_parts(node.child[ch]).0 as usize;
+                prefetch(b.prims.as_ptr().wrapping_add(blk), BLOCK_LINES);
+            }
             return None; // test the (prefetched) triangles on this lane's next turn
         }
-    } else {
-        while l.st.primitive_group.y != 0 {
-            let bit = 31 - l.st.primitive_group.y.leading_zeros();
-            l.st.primitive_group.y &= !(1u32 << bit);
-            let id = (l.st.primitive_group.x + bit) as usize;
-            // SAFETY: primitive ids from the BVH index its own primitive array.
-            let v = &unsafe { b.prims.get_unchecked(id) }.v;
-            if let Some(h) = triangle::intersect_triangle::<KZ>(&l.r, v[0], v[1], v[2], l.r.tmax) {
-                if !CLOSEST {
-                    return Some(true);
-                }
-                l.r.tmax = h.t;
-                l.best = id as u32;
-                l.bary = (h.b1, h.b2);
-            }
-        }
     }
-    if l.st.current_group.y & 0xff00_0000 == 0 {
-        if l.st.stack.is_empty() {
-            return Some(l.best != u32::MAX);
+    let mut leaves = TriLeaves::<AVX2, KZ, CLOSEST> {
+        b,
+        r: &l.r,
+        hit: l.hit,
+        best: l.best,
+        bary: l.bary,
+    };
+    let next =
+        l.w.after_test::<CLOSEST>(node, l.mask, &l.entry, &mut leaves);
+    (l.hit, l.best, l.bary) = (leaves.hit, leaves.best, leaves.bary);
+    match next {
+        Some(n) => {
+            prefetch(b.nodes.as_ptr().wrapping_add(n as usize), NODE_LINES);
+            l.node = n;
+            l.test_due = true;
+            None
         }
-        l.st.current_group = l.st.stack.pop_fast();
+        None => Some(if CLOSEST { l.best != u32::MAX } else { l.hit }),
     }
-    let k = pick_child(&mut l.st);
-    prefetch_node(b, k);
-    l.pending = k;
-    None
 }
 
 impl Accel {
     /// The triangle BVH when batches should traverse it: none for flat (tiny) triangle sets,
     /// which have no traversal to interleave, and whose single-ray path also breaks ties
     /// between equal-distance hits its own way.
-    fn batch_tris(&self) -> Option<&Blas<TriVerts>> {
+    fn batch_tris(&self) -> Option<&Blas<Tri4>> {
         self.tris.as_ref().filter(|b| !b.is_flat())
     }
 
@@ -228,7 +205,7 @@ impl Accel {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn occluded_lanes_avx2<const KZ: usize>(
-    b: &Blas<TriVerts>,
+    b: &Blas<Tri4>,
     rays: &[(u32, QueryRay)],
     out: &mut [bool],
 ) {
@@ -236,7 +213,7 @@ unsafe fn occluded_lanes_avx2<const KZ: usize>(
 }
 
 fn occluded_lanes<const AVX2: bool, const KZ: usize>(
-    b: &Blas<TriVerts>,
+    b: &Blas<Tri4>,
     rays: &[(u32, QueryRay)],
     out: &mut [bool],
 ) {
@@ -248,7 +225,7 @@ fn occluded_lanes<const AVX2: bool, const KZ: usize>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn closest_lanes_avx2<const KZ: usize>(
-    b: &Blas<TriVerts>,
+    b: &Blas<Tri4>,
     rays: &[(u32, QueryRay)],
     out: &mut [Option<Hit>],
 ) {
@@ -256,14 +233,14 @@ unsafe fn closest_lanes_avx2<const KZ: usize>(
 }
 
 fn closest_lanes<const AVX2: bool, const KZ: usize>(
-    b: &Blas<TriVerts>,
+    b: &Blas<Tri4>,
     rays: &[(u32, QueryRay)],
     out: &mut [Option<Hit>],
 ) {
     run_lanes::<AVX2, KZ, true>(b, rays, |l, hit| {
         if hit {
             out[l.idx] = Some(Hit {
-                t: l.r.tmax,
+                t: l.w.tmax,
                 prim: PrimRef::Triangle(b.ids[l.best as usize]),
                 b1: l.bary.0,
                 b2: l.bary.1,
@@ -276,7 +253,7 @@ fn closest_lanes<const AVX2: bool, const KZ: usize>(
 /// `done` receives each finished lane and whether it hit.
 #[inline(always)]
 fn run_lanes<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
-    b: &Blas<TriVerts>,
+    b: &Blas<Tri4>,
     rays: &[(u32, QueryRay)],
     mut done: impl FnMut(&Lane, bool),
 ) {
@@ -284,16 +261,17 @@ fn run_lanes<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
     let start = |next: &mut usize| -> Option<Lane> {
         let &(idx, r) = rays.get(*next)?;
         *next += 1;
-        let mut st = Traversal::default();
-        st.reinit(r.d);
-        // The root is node 0: pick it through the same path as every other node.
-        let k = pick_child(&mut st);
-        prefetch_node(b, k);
+        prefetch(b.nodes.as_ptr(), NODE_LINES);
         Some(Lane {
             r,
-            st,
-            pending: k,
+            nr: NodeRay::new(&r),
+            w: Walk::new(r.tmax),
+            node: 0,
+            test_due: true,
+            mask: 0,
+            entry: [0.0; 8],
             idx: idx as usize,
+            hit: false,
             best: u32::MAX,
             bary: (0.0, 0.0),
         })

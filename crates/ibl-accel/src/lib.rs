@@ -27,8 +27,8 @@
 //! See `docs/accel.md` for the design and the measured speed against Embree.
 
 mod batch;
+mod bvh8;
 mod huge_pages;
-mod node;
 mod query_ray;
 mod sphere;
 mod traversal;
@@ -36,11 +36,13 @@ mod triangle;
 
 pub use sphere::Sphere;
 
+use bvh8::Node8;
 use glam::{Vec3, Vec3A};
 use huge_pages::HugeSlice;
-use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, cwbvh::node::CwBvhNode, triangle::Triangle};
+use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, triangle::Triangle};
 use query_ray::QueryRay;
 use std::time::Duration;
+use triangle::Tri4;
 
 /// Which input primitive a hit refers to: an index into the slices given to [`Accel::build`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -99,37 +101,180 @@ impl Kernel {
     }
 }
 
-/// One BVH with its primitives stored in BVH leaf order, plus the map back to input indices.
+/// Up to this many primitives, a BVH is not built: its primitives are tested in a flat loop
+/// (the root's node test and the traversal set-up cost more than a few primitive tests;
+/// shipped scenes of a few spheres on a plane trace 2–3× faster so).
+const FLAT: usize = 8;
+
+/// One BVH over one kind of primitive, stored in leaf order, plus the map back to input
+/// indices.
 pub(crate) struct Blas<P: Copy> {
-    /// obvhs' CWBVH nodes, copied into huge pages (the field name is what `traverse!` uses).
-    pub(crate) nodes: HugeSlice<CwBvhNode>,
-    /// Primitive data in BVH order (`bvh.primitive_indices` already applied).
+    /// The 8-wide nodes, root first, in huge pages (empty when flat).
+    pub(crate) nodes: HugeSlice<Node8>,
+    /// Primitive data in leaf order: `Tri4` blocks (one per leaf) or spheres.
     pub(crate) prims: HugeSlice<P>,
-    /// Input index of each BVH-order primitive.
+    /// Input index of each primitive slot (for triangles, block · 4 + lane).
     pub(crate) ids: Vec<u32>,
+    /// `Some(n)`: no tree, `n` ≤ [`FLAT`] primitives tested in a flat loop.
+    pub(crate) flat: Option<u32>,
 }
 
 impl<P: Copy> Blas<P> {
-    /// Takes over `bvh`'s nodes; `prims` are in BVH order, `input_ids` map the builder's
-    /// primitive numbers to the caller's indices.
-    fn new(bvh: &CwBvh, prims: impl Iterator<Item = P>, input_ids: &[u32]) -> Self {
-        let n = bvh.primitive_indices.len();
-        Blas {
-            nodes: HugeSlice::from_iter(bvh.nodes.len(), bvh.nodes.iter().copied()),
-            prims: HugeSlice::from_iter(n, prims),
-            ids: bvh
-                .primitive_indices
-                .iter()
-                .map(|&i| input_ids[i as usize])
-                .collect(),
-        }
+    /// Whether this BVH is small enough to test its primitives in a flat loop ([`FLAT`]).
+    #[inline(always)]
+    pub(crate) fn is_flat(&self) -> bool {
+        self.flat.is_some()
     }
 }
 
-/// A triangle in BVH order: its three vertices (16-byte aligned for SIMD loads).
-#[derive(Clone, Copy)]
-pub(crate) struct TriVerts {
-    pub(crate) v: [Vec3A; 3],
+/// Leaf-ordered arrays collected while converting obvhs' tree.
+fn blas_from_parts<P: Copy>(
+    nodes: HugeSlice<Node8>,
+    prims: Vec<P>,
+    ids: Vec<u32>,
+    flat: Option<u32>,
+) -> Blas<P> {
+    Blas {
+        nodes,
+        prims: HugeSlice::from_iter(prims.len(), prims),
+        ids,
+        flat,
+    }
+}
+
+/// The triangle BVH: flat for a few triangles, else obvhs' tree whose leaves share
+/// [`Tri4`] blocks ([`pack_leaves`]).
+fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
+    let blas = |nodes, blocks: &[BlockMembers], flat| {
+        let prims = blocks.iter().map(|&(m, n)| {
+            let v = m.map(|i| {
+                let t = &tris[i as usize];
+                [t.v0, t.v1, t.v2]
+            });
+            Tri4::new(&v[..n as usize])
+        });
+        let ids = blocks
+            .iter()
+            .flat_map(|(m, _)| m.map(|i| input_ids[i as usize]))
+            .collect();
+        Blas {
+            nodes,
+            prims: HugeSlice::from_iter(blocks.len(), prims),
+            ids,
+            flat,
+        }
+    };
+    if tris.len() <= FLAT {
+        let n = tris.len() as u32;
+        let blocks: Vec<BlockMembers> = (0..n)
+            .step_by(4)
+            .map(|g| {
+                (
+                    std::array::from_fn(|l| (g + l as u32).min(n - 1)),
+                    (n - g).min(4),
+                )
+            })
+            .collect();
+        return blas(
+            HugeSlice::from_iter(0, std::iter::empty()),
+            &blocks,
+            Some(n),
+        );
+    }
+    let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+        tris,
+        build_params(),
+        &mut Duration::default(),
+    );
+    let order = &bvh.primitive_indices;
+    let mut blocks = Vec::new();
+    let nodes = bvh8::from_cwbvh(
+        &bvh,
+        |i| {
+            let t = &tris[order[i] as usize];
+            (t.v0.min(t.v1).min(t.v2), t.v0.max(t.v1).max(t.v2))
+        },
+        |leaves| pack_leaves(leaves, order, &mut blocks),
+    );
+    blas(nodes, &blocks, None)
+}
+
+/// A block's triangles (input indices; unused lanes repeat lane 0) and how many lanes it uses.
+type BlockMembers = ([u32; 4], u32);
+
+/// Packs the leaves of one node (BVH-order ranges of ≤ 3 triangles) into as few 4-lane
+/// blocks as first-fit decreasing finds (leaves never straddle blocks), appending them to
+/// `blocks`. Shared blocks save memory (a third of it against one block per leaf, so more
+/// of the tree stays in cache) and let one SIMD pass test several hit leaves. Returns each
+/// leaf's index in `leaves` with its reference, leaves of one block adjacent.
+fn pack_leaves(
+    leaves: &[(u32, u32)],
+    order: &[u32],
+    blocks: &mut Vec<BlockMembers>,
+) -> Vec<(usize, u32)> {
+    let mut by_size: Vec<usize> = (0..leaves.len()).collect();
+    by_size.sort_by_key(|&i| std::cmp::Reverse(leaves[i].1));
+    let mut bins: Vec<(u32, Vec<usize>)> = Vec::new();
+    for i in by_size {
+        let count = leaves[i].1;
+        match bins.iter_mut().find(|(used, _)| used + count <= 4) {
+            Some((used, members)) => {
+                *used += count;
+                members.push(i);
+            }
+            None => bins.push((count, vec![i])),
+        }
+    }
+    let mut refs = Vec::with_capacity(leaves.len());
+    for (used, members) in bins {
+        let block = blocks.len() as u32;
+        assert!(block <= bvh8::MAX_BLOCK, "too many BVH leaves");
+        let mut lanes = [u32::MAX; 4];
+        let mut lane = 0;
+        for i in members {
+            let (first, count) = leaves[i];
+            for k in 0..count {
+                lanes[(lane + k) as usize] = order[(first + k) as usize];
+            }
+            refs.push((i, bvh8::block_ref(block, ((1 << count) - 1) << lane)));
+            lane += count;
+        }
+        let pad = lanes[0];
+        blocks.push((lanes.map(|l| if l == u32::MAX { pad } else { l }), used));
+    }
+    refs
+}
+
+/// The sphere BVH: flat for a few spheres, else obvhs' tree over their boxes.
+fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Blas<SphereData> {
+    if spheres.len() <= FLAT {
+        let empty = HugeSlice::from_iter(0, std::iter::empty());
+        return blas_from_parts(
+            empty,
+            spheres.to_vec(),
+            input_ids.to_vec(),
+            Some(spheres.len() as u32),
+        );
+    }
+    let bvh: CwBvh =
+        obvhs::cwbvh::builder::build_cwbvh(boxes, build_params(), &mut Duration::default());
+    let order = &bvh.primitive_indices;
+    let prims = order.iter().map(|&i| spheres[i as usize]).collect();
+    let ids = order.iter().map(|&i| input_ids[i as usize]).collect();
+    let nodes = bvh8::from_cwbvh(
+        &bvh,
+        |i| {
+            let s = &spheres[order[i] as usize];
+            (s.center - s.radius, s.center + s.radius)
+        },
+        |leaves| {
+            let refs = leaves
+                .iter()
+                .map(|&(first, count)| bvh8::range_ref(first, count));
+            refs.enumerate().collect()
+        },
+    );
+    blas_from_parts(nodes, prims, ids, None)
 }
 
 /// A sphere in BVH order.
@@ -142,7 +287,7 @@ pub(crate) struct SphereData {
 /// The ray-query engine over one scene; immutable after [`Accel::build`], shared by all
 /// render threads (`Send + Sync`).
 pub struct Accel {
-    pub(crate) tris: Option<Blas<TriVerts>>,
+    pub(crate) tris: Option<Blas<Tri4>>,
     pub(crate) spheres: Option<Blas<SphereData>>,
     triangle_count: usize,
     sphere_count: usize,
@@ -180,20 +325,7 @@ impl Accel {
                 }
             }
         }
-        let tris = (!tri_in.is_empty()).then(|| {
-            let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
-                &tri_in,
-                build_params(),
-                &mut Duration::default(),
-            );
-            let prims = bvh.primitive_indices.iter().map(|&i| {
-                let t = &tri_in[i as usize];
-                TriVerts {
-                    v: [t.v0, t.v1, t.v2],
-                }
-            });
-            Blas::new(&bvh, prims, &tri_ids)
-        });
+        let tris = (!tri_in.is_empty()).then(|| triangle_blas(&tri_in, &tri_ids));
 
         let mut sph_in = Vec::new();
         let mut sph_boxes = Vec::new();
@@ -211,15 +343,7 @@ impl Accel {
                 sph_ids.push(i as u32);
             }
         }
-        let spheres_blas = (!sph_in.is_empty()).then(|| {
-            let bvh = obvhs::cwbvh::builder::build_cwbvh(
-                &sph_boxes,
-                build_params(),
-                &mut Duration::default(),
-            );
-            let prims = bvh.primitive_indices.iter().map(|&i| sph_in[i as usize]);
-            Blas::new(&bvh, prims, &sph_ids)
-        });
+        let spheres_blas = (!sph_in.is_empty()).then(|| sphere_blas(&sph_in, &sph_boxes, &sph_ids));
 
         let bounds = if lo.cmple(hi).all() {
             (lo, hi)

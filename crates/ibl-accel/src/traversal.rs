@@ -1,279 +1,319 @@
-//! CWBVH traversal for closest-hit and occlusion queries, monomorphised per kernel.
+//! Single-ray traversal of the 8-wide BVH for closest-hit and occlusion queries,
+//! monomorphised per kernel and per dominant ray axis.
 //!
-//! The loops are obvhs' `traverse!` macro (its stack and child ordering by ray octant) with our
-//! node and primitive tests plugged in. The `AVX2 = true` instances are only reachable through
-//! the `#[target_feature]` entry points below, which `Accel` calls only after runtime detection.
+//! Each visit tests all 8 children of a node at once, tests the node's hit *leaves* right
+//! away (one SIMD pass per leaf: a closest-hit search shrinks `tmax` early, an occlusion query
+//! may end), then descends into the nearest hit inner child and stacks the others with their
+//! entry distances. Closest-hit queries drop stacked nodes whose entry lies beyond the best hit
+//! found since (Embree's distance stack). The `AVX2 = true` instances are only reachable
+//! through the `#[target_feature]` entry points below, which `Accel` calls only after runtime
+//! detection.
 
+use crate::bvh8::{self, Node8, NodeRay, block_parts, range_parts};
 use crate::query_ray::QueryRay;
-use crate::{Accel, Hit, PrimRef, node, sphere, triangle};
-use glam::UVec2;
-use obvhs::cwbvh::{Traversal, node::CwBvhNode};
+use crate::{Accel, Blas, Hit, PrimRef, SphereData, sphere, triangle};
 
-/// Fresh traversal state at the root (only called for non-empty BVHs).
-#[inline(always)]
-fn new_traversal(r: &QueryRay) -> Traversal {
-    let mut t = Traversal::default();
-    t.reinit(r.d);
-    t
-}
+/// Stack entries; obvhs' CWBVH trees are far shallower (it validates depth < 32), and each
+/// level stacks at most 7 siblings, so 8 · 32 covers any tree it builds.
+pub(crate) const STACK: usize = 256;
 
+/// The node test of the kernel.
 #[inline(always)]
 pub(crate) fn node_test<const AVX2: bool>(
-    node: &CwBvhNode,
+    node: &Node8,
     r: &QueryRay,
+    nr: &NodeRay,
     tmax: f32,
-    oct_inv4: u32,
-) -> u32 {
+) -> (u32, [f32; 8]) {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: AVX2 = true is only instantiated inside `#[target_feature(enable = "avx2,fma")]`
         // functions, which are only called after detecting both features.
-        return unsafe { node::intersect_node_avx2(node, r, tmax, oct_inv4) };
+        return unsafe { bvh8::intersect_avx2(node, r, nr, tmax) };
     }
-    node::intersect_node_scalar(node, r, tmax, oct_inv4)
+    bvh8::intersect_scalar(node, r, nr, tmax)
 }
 
-/// Asks the memory system for the nodes of the hit inner children and the triangles of the
-/// hit leaves right after a node test, so that their loads overlap instead of each one waiting
-/// for the traversal decision before it (incoherent rays are bound by memory latency).
+/// Asks the memory system for `lines` cache lines at `p` (a hint: never faults).
 #[inline(always)]
-pub(crate) fn prefetch_hits<P: Copy>(
-    b: &crate::Blas<P>,
-    node: &CwBvhNode,
-    hitmask: u32,
-    oct_inv4: u32,
-) {
+pub(crate) fn prefetch<T>(p: *const T, lines: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let mut inner = hitmask >> 24;
-        while inner != 0 {
-            let bit = inner.trailing_zeros();
-            inner &= inner - 1;
-            let slot = bit ^ (oct_inv4 & 0x7);
-            let rel = (node.imask as u32 & !(u32::MAX << slot)).count_ones();
-            let p = b
-                .nodes
-                .as_ptr()
-                .wrapping_add((node.child_base_idx + rel) as usize)
-                as *const i8;
+        let p = p as *const i8;
+        for i in 0..lines {
             // SAFETY: prefetching is a hint and never faults, whatever the address.
-            unsafe {
-                _mm_prefetch::<_MM_HINT_T0>(p);
-                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
-            }
-        }
-        let prims = hitmask & 0x00ff_ffff;
-        if prims != 0 {
-            let lo = prims.trailing_zeros();
-            let hi = 31 - prims.leading_zeros();
-            let base = b
-                .prims
-                .as_ptr()
-                .wrapping_add((node.primitive_base_idx + lo) as usize)
-                as *const i8;
-            let bytes = (hi - lo + 1) as usize * size_of::<P>();
-            let mut off = 0;
-            while off < bytes {
-                // SAFETY: as above.
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(off)) };
-                off += 64;
-            }
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * i)) };
         }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (p, lines);
 }
 
-#[inline(always)]
-fn node_test_t<const AVX2: bool>(
-    node: &CwBvhNode,
-    r: &QueryRay,
-    tmax: f32,
-    oct_inv4: u32,
-) -> (u32, [f32; 8]) {
-    #[cfg(target_arch = "x86_64")]
-    if AVX2 {
-        // SAFETY: as in `node_test`.
-        return unsafe { node::intersect_node_avx2_t(node, r, tmax, oct_inv4) };
-    }
-    node::intersect_node_scalar_t(node, r, tmax, oct_inv4)
+/// What a traversal does with a node's hit leaves (bit mask `leaves` over its child slots):
+/// test their primitives, shrink `tmax` to a closer hit; true ends the query. A trait with
+/// `#[inline(always)]` methods rather than a closure, so that the SIMD primitive tests are
+/// inlined into the traversal loop.
+pub(crate) trait LeafTest {
+    fn test(&mut self, node: &Node8, leaves: u32, tmax: &mut f32) -> bool;
 }
 
-/// The ray's octant code as obvhs' child ordering wants it (three bits, inverted, repeated in
-/// each byte).
-#[inline(always)]
-fn oct_inv4(r: &QueryRay) -> u32 {
-    (if r.d.x < 0.0 { 0 } else { 0x0404_0404 })
-        | (if r.d.y < 0.0 { 0 } else { 0x0202_0202 })
-        | (if r.d.z < 0.0 { 0 } else { 0x0101_0101 })
-}
+/// A closure over one leaf reference at a time is a leaf test (the sphere BVHs use them:
+/// they are small and scalar).
+pub(crate) struct FnLeaf<F>(pub(crate) F);
 
-/// Up to this many primitives, a BVH is not traversed but its primitives tested in a flat
-/// loop: the root node's test and the traversal set-up cost more than a few primitive tests
-/// (shipped scenes of a few spheres on a plane trace 2–3× faster so).
-const FLAT: usize = 8;
-
-impl<P: Copy> crate::Blas<P> {
-    /// Whether this BVH is small enough to test its primitives in a flat loop ([`FLAT`]).
+impl<F: FnMut(u32, &mut f32) -> bool> LeafTest for FnLeaf<F> {
     #[inline(always)]
-    pub(crate) fn is_flat(&self) -> bool {
-        self.prims.len() <= FLAT
-    }
-}
-
-/// Whether `r` hits sphere `s` within its range.
-#[inline(always)]
-fn hits_sphere(s: &crate::SphereData, r: &QueryRay) -> bool {
-    sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax).is_some()
-}
-
-/// Stack entries of the closest-hit traversal; CWBVH trees from obvhs are far shallower
-/// (obvhs itself validates depth < 32), the rest is margin.
-const STACK: usize = 64;
-
-/// Closest triangle hit: obvhs' `traverse!` loop (same child order), plus each stacked group
-/// remembers the smallest entry distance of the children left in it, and groups whose entry
-/// lies beyond the best hit found since are dropped when popped instead of having each child
-/// node loaded and tested (as Embree does with its distance stack). Returns the BVH-order id
-/// of the best triangle (usize::MAX: none) and its barycentrics; `tmax` becomes its distance.
-#[inline(always)]
-fn closest_tris<const AVX2: bool, const KZ: usize>(
-    b: &crate::Blas<crate::TriVerts>,
-    r: &QueryRay,
-    tmax: &mut f32,
-) -> (usize, f32, f32) {
-    if b.is_flat() {
-        let mut best = (usize::MAX, 0.0, 0.0);
-        for (id, p) in b.prims.iter().enumerate() {
-            let v = &p.v;
-            if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], *tmax) {
-                *tmax = h.t;
-                best = (id, h.b1, h.b2);
-            }
-        }
-        return best;
-    }
-    let oct_inv4 = oct_inv4(r);
-    let mut stack = [(UVec2::ZERO, 0f32); STACK];
-    let mut sp = 0usize;
-    let mut current = UVec2::new(0, 0x8000_0000);
-    // Entry distances of the current group's children, by child slot.
-    let mut entry = [f32::NEG_INFINITY; 8];
-    let mut prims = UVec2::ZERO;
-    let mut best = (usize::MAX, 0.0, 0.0);
-    loop {
-        while prims.y != 0 {
-            let bit = 31 - prims.y.leading_zeros();
-            prims.y &= !(1u32 << bit);
-            let id = (prims.x + bit) as usize;
-            // SAFETY: primitive ids from the BVH index its own primitive array.
-            let v = &unsafe { b.prims.get_unchecked(id) }.v;
-            if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], *tmax) {
-                *tmax = h.t;
-                best = (id, h.b1, h.b2);
-            }
-        }
-        if current.y & 0xff00_0000 != 0 {
-            let hits_imask = current.y;
-            let child_index_offset = 31 - hits_imask.leading_zeros();
-            current.y &= !(1u32 << child_index_offset);
-            if current.y & 0xff00_0000 != 0 {
-                let mut rest = current.y >> 24;
-                let mut t = f32::INFINITY;
-                while rest != 0 {
-                    let bit = rest.trailing_zeros();
-                    rest &= rest - 1;
-                    t = t.min(entry[(bit ^ (oct_inv4 & 7)) as usize]);
-                }
-                stack[sp] = (current, t);
-                sp += 1;
-            }
-            let slot_index = (child_index_offset - 24) ^ (oct_inv4 & 0xff);
-            let relative_index = (hits_imask & !(0xffff_ffffu32 << slot_index)).count_ones();
-            let k = (current.x + relative_index) as usize;
-            // SAFETY: node indices come from the BVH itself.
-            let node = unsafe { b.nodes.get_unchecked(k) };
-            let (m, e) = node_test_t::<AVX2>(node, r, *tmax, oct_inv4);
-            prefetch_hits(b, node, m, oct_inv4);
-            current = UVec2::new(node.child_base_idx, (m & 0xff00_0000) | node.imask as u32);
-            entry = e;
-            prims = UVec2::new(node.primitive_base_idx, m & 0x00ff_ffff);
-        } else {
-            current = UVec2::ZERO;
-        }
-        if prims.y == 0 && current.y & 0xff00_0000 == 0 {
-            loop {
-                if sp == 0 {
-                    return best;
-                }
-                sp -= 1;
-                let (g, t) = stack[sp];
-                if t <= *tmax {
-                    // Per-child entries of a popped group are not kept: its recorded minimum
-                    // is a lower bound for any subset of its children, which is all it can
-                    // be pushed again with.
-                    current = g;
-                    entry = [t; 8];
-                    break;
-                }
-            }
-        }
-    }
-}
-
-/// Any triangle hit: the same loop as [`closest_tris`] without distances, returning at the
-/// first hit (a hand-written loop generates tighter code than `traverse!` with a labelled
-/// break here).
-#[inline(always)]
-fn any_tri<const AVX2: bool, const KZ: usize>(
-    b: &crate::Blas<crate::TriVerts>,
-    r: &QueryRay,
-) -> bool {
-    if b.is_flat() {
-        return b.prims.iter().any(|p| {
-            let v = &p.v;
-            triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
-        });
-    }
-    let oct_inv4 = oct_inv4(r);
-    let mut stack = [UVec2::ZERO; STACK];
-    let mut sp = 0usize;
-    let mut current = UVec2::new(0, 0x8000_0000);
-    let mut prims = UVec2::ZERO;
-    loop {
-        while prims.y != 0 {
-            let bit = 31 - prims.y.leading_zeros();
-            prims.y &= !(1u32 << bit);
-            // SAFETY: primitive ids from the BVH index its own primitive array.
-            let v = &unsafe { b.prims.get_unchecked((prims.x + bit) as usize) }.v;
-            if triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some() {
+    fn test(&mut self, node: &Node8, mut leaves: u32, tmax: &mut f32) -> bool {
+        while leaves != 0 {
+            let ch = leaves.trailing_zeros() as usize;
+            leaves &= leaves - 1;
+            if (self.0)(node.child[ch], tmax) {
                 return true;
             }
         }
-        if current.y & 0xff00_0000 != 0 {
-            let hits_imask = current.y;
-            let child_index_offset = 31 - hits_imask.leading_zeros();
-            current.y &= !(1u32 << child_index_offset);
-            if current.y & 0xff00_0000 != 0 {
-                stack[sp] = current;
-                sp += 1;
-            }
-            let slot_index = (child_index_offset - 24) ^ (oct_inv4 & 0xff);
-            let relative_index = (hits_imask & !(0xffff_ffffu32 << slot_index)).count_ones();
-            // SAFETY: node indices come from the BVH itself.
-            let node = unsafe { b.nodes.get_unchecked((current.x + relative_index) as usize) };
-            let m = node_test::<AVX2>(node, r, r.tmax, oct_inv4);
-            prefetch_hits(b, node, m, oct_inv4);
-            current = UVec2::new(node.child_base_idx, (m & 0xff00_0000) | node.imask as u32);
-            prims = UVec2::new(node.primitive_base_idx, m & 0x00ff_ffff);
-        } else {
-            current = UVec2::ZERO;
+        false
+    }
+}
+
+/// The triangle leaf test: `CLOSEST` keeps the nearest hit (`best`, its BVH-order slot, and
+/// `bary`), otherwise `hit` records the first hit and ends the query.
+pub(crate) struct TriLeaves<'a, const AVX2: bool, const KZ: usize, const CLOSEST: bool> {
+    pub(crate) b: &'a Blas<triangle::Tri4>,
+    pub(crate) r: &'a QueryRay,
+    pub(crate) hit: bool,
+    pub(crate) best: u32,
+    pub(crate) bary: (f32, f32),
+}
+
+impl<'a, const AVX2: bool, const KZ: usize, const CLOSEST: bool> TriLeaves<'a, AVX2, KZ, CLOSEST> {
+    #[inline(always)]
+    pub(crate) fn new(b: &'a Blas<triangle::Tri4>, r: &'a QueryRay) -> Self {
+        TriLeaves {
+            b,
+            r,
+            hit: false,
+            best: u32::MAX,
+            bary: (0.0, 0.0),
         }
-        if prims.y == 0 && current.y & 0xff00_0000 == 0 {
-            if sp == 0 {
-                return false;
+    }
+
+    /// Tests lanes `lanes` of block `blk` in one pass.
+    #[inline(always)]
+    pub(crate) fn block(&mut self, blk: u32, lanes: u32, tmax: &mut f32) -> bool {
+        // SAFETY: block indices come from the BVH itself.
+        let block = unsafe { self.b.prims.get_unchecked(blk as usize) };
+        let r = self.r;
+        if CLOSEST {
+            #[cfg(target_arch = "x86_64")]
+            let hit = if AVX2 {
+                // SAFETY: as in `node_test`.
+                unsafe { triangle::closest_in_block_sse::<KZ>(r, block, lanes, *tmax) }
+            } else {
+                triangle::closest_in_block_scalar::<KZ>(r, block, lanes, *tmax)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let hit = triangle::closest_in_block_scalar::<KZ>(r, block, lanes, *tmax);
+            if let Some((lane, h)) = hit {
+                *tmax = h.t;
+                self.best = blk * 4 + lane;
+                self.bary = (h.b1, h.b2);
             }
-            sp -= 1;
-            current = stack[sp];
+            false
+        } else {
+            #[cfg(target_arch = "x86_64")]
+            let hit = if AVX2 {
+                // SAFETY: as in `node_test`.
+                unsafe { triangle::any_in_block_sse::<KZ>(r, block, lanes) }
+            } else {
+                triangle::any_in_block_scalar::<KZ>(r, block, lanes)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let hit = triangle::any_in_block_scalar::<KZ>(r, block, lanes);
+            self.hit = hit;
+            hit
+        }
+    }
+}
+
+impl<const AVX2: bool, const KZ: usize, const CLOSEST: bool> LeafTest
+    for TriLeaves<'_, AVX2, KZ, CLOSEST>
+{
+    /// Hit leaves that share a block (adjacent slots, see `pack_leaves`) are tested together.
+    #[inline(always)]
+    fn test(&mut self, node: &Node8, mut leaves: u32, tmax: &mut f32) -> bool {
+        while leaves != 0 {
+            let (blk, mut lanes) = block_parts(node.child[leaves.trailing_zeros() as usize]);
+            leaves &= leaves - 1;
+            while leaves != 0 {
+                let (b2, l2) = block_parts(node.child[leaves.trailing_zeros() as usize]);
+                if b2 != blk {
+                    break;
+                }
+                lanes |= l2;
+                leaves &= leaves - 1;
+            }
+            if self.block(blk, lanes, tmax) {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// One traversal in progress: the stack of (node, entry distance) still to visit and the
+/// current `tmax` (the best hit's distance for closest-hit queries).
+pub(crate) struct Walk {
+    stack: [std::mem::MaybeUninit<(u32, f32)>; STACK],
+    sp: usize,
+    pub(crate) tmax: f32,
+}
+
+impl Walk {
+    #[inline(always)]
+    pub(crate) fn new(tmax: f32) -> Self {
+        Walk {
+            stack: [const { std::mem::MaybeUninit::uninit() }; STACK],
+            sp: 0,
+            tmax,
+        }
+    }
+
+    /// Everything after a node test with hit mask `mask` and entry distances `entry`: tests
+    /// the hit leaves with `leaf` (which may shrink `tmax`, and returns true to end the
+    /// query), then returns the next node to visit — the nearest hit inner child, the others
+    /// stacked — or `None` when the query is over. `CLOSEST` drops nodes whose entry lies
+    /// beyond `tmax`.
+    #[inline(always)]
+    pub(crate) fn after_test<const CLOSEST: bool>(
+        &mut self,
+        node: &Node8,
+        mask: u32,
+        entry: &[f32; 8],
+        leaf: &mut impl LeafTest,
+    ) -> Option<u32> {
+        let leaves = mask & u32::from(node.leaf_mask);
+        if leaves != 0 && leaf.test(node, leaves, &mut self.tmax) {
+            return None;
+        }
+        let mut inner = mask & !leaves;
+        if !CLOSEST {
+            // Occlusion: every hit child is searched unless a hit ends the query, and the
+            // order was measured not to matter; slot order needs no distances.
+            if inner != 0 {
+                let first = node.child[inner.trailing_zeros() as usize];
+                inner &= inner - 1;
+                while inner != 0 {
+                    let ch = inner.trailing_zeros() as usize;
+                    inner &= inner - 1;
+                    self.stack[self.sp] = std::mem::MaybeUninit::new((node.child[ch], 0.0));
+                    self.sp += 1;
+                }
+                return Some(first);
+            }
+            if self.sp > 0 {
+                self.sp -= 1;
+                // SAFETY: entries below `sp` have all been written.
+                return Some(unsafe { self.stack[self.sp].assume_init() }.0);
+            }
+            return None;
+        }
+        let mut best: Option<(u32, f32)> = None;
+        while inner != 0 {
+            let ch = inner.trailing_zeros() as usize;
+            inner &= inner - 1;
+            let t = entry[ch];
+            if CLOSEST && t > self.tmax {
+                continue;
+            }
+            let c = (node.child[ch], t);
+            match best {
+                None => best = Some(c),
+                Some(b) => {
+                    let (near, far) = if t < b.1 { (c, b) } else { (b, c) };
+                    best = Some(near);
+                    self.stack[self.sp] = std::mem::MaybeUninit::new(far);
+                    self.sp += 1;
+                }
+            }
+        }
+        if let Some((n, _)) = best {
+            return Some(n);
+        }
+        while self.sp > 0 {
+            self.sp -= 1;
+            // SAFETY: entries below `sp` have all been written.
+            let (n, t) = unsafe { self.stack[self.sp].assume_init() };
+            if !CLOSEST || t <= self.tmax {
+                return Some(n);
+            }
+        }
+        None
+    }
+}
+
+/// Runs a whole traversal from the root; `leaf` as in [`Walk::after_test`].
+#[inline(always)]
+fn walk<const AVX2: bool, const CLOSEST: bool>(
+    nodes: &[Node8],
+    r: &QueryRay,
+    tmax: f32,
+    leaf: &mut impl LeafTest,
+) -> f32 {
+    let nr = NodeRay::new(r);
+    let mut w = Walk::new(tmax);
+    let mut k = 0usize;
+    loop {
+        // SAFETY: node indices come from the BVH itself; the root exists (non-flat BVH).
+        let node = unsafe { nodes.get_unchecked(k) };
+        let (mask, entry) = node_test::<AVX2>(node, r, &nr, w.tmax);
+        match w.after_test::<CLOSEST>(node, mask, &entry, leaf) {
+            Some(n) => k = n as usize,
+            None => return w.tmax,
+        }
+    }
+}
+
+/// The blocks of a flat triangle set of `n`: block g holds triangles 4g..4g + 4; (block,
+/// lane mask) pairs.
+#[inline(always)]
+fn flat_blocks(n: u32) -> impl Iterator<Item = (u32, u32)> {
+    (0..n.div_ceil(4)).map(move |g| (g, (1 << (n - g * 4).min(4)) - 1))
+}
+
+/// Closest triangle hit: BVH-order slot of the best triangle (u32::MAX: none) and its
+/// barycentrics; `tmax` becomes its distance.
+#[inline(always)]
+fn closest_tris<const AVX2: bool, const KZ: usize>(
+    b: &Blas<triangle::Tri4>,
+    r: &QueryRay,
+    tmax: &mut f32,
+) -> (u32, f32, f32) {
+    let mut leaves = TriLeaves::<AVX2, KZ, true>::new(b, r);
+    match b.flat {
+        Some(n) => {
+            for (blk, lanes) in flat_blocks(n) {
+                leaves.block(blk, lanes, tmax);
+            }
+        }
+        None => *tmax = walk::<AVX2, true>(&b.nodes, r, *tmax, &mut leaves),
+    }
+    (leaves.best, leaves.bary.0, leaves.bary.1)
+}
+
+/// Any triangle hit, returning at the first one found.
+#[inline(always)]
+fn any_tri<const AVX2: bool, const KZ: usize>(b: &Blas<triangle::Tri4>, r: &QueryRay) -> bool {
+    match b.flat {
+        Some(n) => {
+            let mut leaves = TriLeaves::<AVX2, KZ, false>::new(b, r);
+            let mut tmax = r.tmax;
+            flat_blocks(n).any(|(blk, lanes)| leaves.block(blk, lanes, &mut tmax))
+        }
+        None => {
+            let mut leaves = TriLeaves::<AVX2, KZ, false>::new(b, r);
+            walk::<AVX2, false>(&b.nodes, r, r.tmax, &mut leaves);
+            leaves.hit
         }
     }
 }
@@ -281,7 +321,7 @@ fn any_tri<const AVX2: bool, const KZ: usize>(
 /// Tests BVH-order sphere `id`; a hit nearer than `tmax` becomes `best` and shrinks `tmax`.
 #[inline(always)]
 fn closer_sphere(
-    b: &crate::Blas<crate::SphereData>,
+    b: &Blas<SphereData>,
     id: usize,
     r: &QueryRay,
     tmax: &mut f32,
@@ -299,6 +339,19 @@ fn closer_sphere(
     }
 }
 
+/// Whether `r` hits sphere `s` within its range.
+#[inline(always)]
+fn hits_sphere(s: &SphereData, r: &QueryRay) -> bool {
+    sphere::intersect_sphere(s.center, s.radius, r.o, r.d, r.tmin, r.tmax).is_some()
+}
+
+/// The BVH-order primitive indices of a leaf reference over plain primitives (spheres).
+#[inline(always)]
+fn leaf_range(lr: u32) -> std::ops::Range<usize> {
+    let (first, count) = range_parts(lr);
+    first as usize..(first + count) as usize
+}
+
 impl Accel {
     /// Closest hit: spheres first (few, cheap, and a hit shortens the triangle search), then
     /// triangles with `tmax` shrunk to the best hit so far.
@@ -310,11 +363,11 @@ impl Accel {
         let mut best = self.closest_spheres(r);
         let mut tmax = best.map_or(r.tmax, |h| h.t);
         if let Some(b) = &self.tris {
-            let (best_id, b1, b2) = closest_tris::<AVX2, KZ>(b, r, &mut tmax);
-            if best_id != usize::MAX {
+            let (slot, b1, b2) = closest_tris::<AVX2, KZ>(b, r, &mut tmax);
+            if slot != u32::MAX {
                 best = Some(Hit {
                     t: tmax,
-                    prim: PrimRef::Triangle(b.ids[best_id]),
+                    prim: PrimRef::Triangle(b.ids[slot as usize]),
                     b1,
                     b2,
                 });
@@ -340,21 +393,19 @@ impl Accel {
         let b = self.spheres.as_ref()?;
         let mut best = None;
         let mut tmax = r.tmax;
-        if b.is_flat() {
+        if b.flat.is_some() {
             for id in 0..b.prims.len() {
                 closer_sphere(b, id, r, &mut tmax, &mut best);
             }
             return best;
         }
-        let mut state = new_traversal(r);
-        let mut node;
-        obvhs::traverse!(
-            b,
-            node,
-            state,
-            node_test::<false>(node, r, tmax, state.oct_inv4),
-            closer_sphere(b, state.primitive_id as usize, r, &mut tmax, &mut best)
-        );
+        let mut leaves = FnLeaf(|lr, tmax: &mut f32| {
+            for id in leaf_range(lr) {
+                closer_sphere(b, id, r, tmax, &mut best);
+            }
+            false
+        });
+        walk::<false, true>(&b.nodes, r, tmax, &mut leaves);
         best
     }
 
@@ -363,24 +414,15 @@ impl Accel {
         let Some(b) = &self.spheres else {
             return false;
         };
-        if b.is_flat() {
+        if b.flat.is_some() {
             return b.prims.iter().any(|s| hits_sphere(s, r));
         }
-        let mut state = new_traversal(r);
-        let mut node;
         let mut hit = false;
-        'spheres: {
-            obvhs::traverse!(
-                b,
-                node,
-                state,
-                node_test::<false>(node, r, r.tmax, state.oct_inv4),
-                if hits_sphere(&b.prims[state.primitive_id as usize], r) {
-                    hit = true;
-                    break 'spheres;
-                }
-            );
-        }
+        let mut leaves = FnLeaf(|lr, _: &mut f32| {
+            hit = leaf_range(lr).any(|id| hits_sphere(&b.prims[id], r));
+            hit
+        });
+        walk::<false, false>(&b.nodes, r, r.tmax, &mut leaves);
         hit
     }
 

@@ -79,3 +79,212 @@ pub(crate) fn intersect_triangle<const KZ: usize>(
         b2: w * inv,
     })
 }
+
+/// Four triangles side by side (structure of arrays): `v[vertex][axis][lane]`. Leaves of the
+/// BVH hold up to 3 triangles and are stored as one block each, so one SIMD pass tests a
+/// whole leaf. Unused lanes are never tested (leaf references carry lane masks).
+#[derive(Clone, Copy)]
+#[repr(C, align(16))]
+pub(crate) struct Tri4 {
+    pub(crate) v: [[[f32; 4]; 3]; 3],
+}
+
+impl Tri4 {
+    /// A block of `tris` (at most 4; the rest of the lanes repeat the first triangle, so they
+    /// hold finite data).
+    pub(crate) fn new(tris: &[[Vec3A; 3]]) -> Tri4 {
+        debug_assert!((1..=4).contains(&tris.len()));
+        let at = |lane: usize| tris.get(lane).unwrap_or(&tris[0]);
+        Tri4 {
+            v: std::array::from_fn(|k| {
+                std::array::from_fn(|axis| std::array::from_fn(|lane| at(lane)[k][axis]))
+            }),
+        }
+    }
+
+    /// The vertices of one lane.
+    #[inline(always)]
+    pub(crate) fn lane(&self, l: usize) -> [Vec3A; 3] {
+        let p = |k: usize| Vec3A::new(self.v[k][0][l], self.v[k][1][l], self.v[k][2][l]);
+        [p(0), p(1), p(2)]
+    }
+}
+
+/// The nearest hit among lanes `lanes` (a bit mask) of `blk` with `t` in `[r.tmin, tmax]`: the
+/// lane and its hit. Every lane is tested against the same `tmax`; of equal distances the
+/// lowest lane wins, exactly as [`closest_in_block_sse`] decides.
+#[inline(always)]
+pub(crate) fn closest_in_block_scalar<const KZ: usize>(
+    r: &QueryRay,
+    blk: &Tri4,
+    lanes: u32,
+    tmax: f32,
+) -> Option<(u32, TriHit)> {
+    let mut best: Option<(u32, TriHit)> = None;
+    let mut m = lanes;
+    while m != 0 {
+        let l = m.trailing_zeros();
+        m &= m - 1;
+        let v = blk.lane(l as usize);
+        if let Some(h) = intersect_triangle::<KZ>(r, v[0], v[1], v[2], tmax)
+            && best.is_none_or(|(_, b)| h.t < b.t)
+        {
+            best = Some((l, h));
+        }
+    }
+    best
+}
+
+/// Whether any of lanes `lanes` of `blk` is hit with `t` in `[r.tmin, r.tmax]`.
+#[inline(always)]
+pub(crate) fn any_in_block_scalar<const KZ: usize>(r: &QueryRay, blk: &Tri4, lanes: u32) -> bool {
+    (0..4).filter(|l| lanes >> l & 1 != 0).any(|l| {
+        let v = blk.lane(l);
+        intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some()
+    })
+}
+
+/// The watertight test of [`intersect_triangle`] on 4 lanes at once, with the same operations
+/// in the same order (so the same roundings): returns the mask of accepted lanes and, per
+/// lane, `t_scaled` and `det` for the caller to finish.
+///
+/// # Safety
+/// The CPU must support AVX2 (SSE4.1 and below suffice).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn block_sse<const KZ: usize>(
+    r: &QueryRay,
+    blk: &Tri4,
+    lanes: u32,
+    tmax: f32,
+) -> (
+    i32,
+    std::arch::x86_64::__m128,
+    std::arch::x86_64::__m128,
+    std::arch::x86_64::__m128,
+    std::arch::x86_64::__m128,
+) {
+    use std::arch::x86_64::*;
+    let (kx, ky, kz) = ((KZ + 1) % 3, (KZ + 2) % 3, KZ);
+    // SAFETY: rows are 4 floats, 16-byte aligned (`Tri4` is `align(16)`).
+    let ld = |k: usize, axis: usize| unsafe { _mm_load_ps(blk.v[k][axis].as_ptr()) };
+    let s = _mm_set1_ps;
+    let o = [r.o.x, r.o.y, r.o.z];
+    let (sx, sy, sz) = (s(r.sx), s(r.sy), s(r.sz));
+    let rel = |k: usize, axis: usize| _mm_sub_ps(ld(k, axis), s(o[axis]));
+    let (az0, bz0, cz0) = (rel(0, kz), rel(1, kz), rel(2, kz));
+    let ax = _mm_sub_ps(rel(0, kx), _mm_mul_ps(sx, az0));
+    let ay = _mm_sub_ps(rel(0, ky), _mm_mul_ps(sy, az0));
+    let bx = _mm_sub_ps(rel(1, kx), _mm_mul_ps(sx, bz0));
+    let by = _mm_sub_ps(rel(1, ky), _mm_mul_ps(sy, bz0));
+    let cx = _mm_sub_ps(rel(2, kx), _mm_mul_ps(sx, cz0));
+    let cy = _mm_sub_ps(rel(2, ky), _mm_mul_ps(sy, cz0));
+    let u = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
+    let v = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
+    let w = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
+    let z = _mm_setzero_ps();
+    let any_neg = _mm_or_ps(
+        _mm_or_ps(_mm_cmplt_ps(u, z), _mm_cmplt_ps(v, z)),
+        _mm_cmplt_ps(w, z),
+    );
+    let any_pos = _mm_or_ps(
+        _mm_or_ps(_mm_cmpgt_ps(u, z), _mm_cmpgt_ps(v, z)),
+        _mm_cmpgt_ps(w, z),
+    );
+    let det = _mm_add_ps(_mm_add_ps(u, v), w);
+    // det == 0 or NaN rejects: `det != 0` ordered is false for both.
+    let det_ok = _mm_cmp_ps::<_CMP_NEQ_OQ>(det, z);
+    let t_scaled = _mm_add_ps(
+        _mm_add_ps(
+            _mm_mul_ps(u, _mm_mul_ps(sz, az0)),
+            _mm_mul_ps(v, _mm_mul_ps(sz, bz0)),
+        ),
+        _mm_mul_ps(w, _mm_mul_ps(sz, cz0)),
+    );
+    let sign = _mm_and_ps(det, s(-0.0));
+    let ts = _mm_xor_ps(t_scaled, sign);
+    let adet = _mm_andnot_ps(s(-0.0), det);
+    let in_range = _mm_and_ps(
+        _mm_cmpge_ps(ts, _mm_mul_ps(s(r.tmin), adet)),
+        _mm_cmple_ps(ts, _mm_mul_ps(s(tmax), adet)),
+    );
+    let ok = _mm_and_ps(
+        _mm_andnot_ps(_mm_and_ps(any_neg, any_pos), det_ok),
+        in_range,
+    );
+    (_mm_movemask_ps(ok) & lanes as i32, t_scaled, det, v, w)
+}
+
+/// [`any_in_block_scalar`] in one SSE pass.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(crate) unsafe fn any_in_block_sse<const KZ: usize>(
+    r: &QueryRay,
+    blk: &Tri4,
+    lanes: u32,
+) -> bool {
+    // SAFETY: same target features.
+    unsafe { block_sse::<KZ>(r, blk, lanes, r.tmax).0 != 0 }
+}
+
+/// [`closest_in_block_scalar`] in one SSE pass (same answers).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(crate) unsafe fn closest_in_block_sse<const KZ: usize>(
+    r: &QueryRay,
+    blk: &Tri4,
+    lanes: u32,
+    tmax: f32,
+) -> Option<(u32, TriHit)> {
+    use std::arch::x86_64::*;
+    // SAFETY: same target features.
+    let (mask, t_scaled, det, v, w) = unsafe { block_sse::<KZ>(r, blk, lanes, tmax) };
+    if mask == 0 {
+        return None;
+    }
+    let inv = _mm_div_ps(_mm_set1_ps(1.0), det);
+    let t = _mm_min_ps(
+        _mm_max_ps(_mm_mul_ps(t_scaled, inv), _mm_set1_ps(r.tmin)),
+        _mm_set1_ps(tmax),
+    );
+    let mut ta = [0f32; 4];
+    // SAFETY: `ta` holds 4 floats.
+    unsafe { _mm_storeu_ps(ta.as_mut_ptr(), t) };
+    let mut m = mask as u32;
+    let mut l = m.trailing_zeros();
+    m &= m - 1;
+    while m != 0 {
+        let k = m.trailing_zeros();
+        m &= m - 1;
+        if ta[k as usize] < ta[l as usize] {
+            l = k;
+        }
+    }
+    let mut va = [0f32; 4];
+    let mut wa = [0f32; 4];
+    let mut ia = [0f32; 4];
+    // SAFETY: as above.
+    unsafe {
+        _mm_storeu_ps(va.as_mut_ptr(), v);
+        _mm_storeu_ps(wa.as_mut_ptr(), w);
+        _mm_storeu_ps(ia.as_mut_ptr(), inv);
+    }
+    let i = l as usize;
+    Some((
+        l,
+        TriHit {
+            t: ta[i],
+            b1: va[i] * ia[i],
+            b2: wa[i] * ia[i],
+        },
+    ))
+}

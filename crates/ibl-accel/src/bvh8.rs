@@ -1,0 +1,253 @@
+//! The 8-wide BVH the queries traverse: obvhs' CWBVH topology with exact float boxes.
+//!
+//! obvhs builds the tree (PLOC, reinsertion, SAH-optimal collapse to 8 children, ≤ 3
+//! primitives per leaf); its nodes store child boxes quantised to 8 bits, which costs a
+//! decode per node and loosens every box. We keep the topology and re-store each node as
+//! eight exact float boxes in structure-of-arrays form, recomputed bottom-up from the
+//! primitives: a node test is then six loads, six subtractions and six multiplications for
+//! all eight children (one AVX2 pass), and tighter boxes mean fewer nodes visited.
+//!
+//! The slab test is *conservative* in floating point (after Ize 2013, "Robust BVH ray
+//! traversal"; see [`NodeRay`]): a ray that touches a box in exact arithmetic hits it in
+//! floating point too, so rays through a shared mesh edge cannot slip between two sibling
+//! boxes. Entry distances are clamped to the ray's `tmin` (not to an
+//! absolute epsilon), so scenes modelled in any unit are traced exactly.
+
+use crate::huge_pages::HugeSlice;
+use crate::query_ray::QueryRay;
+use glam::Vec3A;
+use obvhs::cwbvh::CwBvh;
+
+/// `1 + 2γ₃` with `γₙ = nε/(1 − nε)`, ε = 2⁻²⁴ (Ize 2013): the far-distance scale that
+/// makes the slab test conservative.
+pub(crate) const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+
+/// Child references: a node index, or for leaf slots (see [`Node8::leaf_mask`]) what the
+/// leaf's primitive tests need. Triangle leaves are lanes of a shared [`Tri4`] block
+/// ([`block_ref`]: block index, lane mask in the top 4 bits); other leaves are ranges of
+/// the primitive array ([`range_ref`]: first index, count − 1 in the top 2 bits).
+///
+/// [`Tri4`]: crate::triangle::Tri4
+const LANE_SHIFT: u32 = 28;
+const COUNT_SHIFT: u32 = 30;
+
+/// Largest block index a triangle leaf reference can hold.
+pub(crate) const MAX_BLOCK: u32 = (1 << LANE_SHIFT) - 1;
+
+/// A triangle leaf: lanes `lanes` (a 4-bit mask) of block `block`.
+#[inline(always)]
+pub(crate) fn block_ref(block: u32, lanes: u32) -> u32 {
+    debug_assert!(block <= MAX_BLOCK && (1..16).contains(&lanes));
+    (lanes << LANE_SHIFT) | block
+}
+
+/// The (block, lane mask) a triangle leaf reference stands for.
+#[inline(always)]
+pub(crate) fn block_parts(r: u32) -> (u32, u32) {
+    (r & MAX_BLOCK, r >> LANE_SHIFT)
+}
+
+/// A leaf of `count` (1..=4) consecutive primitives from `first`.
+#[inline(always)]
+pub(crate) fn range_ref(first: u32, count: u32) -> u32 {
+    debug_assert!(first < 1 << COUNT_SHIFT && (1..=4).contains(&count));
+    ((count - 1) << COUNT_SHIFT) | first
+}
+
+/// The (first, count) a range leaf reference stands for.
+#[inline(always)]
+pub(crate) fn range_parts(r: u32) -> (u32, u32) {
+    (r & ((1 << COUNT_SHIFT) - 1), (r >> COUNT_SHIFT) + 1)
+}
+
+/// One node: the bounds of up to 8 children, SoA (`bounds[2·axis]` = minima,
+/// `bounds[2·axis + 1]` = maxima, one lane per child), and what each child is. Empty slots
+/// have the inverted box (+∞, −∞), which no ray hits. 256 bytes, cache-line aligned.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+pub(crate) struct Node8 {
+    pub(crate) bounds: [[f32; 8]; 6],
+    pub(crate) child: [u32; 8],
+    /// Bit i set: child i is a leaf (its reference is a primitive range), else a node.
+    pub(crate) leaf_mask: u8,
+}
+
+impl Node8 {
+    /// Puts a child with reference `child` and bounds `(lo, hi)` into slot `*slot`, and
+    /// advances it.
+    fn put(&mut self, slot: &mut usize, child: u32, (lo, hi): (Vec3A, Vec3A)) {
+        for axis in 0..3 {
+            self.bounds[2 * axis][*slot] = lo[axis];
+            self.bounds[2 * axis + 1][*slot] = hi[axis];
+        }
+        self.child[*slot] = child;
+        *slot += 1;
+    }
+
+    const EMPTY: Node8 = Node8 {
+        bounds: [
+            [f32::INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+            [f32::INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+            [f32::INFINITY; 8],
+            [f32::NEG_INFINITY; 8],
+        ],
+        child: [0; 8],
+        leaf_mask: 0,
+    };
+}
+
+/// Converts obvhs' tree. `prim_box(i)` gives the exact bounds of BVH-order primitive `i`;
+/// `pack(leaves)` stores the leaves of one node (each a BVH-order range `(first, count)`) and
+/// returns, in the slot order it wants, each leaf's position in `leaves` and its reference.
+/// Returns the nodes, root first.
+pub(crate) fn from_cwbvh(
+    bvh: &CwBvh,
+    prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
+    mut pack: impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
+) -> HugeSlice<Node8> {
+    let mut nodes = vec![Node8::EMPTY; bvh.nodes.len()];
+    convert(bvh, 0, &mut nodes, &prim_box, &mut pack);
+    HugeSlice::from_iter(nodes.len(), nodes)
+}
+
+/// Fills `nodes[k]` from CWBVH node `k` and its subtree; returns the subtree's bounds.
+/// Inner children take the first slots, then the leaves in `pack`'s order.
+fn convert(
+    bvh: &CwBvh,
+    k: usize,
+    nodes: &mut [Node8],
+    prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
+    pack: &mut impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
+) -> (Vec3A, Vec3A) {
+    let src = &bvh.nodes[k];
+    let mut out = Node8::EMPTY;
+    let mut slot = 0;
+    let mut all = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+    let mut leaves = Vec::new();
+    let mut leaf_boxes = Vec::new();
+    for ch in 0..8 {
+        if src.is_child_empty(ch) {
+            continue;
+        }
+        let b = if src.is_leaf(ch) {
+            let (first, count) = src.child_primitives(ch);
+            let mut b = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+            for i in first..first + count {
+                let (l, h) = prim_box(i as usize);
+                b = (b.0.min(l), b.1.max(h));
+            }
+            leaves.push((first, count));
+            leaf_boxes.push(b);
+            b
+        } else {
+            let c = src.child_node_index(ch);
+            let b = convert(bvh, c as usize, nodes, prim_box, pack);
+            out.put(&mut slot, c, b);
+            b
+        };
+        all = (all.0.min(b.0), all.1.max(b.1));
+    }
+    if !leaves.is_empty() {
+        let first_leaf = slot;
+        for (i, r) in pack(&leaves) {
+            out.put(&mut slot, r, leaf_boxes[i]);
+        }
+        out.leaf_mask = (((1u32 << slot) - 1) & !((1u32 << first_leaf) - 1)) as u8;
+    }
+    nodes[k] = out;
+    all
+}
+
+/// Per-ray constants of the node test: which bound array is the near one on each axis, and
+/// `o/d` rounded outward, so that each slab distance is one FMA, `bound·(1/d) − o/d`.
+///
+/// Why that stays conservative: `fl(o·(1/d))` is within one rounding of `o/d`; shifting it by
+/// 4ε of itself gives a bound on the true product from above (`o_hi`, for near planes: the
+/// entry distance can only come out smaller) and from below (`o_lo`, far planes: larger).
+/// What is left is the FMA's own rounding and that of `1/d`, relative to each distance,
+/// which [`FAR_SCALE`] covers (Ize 2013 with γ₂ on each side).
+#[derive(Clone, Copy)]
+pub(crate) struct NodeRay {
+    /// `bounds` rows holding the near (entry) planes on x, y, z; far = near ^ 1.
+    pub(crate) near: [usize; 3],
+    pub(crate) o_hi: Vec3A,
+    pub(crate) o_lo: Vec3A,
+}
+
+impl NodeRay {
+    #[inline(always)]
+    pub(crate) fn new(r: &QueryRay) -> Self {
+        let n = |i: f32| usize::from(i < 0.0);
+        let od = r.o * r.inv_d;
+        let pad = od.abs() * (4.0 * f32::EPSILON / 2.0);
+        NodeRay {
+            near: [n(r.inv_d.x), 2 + n(r.inv_d.y), 4 + n(r.inv_d.z)],
+            o_hi: od + pad,
+            o_lo: od - pad,
+        }
+    }
+}
+
+/// Portable node test, one child at a time: the hit mask (bit per child slot) and each
+/// child's entry distance (meaningful for hit children). The same arithmetic as
+/// [`intersect_avx2`], so the same answers.
+#[inline(always)]
+pub(crate) fn intersect_scalar(
+    node: &Node8,
+    r: &QueryRay,
+    nr: &NodeRay,
+    tmax: f32,
+) -> (u32, [f32; 8]) {
+    let b = &node.bounds;
+    let inv = r.inv_d;
+    let mut mask = 0;
+    let mut entry = [0f32; 8];
+    for ch in 0..8 {
+        let slab = |row: usize, axis: usize, o: Vec3A| b[row][ch].mul_add(inv[axis], -o[axis]);
+        let near = |axis: usize| slab(nr.near[axis], axis, nr.o_hi);
+        let far = |axis: usize| slab(nr.near[axis] ^ 1, axis, nr.o_lo);
+        let t0 = near(0).max(near(1)).max(near(2).max(r.tmin));
+        let t1 = (far(0).min(far(1)).min(far(2)) * FAR_SCALE).min(tmax);
+        entry[ch] = t0;
+        mask |= u32::from(t0 <= t1) << ch;
+    }
+    (mask, entry)
+}
+
+/// [`intersect_scalar`] for all 8 children in one AVX2 pass.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub(crate) unsafe fn intersect_avx2(
+    node: &Node8,
+    r: &QueryRay,
+    nr: &NodeRay,
+    tmax: f32,
+) -> (u32, [f32; 8]) {
+    use std::arch::x86_64::*;
+    let b = &node.bounds;
+    // SAFETY: every row is 8 floats; `Node8` is 64-byte aligned, so rows are 32-byte aligned.
+    let row = |i: usize| unsafe { _mm256_load_ps(b.get_unchecked(i).as_ptr()) };
+    let s = _mm256_set1_ps;
+    let inv = r.inv_d;
+    let slab = |i: usize, inv: f32, o: f32| _mm256_fmsub_ps(row(i), s(inv), s(o));
+    let nx = slab(nr.near[0], inv.x, nr.o_hi.x);
+    let ny = slab(nr.near[1], inv.y, nr.o_hi.y);
+    let nz = slab(nr.near[2], inv.z, nr.o_hi.z);
+    let fx = slab(nr.near[0] ^ 1, inv.x, nr.o_lo.x);
+    let fy = slab(nr.near[1] ^ 1, inv.y, nr.o_lo.y);
+    let fz = slab(nr.near[2] ^ 1, inv.z, nr.o_lo.z);
+    let t0 = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, s(r.tmin)));
+    let far = _mm256_mul_ps(_mm256_min_ps(_mm256_min_ps(fx, fy), fz), s(FAR_SCALE));
+    let t1 = _mm256_min_ps(far, s(tmax));
+    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
+    let mut entry = [0f32; 8];
+    // SAFETY: `entry` holds 8 floats.
+    unsafe { _mm256_storeu_ps(entry.as_mut_ptr(), t0) };
+    (mask, entry)
+}
