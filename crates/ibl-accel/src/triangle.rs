@@ -44,12 +44,14 @@ pub(crate) fn intersect_triangle<const KZ: usize>(
     let b = v1 - r.o;
     let c = v2 - r.o;
     let (kx, ky, kz) = ((KZ + 1) % 3, (KZ + 2) % 3, KZ);
-    let ax = a[kx] - r.sx * a[kz];
-    let ay = a[ky] - r.sy * a[kz];
-    let bx = b[kx] - r.sx * b[kz];
-    let by = b[ky] - r.sy * b[kz];
-    let cx = c[kx] - r.sx * c[kz];
-    let cy = c[ky] - r.sy * c[kz];
+    // The shear as one fused multiply-add per coordinate: a vertex shared by two triangles is
+    // sheared identically in both, which is all watertightness needs.
+    let ax = (-r.sx).mul_add(a[kz], a[kx]);
+    let ay = (-r.sy).mul_add(a[kz], a[ky]);
+    let bx = (-r.sx).mul_add(b[kz], b[kx]);
+    let by = (-r.sy).mul_add(b[kz], b[ky]);
+    let cx = (-r.sx).mul_add(c[kz], c[kx]);
+    let cy = (-r.sy).mul_add(c[kz], c[ky]);
     let u = cx * by - cy * bx;
     let v = ax * cy - ay * cx;
     let w = bx * ay - by * ax;
@@ -63,7 +65,7 @@ pub(crate) fn intersect_triangle<const KZ: usize>(
     let az = r.sz * a[kz];
     let bz = r.sz * b[kz];
     let cz = r.sz * c[kz];
-    let t_scaled = u * az + v * bz + w * cz;
+    let t_scaled = w.mul_add(cz, v.mul_add(bz, u * az));
     // Compare t = t_scaled / det against the range without dividing: flip signs so det > 0.
     let sign = det.to_bits() & 0x8000_0000;
     let ts = f32::from_bits(t_scaled.to_bits() ^ sign);
@@ -174,12 +176,12 @@ unsafe fn block_sse<const KZ: usize>(
     let (sx, sy, sz) = (s(r.sx), s(r.sy), s(r.sz));
     let rel = |k: usize, axis: usize| _mm_sub_ps(ld(k, axis), s(o[axis]));
     let (az0, bz0, cz0) = (rel(0, kz), rel(1, kz), rel(2, kz));
-    let ax = _mm_sub_ps(rel(0, kx), _mm_mul_ps(sx, az0));
-    let ay = _mm_sub_ps(rel(0, ky), _mm_mul_ps(sy, az0));
-    let bx = _mm_sub_ps(rel(1, kx), _mm_mul_ps(sx, bz0));
-    let by = _mm_sub_ps(rel(1, ky), _mm_mul_ps(sy, bz0));
-    let cx = _mm_sub_ps(rel(2, kx), _mm_mul_ps(sx, cz0));
-    let cy = _mm_sub_ps(rel(2, ky), _mm_mul_ps(sy, cz0));
+    let ax = _mm_fnmadd_ps(sx, az0, rel(0, kx));
+    let ay = _mm_fnmadd_ps(sy, az0, rel(0, ky));
+    let bx = _mm_fnmadd_ps(sx, bz0, rel(1, kx));
+    let by = _mm_fnmadd_ps(sy, bz0, rel(1, ky));
+    let cx = _mm_fnmadd_ps(sx, cz0, rel(2, kx));
+    let cy = _mm_fnmadd_ps(sy, cz0, rel(2, ky));
     let u = _mm_sub_ps(_mm_mul_ps(cx, by), _mm_mul_ps(cy, bx));
     let v = _mm_sub_ps(_mm_mul_ps(ax, cy), _mm_mul_ps(ay, cx));
     let w = _mm_sub_ps(_mm_mul_ps(bx, ay), _mm_mul_ps(by, ax));
@@ -195,12 +197,10 @@ unsafe fn block_sse<const KZ: usize>(
     let det = _mm_add_ps(_mm_add_ps(u, v), w);
     // det == 0 or NaN rejects: `det != 0` ordered is false for both.
     let det_ok = _mm_cmp_ps::<_CMP_NEQ_OQ>(det, z);
-    let t_scaled = _mm_add_ps(
-        _mm_add_ps(
-            _mm_mul_ps(u, _mm_mul_ps(sz, az0)),
-            _mm_mul_ps(v, _mm_mul_ps(sz, bz0)),
-        ),
-        _mm_mul_ps(w, _mm_mul_ps(sz, cz0)),
+    let t_scaled = _mm_fmadd_ps(
+        w,
+        _mm_mul_ps(sz, cz0),
+        _mm_fmadd_ps(v, _mm_mul_ps(sz, bz0), _mm_mul_ps(u, _mm_mul_ps(sz, az0))),
     );
     let sign = _mm_and_ps(det, s(-0.0));
     let ts = _mm_xor_ps(t_scaled, sign);
