@@ -251,3 +251,102 @@ pub(crate) unsafe fn intersect_avx2(
     unsafe { _mm256_storeu_ps(entry.as_mut_ptr(), t0) };
     (mask, entry)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A node with `n` random child boxes (the rest empty) around the origin, extent ~`s`.
+    fn random_node(r: &mut rand_pcg::Pcg64, n: usize, s: f32) -> Node8 {
+        let mut node = Node8::EMPTY;
+        let mut slot = 0;
+        for _ in 0..n {
+            let c = Vec3A::new(r.random(), r.random(), r.random()) * 2.0 * s - s;
+            let e = Vec3A::new(r.random(), r.random(), r.random()) * 0.3 * s;
+            // Some boxes are flat on an axis, as a planar mesh's are.
+            let e = if r.random_bool(0.2) {
+                e * Vec3A::new(1.0, 0.0, 1.0)
+            } else {
+                e
+            };
+            let id = slot as u32;
+            node.put(&mut slot, id, (c - e, c + e));
+        }
+        node
+    }
+
+    #[test]
+    fn simd_node_test_equals_the_scalar_one() {
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma"))
+        {
+            eprintln!("no AVX2 + FMA on this CPU: only the scalar node test exists here");
+            return;
+        }
+        let mut r = rand_pcg::Pcg64::seed_from_u64(3);
+        let mut hits = 0;
+        for k in 0..20_000 {
+            let s = [1e-3, 1.0, 1e3][k % 3];
+            let node = random_node(&mut r, 1 + k % 8, s);
+            let o = Vec3A::new(r.random(), r.random(), r.random()) * 4.0 * s - 2.0 * s;
+            // Aimed near one child's centre, so that most rays hit something.
+            let ch = k % (1 + k % 8);
+            let centre = |a: usize| (node.bounds[2 * a][ch] + node.bounds[2 * a + 1][ch]) / 2.0;
+            let target = Vec3A::new(centre(0), centre(1), centre(2));
+            let jitter = Vec3A::new(r.random(), r.random(), r.random()) * 0.2 * s;
+            let mut d = target + jitter - o;
+            if k % 5 == 0 {
+                d.x = 0.0; // axis-parallel rays take the ±1e20 reciprocal
+            }
+            let ray = ibl_core::Ray::new(o.into(), d.normalize().into(), f32::INFINITY);
+            let q = QueryRay::new(&ray);
+            let nr = NodeRay::new(&q);
+            let tmax = if k % 2 == 0 { f32::INFINITY } else { s };
+            let (m0, e0) = intersect_scalar(&node, &q, &nr, tmax);
+            // SAFETY: AVX2 and FMA were detected above.
+            let (m1, e1) = unsafe { intersect_avx2(&node, &q, &nr, tmax) };
+            assert_eq!(m0, m1, "ray {ray:?}");
+            for ch in 0..8 {
+                if m0 >> ch & 1 != 0 {
+                    assert_eq!(e0[ch].to_bits(), e1[ch].to_bits());
+                }
+            }
+            hits += m0.count_ones();
+        }
+        assert!(hits > 4_000, "{hits}");
+    }
+
+    #[test]
+    fn the_node_test_never_misses_a_box_the_ray_touches() {
+        // Rays aimed at points on box faces, edges and corners (exactly representable), from
+        // far away and from near: the conservative slabs must report every one as hit.
+        let mut r = rand_pcg::Pcg64::seed_from_u64(4);
+        for k in 0..20_000 {
+            let s = [1e-4, 1.0, 1e4][k % 3];
+            let node = random_node(&mut r, 8, s);
+            let ch = k % 8;
+            let lo = Vec3A::new(node.bounds[0][ch], node.bounds[2][ch], node.bounds[4][ch]);
+            let hi = Vec3A::new(node.bounds[1][ch], node.bounds[3][ch], node.bounds[5][ch]);
+            let pick = |a: f32, b: f32, r: &mut rand_pcg::Pcg64| match r.random_range(0..3) {
+                0 => a,
+                1 => b,
+                _ => a + (b - a) * r.random::<f32>(),
+            };
+            let target = Vec3A::new(
+                pick(lo.x, hi.x, &mut r),
+                pick(lo.y, hi.y, &mut r),
+                pick(lo.z, hi.z, &mut r),
+            );
+            let d = (Vec3A::new(r.random(), r.random(), r.random()) * 2.0 - 1.0).normalize();
+            let o = target - d * s * r.random_range(0.01..100.0);
+            let ray = ibl_core::Ray::new(o.into(), d.into(), f32::INFINITY);
+            let q = QueryRay::new(&ray);
+            let (m, _) = intersect_scalar(&node, &q, &NodeRay::new(&q), f32::INFINITY);
+            assert!(
+                m >> ch & 1 != 0,
+                "box {ch} missed by {ray:?} aimed at {target:?}"
+            );
+        }
+    }
+}

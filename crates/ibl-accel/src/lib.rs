@@ -423,3 +423,81 @@ impl Accel {
         self.sphere_count
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Checks `pack_leaves` on `counts`: every leaf lies in one block, in lanes of its own,
+    /// holding exactly its triangles; returns the number of blocks.
+    fn check_packing(counts: &[u32]) -> usize {
+        let mut first = 0;
+        let leaves: Vec<(u32, u32)> = counts
+            .iter()
+            .map(|&c| {
+                first += c;
+                (first - c, c)
+            })
+            .collect();
+        // A leaf-order permutation, so that a block's lanes must follow `order`.
+        let order: Vec<u32> = (0..first).rev().map(|i| i + 100).collect();
+        let mut blocks = Vec::new();
+        let refs = pack_leaves(&leaves, &order, &mut blocks);
+        let mut seen: Vec<usize> = refs.iter().map(|r| r.0).collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..leaves.len()).collect::<Vec<_>>(), "{counts:?}");
+        let mut used = vec![0u32; blocks.len()];
+        for &(i, r) in &refs {
+            let (block, lanes) = bvh8::block_parts(r);
+            let (first, count) = leaves[i];
+            assert_eq!(lanes.count_ones(), count);
+            assert_eq!(used[block as usize] & lanes, 0, "{counts:?}: lanes shared");
+            used[block as usize] |= lanes;
+            let members = blocks[block as usize].0;
+            let got: Vec<u32> = (0..4)
+                .filter(|l| lanes >> l & 1 != 0)
+                .map(|l| members[l])
+                .collect();
+            let want: Vec<u32> = (first..first + count).map(|k| order[k as usize]).collect();
+            assert_eq!(got, want, "{counts:?}");
+        }
+        for (b, &(_, n)) in blocks.iter().enumerate() {
+            assert_eq!(
+                used[b],
+                (1 << n) - 1,
+                "{counts:?}: block lanes not packed from 0"
+            );
+        }
+        blocks.len()
+    }
+
+    #[test]
+    fn leaves_pack_into_as_few_blocks_as_their_sizes_allow() {
+        // Sizes 1..=3 into 4 lanes: the optimum is at least ceil(total / 4) and at least one
+        // block per 3-leaf, and first-fit decreasing reaches it for these.
+        for (counts, blocks) in [
+            (&[3, 1][..], 1),
+            (&[2, 2, 2, 2][..], 2),
+            (&[3, 2, 1, 2][..], 2),
+            (&[3, 3, 3, 1, 1, 1][..], 3),
+            (&[1, 1, 1, 1, 1, 1, 1, 1][..], 2),
+            (&[3, 3, 3, 3, 3, 3, 3, 3][..], 8),
+            (&[2, 3, 1, 2, 3, 1, 2][..], 4),
+        ] {
+            assert_eq!(check_packing(counts), blocks, "{counts:?}");
+        }
+        // Every combination of six leaves of 1..=3 triangles packs validly, within one block
+        // of the optimum.
+        for mask in 0..3u32.pow(6) {
+            let counts: Vec<u32> = (0..6).map(|i| mask / 3u32.pow(i) % 3 + 1).collect();
+            let total: u32 = counts.iter().sum();
+            let threes = counts.iter().filter(|&&c| c == 3).count();
+            let n = check_packing(&counts);
+            assert!(n >= total.div_ceil(4) as usize && n >= threes);
+            assert!(
+                n <= total.div_ceil(4) as usize + 1,
+                "{counts:?}: {n} blocks"
+            );
+        }
+    }
+}

@@ -288,3 +288,73 @@ pub(crate) unsafe fn closest_in_block_sse<const KZ: usize>(
         },
     ))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn simd_block_tests_equal_the_scalar_ones() {
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma"))
+        {
+            eprintln!("no AVX2 + FMA on this CPU: only the scalar block tests exist here");
+            return;
+        }
+        let mut r = rand_pcg::Pcg64::seed_from_u64(5);
+        let rv =
+            |r: &mut rand_pcg::Pcg64| Vec3A::new(r.random(), r.random(), r.random()) * 2.0 - 1.0;
+        let mut hits = 0;
+        for k in 0..20_000 {
+            // Four triangles near the origin; some share an edge with the first, as mesh
+            // neighbours do, so equal distances happen.
+            let t0 = [rv(&mut r), rv(&mut r), rv(&mut r)];
+            let tris: Vec<[Vec3A; 3]> = (0..4)
+                .map(|i| match (i, k % 3) {
+                    (0, _) => t0,
+                    (_, 0) => [t0[0], t0[1], rv(&mut r)],
+                    _ => [rv(&mut r), rv(&mut r), rv(&mut r)],
+                })
+                .collect();
+            let blk = Tri4::new(&tris);
+            let lanes = 1 + (k as u32 % 15);
+            let target = (t0[0] + t0[1] + t0[2]) / 3.0 + rv(&mut r) * 0.2;
+            let d = rv(&mut r).normalize();
+            let ray = ibl_core::Ray::new((target - d * 3.0).into(), d.into(), f32::INFINITY);
+            let q = QueryRay::new(&ray);
+            let tmax = if k % 4 == 0 { 3.0 } else { f32::INFINITY };
+            let key = |h: Option<(u32, TriHit)>| {
+                h.map(|(l, h)| (l, h.t.to_bits(), h.b1.to_bits(), h.b2.to_bits()))
+            };
+            let (scalar, simd, any_s, any_v) = match q.kz {
+                0 => (
+                    closest_in_block_scalar::<0>(&q, &blk, lanes, tmax),
+                    // SAFETY: AVX2 and FMA were detected above.
+                    unsafe { closest_in_block_sse::<0>(&q, &blk, lanes, tmax) },
+                    any_in_block_scalar::<0>(&q, &blk, lanes),
+                    unsafe { any_in_block_sse::<0>(&q, &blk, lanes) },
+                ),
+                1 => (
+                    closest_in_block_scalar::<1>(&q, &blk, lanes, tmax),
+                    unsafe { closest_in_block_sse::<1>(&q, &blk, lanes, tmax) },
+                    any_in_block_scalar::<1>(&q, &blk, lanes),
+                    unsafe { any_in_block_sse::<1>(&q, &blk, lanes) },
+                ),
+                _ => (
+                    closest_in_block_scalar::<2>(&q, &blk, lanes, tmax),
+                    unsafe { closest_in_block_sse::<2>(&q, &blk, lanes, tmax) },
+                    any_in_block_scalar::<2>(&q, &blk, lanes),
+                    unsafe { any_in_block_sse::<2>(&q, &blk, lanes) },
+                ),
+            };
+            assert_eq!(key(scalar), key(simd), "{ray:?} lanes {lanes:b}");
+            assert_eq!(any_s, any_v);
+            if tmax == f32::INFINITY {
+                assert_eq!(any_s, scalar.is_some());
+            }
+            hits += usize::from(scalar.is_some());
+        }
+        assert!(hits > 5_000, "{hits}");
+    }
+}

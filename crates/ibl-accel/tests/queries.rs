@@ -449,6 +449,42 @@ fn shared_edges_and_vertices_have_no_cracks() {
     each_kernel(&mut accel, |accel| no_cracks(accel, w));
 }
 
+#[test]
+fn shared_edges_have_no_cracks_far_from_the_origin() {
+    // The same grid tilted and moved thousands of units away: box slabs are then computed
+    // from large origin coordinates, where an unpadded slab test rounds rays out of boxes.
+    let rot = glam::Quat::from_rotation_x(0.4) * glam::Quat::from_rotation_y(0.7);
+    let shift = Vec3::new(3000.0, -1500.0, 700.0);
+    let w = 16;
+    let tris: Vec<[Vec3; 3]> = grid(w)
+        .into_iter()
+        .map(|t| t.map(|p| rot * p + shift))
+        .collect();
+    let mut accel = Accel::build(&tris, &[]);
+    each_kernel(&mut accel, |accel| {
+        let mut r = rng(8);
+        for i in 1..w {
+            for j in 1..w {
+                let x = -1.0 + 2.0 * i as f32 / w as f32;
+                let z = -1.0 + 2.0 * j as f32 / w as f32;
+                let f: f32 = r.random();
+                let h = 2.0 / w as f32;
+                for local in [Vec3::new(x, 0.0, z), Vec3::new(x + f * h, 0.0, z + f * h)] {
+                    let target = rot * local + shift;
+                    let mut d = rand_dir(&mut r);
+                    d.y = -d.y.abs().max(0.05);
+                    let d = rot * d.normalize();
+                    let o = target - d * r.random_range(0.5f32..3.0);
+                    assert!(
+                        accel.occluded(&Ray::new(o, d, f32::INFINITY)),
+                        "crack at {target:?}"
+                    );
+                }
+            }
+        }
+    });
+}
+
 fn no_cracks(accel: &Accel, w: usize) {
     let mut r = rng(6);
     let mut n = 0;
