@@ -18,9 +18,11 @@ use crate::query_ray::QueryRay;
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
 
-/// `1 + 2γ₃` with `γₙ = nε/(1 − nε)`, ε = 2⁻²⁴ (Ize 2013): the far-distance scale that
-/// makes the slab test conservative.
-pub(crate) const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * 5.960_464_5e-8 / (1.0 - 3.0 * 5.960_464_5e-8));
+/// The slab test's conservative margin: entry distances are compared scaled by
+/// `1 − 8ε` (ε = 2⁻²⁴), which after its own rounding is below `1 / (1 + 2γ₃)` — the
+/// relative margin of Ize 2013 (`γₙ = nε/(1 − nε)`). Scaling the entry rather than the exit
+/// distance keeps the multiplication off the longer (min, min, tmax) dependency chain.
+pub(crate) const NEAR_SCALE: f32 = 1.0 - 8.0 * 5.960_464_5e-8;
 
 /// Child references: a node index, or for leaf slots (see [`Node8::leaf_mask`]) what the
 /// leaf's primitive tests need. Triangle leaves are lanes of a shared [`Tri4`] block
@@ -167,7 +169,7 @@ fn convert(
 /// 4ε of itself gives a bound on the true product from above (`o_hi`, for near planes: the
 /// entry distance can only come out smaller) and from below (`o_lo`, far planes: larger).
 /// What is left is the FMA's own rounding and that of `1/d`, relative to each distance,
-/// which [`FAR_SCALE`] covers (Ize 2013 with γ₂ on each side).
+/// which [`NEAR_SCALE`] covers (Ize 2013 with γ₂ on each side).
 #[derive(Clone, Copy)]
 pub(crate) struct NodeRay {
     /// `bounds` rows holding the near (entry) planes on x, y, z; far = near ^ 1.
@@ -209,9 +211,9 @@ pub(crate) fn intersect_scalar(
         let near = |axis: usize| slab(nr.near[axis], axis, nr.o_hi);
         let far = |axis: usize| slab(nr.near[axis] ^ 1, axis, nr.o_lo);
         let t0 = near(0).max(near(1)).max(near(2).max(r.tmin));
-        let t1 = (far(0).min(far(1)).min(far(2)) * FAR_SCALE).min(tmax);
+        let t1 = far(0).min(far(1)).min(far(2).min(tmax));
         entry[ch] = t0;
-        mask |= u32::from(t0 <= t1) << ch;
+        mask |= u32::from(t0 * NEAR_SCALE <= t1) << ch;
     }
     (mask, entry)
 }
@@ -243,9 +245,9 @@ pub(crate) unsafe fn intersect_avx2(
     let fy = slab(nr.near[1] ^ 1, inv.y, nr.o_lo.y);
     let fz = slab(nr.near[2] ^ 1, inv.z, nr.o_lo.z);
     let t0 = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, s(r.tmin)));
-    let far = _mm256_mul_ps(_mm256_min_ps(_mm256_min_ps(fx, fy), fz), s(FAR_SCALE));
-    let t1 = _mm256_min_ps(far, s(tmax));
-    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
+    let t1 = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, s(tmax)));
+    let t0_scaled = _mm256_mul_ps(t0, s(NEAR_SCALE));
+    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0_scaled, t1)) as u32;
     let mut entry = [0f32; 8];
     // SAFETY: `entry` holds 8 floats.
     unsafe { _mm256_storeu_ps(entry.as_mut_ptr(), t0) };
