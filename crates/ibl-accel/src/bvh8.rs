@@ -109,9 +109,9 @@ pub(crate) fn from_cwbvh(
     prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
     mut pack: impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
 ) -> HugeSlice<Node8> {
-    let mut nodes = vec![Node8::EMPTY; bvh.nodes.len()];
+    let mut nodes = HugeSlice::from_iter(bvh.nodes.len(), std::iter::repeat(Node8::EMPTY));
     convert(bvh, 0, &mut nodes, &prim_box, &mut pack);
-    HugeSlice::from_iter(nodes.len(), nodes)
+    nodes
 }
 
 /// Fills `nodes[k]` from CWBVH node `k` and its subtree; returns the subtree's bounds.

@@ -1,4 +1,5 @@
-//! Immutable arrays backed by 2 MiB transparent huge pages where the OS allows it.
+//! Arrays backed by 2 MiB transparent huge pages where the OS allows it, filled once while
+//! the BVH is built and shared read-only after.
 //!
 //! Traversal of a million-triangle scene touches ~60 MB of nodes and triangles in random
 //! order; with 4 KiB pages nearly every node visit misses the TLB. Linux here runs THP in
@@ -13,6 +14,7 @@ use std::ptr::NonNull;
 const HUGE_PAGE: usize = 2 << 20;
 
 /// A fixed-length array of `Copy` values, huge-page backed when it is at least 2 MiB.
+/// Shared read-only once built (the `Accel` hands out only `&`).
 pub(crate) struct HugeSlice<T: Copy> {
     ptr: NonNull<T>,
     len: usize,
@@ -72,6 +74,16 @@ impl<T: Copy> Deref for HugeSlice<T> {
     fn deref(&self) -> &[T] {
         // SAFETY: ptr is valid for len initialised elements (or dangling with len·size 0).
         unsafe { std::slice::from_raw_parts(self.ptr.as_ptr(), self.len) }
+    }
+}
+
+impl<T: Copy> std::ops::DerefMut for HugeSlice<T> {
+    /// For filling in place while building (the BVH nodes are written in tree order, not in
+    /// one pass, and a second full-size staging array would raise the peak memory).
+    #[inline(always)]
+    fn deref_mut(&mut self) -> &mut [T] {
+        // SAFETY: as in `deref`, and `&mut self` is unique.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.as_ptr(), self.len) }
     }
 }
 

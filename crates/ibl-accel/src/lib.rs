@@ -1,25 +1,32 @@
 //! Ray queries for the ibl renderer: closest hit and occlusion (any hit) against triangle
 //! meshes and analytic spheres.
 //!
-//! [`Accel::build`] takes world-space triangles and spheres and builds two compressed 8-wide
-//! BVHs (CWBVH, Ylitie et al. 2017) with `obvhs`' PLOC builder: one over the triangles, one over
-//! the spheres (scenes have few spheres; a separate tree keeps the triangle leaves uniform).
-//! Traversal reuses obvhs' `traverse!` macro (stack, octant child order) with our own tests:
+//! [`Accel::build`] takes world-space triangles and spheres and builds two 8-wide BVHs, one
+//! over the triangles, one over the spheres (scenes have few spheres; a separate tree keeps
+//! the triangle leaves uniform). `obvhs` builds each tree (PLOC, reinsertion, SAH collapse to
+//! 8 children, CWBVH); [`bvh8`] re-stores it with exact float boxes, which is what the
+//! queries traverse:
 //!
-//! * **Node test** clamped to the ray's `tmin` instead of obvhs' absolute 1e-4, so scenes in
-//!   small units are traced exactly, and *conservative*: every slab is widened by a bound on
-//!   its rounding error, so rays through the shared face of two sibling boxes (a shared mesh
-//!   edge) cannot slip between them. An AVX2 + FMA version tests all 8 children at once; it is
-//!   chosen at run time ([`Kernel::best`], `is_x86_feature_detected!`), never at compile time.
+//! * **Node test**: all 8 children in one AVX2 pass (one FMA per slab), clamped to the ray's
+//!   `tmin` (not to an absolute epsilon, so scenes in small units are traced exactly) and
+//!   *conservative* in floating point, so rays through the shared face of two sibling boxes
+//!   (a shared mesh edge) cannot slip between them. The kernel is chosen at run time
+//!   ([`Kernel::best`], `is_x86_feature_detected!`); the scalar fallback gives the same
+//!   answers.
 //! * **Triangles**: the watertight test of Woop, Benthin and Wald (JCGT 2013), monomorphised
-//!   on the ray's dominant axis. No cracks along shared edges or at shared vertices.
+//!   on the ray's dominant axis, on 4 triangles at once: a node's leaves share 4-lane
+//!   [`Tri4`] blocks, and its hit leaves are tested a block at a time. No cracks along shared
+//!   edges or at shared vertices.
+//! * **Traversal**: nearest hit child first, the rest stacked with their entry distances;
+//!   closest-hit queries drop stacked nodes beyond the best hit (Embree's distance stack),
+//!   occlusion queries stop at the first hit.
 //! * **Spheres** are exact (Ray Tracing Gems ch. 7 quadratic), because the AO tests compare
 //!   against closed forms such as 1 − r³/D³; rays from inside a sphere hit its far side.
 //! * Degenerate triangles (zero area, non-finite vertices) and spheres with a radius that is
 //!   not finite and positive are left out of the BVH: never hit, never a NaN.
-//! * Node and triangle arrays live in 2 MiB huge pages (`madvise`), and each node test
-//!   prefetches the hit children; [`Accel::occluded_batch`] and [`Accel::intersect_batch`]
-//!   interleave 8 traversals to hide memory latency (1.4–1.6× on incoherent occlusion rays).
+//! * Node and triangle arrays live in 2 MiB huge pages (`madvise`);
+//!   [`Accel::occluded_batch`] and [`Accel::intersect_batch`] interleave 8 traversals to hide
+//!   memory latency (faster on large scenes' random incoherent rays, slower on coherent ones).
 //!
 //! Ranges are inclusive: a hit at `t` counts when `tmin ≤ t ≤ tmax`. Directions need not be
 //! normalised for correctness, but `Hit::t` is in units of the direction's length.
@@ -416,6 +423,15 @@ impl Accel {
     /// [`PrimRef::Triangle`] index is below it).
     pub fn triangle_count(&self) -> usize {
         self.triangle_count
+    }
+
+    /// Bytes held by the BVHs: nodes, primitive blocks and index maps (what traversal
+    /// touches, for memory budgets and benchmarks).
+    pub fn memory_bytes(&self) -> usize {
+        fn blas<P: Copy>(b: &Blas<P>) -> usize {
+            size_of_val(&*b.nodes) + size_of_val(&*b.prims) + size_of_val(&b.ids[..])
+        }
+        self.tris.as_ref().map_or(0, blas) + self.spheres.as_ref().map_or(0, blas)
     }
 
     /// Number of spheres given to [`Accel::build`].

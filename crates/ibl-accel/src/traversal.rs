@@ -289,16 +289,22 @@ fn closest_tris<const AVX2: bool, const KZ: usize>(
     r: &QueryRay,
     tmax: &mut f32,
 ) -> (u32, f32, f32) {
-    let mut leaves = TriLeaves::<AVX2, KZ, true>::new(b, r);
     match b.flat {
+        // A few triangles (a ground plane's two): one at a time with early exits beats a
+        // 4-lane pass (measured); the scalar block test gives the same answers.
         Some(n) => {
+            let mut leaves = TriLeaves::<false, KZ, true>::new(b, r);
             for (blk, lanes) in flat_blocks(n) {
                 leaves.block(blk, lanes, tmax);
             }
+            (leaves.best, leaves.bary.0, leaves.bary.1)
         }
-        None => *tmax = walk::<AVX2, true>(&b.nodes, r, *tmax, &mut leaves),
+        None => {
+            let mut leaves = TriLeaves::<AVX2, KZ, true>::new(b, r);
+            *tmax = walk::<AVX2, true>(&b.nodes, r, *tmax, &mut leaves);
+            (leaves.best, leaves.bary.0, leaves.bary.1)
+        }
     }
-    (leaves.best, leaves.bary.0, leaves.bary.1)
 }
 
 /// Any triangle hit, returning at the first one found.
@@ -306,7 +312,8 @@ fn closest_tris<const AVX2: bool, const KZ: usize>(
 fn any_tri<const AVX2: bool, const KZ: usize>(b: &Blas<triangle::Tri4>, r: &QueryRay) -> bool {
     match b.flat {
         Some(n) => {
-            let mut leaves = TriLeaves::<AVX2, KZ, false>::new(b, r);
+            // As in `closest_tris`: few triangles are faster one at a time.
+            let mut leaves = TriLeaves::<false, KZ, false>::new(b, r);
             let mut tmax = r.tmax;
             flat_blocks(n).any(|(blk, lanes)| leaves.block(blk, lanes, &mut tmax))
         }

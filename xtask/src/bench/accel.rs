@@ -202,6 +202,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         builds.push((th, s));
     }
     let mut accel = accel.expect("built");
+    println!(
+        "BVH memory: {:.1} MiB ({:.0} bytes per triangle)",
+        accel.memory_bytes() as f64 / (1 << 20) as f64,
+        accel.memory_bytes() as f64 / tris.len() as f64
+    );
     for (th, s) in &builds {
         println!("BVH build, {th} thread(s): {s:.3} s (median of {reps})");
     }
