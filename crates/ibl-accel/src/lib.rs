@@ -124,6 +124,11 @@ pub(crate) struct Blas<P: Copy> {
     pub(crate) ids: Vec<u32>,
     /// `Some(n)`: no tree, `n` ≤ [`FLAT`] primitives tested in a flat loop.
     pub(crate) flat: Option<u32>,
+    /// A flat triangle set's triangles, one after the other (empty otherwise): a few
+    /// triangles are tested fastest one at a time with early exits, straight from their
+    /// vertices (the default scene's ground plane: a few % of the whole render against
+    /// `Tri4` lanes, interleaved runs).
+    pub(crate) flat_tris: Vec<[Vec3A; 3]>,
 }
 
 impl<P: Copy> Blas<P> {
@@ -146,47 +151,22 @@ fn blas_from_parts<P: Copy>(
         prims: HugeSlice::from_iter(prims.len(), prims),
         ids,
         flat,
+        flat_tris: Vec::new(),
     }
 }
 
 /// The triangle BVH: flat for a few triangles, else obvhs' tree whose leaves share
 /// [`Tri4`] blocks ([`pack_leaves`]).
 fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
-    let blas = |nodes, blocks: &[BlockMembers], flat| {
-        let prims = blocks.iter().map(|&(m, n)| {
-            let v = m.map(|i| {
-                let t = &tris[i as usize];
-                [t.v0, t.v1, t.v2]
-            });
-            Tri4::new(&v[..n as usize])
-        });
-        let ids = blocks
-            .iter()
-            .flat_map(|(m, _)| m.map(|i| input_ids[i as usize]))
-            .collect();
-        Blas {
-            nodes,
-            prims: HugeSlice::from_iter(blocks.len(), prims),
-            ids,
-            flat,
-        }
-    };
+    let verts = |i: usize| [tris[i].v0, tris[i].v1, tris[i].v2];
     if tris.len() <= FLAT {
-        let n = tris.len() as u32;
-        let blocks: Vec<BlockMembers> = (0..n)
-            .step_by(4)
-            .map(|g| {
-                (
-                    std::array::from_fn(|l| (g + l as u32).min(n - 1)),
-                    (n - g).min(4),
-                )
-            })
-            .collect();
-        return blas(
-            HugeSlice::from_iter(0, std::iter::empty()),
-            &blocks,
-            Some(n),
-        );
+        return Blas {
+            nodes: HugeSlice::from_iter(0, std::iter::empty()),
+            prims: HugeSlice::from_iter(0, std::iter::empty()),
+            ids: input_ids.to_vec(),
+            flat: Some(tris.len() as u32),
+            flat_tris: (0..tris.len()).map(verts).collect(),
+        };
     }
     let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
         tris,
@@ -203,7 +183,21 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
         },
         |leaves| pack_leaves(leaves, order, &mut blocks),
     );
-    blas(nodes, &blocks, None)
+    let prims = blocks.iter().map(|&(m, n)| {
+        let v = m.map(|i| verts(i as usize));
+        Tri4::new(&v[..n as usize])
+    });
+    let ids = blocks
+        .iter()
+        .flat_map(|(m, _)| m.map(|i| input_ids[i as usize]))
+        .collect();
+    Blas {
+        nodes,
+        prims: HugeSlice::from_iter(blocks.len(), prims),
+        ids,
+        flat: None,
+        flat_tris: Vec::new(),
+    }
 }
 
 /// A block's triangles (input indices; unused lanes repeat lane 0) and how many lanes it uses.

@@ -274,13 +274,6 @@ fn walk<const AVX2: bool, const CLOSEST: bool>(
     }
 }
 
-/// The blocks of a flat triangle set of `n`: block g holds triangles 4g..4g + 4; (block,
-/// lane mask) pairs.
-#[inline(always)]
-fn flat_blocks(n: u32) -> impl Iterator<Item = (u32, u32)> {
-    (0..n.div_ceil(4)).map(move |g| (g, (1 << (n - g * 4).min(4)) - 1))
-}
-
 /// Closest triangle hit: BVH-order slot of the best triangle (u32::MAX: none) and its
 /// barycentrics; `tmax` becomes its distance.
 #[inline(always)]
@@ -289,40 +282,33 @@ fn closest_tris<const AVX2: bool, const KZ: usize>(
     r: &QueryRay,
     tmax: &mut f32,
 ) -> (u32, f32, f32) {
-    match b.flat {
-        // A few triangles (a ground plane's two): one at a time with early exits beats a
-        // 4-lane pass (measured); the scalar block test gives the same answers.
-        Some(n) => {
-            let mut leaves = TriLeaves::<false, KZ, true>::new(b, r);
-            for (blk, lanes) in flat_blocks(n) {
-                leaves.block(blk, lanes, tmax);
+    if b.is_flat() {
+        let mut best = (u32::MAX, 0.0, 0.0);
+        for (i, v) in b.flat_tris.iter().enumerate() {
+            if let Some(h) = triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], *tmax) {
+                *tmax = h.t;
+                best = (i as u32, h.b1, h.b2);
             }
-            (leaves.best, leaves.bary.0, leaves.bary.1)
         }
-        None => {
-            let mut leaves = TriLeaves::<AVX2, KZ, true>::new(b, r);
-            *tmax = walk::<AVX2, true>(&b.nodes, r, *tmax, &mut leaves);
-            (leaves.best, leaves.bary.0, leaves.bary.1)
-        }
+        return best;
     }
+    let mut leaves = TriLeaves::<AVX2, KZ, true>::new(b, r);
+    *tmax = walk::<AVX2, true>(&b.nodes, r, *tmax, &mut leaves);
+    (leaves.best, leaves.bary.0, leaves.bary.1)
 }
 
 /// Any triangle hit, returning at the first one found.
 #[inline(always)]
 fn any_tri<const AVX2: bool, const KZ: usize>(b: &Blas<triangle::Tri4>, r: &QueryRay) -> bool {
-    match b.flat {
-        Some(n) => {
-            // As in `closest_tris`: few triangles are faster one at a time.
-            let mut leaves = TriLeaves::<false, KZ, false>::new(b, r);
-            let mut tmax = r.tmax;
-            flat_blocks(n).any(|(blk, lanes)| leaves.block(blk, lanes, &mut tmax))
-        }
-        None => {
-            let mut leaves = TriLeaves::<AVX2, KZ, false>::new(b, r);
-            walk::<AVX2, false>(&b.nodes, r, r.tmax, &mut leaves);
-            leaves.hit
-        }
+    if b.is_flat() {
+        return b
+            .flat_tris
+            .iter()
+            .any(|v| triangle::intersect_triangle::<KZ>(r, v[0], v[1], v[2], r.tmax).is_some());
     }
+    let mut leaves = TriLeaves::<AVX2, KZ, false>::new(b, r);
+    walk::<AVX2, false>(&b.nodes, r, r.tmax, &mut leaves);
+    leaves.hit
 }
 
 /// Tests BVH-order sphere `id`; a hit nearer than `tmax` becomes `best` and shrinks `tmax`.
