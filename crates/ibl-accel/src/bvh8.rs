@@ -18,10 +18,10 @@ use crate::query_ray::QueryRay;
 use glam::Vec3A;
 use obvhs::cwbvh::CwBvh;
 
-/// The slab test's conservative margin: entry distances are compared scaled by
-/// `1 − 8ε` (ε = 2⁻²⁴), which after its own rounding is below `1 / (1 + 2γ₃)` — the
-/// relative margin of Ize 2013 (`γₙ = nε/(1 − nε)`). Scaling the entry rather than the exit
-/// distance keeps the multiplication off the longer (min, min, tmax) dependency chain.
+/// The slab test's relative margin (ε = 2⁻²⁴): entry distances come out scaled by `1 − 8ε`
+/// (see [`NodeRay`]), which covers the roundings of `1/d`, of the FMA and of the scaling
+/// itself — the margin of Ize 2013. Folding it into the per-ray constants keeps any multiply
+/// off the node-to-node dependency chain.
 pub(crate) const NEAR_SCALE: f32 = 1.0 - 8.0 * 5.960_464_5e-8;
 
 /// Child references: a node index, or for leaf slots (see [`Node8::leaf_mask`]) what the
@@ -163,19 +163,30 @@ fn convert(
 }
 
 /// Per-ray constants of the node test: which bound array is the near one on each axis, and
-/// `o/d` rounded outward, so that each slab distance is one FMA, `bound·(1/d) − o/d`.
+/// the constants that make each slab distance one FMA, `bound·(1/d) − o/d`, and keep the test
+/// conservative without a multiply on its critical path.
 ///
-/// Why that stays conservative: `fl(o·(1/d))` is within one rounding of `o/d`; shifting it by
-/// 4ε of itself gives a bound on the true product from above (`o_hi`, for near planes: the
-/// entry distance can only come out smaller) and from below (`o_lo`, far planes: larger).
-/// What is left is the FMA's own rounding and that of `1/d`, relative to each distance,
-/// which [`NEAR_SCALE`] covers (Ize 2013 with γ₂ on each side).
+/// Why it is conservative (ε = 2⁻²⁴, after Ize 2013): a slab distance is
+/// `t = (b − o)·(1/d)`. Its FMA form rounds `1/d`, `o/d` and the FMA itself; since
+/// `|b·(1/d)| ≤ |t| + |o/d|`, every rounding is bounded by a few ε of `|t|` plus a few ε of
+/// `|o/d|`. The `|o/d|` part is absorbed per ray: far planes use `o/d` rounded down by 6ε of
+/// itself (`o_far`: exit distances can only come out larger), near planes `o/d` rounded up by
+/// 8ε (`o_near`: entry distances smaller). The `|t|` part is absorbed by scaling the near
+/// planes' `1/d` and `o/d` (and `tmin`) by [`NEAR_SCALE`] = `1 − 8ε`, which leaves every
+/// entry distance at most `1 − 5ε` of its exact value and every exit distance at least
+/// `1 − 3ε` of its own. A ray touching a box in exact arithmetic therefore passes `t0 ≤ t1`.
 #[derive(Clone, Copy)]
 pub(crate) struct NodeRay {
     /// `bounds` rows holding the near (entry) planes on x, y, z; far = near ^ 1.
     pub(crate) near: [usize; 3],
-    pub(crate) o_hi: Vec3A,
-    pub(crate) o_lo: Vec3A,
+    /// `(1/d)·NEAR_SCALE`, for near planes.
+    pub(crate) inv_near: Vec3A,
+    /// `o/d·NEAR_SCALE` rounded up, for near planes.
+    pub(crate) o_near: Vec3A,
+    /// `o/d` rounded down, for far planes.
+    pub(crate) o_far: Vec3A,
+    /// `tmin·NEAR_SCALE`.
+    pub(crate) tmin: f32,
 }
 
 impl NodeRay {
@@ -183,11 +194,15 @@ impl NodeRay {
     pub(crate) fn new(r: &QueryRay) -> Self {
         let n = |i: f32| usize::from(i < 0.0);
         let od = r.o * r.inv_d;
-        let pad = od.abs() * (4.0 * f32::EPSILON / 2.0);
+        let inv_near = r.inv_d * NEAR_SCALE;
+        let od_near = r.o * inv_near;
+        let eps = f32::EPSILON / 2.0;
         NodeRay {
             near: [n(r.inv_d.x), 2 + n(r.inv_d.y), 4 + n(r.inv_d.z)],
-            o_hi: od + pad,
-            o_lo: od - pad,
+            inv_near,
+            o_near: od_near + od_near.abs() * (8.0 * eps),
+            o_far: od - od.abs() * (6.0 * eps),
+            tmin: r.tmin * NEAR_SCALE,
         }
     }
 }
@@ -207,13 +222,12 @@ pub(crate) fn intersect_scalar(
     let mut mask = 0;
     let mut entry = [0f32; 8];
     for ch in 0..8 {
-        let slab = |row: usize, axis: usize, o: Vec3A| b[row][ch].mul_add(inv[axis], -o[axis]);
-        let near = |axis: usize| slab(nr.near[axis], axis, nr.o_hi);
-        let far = |axis: usize| slab(nr.near[axis] ^ 1, axis, nr.o_lo);
-        let t0 = near(0).max(near(1)).max(near(2).max(r.tmin));
+        let near = |a: usize| b[nr.near[a]][ch].mul_add(nr.inv_near[a], -nr.o_near[a]);
+        let far = |a: usize| b[nr.near[a] ^ 1][ch].mul_add(inv[a], -nr.o_far[a]);
+        let t0 = near(0).max(near(1)).max(near(2).max(nr.tmin));
         let t1 = far(0).min(far(1)).min(far(2).min(tmax));
         entry[ch] = t0;
-        mask |= u32::from(t0 * NEAR_SCALE <= t1) << ch;
+        mask |= u32::from(t0 <= t1) << ch;
     }
     (mask, entry)
 }
@@ -236,18 +250,17 @@ pub(crate) unsafe fn intersect_avx2(
     // SAFETY: every row is 8 floats; `Node8` is 64-byte aligned, so rows are 32-byte aligned.
     let row = |i: usize| unsafe { _mm256_load_ps(b.get_unchecked(i).as_ptr()) };
     let s = _mm256_set1_ps;
-    let inv = r.inv_d;
+    let (inv, ni, on, of) = (r.inv_d, nr.inv_near, nr.o_near, nr.o_far);
     let slab = |i: usize, inv: f32, o: f32| _mm256_fmsub_ps(row(i), s(inv), s(o));
-    let nx = slab(nr.near[0], inv.x, nr.o_hi.x);
-    let ny = slab(nr.near[1], inv.y, nr.o_hi.y);
-    let nz = slab(nr.near[2], inv.z, nr.o_hi.z);
-    let fx = slab(nr.near[0] ^ 1, inv.x, nr.o_lo.x);
-    let fy = slab(nr.near[1] ^ 1, inv.y, nr.o_lo.y);
-    let fz = slab(nr.near[2] ^ 1, inv.z, nr.o_lo.z);
-    let t0 = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, s(r.tmin)));
+    let nx = slab(nr.near[0], ni.x, on.x);
+    let ny = slab(nr.near[1], ni.y, on.y);
+    let nz = slab(nr.near[2], ni.z, on.z);
+    let fx = slab(nr.near[0] ^ 1, inv.x, of.x);
+    let fy = slab(nr.near[1] ^ 1, inv.y, of.y);
+    let fz = slab(nr.near[2] ^ 1, inv.z, of.z);
+    let t0 = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, s(nr.tmin)));
     let t1 = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, s(tmax)));
-    let t0_scaled = _mm256_mul_ps(t0, s(NEAR_SCALE));
-    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0_scaled, t1)) as u32;
+    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
     let mut entry = [0f32; 8];
     // SAFETY: `entry` holds 8 floats.
     unsafe { _mm256_storeu_ps(entry.as_mut_ptr(), t0) };
@@ -342,6 +355,12 @@ mod tests {
             );
             let d = (Vec3A::new(r.random(), r.random(), r.random()) * 2.0 - 1.0).normalize();
             let o = target - d * s * r.random_range(0.01..100.0);
+            // From the world origin (o/d = 0), only the relative margin protects the test.
+            let (o, d) = if k % 4 == 0 && target != Vec3A::ZERO {
+                (Vec3A::ZERO, target.normalize())
+            } else {
+                (o, d)
+            };
             let ray = ibl_core::Ray::new(o.into(), d.into(), f32::INFINITY);
             let q = QueryRay::new(&ray);
             let (m, _) = intersect_scalar(&node, &q, &NodeRay::new(&q), f32::INFINITY);
