@@ -293,9 +293,7 @@ mod tests {
 
     #[test]
     fn simd_node_test_equals_the_scalar_one() {
-        if !(std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma"))
-        {
+        if !crate::Kernel::Avx2.is_supported() {
             eprintln!("no AVX2 + FMA on this CPU: only the scalar node test exists here");
             return;
         }

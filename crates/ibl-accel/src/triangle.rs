@@ -296,9 +296,7 @@ mod tests {
 
     #[test]
     fn simd_block_tests_equal_the_scalar_ones() {
-        if !(std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma"))
-        {
+        if !crate::Kernel::Avx2.is_supported() {
             eprintln!("no AVX2 + FMA on this CPU: only the scalar block tests exist here");
             return;
         }

@@ -461,31 +461,15 @@ fn shared_edges_have_no_cracks_far_from_the_origin() {
         .map(|t| t.map(|p| rot * p + shift))
         .collect();
     let mut accel = Accel::build(&tris, &[]);
-    each_kernel(&mut accel, |accel| {
-        let mut r = rng(8);
-        for i in 1..w {
-            for j in 1..w {
-                let x = -1.0 + 2.0 * i as f32 / w as f32;
-                let z = -1.0 + 2.0 * j as f32 / w as f32;
-                let f: f32 = r.random();
-                let h = 2.0 / w as f32;
-                for local in [Vec3::new(x, 0.0, z), Vec3::new(x + f * h, 0.0, z + f * h)] {
-                    let target = rot * local + shift;
-                    let mut d = rand_dir(&mut r);
-                    d.y = -d.y.abs().max(0.05);
-                    let d = rot * d.normalize();
-                    let o = target - d * r.random_range(0.5f32..3.0);
-                    assert!(
-                        accel.occluded(&Ray::new(o, d, f32::INFINITY)),
-                        "crack at {target:?}"
-                    );
-                }
-            }
-        }
-    });
+    each_kernel(&mut accel, |accel| no_cracks_placed(accel, w, rot, shift));
 }
 
 fn no_cracks(accel: &Accel, w: usize) {
+    no_cracks_placed(accel, w, glam::Quat::IDENTITY, Vec3::ZERO);
+}
+
+/// Rays at vertices, grid lines and diagonals of `grid(w)` placed by `rot` then `shift`.
+fn no_cracks_placed(accel: &Accel, w: usize, rot: glam::Quat, shift: Vec3) {
     let mut r = rng(6);
     let mut n = 0;
     // Aim at grid vertices, at points on the grid lines and on the quad diagonals.
@@ -504,12 +488,13 @@ fn no_cracks(accel: &Accel, w: usize) {
                 for _ in 0..4 {
                     let mut d = rand_dir(&mut r);
                     d.y = -d.y.abs().max(0.05);
-                    let d = d.normalize();
+                    let (target, d) = (rot * target + shift, rot * d.normalize());
                     let o = target - d * r.random_range(0.5f32..3.0);
                     let ray = Ray::new(o, d, f32::INFINITY);
                     assert!(accel.occluded(&ray), "crack at {target:?} from {o:?}");
                     let hit = accel.intersect(&ray).expect("crack");
-                    assert!((o + d * hit.t).y.abs() < 1e-5);
+                    let local = rot.inverse() * (o + d * hit.t - shift);
+                    assert!(local.y.abs() < 1e-5 * (1.0 + shift.length()));
                     n += 1;
                 }
             }
