@@ -86,6 +86,25 @@ impl Node8 {
         *slot += 1;
     }
 
+    /// Puts a node's leaves (with their bounds) into the slots from `*slot` on, in `pack`'s
+    /// order, and marks those slots as leaves.
+    fn put_leaves(
+        &mut self,
+        slot: &mut usize,
+        leaves: &[(u32, u32)],
+        boxes: &[(Vec3A, Vec3A)],
+        pack: &mut impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
+    ) {
+        if leaves.is_empty() {
+            return;
+        }
+        let first_leaf = *slot;
+        for (i, r) in pack(leaves) {
+            self.put(slot, r, boxes[i]);
+        }
+        self.leaf_mask = (((1u32 << *slot) - 1) & !((1u32 << first_leaf) - 1)) as u8;
+    }
+
     const EMPTY: Node8 = Node8 {
         bounds: [
             [f32::INFINITY; 8],
@@ -100,11 +119,176 @@ impl Node8 {
     };
 }
 
+/// Deepest tree the traversal walks: its fixed stack holds the ≤ 7 pending siblings of every
+/// node on the current path (see `traversal::STACK`).
+pub(crate) const MAX_DEPTH: usize = 32;
+
+/// The 8-wide tree over primitives `0..n`: obvhs' (`cw`), unless that is deeper than
+/// [`MAX_DEPTH`] — obvhs' builder degenerates into long chains on piles of identical or
+/// stacked primitives — and then a balanced one by median splits. `prim_box(j)` gives the
+/// bounds of primitive `j`; `pack(leaves, order)` stores the leaves of one node (ranges of
+/// `order`, the leaf-order permutation of the primitives) and returns, in the slot order it
+/// wants, each leaf's position in `leaves` and its reference. Returns the nodes (root first)
+/// and `order`.
+pub(crate) fn build_tree(
+    cw: CwBvh,
+    prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
+    mut pack: impl FnMut(&[(u32, u32)], &[u32]) -> Vec<(usize, u32)>,
+) -> (HugeSlice<Node8>, Vec<u32>) {
+    if cwbvh_depth(&cw) <= MAX_DEPTH {
+        let order = cw.primitive_indices.clone();
+        let nodes = from_cwbvh(&cw, |i| prim_box(order[i] as usize), |l| pack(l, &order));
+        return (nodes, order);
+    }
+    let n = cw.primitive_indices.len();
+    drop(cw);
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut topo = Vec::new();
+    split_balanced(0, n, &mut order, &prim_box, &mut topo);
+    let mut nodes = HugeSlice::from_iter(topo.len(), std::iter::repeat(Node8::EMPTY));
+    emit_balanced(
+        0,
+        &topo,
+        &mut nodes,
+        &|i| prim_box(order[i] as usize),
+        &mut |l| pack(l, &order),
+    );
+    (nodes, order)
+}
+
+/// Depth of obvhs' tree (the root alone: 1), without recursion.
+fn cwbvh_depth(bvh: &CwBvh) -> usize {
+    let mut max = 0;
+    let mut pending = vec![(0usize, 1usize)];
+    while let Some((k, d)) = pending.pop() {
+        max = max.max(d);
+        let node = &bvh.nodes[k];
+        for ch in 0..8 {
+            if !node.is_child_empty(ch) && !node.is_leaf(ch) {
+                pending.push((node.child_node_index(ch) as usize, d + 1));
+            }
+        }
+    }
+    max
+}
+
+/// A child of a balanced-tree node: a leaf range of `order` or another node.
+enum Child {
+    Leaf(u32, u32),
+    Node(usize),
+}
+
+/// Splits `order[lo..hi]` into up to 8 parts by repeated median splits of the largest part
+/// along its widest centroid axis (≤ 3 primitives make a leaf), recursing into the rest;
+/// appends the node's children to `topo` and returns its index. Depth ≈ log₈(n / 3).
+fn split_balanced(
+    lo: usize,
+    hi: usize,
+    order: &mut [u32],
+    prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
+    topo: &mut Vec<Vec<Child>>,
+) -> usize {
+    let me = topo.len();
+    topo.push(Vec::new());
+    let centre = |j: u32| {
+        let (l, h) = prim_box(j as usize);
+        (l + h) * 0.5
+    };
+    let mut parts = vec![(lo, hi)];
+    while parts.len() < 8 {
+        let (i, &(a, b)) = parts
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, (a, b))| b - a)
+            .expect("non-empty");
+        if b - a <= 3 {
+            break;
+        }
+        let (mut cl, mut ch) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+        for &j in &order[a..b] {
+            (cl, ch) = (cl.min(centre(j)), ch.max(centre(j)));
+        }
+        let e = ch - cl;
+        let axis = if e.x >= e.y && e.x >= e.z {
+            0
+        } else if e.y >= e.z {
+            1
+        } else {
+            2
+        };
+        let mid = (a + b) / 2;
+        order[a..b].select_nth_unstable_by(mid - a, |&x, &y| {
+            centre(x)[axis].total_cmp(&centre(y)[axis])
+        });
+        parts[i] = (a, mid);
+        parts.push((mid, b));
+    }
+    let mut children = Vec::new();
+    for (a, b) in parts {
+        children.push(if b - a <= 3 {
+            Child::Leaf(a as u32, (b - a) as u32)
+        } else {
+            Child::Node(split_balanced(a, b, order, prim_box, topo))
+        });
+    }
+    topo[me] = children;
+    me
+}
+
+/// Writes the balanced tree's node `k` and its subtree (as [`convert`] does for obvhs'
+/// tree); returns its bounds.
+fn emit_balanced(
+    k: usize,
+    topo: &[Vec<Child>],
+    nodes: &mut [Node8],
+    prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
+    pack: &mut impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
+) -> (Vec3A, Vec3A) {
+    let mut out = Node8::EMPTY;
+    let mut slot = 0;
+    let mut all = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+    let mut leaves = Vec::new();
+    let mut leaf_boxes = Vec::new();
+    for c in &topo[k] {
+        let b = match *c {
+            Child::Leaf(first, count) => {
+                let b = range_box(first, count, prim_box);
+                leaves.push((first, count));
+                leaf_boxes.push(b);
+                b
+            }
+            Child::Node(n) => {
+                let b = emit_balanced(n, topo, nodes, prim_box, pack);
+                out.put(&mut slot, n as u32, b);
+                b
+            }
+        };
+        all = (all.0.min(b.0), all.1.max(b.1));
+    }
+    out.put_leaves(&mut slot, &leaves, &leaf_boxes, pack);
+    nodes[k] = out;
+    all
+}
+
+/// Bounds of leaf-order primitives `first..first + count`.
+fn range_box(
+    first: u32,
+    count: u32,
+    prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
+) -> (Vec3A, Vec3A) {
+    let mut b = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+    for i in first..first + count {
+        let (l, h) = prim_box(i as usize);
+        b = (b.0.min(l), b.1.max(h));
+    }
+    b
+}
+
 /// Converts obvhs' tree. `prim_box(i)` gives the exact bounds of BVH-order primitive `i`;
 /// `pack(leaves)` stores the leaves of one node (each a BVH-order range `(first, count)`) and
 /// returns, in the slot order it wants, each leaf's position in `leaves` and its reference.
 /// Returns the nodes, root first.
-pub(crate) fn from_cwbvh(
+fn from_cwbvh(
     bvh: &CwBvh,
     prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
     mut pack: impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
@@ -135,11 +319,7 @@ fn convert(
         }
         let b = if src.is_leaf(ch) {
             let (first, count) = src.child_primitives(ch);
-            let mut b = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
-            for i in first..first + count {
-                let (l, h) = prim_box(i as usize);
-                b = (b.0.min(l), b.1.max(h));
-            }
+            let b = range_box(first, count, prim_box);
             leaves.push((first, count));
             leaf_boxes.push(b);
             b
@@ -151,13 +331,7 @@ fn convert(
         };
         all = (all.0.min(b.0), all.1.max(b.1));
     }
-    if !leaves.is_empty() {
-        let first_leaf = slot;
-        for (i, r) in pack(&leaves) {
-            out.put(&mut slot, r, leaf_boxes[i]);
-        }
-        out.leaf_mask = (((1u32 << slot) - 1) & !((1u32 << first_leaf) - 1)) as u8;
-    }
+    out.put_leaves(&mut slot, &leaves, &leaf_boxes, pack);
     nodes[k] = out;
     all
 }

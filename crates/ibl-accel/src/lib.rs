@@ -173,15 +173,14 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
         build_params(),
         &mut Duration::default(),
     );
-    let order = &bvh.primitive_indices;
     let mut blocks = Vec::new();
-    let nodes = bvh8::from_cwbvh(
-        &bvh,
-        |i| {
-            let t = &tris[order[i] as usize];
+    let (nodes, _) = bvh8::build_tree(
+        bvh,
+        |j| {
+            let t = &tris[j];
             (t.v0.min(t.v1).min(t.v2), t.v0.max(t.v1).max(t.v2))
         },
-        |leaves| pack_leaves(leaves, order, &mut blocks),
+        |leaves, order| pack_leaves(leaves, order, &mut blocks),
     );
     let prims = blocks.iter().map(|&(m, n)| {
         let v = m.map(|i| verts(i as usize));
@@ -259,22 +258,21 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
     }
     let bvh: CwBvh =
         obvhs::cwbvh::builder::build_cwbvh(boxes, build_params(), &mut Duration::default());
-    let order = &bvh.primitive_indices;
-    let prims = order.iter().map(|&i| spheres[i as usize]).collect();
-    let ids = order.iter().map(|&i| input_ids[i as usize]).collect();
-    let nodes = bvh8::from_cwbvh(
-        &bvh,
-        |i| {
-            let s = &spheres[order[i] as usize];
+    let (nodes, order) = bvh8::build_tree(
+        bvh,
+        |j| {
+            let s = &spheres[j];
             (s.center - s.radius, s.center + s.radius)
         },
-        |leaves| {
+        |leaves, _| {
             let refs = leaves
                 .iter()
                 .map(|&(first, count)| bvh8::range_ref(first, count));
             refs.enumerate().collect()
         },
     );
+    let prims = order.iter().map(|&i| spheres[i as usize]).collect();
+    let ids = order.iter().map(|&i| input_ids[i as usize]).collect();
     blas_from_parts(nodes, prims, ids, None)
 }
 
@@ -479,6 +477,51 @@ mod tests {
             );
         }
         blocks.len()
+    }
+
+    /// Depth of an 8-wide tree (the root alone: 1).
+    fn depth(nodes: &[Node8]) -> usize {
+        let mut max = 0;
+        let mut pending = vec![(0usize, 1usize)];
+        while let Some((k, d)) = pending.pop() {
+            max = max.max(d);
+            let n = &nodes[k];
+            for ch in 0..8 {
+                if n.bounds[0][ch].is_finite() && n.leaf_mask >> ch & 1 == 0 {
+                    pending.push((n.child[ch] as usize, d + 1));
+                }
+            }
+        }
+        max
+    }
+
+    #[test]
+    fn piles_of_identical_triangles_get_a_shallow_tree() {
+        // obvhs' builder makes 2000 identical triangles a chain ~290 levels deep, more than
+        // the traversal stack covers; the balanced fallback must take over, and keep every
+        // triangle exactly once.
+        let t = Triangle {
+            v0: Vec3A::new(-1.0, 0.0, -1.0),
+            v1: Vec3A::new(1.0, 0.0, -1.0),
+            v2: Vec3A::new(0.0, 0.0, 1.0),
+        };
+        let n = 2000;
+        let ids: Vec<u32> = (0..n).collect();
+        let b = triangle_blas(&vec![t; n as usize], &ids);
+        let d = depth(&b.nodes);
+        assert!(d <= bvh8::MAX_DEPTH, "depth {d}");
+        let mut seen = vec![0; n as usize];
+        for node in b.nodes.iter() {
+            for ch in 0..8 {
+                if node.leaf_mask >> ch & 1 != 0 {
+                    let (blk, lanes) = bvh8::block_parts(node.child[ch]);
+                    for l in (0..4).filter(|l| lanes >> l & 1 != 0) {
+                        seen[b.ids[blk as usize * 4 + l] as usize] += 1;
+                    }
+                }
+            }
+        }
+        assert!(seen.iter().all(|&c| c == 1));
     }
 
     #[test]

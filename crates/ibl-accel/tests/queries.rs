@@ -706,3 +706,34 @@ fn ambient_occlusion_matches_closed_forms() {
     let got = ao_estimate(&accel, Vec3::new(1e-3, 0.0, 0.0), n);
     assert!((got - 0.5).abs() < 4.0 * sigma(0.5) + 2e-3, "wall: {got}");
 }
+
+#[test]
+fn piles_of_identical_and_stacked_triangles_are_traced() {
+    // Degenerate inputs for the builder (equal Morton codes, equal boxes) must still give a
+    // tree the traversal's fixed stack can walk, and the right answers.
+    let t = [
+        Vec3::new(-1.0, 0.0, -1.0),
+        Vec3::new(1.0, 0.0, -1.0),
+        Vec3::new(0.0, 0.0, 1.0),
+    ];
+    // 2000 identical copies make obvhs' tree ~290 levels deep.
+    let n = 2000;
+    let same = vec![t; n];
+    let stacked: Vec<[Vec3; 3]> = (0..n)
+        .map(|i| t.map(|p| p + Vec3::Y * (i as f32 * 1e-3)))
+        .collect();
+    for (tris, top) in [(same, 0.0), (stacked, (n - 1) as f32 * 1e-3)] {
+        let mut accel = Accel::build(&tris, &[]);
+        each_kernel(&mut accel, |accel| {
+            let down = Ray::new(Vec3::new(0.0, 50.0, 0.0), -Vec3::Y, f32::INFINITY);
+            let h = accel.intersect(&down).expect("hit");
+            assert!((h.t - (50.0 - top)).abs() < 1e-3, "{}", h.t);
+            assert!(accel.occluded(&down));
+            // Grazing and missing rays walk the whole pile.
+            let side = Ray::new(Vec3::new(-5.0, 10.0, 0.0), Vec3::X, f32::INFINITY);
+            let _ = accel.intersect(&side);
+            let miss = Ray::new(Vec3::new(0.0, 50.0, 5.0), -Vec3::Y, f32::INFINITY);
+            assert!(accel.intersect(&miss).is_none() && !accel.occluded(&miss));
+        });
+    }
+}
