@@ -4,14 +4,15 @@
 //! primitives per leaf); its nodes store child boxes quantised to 8 bits, which costs a
 //! decode per node and loosens every box. We keep the topology and re-store each node as
 //! eight exact float boxes in structure-of-arrays form, recomputed bottom-up from the
-//! primitives: a node test is then six loads, six subtractions and six multiplications for
-//! all eight children (one AVX2 pass), and tighter boxes mean fewer nodes visited.
+//! primitives: a node test is then six loads and six FMAs for all eight children (one AVX2
+//! pass), and tighter boxes mean fewer nodes visited. Where obvhs' tree degenerates (piles of
+//! identical primitives), [`build_tree`] builds a balanced one instead.
 //!
 //! The slab test is *conservative* in floating point (after Ize 2013, "Robust BVH ray
 //! traversal"; see [`NodeRay`]): a ray that touches a box in exact arithmetic hits it in
 //! floating point too, so rays through a shared mesh edge cannot slip between two sibling
-//! boxes. Entry distances are clamped to the ray's `tmin` (not to an
-//! absolute epsilon), so scenes modelled in any unit are traced exactly.
+//! boxes. Entry distances are clamped to the ray's `tmin` (not to an absolute epsilon), so
+//! scenes modelled in any unit are traced exactly.
 
 use crate::huge_pages::HugeSlice;
 use crate::query_ray::QueryRay;

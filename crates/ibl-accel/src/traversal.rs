@@ -13,8 +13,9 @@ use crate::bvh8::{self, Node8, NodeRay, block_parts, range_parts};
 use crate::query_ray::QueryRay;
 use crate::{Accel, Blas, Hit, PrimRef, SphereData, sphere, triangle};
 
-/// Stack entries; obvhs' CWBVH trees are far shallower (it validates depth < 32), and each
-/// level stacks at most 7 siblings, so 8 · 32 covers any tree it builds.
+/// Stack entries: the stack holds at most 7 pending siblings per node on the current path,
+/// and trees are at most `bvh8::MAX_DEPTH` = 32 levels deep (`bvh8::build_tree`), so
+/// 8 · 32 covers every tree.
 pub(crate) const STACK: usize = 256;
 
 /// The node test of the kernel.
