@@ -4,7 +4,7 @@
 //! [`Accel::build`] takes world-space triangles and spheres and builds two 8-wide BVHs, one
 //! over the triangles, one over the spheres (scenes have few spheres; a separate tree keeps
 //! the triangle leaves uniform). `obvhs` builds each tree (PLOC, reinsertion, SAH collapse to
-//! 8 children, CWBVH); [`bvh8`] re-stores it with exact float boxes, which is what the
+//! 8 children, CWBVH); `bvh8.rs` re-stores it with exact float boxes, which is what the
 //! queries traverse:
 //!
 //! * **Node test**: all 8 children in one AVX2 pass (one FMA per slab), clamped to the ray's
@@ -15,7 +15,7 @@
 //!   answers.
 //! * **Triangles**: the watertight test of Woop, Benthin and Wald (JCGT 2013), monomorphised
 //!   on the ray's dominant axis, on 4 triangles at once: a node's leaves share 4-lane
-//!   [`Tri4`] blocks, and its hit leaves are tested a block at a time. No cracks along shared
+//!   `Tri4` blocks, and its hit leaves are tested a block at a time. No cracks along shared
 //!   edges or at shared vertices.
 //! * **Traversal**: nearest hit child first, the rest stacked with their entry distances;
 //!   closest-hit queries drop stacked nodes beyond the best hit (Embree's distance stack),
