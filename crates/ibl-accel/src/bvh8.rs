@@ -87,25 +87,6 @@ impl Node8 {
         *slot += 1;
     }
 
-    /// Puts a node's leaves (with their bounds) into the slots from `*slot` on, in `pack`'s
-    /// order, and marks those slots as leaves.
-    fn put_leaves(
-        &mut self,
-        slot: &mut usize,
-        leaves: &[(u32, u32)],
-        boxes: &[(Vec3A, Vec3A)],
-        pack: &mut impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
-    ) {
-        if leaves.is_empty() {
-            return;
-        }
-        let first_leaf = *slot;
-        for (i, r) in pack(leaves) {
-            self.put(slot, r, boxes[i]);
-        }
-        self.leaf_mask = (((1u32 << *slot) - 1) & !((1u32 << first_leaf) - 1)) as u8;
-    }
-
     const EMPTY: Node8 = Node8 {
         bounds: [
             [f32::INFINITY; 8],
@@ -136,18 +117,15 @@ pub(crate) fn build_tree(
     prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
     mut pack: impl FnMut(&[(u32, u32)], &[u32]) -> Vec<(usize, u32)>,
 ) -> (HugeSlice<Node8>, Vec<u32>) {
-    if cwbvh_depth(&cw) <= MAX_DEPTH {
-        let order = cw.primitive_indices.clone();
-        let nodes = from_cwbvh(&cw, |i| prim_box(order[i] as usize), |l| pack(l, &order));
-        return (nodes, order);
+    let mut topo = cwbvh_topology(&cw);
+    let mut order = cw.primitive_indices;
+    if depth(&topo) > MAX_DEPTH {
+        order = (0..order.len() as u32).collect();
+        topo.clear();
+        split_balanced(0, order.len(), &mut order, &prim_box, &mut topo);
     }
-    let n = cw.primitive_indices.len();
-    drop(cw);
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    let mut topo = Vec::new();
-    split_balanced(0, n, &mut order, &prim_box, &mut topo);
     let mut nodes = HugeSlice::from_iter(topo.len(), std::iter::repeat(Node8::EMPTY));
-    emit_balanced(
+    emit(
         0,
         &topo,
         &mut nodes,
@@ -157,26 +135,46 @@ pub(crate) fn build_tree(
     (nodes, order)
 }
 
-/// Depth of obvhs' tree (the root alone: 1), without recursion.
-fn cwbvh_depth(bvh: &CwBvh) -> usize {
+/// A child in a tree's topology: a leaf range `(first, count)` of the leaf order, or a node.
+#[derive(Clone, Copy)]
+enum Child {
+    Leaf(u32, u32),
+    Node(usize),
+}
+
+/// A node's children by slot (fixed size: one allocation for a whole tree's topology).
+type Children = [Option<Child>; 8];
+
+/// obvhs' tree as a topology: node `k`'s children, in slot order (its indices are kept).
+fn cwbvh_topology(bvh: &CwBvh) -> Vec<Children> {
+    let children = |node: &obvhs::cwbvh::node::CwBvhNode| {
+        std::array::from_fn(|ch| {
+            (!node.is_child_empty(ch)).then(|| {
+                if node.is_leaf(ch) {
+                    let (first, count) = node.child_primitives(ch);
+                    Child::Leaf(first, count)
+                } else {
+                    Child::Node(node.child_node_index(ch) as usize)
+                }
+            })
+        })
+    };
+    bvh.nodes.iter().map(children).collect()
+}
+
+/// Depth of a topology rooted at node 0 (the root alone: 1), without recursion.
+fn depth(topo: &[Children]) -> usize {
     let mut max = 0;
     let mut pending = vec![(0usize, 1usize)];
     while let Some((k, d)) = pending.pop() {
         max = max.max(d);
-        let node = &bvh.nodes[k];
-        for ch in 0..8 {
-            if !node.is_child_empty(ch) && !node.is_leaf(ch) {
-                pending.push((node.child_node_index(ch) as usize, d + 1));
+        for c in topo[k].iter().flatten() {
+            if let Child::Node(n) = *c {
+                pending.push((n, d + 1));
             }
         }
     }
     max
-}
-
-/// A child of a balanced-tree node: a leaf range of `order` or another node.
-enum Child {
-    Leaf(u32, u32),
-    Node(usize),
 }
 
 /// Splits `order[lo..hi]` into up to 8 parts by repeated median splits of the largest part
@@ -187,10 +185,10 @@ fn split_balanced(
     hi: usize,
     order: &mut [u32],
     prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
-    topo: &mut Vec<Vec<Child>>,
+    topo: &mut Vec<Children>,
 ) -> usize {
     let me = topo.len();
-    topo.push(Vec::new());
+    topo.push([None; 8]);
     let centre = |j: u32| {
         let (l, h) = prim_box(j as usize);
         (l + h) * 0.5
@@ -209,14 +207,7 @@ fn split_balanced(
         for &j in &order[a..b] {
             (cl, ch) = (cl.min(centre(j)), ch.max(centre(j)));
         }
-        let e = ch - cl;
-        let axis = if e.x >= e.y && e.x >= e.z {
-            0
-        } else if e.y >= e.z {
-            1
-        } else {
-            2
-        };
+        let axis = (ch - cl).max_position();
         let mid = (a + b) / 2;
         order[a..b].select_nth_unstable_by(mid - a, |&x, &y| {
             centre(x)[axis].total_cmp(&centre(y)[axis])
@@ -224,9 +215,9 @@ fn split_balanced(
         parts[i] = (a, mid);
         parts.push((mid, b));
     }
-    let mut children = Vec::new();
-    for (a, b) in parts {
-        children.push(if b - a <= 3 {
+    let mut children = [None; 8];
+    for (slot, (a, b)) in parts.into_iter().enumerate() {
+        children[slot] = Some(if b - a <= 3 {
             Child::Leaf(a as u32, (b - a) as u32)
         } else {
             Child::Node(split_balanced(a, b, order, prim_box, topo))
@@ -236,11 +227,13 @@ fn split_balanced(
     me
 }
 
-/// Writes the balanced tree's node `k` and its subtree (as [`convert`] does for obvhs'
-/// tree); returns its bounds.
-fn emit_balanced(
+/// Writes node `k` of `topo` and its subtree as 8-wide nodes (same indices): exact bounds
+/// recomputed from the primitives (`prim_box(i)`: leaf-order primitive `i`), inner children
+/// in the first slots, then the leaves in `pack`'s order. Returns the subtree's bounds.
+/// Recursive: only called on trees of at most [`MAX_DEPTH`] levels.
+fn emit(
     k: usize,
-    topo: &[Vec<Child>],
+    topo: &[Children],
     nodes: &mut [Node8],
     prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
     pack: &mut impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
@@ -250,89 +243,33 @@ fn emit_balanced(
     let mut all = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     let mut leaves = Vec::new();
     let mut leaf_boxes = Vec::new();
-    for c in &topo[k] {
+    for c in topo[k].iter().flatten() {
         let b = match *c {
             Child::Leaf(first, count) => {
-                let b = range_box(first, count, prim_box);
+                let mut b = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+                for i in first..first + count {
+                    let (l, h) = prim_box(i as usize);
+                    b = (b.0.min(l), b.1.max(h));
+                }
                 leaves.push((first, count));
                 leaf_boxes.push(b);
                 b
             }
             Child::Node(n) => {
-                let b = emit_balanced(n, topo, nodes, prim_box, pack);
+                let b = emit(n, topo, nodes, prim_box, pack);
                 out.put(&mut slot, n as u32, b);
                 b
             }
         };
         all = (all.0.min(b.0), all.1.max(b.1));
     }
-    out.put_leaves(&mut slot, &leaves, &leaf_boxes, pack);
-    nodes[k] = out;
-    all
-}
-
-/// Bounds of leaf-order primitives `first..first + count`.
-fn range_box(
-    first: u32,
-    count: u32,
-    prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
-) -> (Vec3A, Vec3A) {
-    let mut b = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
-    for i in first..first + count {
-        let (l, h) = prim_box(i as usize);
-        b = (b.0.min(l), b.1.max(h));
-    }
-    b
-}
-
-/// Converts obvhs' tree. `prim_box(i)` gives the exact bounds of BVH-order primitive `i`;
-/// `pack(leaves)` stores the leaves of one node (each a BVH-order range `(first, count)`) and
-/// returns, in the slot order it wants, each leaf's position in `leaves` and its reference.
-/// Returns the nodes, root first.
-fn from_cwbvh(
-    bvh: &CwBvh,
-    prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
-    mut pack: impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
-) -> HugeSlice<Node8> {
-    let mut nodes = HugeSlice::from_iter(bvh.nodes.len(), std::iter::repeat(Node8::EMPTY));
-    convert(bvh, 0, &mut nodes, &prim_box, &mut pack);
-    nodes
-}
-
-/// Fills `nodes[k]` from CWBVH node `k` and its subtree; returns the subtree's bounds.
-/// Inner children take the first slots, then the leaves in `pack`'s order.
-fn convert(
-    bvh: &CwBvh,
-    k: usize,
-    nodes: &mut [Node8],
-    prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
-    pack: &mut impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
-) -> (Vec3A, Vec3A) {
-    let src = &bvh.nodes[k];
-    let mut out = Node8::EMPTY;
-    let mut slot = 0;
-    let mut all = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
-    let mut leaves = Vec::new();
-    let mut leaf_boxes = Vec::new();
-    for ch in 0..8 {
-        if src.is_child_empty(ch) {
-            continue;
+    if !leaves.is_empty() {
+        let first_leaf = slot;
+        for (i, r) in pack(&leaves) {
+            out.put(&mut slot, r, leaf_boxes[i]);
         }
-        let b = if src.is_leaf(ch) {
-            let (first, count) = src.child_primitives(ch);
-            let b = range_box(first, count, prim_box);
-            leaves.push((first, count));
-            leaf_boxes.push(b);
-            b
-        } else {
-            let c = src.child_node_index(ch);
-            let b = convert(bvh, c as usize, nodes, prim_box, pack);
-            out.put(&mut slot, c, b);
-            b
-        };
-        all = (all.0.min(b.0), all.1.max(b.1));
+        out.leaf_mask = (((1u32 << slot) - 1) & !((1u32 << first_leaf) - 1)) as u8;
     }
-    out.put_leaves(&mut slot, &leaves, &leaf_boxes, pack);
     nodes[k] = out;
     all
 }
