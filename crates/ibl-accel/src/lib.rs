@@ -118,12 +118,11 @@ const FLAT: usize = 8;
 pub(crate) struct Blas<P: Copy> {
     /// The 8-wide nodes, root first, in huge pages (empty when flat).
     pub(crate) nodes: HugeSlice<Node8>,
-    /// Primitive data in leaf order: `Tri4` blocks (one per leaf) or spheres.
+    /// Primitive data in leaf order: `Tri4` blocks (shared by a node's leaves) or spheres;
+    /// for a flat set of spheres, the spheres in input order.
     pub(crate) prims: HugeSlice<P>,
     /// Input index of each primitive slot (for triangles, block · 4 + lane).
     pub(crate) ids: Vec<u32>,
-    /// `Some(n)`: no tree, `n` ≤ [`FLAT`] primitives tested in a flat loop.
-    pub(crate) flat: Option<u32>,
     /// A flat triangle set's triangles, one after the other (empty otherwise): a few
     /// triangles are tested fastest one at a time with early exits, straight from their
     /// vertices (the default scene's ground plane: a few % of the whole render against
@@ -132,25 +131,20 @@ pub(crate) struct Blas<P: Copy> {
 }
 
 impl<P: Copy> Blas<P> {
-    /// Whether this BVH is small enough to test its primitives in a flat loop ([`FLAT`]).
+    /// Whether this BVH is small enough to test its primitives in a flat loop ([`FLAT`]):
+    /// then it has no nodes.
     #[inline(always)]
     pub(crate) fn is_flat(&self) -> bool {
-        self.flat.is_some()
+        self.nodes.is_empty()
     }
 }
 
-/// Leaf-ordered arrays collected while converting obvhs' tree.
-fn blas_from_parts<P: Copy>(
-    nodes: HugeSlice<Node8>,
-    prims: Vec<P>,
-    ids: Vec<u32>,
-    flat: Option<u32>,
-) -> Blas<P> {
+/// A BVH over plain primitives (no flat triangles).
+fn blas_from_parts<P: Copy>(nodes: HugeSlice<Node8>, prims: Vec<P>, ids: Vec<u32>) -> Blas<P> {
     Blas {
         nodes,
         prims: HugeSlice::from_iter(prims.len(), prims),
         ids,
-        flat,
         flat_tris: Vec::new(),
     }
 }
@@ -164,7 +158,6 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
             nodes: HugeSlice::from_iter(0, std::iter::empty()),
             prims: HugeSlice::from_iter(0, std::iter::empty()),
             ids: input_ids.to_vec(),
-            flat: Some(tris.len() as u32),
             flat_tris: (0..tris.len()).map(verts).collect(),
         };
     }
@@ -194,7 +187,6 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
         nodes,
         prims: HugeSlice::from_iter(blocks.len(), prims),
         ids,
-        flat: None,
         flat_tris: Vec::new(),
     }
 }
@@ -249,12 +241,7 @@ fn pack_leaves(
 fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Blas<SphereData> {
     if spheres.len() <= FLAT {
         let empty = HugeSlice::from_iter(0, std::iter::empty());
-        return blas_from_parts(
-            empty,
-            spheres.to_vec(),
-            input_ids.to_vec(),
-            Some(spheres.len() as u32),
-        );
+        return blas_from_parts(empty, spheres.to_vec(), input_ids.to_vec());
     }
     let bvh: CwBvh =
         obvhs::cwbvh::builder::build_cwbvh(boxes, build_params(), &mut Duration::default());
@@ -273,7 +260,7 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
     );
     let prims = order.iter().map(|&i| spheres[i as usize]).collect();
     let ids = order.iter().map(|&i| input_ids[i as usize]).collect();
-    blas_from_parts(nodes, prims, ids, None)
+    blas_from_parts(nodes, prims, ids)
 }
 
 /// A sphere in BVH order.

@@ -2,9 +2,9 @@
 //! monomorphised per kernel and per dominant ray axis.
 //!
 //! Each visit tests all 8 children of a node at once, tests the node's hit *leaves* right
-//! away (one SIMD pass per leaf: a closest-hit search shrinks `tmax` early, an occlusion query
-//! may end), then descends into the nearest hit inner child and stacks the others with their
-//! entry distances. Closest-hit queries drop stacked nodes whose entry lies beyond the best hit
+//! away (one SIMD pass per shared triangle block: a closest-hit search shrinks `tmax` early,
+//! an occlusion query may end), then descends into a hit inner child (for closest hits the
+//! nearest) and stacks the others with their entry distances. Closest-hit queries drop stacked nodes whose entry lies beyond the best hit
 //! found since (Embree's distance stack). The `AVX2 = true` instances are only reachable
 //! through the `#[target_feature]` entry points below, which `Accel` calls only after runtime
 //! detection.
@@ -101,7 +101,7 @@ impl<'a, const AVX2: bool, const KZ: usize, const CLOSEST: bool> TriLeaves<'a, A
 
     /// Tests lanes `lanes` of block `blk` in one pass.
     #[inline(always)]
-    pub(crate) fn block(&mut self, blk: u32, lanes: u32, tmax: &mut f32) -> bool {
+    fn block(&mut self, blk: u32, lanes: u32, tmax: &mut f32) -> bool {
         // SAFETY: block indices come from the BVH itself.
         let block = unsafe { self.b.prims.get_unchecked(blk as usize) };
         let r = self.r;
@@ -207,24 +207,18 @@ impl Walk {
                 while inner != 0 {
                     let ch = inner.trailing_zeros() as usize;
                     inner &= inner - 1;
-                    self.stack[self.sp] = std::mem::MaybeUninit::new((node.child[ch], 0.0));
-                    self.sp += 1;
+                    self.push((node.child[ch], 0.0));
                 }
                 return Some(first);
             }
-            if self.sp > 0 {
-                self.sp -= 1;
-                // SAFETY: entries below `sp` have all been written.
-                return Some(unsafe { self.stack[self.sp].assume_init() }.0);
-            }
-            return None;
+            return self.pop::<false>();
         }
         let mut best: Option<(u32, f32)> = None;
         while inner != 0 {
             let ch = inner.trailing_zeros() as usize;
             inner &= inner - 1;
             let t = entry[ch];
-            if CLOSEST && t > self.tmax {
+            if t > self.tmax {
                 continue;
             }
             let c = (node.child[ch], t);
@@ -233,19 +227,40 @@ impl Walk {
                 Some(b) => {
                     let (near, far) = if t < b.1 { (c, b) } else { (b, c) };
                     best = Some(near);
-                    self.stack[self.sp] = std::mem::MaybeUninit::new(far);
-                    self.sp += 1;
+                    self.push(far);
                 }
             }
         }
-        if let Some((n, _)) = best {
-            return Some(n);
+        match best {
+            Some((n, _)) => Some(n),
+            None => self.pop::<true>(),
+        }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, entry: (u32, f32)) {
+        self.stack[self.sp] = std::mem::MaybeUninit::new(entry);
+        self.sp += 1;
+    }
+
+    /// The next stacked node; `CULL` skips those whose entry lies beyond `tmax`.
+    #[inline(always)]
+    fn pop<const CULL: bool>(&mut self) -> Option<u32> {
+        if !CULL {
+            // No loop: the first stacked node is the answer (measured: the loop form cost
+            // 3–4 % on occlusion rays).
+            if self.sp == 0 {
+                return None;
+            }
+            self.sp -= 1;
+            // SAFETY: entries below `sp` have all been written.
+            return Some(unsafe { self.stack[self.sp].assume_init() }.0);
         }
         while self.sp > 0 {
             self.sp -= 1;
             // SAFETY: entries below `sp` have all been written.
             let (n, t) = unsafe { self.stack[self.sp].assume_init() };
-            if !CLOSEST || t <= self.tmax {
+            if !CULL || t <= self.tmax {
                 return Some(n);
             }
         }
@@ -387,7 +402,7 @@ impl Accel {
         let b = self.spheres.as_ref()?;
         let mut best = None;
         let mut tmax = r.tmax;
-        if b.flat.is_some() {
+        if b.is_flat() {
             for id in 0..b.prims.len() {
                 closer_sphere(b, id, r, &mut tmax, &mut best);
             }
@@ -408,7 +423,7 @@ impl Accel {
         let Some(b) = &self.spheres else {
             return false;
         };
-        if b.flat.is_some() {
+        if b.is_flat() {
             return b.prims.iter().any(|s| hits_sphere(s, r));
         }
         let mut hit = false;
