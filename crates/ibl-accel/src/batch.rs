@@ -77,7 +77,7 @@ fn step<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
         bary: l.bary,
     };
     let next =
-        l.w.after_test::<CLOSEST>(node, l.mask, &l.entry, &mut leaves);
+        l.w.after_test::<AVX2, CLOSEST>(node, l.mask, &l.entry, &mut leaves);
     (l.hit, l.best, l.bary) = (leaves.hit, leaves.best, leaves.bary);
     match next {
         Some(n) => {

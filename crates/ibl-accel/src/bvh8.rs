@@ -31,7 +31,7 @@ pub(crate) const NEAR_SCALE: f32 = 1.0 - 8.0 * 5.960_464_5e-8;
 /// the primitive array ([`range_ref`]: first index, count − 1 in the top 2 bits).
 ///
 /// [`Tri4`]: crate::triangle::Tri4
-const LANE_SHIFT: u32 = 28;
+pub(crate) const LANE_SHIFT: u32 = 28;
 const COUNT_SHIFT: u32 = 30;
 
 /// Largest block index a triangle leaf reference can hold.
@@ -73,6 +73,11 @@ pub(crate) struct Node8 {
     pub(crate) child: [u32; 8],
     /// Bit i set: child i is a leaf (its reference is a primitive range), else a node.
     pub(crate) leaf_mask: u8,
+    /// The node in slot 0: inner children fill the first slots and are stored next to each
+    /// other, so inner child `i` is node `first_child + i` (`child[i]` too). The walk computes
+    /// the next node from this field, loaded early, instead of loading `child[i]` after the
+    /// slab test: one load fewer on the node-to-node dependency chain.
+    pub(crate) first_child: u32,
 }
 
 impl Node8 {
@@ -98,6 +103,7 @@ impl Node8 {
         ],
         child: [0; 8],
         leaf_mask: 0,
+        first_child: 0,
     };
 }
 
@@ -125,13 +131,17 @@ pub(crate) fn build_tree(
         split_balanced(0, order.len(), &mut order, &prim_box, &mut topo);
     }
     let mut nodes = HugeSlice::from_iter(topo.len(), std::iter::repeat(Node8::EMPTY));
+    let mut next = 1;
     emit(
         0,
+        0,
+        &mut next,
         &topo,
         &mut nodes,
         &|i| prim_box(order[i] as usize),
         &mut |l| pack(l, &order),
     );
+    debug_assert_eq!(next, topo.len());
     (nodes, order)
 }
 
@@ -227,12 +237,16 @@ fn split_balanced(
     me
 }
 
-/// Writes node `k` of `topo` and its subtree as 8-wide nodes (same indices): exact bounds
-/// recomputed from the primitives (`prim_box(i)`: leaf-order primitive `i`), inner children
-/// in the first slots, then the leaves in `pack`'s order. Returns the subtree's bounds.
-/// Recursive: only called on trees of at most [`MAX_DEPTH`] levels.
+/// Writes node `k` of `topo` and its subtree as 8-wide nodes, node `k` at index `at` and its
+/// inner children at the next free indices (`*next` onwards), next to each other in slot
+/// order (see [`Node8::first_child`]). Bounds are exact, recomputed from the primitives
+/// (`prim_box(i)`: leaf-order primitive `i`); inner children take the first slots, then the
+/// leaves follow in `pack`'s order. Returns the subtree's bounds. Recursive: only called on
+/// trees of at most [`MAX_DEPTH`] levels.
 fn emit(
     k: usize,
+    at: usize,
+    next: &mut usize,
     topo: &[Children],
     nodes: &mut [Node8],
     prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
@@ -241,6 +255,14 @@ fn emit(
     let mut out = Node8::EMPTY;
     let mut slot = 0;
     let mut all = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+    let inner = topo[k]
+        .iter()
+        .flatten()
+        .filter(|c| matches!(c, Child::Node(_)))
+        .count();
+    let first_child = *next;
+    *next += inner;
+    out.first_child = first_child as u32;
     let mut leaves = Vec::new();
     let mut leaf_boxes = Vec::new();
     for c in topo[k].iter().flatten() {
@@ -256,8 +278,9 @@ fn emit(
                 b
             }
             Child::Node(n) => {
-                let b = emit(n, topo, nodes, prim_box, pack);
-                out.put(&mut slot, n as u32, b);
+                let idx = first_child + slot;
+                let b = emit(n, idx, next, topo, nodes, prim_box, pack);
+                out.put(&mut slot, idx as u32, b);
                 b
             }
         };
@@ -270,7 +293,7 @@ fn emit(
         }
         out.leaf_mask = (((1u32 << slot) - 1) & !((1u32 << first_leaf) - 1)) as u8;
     }
-    nodes[k] = out;
+    nodes[at] = out;
     all
 }
 
@@ -287,6 +310,15 @@ fn emit(
 /// planes' `1/d` and `o/d` (and `tmin`) by [`NEAR_SCALE`] = `1 − 8ε`, which leaves every
 /// entry distance at most `1 − 5ε` of its exact value and every exit distance at least
 /// `1 − 3ε` of its own. A ray touching a box in exact arithmetic therefore passes `t0 ≤ t1`.
+///
+/// The max, min and `≤` of the test compare the floats' bit patterns as signed integers,
+/// which is exact float order for non-negative values and puts every negative one (and −0)
+/// below them. Since `tmin ≥ +0` joins the max, `t0` is the float maximum and non-negative;
+/// a negative `t1` means a miss in both orders, and only `t1 = −0` against `t0 = +0` would
+/// differ. So exit distances are kept from being −0: `o_far` is never +0 (a zero becomes
+/// −[`f32::MIN_POSITIVE`], a larger exit, so still conservative), and `tmax` never −0
+/// ([`QueryRay::new`]). No value is NaN: bounds are finite or ±∞ (empty slots), `1/d` is
+/// finite, and rays whose `o/d` overflows are not traced ([`QueryRay::is_traceable`]).
 #[derive(Clone, Copy)]
 pub(crate) struct NodeRay {
     /// `bounds` rows holding the near (entry) planes on x, y, z; far = near ^ 1.
@@ -295,7 +327,7 @@ pub(crate) struct NodeRay {
     pub(crate) inv_near: Vec3A,
     /// `o/d·NEAR_SCALE` rounded up, for near planes.
     pub(crate) o_near: Vec3A,
-    /// `o/d` rounded down, for far planes.
+    /// `o/d` rounded down (and never +0), for far planes.
     pub(crate) o_far: Vec3A,
     /// `tmin·NEAR_SCALE`.
     pub(crate) tmin: f32,
@@ -313,7 +345,14 @@ impl NodeRay {
             near: [n(r.inv_d.x), 2 + n(r.inv_d.y), 4 + n(r.inv_d.z)],
             inv_near,
             o_near: od_near + od_near.abs() * (8.0 * eps),
-            o_far: od - od.abs() * (6.0 * eps),
+            o_far: {
+                let o_far = od - od.abs() * (6.0 * eps);
+                Vec3A::select(
+                    o_far.cmpeq(Vec3A::ZERO),
+                    Vec3A::splat(-f32::MIN_POSITIVE),
+                    o_far,
+                )
+            },
             tmin: r.tmin * NEAR_SCALE,
         }
     }
@@ -333,12 +372,15 @@ pub(crate) fn intersect_scalar(
     let inv = r.inv_d;
     let mut mask = 0;
     let mut entry = [0f32; 8];
+    // As integers, like the SIMD kernel (see `NodeRay`).
+    let bits = |t: f32| t.to_bits() as i32;
+    let float = |b: i32| f32::from_bits(b as u32);
     for ch in 0..8 {
-        let near = |a: usize| b[nr.near[a]][ch].mul_add(nr.inv_near[a], -nr.o_near[a]);
-        let far = |a: usize| b[nr.near[a] ^ 1][ch].mul_add(inv[a], -nr.o_far[a]);
-        let t0 = near(0).max(near(1)).max(near(2).max(nr.tmin));
-        let t1 = far(0).min(far(1)).min(far(2).min(tmax));
-        entry[ch] = t0;
+        let near = |a: usize| bits(b[nr.near[a]][ch].mul_add(nr.inv_near[a], -nr.o_near[a]));
+        let far = |a: usize| bits(b[nr.near[a] ^ 1][ch].mul_add(inv[a], -nr.o_far[a]));
+        let t0 = near(0).max(near(1)).max(near(2).max(bits(nr.tmin)));
+        let t1 = far(0).min(far(1)).min(far(2).min(bits(tmax)));
+        entry[ch] = float(t0);
         mask |= u32::from(t0 <= t1) << ch;
     }
     (mask, entry)
@@ -370,9 +412,20 @@ pub(crate) unsafe fn intersect_avx2(
     let fx = slab(nr.near[0] ^ 1, inv.x, of.x);
     let fy = slab(nr.near[1] ^ 1, inv.y, of.y);
     let fz = slab(nr.near[2] ^ 1, inv.z, of.z);
-    let t0 = _mm256_max_ps(_mm256_max_ps(nx, ny), _mm256_max_ps(nz, s(nr.tmin)));
-    let t1 = _mm256_min_ps(_mm256_min_ps(fx, fy), _mm256_min_ps(fz, s(tmax)));
-    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(t0, t1)) as u32;
+    // Integer max/min/compare on the bit patterns (see `NodeRay`: the same answers as float
+    // ones here, at 1 instead of 4 cycles each on the node-to-node dependency chain).
+    let i = _mm256_castps_si256;
+    let t0 = _mm256_max_epi32(
+        _mm256_max_epi32(i(nx), i(ny)),
+        _mm256_max_epi32(i(nz), i(s(nr.tmin))),
+    );
+    let t1 = _mm256_min_epi32(
+        _mm256_min_epi32(i(fx), i(fy)),
+        _mm256_min_epi32(i(fz), i(s(tmax))),
+    );
+    let miss = _mm256_cmpgt_epi32(t0, t1);
+    let mask = _mm256_movemask_ps(_mm256_castsi256_ps(miss)) as u32 ^ 0xff;
+    let t0 = _mm256_castsi256_ps(t0);
     let mut entry = [0f32; 8];
     // SAFETY: `entry` holds 8 floats.
     unsafe { _mm256_storeu_ps(entry.as_mut_ptr(), t0) };
@@ -478,6 +531,36 @@ mod tests {
                 m >> ch & 1 != 0,
                 "box {ch} missed by {ray:?} aimed at {target:?}"
             );
+        }
+    }
+
+    #[test]
+    fn a_ray_leaving_a_box_face_at_its_start_touches_the_box() {
+        // The integer comparisons differ from float ones only at an exit distance of −0,
+        // which the slabs give for a face at −0 left by a ray starting on it at +0 (and the
+        // mirror case): the ray touches the box at t = 0 = tmin, so the box must be hit.
+        for (lo, hi, o, d) in [
+            // Face x = −0 (the box's maximum), ray from x = +0 going +x.
+            (-1.0, -0.0, 0.0, 1.0),
+            // Face x = +0 (the minimum), ray from x = −0 going −x.
+            (0.0, 1.0, -0.0, -1.0),
+        ] {
+            let mut node = Node8::EMPTY;
+            let mut slot = 0;
+            node.put(
+                &mut slot,
+                0,
+                (Vec3A::new(lo, -1.0, -1.0), Vec3A::new(hi, 1.0, 1.0)),
+            );
+            let dir = Vec3A::new(d, 0.25, -0.5).normalize();
+            let ray = ibl_core::Ray::new(Vec3A::new(o, 0.5, 0.25).into(), dir.into(), 10.0);
+            let q = QueryRay::new(&ray);
+            let nr = NodeRay::new(&q);
+            assert_eq!(intersect_scalar(&node, &q, &nr, q.tmax).0, 1, "{ray:?}");
+            if crate::Kernel::Avx2.is_supported() {
+                // SAFETY: AVX2 and FMA were detected.
+                assert_eq!(unsafe { intersect_avx2(&node, &q, &nr, q.tmax) }.0, 1);
+            }
         }
     }
 }

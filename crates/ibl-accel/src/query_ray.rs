@@ -52,8 +52,9 @@ impl QueryRay {
             o,
             d,
             inv_d,
-            tmin: ray.tmin.max(0.0),
-            tmax: ray.tmax,
+            // +0, never −0 (or NaN), for the node test's integer comparisons (`NodeRay`).
+            tmin: if ray.tmin > 0.0 { ray.tmin } else { 0.0 },
+            tmax: ray.tmax + 0.0,
             kz,
             sx: d[kx] * sz,
             sy: d[ky] * sz,
@@ -61,9 +62,16 @@ impl QueryRay {
         }
     }
 
-    /// Whether the ray can hit anything at all (finite origin and direction, non-empty range).
+    /// Whether the ray can hit anything at all (finite origin and direction, non-empty range),
+    /// and can be traced exactly: `o/d` must be finite for the slab test, which only fails for
+    /// origins beyond ~10¹⁸ with an axis-parallel direction (where a float scene has no
+    /// precision left).
     #[inline]
     pub fn is_traceable(&self) -> bool {
-        self.o.is_finite() && self.d.is_finite() && self.d != Vec3A::ZERO && self.tmin <= self.tmax
+        self.o.is_finite()
+            && self.d.is_finite()
+            && self.d != Vec3A::ZERO
+            && self.tmin <= self.tmax
+            && (self.o * self.inv_d).is_finite()
     }
 }

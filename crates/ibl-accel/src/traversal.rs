@@ -4,10 +4,19 @@
 //! Each visit tests all 8 children of a node at once, tests the node's hit *leaves* right
 //! away (one SIMD pass per shared triangle block: a closest-hit search shrinks `tmax` early,
 //! an occlusion query may end), then descends into a hit inner child (for closest hits the
-//! nearest) and stacks the others with their entry distances. Closest-hit queries drop stacked nodes whose entry lies beyond the best hit
-//! found since (Embree's distance stack). The `AVX2 = true` instances are only reachable
-//! through the `#[target_feature]` entry points below, which `Accel` calls only after runtime
-//! detection.
+//! nearest) and stacks the others (with their entry distances, for closest hits).
+//! Closest-hit queries drop stacked nodes whose entry lies beyond the best hit found since
+//! (Embree's distance stack). The `AVX2 = true` instances are only reachable through the
+//! `#[target_feature]` entry points below, which `Accel` calls only after runtime detection.
+//!
+//! What the walk is tuned against (measured on the renderer's own AO and shadow rays, see
+//! docs/accel.md): per visited node, the dependency chain from the node's loads through the
+//! slab test to the next node's address, and mispredicted branches over data-dependent child
+//! and leaf counts. Hence the next node comes from [`Node8::first_child`] (no load after the
+//! test), occlusion stacks its other hit children in one branch-free store
+//! ([`Walk::push_set_avx2`]), and a node's hit triangle lanes are gathered in one SIMD pass
+//! ([`hit_lanes_avx2`]) instead of a loop over its leaves. The leaf tests themselves run in
+//! the shadow of the node chain (out-of-order execution overlaps them).
 
 use crate::bvh8::{self, Node8, NodeRay, block_parts, range_parts};
 use crate::query_ray::QueryRay;
@@ -17,6 +26,25 @@ use crate::{Accel, Blas, Hit, PrimRef, SphereData, sphere, triangle};
 /// and trees are at most `bvh8::MAX_DEPTH` = 32 levels deep (`bvh8::build_tree`), so
 /// 8 · 32 covers every tree.
 pub(crate) const STACK: usize = 256;
+
+/// Row `m`: the indices of the set bits of `m`, in increasing order (then zeros). 2 KiB,
+/// which stays in L1 next to the stack.
+static SET_LANES: [[u8; 8]; 256] = {
+    let mut t = [[0u8; 8]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut i, mut k) = (0, 0);
+        while i < 8 {
+            if m >> i & 1 != 0 {
+                t[m][k] = i as u8;
+                k += 1;
+            }
+            i += 1;
+        }
+        m += 1;
+    }
+    t
+};
 
 /// The node test of the kernel.
 #[inline(always)]
@@ -140,21 +168,27 @@ impl<'a, const AVX2: bool, const KZ: usize, const CLOSEST: bool> TriLeaves<'a, A
 impl<const AVX2: bool, const KZ: usize, const CLOSEST: bool> LeafTest
     for TriLeaves<'_, AVX2, KZ, CLOSEST>
 {
-    /// Hit leaves that share a block (adjacent slots, see `pack_leaves`) are tested together.
+    /// The hit lanes of each of the node's blocks are tested together, in one pass per block.
     #[inline(always)]
-    fn test(&mut self, node: &Node8, mut leaves: u32, tmax: &mut f32) -> bool {
-        while leaves != 0 {
-            let (blk, mut lanes) = block_parts(node.child[leaves.trailing_zeros() as usize]);
-            leaves &= leaves - 1;
-            while leaves != 0 {
-                let (b2, l2) = block_parts(node.child[leaves.trailing_zeros() as usize]);
-                if b2 != blk {
-                    break;
-                }
-                lanes |= l2;
-                leaves &= leaves - 1;
-            }
-            if self.block(blk, lanes, tmax) {
+    fn test(&mut self, node: &Node8, leaves: u32, tmax: &mut f32) -> bool {
+        // A node's blocks are consecutive, from the block of its first leaf slot (see
+        // `pack_leaves`), and at most 8 (one per leaf at worst).
+        let first_leaf = u32::from(node.leaf_mask).trailing_zeros() as usize;
+        let first = block_parts(node.child[first_leaf]).0;
+        #[cfg(target_arch = "x86_64")]
+        let mut lanes = if AVX2 {
+            // SAFETY: as in `node_test`.
+            unsafe { hit_lanes_avx2(node, leaves, first) }
+        } else {
+            hit_lanes_scalar(node, leaves, first)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let mut lanes = hit_lanes_scalar(node, leaves, first);
+        while lanes != 0 {
+            let b = lanes.trailing_zeros() / 4;
+            let block_lanes = (lanes >> (4 * b)) & 0xf;
+            lanes &= !(0xf << (4 * b));
+            if self.block(first + b, block_lanes, tmax) {
                 return true;
             }
         }
@@ -162,10 +196,59 @@ impl<const AVX2: bool, const KZ: usize, const CLOSEST: bool> LeafTest
     }
 }
 
-/// One traversal in progress: the stack of (node, entry distance) still to visit and the
-/// current `tmax` (the best hit's distance for closest-hit queries).
+/// The triangle lanes of a node's hit leaves `leaves` (a slot mask), 4 bits per block: lanes
+/// of block `first + b` in bits `4b..4b + 4`. Gathering them first makes the leaf test one
+/// loop over hit blocks (usually one or two) instead of a loop over hit leaves that merges
+/// neighbours sharing a block: fewer data-dependent branches.
+#[inline(always)]
+fn hit_lanes_scalar(node: &Node8, mut leaves: u32, first: u32) -> u32 {
+    let mut lanes = 0;
+    while leaves != 0 {
+        let (blk, l) = block_parts(node.child[leaves.trailing_zeros() as usize]);
+        leaves &= leaves - 1;
+        lanes |= l << (4 * (blk - first));
+    }
+    lanes
+}
+
+/// [`hit_lanes_scalar`] in one AVX2 pass over the 8 slots.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn hit_lanes_avx2(node: &Node8, leaves: u32, first: u32) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: `child` holds 8 u32s. Inner and unhit slots are computed too, then masked out.
+    let refs = unsafe { _mm256_loadu_si256(node.child.as_ptr() as *const __m256i) };
+    let block = _mm256_sub_epi32(
+        _mm256_and_si256(refs, _mm256_set1_epi32(bvh8::MAX_BLOCK as i32)),
+        _mm256_set1_epi32(first as i32),
+    );
+    let lanes = _mm256_srli_epi32::<{ bvh8::LANE_SHIFT as i32 }>(refs);
+    let local = _mm256_sllv_epi32(lanes, _mm256_slli_epi32::<2>(block));
+    let sel = _mm256_cmpgt_epi32(
+        _mm256_and_si256(
+            _mm256_set1_epi32(leaves as i32),
+            _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128),
+        ),
+        _mm256_setzero_si256(),
+    );
+    let v = _mm256_and_si256(local, sel);
+    let v = _mm_or_si128(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
+    let v = _mm_or_si128(v, _mm_shuffle_epi32::<0b01_00_11_10>(v));
+    let v = _mm_or_si128(v, _mm_shuffle_epi32::<0b10_11_00_01>(v));
+    _mm_cvtsi128_si32(v) as u32
+}
+
+/// One traversal in progress: the stack of nodes still to visit (with their entry distances,
+/// for closest-hit queries) and the current `tmax` (the best hit's distance for closest-hit
+/// queries). Node references and distances are separate arrays, so that occlusion queries,
+/// which need no distances, store only the references.
 pub(crate) struct Walk {
-    stack: [std::mem::MaybeUninit<(u32, f32)>; STACK],
+    nodes: [std::mem::MaybeUninit<u32>; STACK + 8],
+    entry: [std::mem::MaybeUninit<f32>; STACK],
     sp: usize,
     pub(crate) tmax: f32,
 }
@@ -174,7 +257,8 @@ impl Walk {
     #[inline(always)]
     pub(crate) fn new(tmax: f32) -> Self {
         Walk {
-            stack: [const { std::mem::MaybeUninit::uninit() }; STACK],
+            nodes: [const { std::mem::MaybeUninit::uninit() }; STACK + 8],
+            entry: [const { std::mem::MaybeUninit::uninit() }; STACK],
             sp: 0,
             tmax,
         }
@@ -186,7 +270,7 @@ impl Walk {
     /// stacked — or `None` when the query is over. `CLOSEST` drops nodes whose entry lies
     /// beyond `tmax`.
     #[inline(always)]
-    pub(crate) fn after_test<const CLOSEST: bool>(
+    pub(crate) fn after_test<const AVX2: bool, const CLOSEST: bool>(
         &mut self,
         node: &Node8,
         mask: u32,
@@ -201,17 +285,12 @@ impl Walk {
         if !CLOSEST {
             // Occlusion: every hit child is searched unless a hit ends the query, and the
             // order was measured not to matter; slot order needs no distances.
-            if inner != 0 {
-                let first = node.child[inner.trailing_zeros() as usize];
-                inner &= inner - 1;
-                while inner != 0 {
-                    let ch = inner.trailing_zeros() as usize;
-                    inner &= inner - 1;
-                    self.push((node.child[ch], 0.0));
-                }
-                return Some(first);
+            if inner == 0 {
+                return self.pop::<false>();
             }
-            return self.pop::<false>();
+            let next = node.first_child + inner.trailing_zeros();
+            self.push_set::<AVX2>(node.first_child, inner & (inner - 1));
+            return Some(next);
         }
         let mut best: Option<(u32, f32)> = None;
         while inner != 0 {
@@ -221,13 +300,13 @@ impl Walk {
             if t > self.tmax {
                 continue;
             }
-            let c = (node.child[ch], t);
+            let c = (node.first_child + ch as u32, t);
             match best {
                 None => best = Some(c),
                 Some(b) => {
                     let (near, far) = if t < b.1 { (c, b) } else { (b, c) };
                     best = Some(near);
-                    self.push(far);
+                    self.push::<true>(far.0, far.1);
                 }
             }
         }
@@ -237,13 +316,58 @@ impl Walk {
         }
     }
 
+    /// Stacks nodes `first + i` for every bit `i` of `set` (an 8-bit slot mask), in slot
+    /// order, without entry distances. AVX2 does it in one 8-lane store with no branch on the
+    /// number of hit children (measured: +8 % on occlusion rays against the loop).
     #[inline(always)]
-    fn push(&mut self, entry: (u32, f32)) {
-        self.stack[self.sp] = std::mem::MaybeUninit::new(entry);
+    fn push_set<const AVX2: bool>(&mut self, first: u32, mut set: u32) {
+        #[cfg(target_arch = "x86_64")]
+        if AVX2 {
+            // SAFETY: as in `node_test`.
+            unsafe { self.push_set_avx2(first, set) };
+            return;
+        }
+        while set != 0 {
+            self.push::<false>(first + set.trailing_zeros(), 0.0);
+            set &= set - 1;
+        }
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn push_set_avx2(&mut self, first: u32, set: u32) {
+        use std::arch::x86_64::*;
+        debug_assert!(set < 256 && self.sp + set.count_ones() as usize <= STACK);
+        // SAFETY: rows of `SET_LANES` are 8 bytes; the 8-lane store at `sp` ≤ STACK stays
+        // inside `nodes`, which has 8 entries past `STACK` for it (see `push` for the bound).
+        unsafe {
+            let row = _mm_loadl_epi64(SET_LANES.as_ptr().add(set as usize) as *const __m128i);
+            let v = _mm256_add_epi32(_mm256_cvtepu8_epi32(row), _mm256_set1_epi32(first as i32));
+            _mm256_storeu_si256(self.nodes.as_mut_ptr().add(self.sp) as *mut __m256i, v);
+        }
+        self.sp += set.count_ones() as usize;
+    }
+
+    /// Stacks node `n` (with its entry distance `t` when `DIST`).
+    #[inline(always)]
+    fn push<const DIST: bool>(&mut self, n: u32, t: f32) {
+        debug_assert!(self.sp < STACK);
+        // SAFETY: `sp < STACK`: the stack holds ≤ 7 siblings per level of a tree of at most
+        // `bvh8::MAX_DEPTH` levels (see `STACK`), which `bvh8::build_tree` guarantees.
+        unsafe {
+            self.nodes.get_unchecked_mut(self.sp).write(n);
+            if DIST {
+                self.entry.get_unchecked_mut(self.sp).write(t);
+            }
+        }
         self.sp += 1;
     }
 
-    /// The next stacked node; `CULL` skips those whose entry lies beyond `tmax`.
+    /// The next stacked node; `CULL` skips those whose entry lies beyond `tmax` (and is only
+    /// used on stacks filled with distances).
     #[inline(always)]
     fn pop<const CULL: bool>(&mut self) -> Option<u32> {
         if !CULL {
@@ -254,14 +378,15 @@ impl Walk {
             }
             self.sp -= 1;
             // SAFETY: entries below `sp` have all been written.
-            return Some(unsafe { self.stack[self.sp].assume_init() }.0);
+            return Some(unsafe { self.nodes.get_unchecked(self.sp).assume_init() });
         }
         while self.sp > 0 {
             self.sp -= 1;
-            // SAFETY: entries below `sp` have all been written.
-            let (n, t) = unsafe { self.stack[self.sp].assume_init() };
-            if !CULL || t <= self.tmax {
-                return Some(n);
+            // SAFETY: entries below `sp` have all been written, with distances (`CULL`).
+            let t = unsafe { self.entry.get_unchecked(self.sp).assume_init() };
+            if t <= self.tmax {
+                // SAFETY: as above.
+                return Some(unsafe { self.nodes.get_unchecked(self.sp).assume_init() });
             }
         }
         None
@@ -283,7 +408,7 @@ fn walk<const AVX2: bool, const CLOSEST: bool>(
         // SAFETY: node indices come from the BVH itself; the root exists (non-flat BVH).
         let node = unsafe { nodes.get_unchecked(k) };
         let (mask, entry) = node_test::<AVX2>(node, r, &nr, w.tmax);
-        match w.after_test::<CLOSEST>(node, mask, &entry, leaf) {
+        match w.after_test::<AVX2, CLOSEST>(node, mask, &entry, leaf) {
             Some(n) => k = n as usize,
             None => return w.tmax,
         }
@@ -469,5 +594,133 @@ impl Accel {
     #[target_feature(enable = "avx2,fma")]
     pub(crate) unsafe fn occluded_avx2(&self, r: &QueryRay) -> bool {
         self.occluded_impl::<true>(r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A triangle BVH over a random soup, big enough for nodes with many leaf slots.
+    fn random_blas(n: usize) -> Blas<triangle::Tri4> {
+        let mut r = rand_pcg::Pcg64::seed_from_u64(9);
+        let mut v = || Vec3A::new(r.random(), r.random(), r.random()) * 10.0;
+        let tris: Vec<_> = (0..n)
+            .map(|_| {
+                let c = v();
+                obvhs::triangle::Triangle {
+                    v0: c,
+                    v1: c + v() * 0.05,
+                    v2: c + v() * 0.05,
+                }
+            })
+            .collect();
+        let ids: Vec<u32> = (0..n as u32).collect();
+        crate::triangle_blas(&tris, &ids)
+    }
+
+    use glam::Vec3A;
+
+    #[test]
+    fn hit_lanes_are_the_union_of_the_hit_leaves_lanes() {
+        let b = random_blas(3000);
+        let mut checked = 0;
+        for node in b.nodes.iter().filter(|n| n.leaf_mask != 0) {
+            let leaf_mask = u32::from(node.leaf_mask);
+            let first = block_parts(node.child[leaf_mask.trailing_zeros() as usize]).0;
+            // Every subset of the node's leaf slots.
+            for leaves in (0..256u32).filter(|m| m & !leaf_mask == 0) {
+                let lanes = hit_lanes_scalar(node, leaves, first);
+                // The same (block, lane) pairs as the leaves' references name.
+                let mut want = std::collections::BTreeSet::new();
+                for ch in (0..8).filter(|ch| leaves >> ch & 1 != 0) {
+                    let (blk, l) = block_parts(node.child[ch]);
+                    want.extend((0..4).filter(|i| l >> i & 1 != 0).map(|i| (blk, i)));
+                }
+                let got: std::collections::BTreeSet<_> = (0..32)
+                    .filter(|i| lanes >> i & 1 != 0)
+                    .map(|i| (first + i / 4, i % 4))
+                    .collect();
+                assert_eq!(got, want);
+                if crate::Kernel::Avx2.is_supported() {
+                    // SAFETY: AVX2 was detected.
+                    assert_eq!(unsafe { hit_lanes_avx2(node, leaves, first) }, lanes);
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+
+    #[test]
+    fn stacking_a_slot_set_pushes_its_nodes_in_slot_order() {
+        for set in 0..256u32 {
+            for kernel_avx2 in [false, true] {
+                if kernel_avx2 && !crate::Kernel::Avx2.is_supported() {
+                    continue;
+                }
+                let mut w = Walk::new(1.0);
+                w.push::<false>(7, 0.0);
+                if kernel_avx2 {
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: AVX2 was detected.
+                    unsafe {
+                        w.push_set_avx2(100, set)
+                    };
+                } else {
+                    w.push_set::<false>(100, set);
+                }
+                let mut popped = vec![];
+                while let Some(n) = w.pop::<false>() {
+                    popped.push(n);
+                }
+                let mut want: Vec<u32> = (0..8)
+                    .filter(|i| set >> i & 1 != 0)
+                    .map(|i| 100 + i)
+                    .collect();
+                want.reverse();
+                want.push(7);
+                assert_eq!(popped, want, "set {set:08b}");
+            }
+        }
+    }
+
+    #[test]
+    fn nodes_keep_the_layout_the_walk_assumes() {
+        // obvhs' tree (a soup) and the balanced fallback (a pile of identical triangles).
+        let pile = {
+            let t = obvhs::triangle::Triangle {
+                v0: Vec3A::ZERO,
+                v1: Vec3A::X,
+                v2: Vec3A::Y,
+            };
+            let ids: Vec<u32> = (0..2000).collect();
+            crate::triangle_blas(&vec![t; 2000], &ids)
+        };
+        for b in [random_blas(3000), pile] {
+            let mut seen = vec![false; b.nodes.len()];
+            for node in b.nodes.iter() {
+                let leaf_mask = u32::from(node.leaf_mask);
+                let inner = (0..8)
+                    .filter(|&ch| node.bounds[0][ch] <= node.bounds[1][ch])
+                    .filter(|&ch| leaf_mask >> ch & 1 == 0);
+                for (i, ch) in inner.enumerate() {
+                    // Inner children first, stored next to each other from `first_child`.
+                    assert_eq!(ch, i);
+                    assert_eq!(node.child[ch], node.first_child + ch as u32);
+                    assert!(!std::mem::replace(&mut seen[node.child[ch] as usize], true));
+                }
+                if leaf_mask != 0 {
+                    // Leaves' blocks: at most 8, from the first leaf slot's block on.
+                    let first = block_parts(node.child[leaf_mask.trailing_zeros() as usize]).0;
+                    for ch in (0..8).filter(|ch| leaf_mask >> ch & 1 != 0) {
+                        assert!((first..first + 8).contains(&block_parts(node.child[ch]).0));
+                    }
+                }
+            }
+            // Every node but the root is some node's child, exactly once.
+            assert!(!seen[0] && seen[1..].iter().all(|&s| s));
+        }
     }
 }
