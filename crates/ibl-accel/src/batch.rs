@@ -9,7 +9,7 @@
 //! lane runs exactly the single-ray algorithm, so the answers are identical to
 //! [`Accel::occluded`](crate::Accel::occluded).
 
-use crate::bvh8::{Node8, NodeRay, block_parts};
+use crate::bvh8::{Node8, NodeRay};
 use crate::query_ray::QueryRay;
 use crate::traversal::{TriLeaves, Walk, node_test, prefetch};
 use crate::triangle::Tri4;
@@ -60,11 +60,16 @@ fn step<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
         l.test_due = false;
         let mut leaves = l.mask & u32::from(node.leaf_mask);
         if leaves != 0 {
+            let mut lanes = 0;
             while leaves != 0 {
-                let ch = leaves.trailing_zeros() as usize;
+                lanes |= node.child[leaves.trailing_zeros() as usize];
                 leaves &= leaves - 1;
-                let blk = block_parts(node.child[ch]).0 as usize;
-                prefetch(b.prims.as_ptr().wrapping_add(blk), BLOCK_LINES);
+            }
+            while lanes != 0 {
+                let blk = lanes.trailing_zeros() / 4;
+                lanes &= !(0xf << (4 * blk));
+                let at = (node.first_block + blk) as usize;
+                prefetch(b.prims.as_ptr().wrapping_add(at), BLOCK_LINES);
             }
             return None; // test the (prefetched) triangles on this lane's next turn
         }

@@ -26,29 +26,17 @@ use obvhs::cwbvh::CwBvh;
 pub(crate) const NEAR_SCALE: f32 = 1.0 - 8.0 * 5.960_464_5e-8;
 
 /// Child references: a node index, or for leaf slots (see [`Node8::leaf_mask`]) what the
-/// leaf's primitive tests need. Triangle leaves are lanes of a shared [`Tri4`] block
-/// ([`block_ref`]: block index, lane mask in the top 4 bits); other leaves are ranges of
-/// the primitive array ([`range_ref`]: first index, count − 1 in the top 2 bits).
+/// leaf's primitive tests need. A triangle leaf is a set of lanes of the node's [`Tri4`]
+/// blocks, which are consecutive from [`Node8::first_block`]: bit `4b + l` stands for lane
+/// `l` of block `first_block + b` (at most 8 blocks a node; a leaf of more than 4 triangles
+/// spans several). Other leaves are ranges of the primitive array ([`range_ref`]: first
+/// index, count − 1 in the top 2 bits).
 ///
 /// [`Tri4`]: crate::triangle::Tri4
-pub(crate) const LANE_SHIFT: u32 = 28;
 const COUNT_SHIFT: u32 = 30;
 
-/// Largest block index a triangle leaf reference can hold.
-pub(crate) const MAX_BLOCK: u32 = (1 << LANE_SHIFT) - 1;
-
-/// A triangle leaf: lanes `lanes` (a 4-bit mask) of block `block`.
-#[inline(always)]
-pub(crate) fn block_ref(block: u32, lanes: u32) -> u32 {
-    debug_assert!(block <= MAX_BLOCK && (1..16).contains(&lanes));
-    (lanes << LANE_SHIFT) | block
-}
-
-/// The (block, lane mask) a triangle leaf reference stands for.
-#[inline(always)]
-pub(crate) fn block_parts(r: u32) -> (u32, u32) {
-    (r & MAX_BLOCK, r >> LANE_SHIFT)
-}
+/// Most blocks one node's triangle leaves use: a leaf reference has 32 lane bits.
+pub(crate) const NODE_BLOCKS: u32 = 8;
 
 /// A leaf of `count` (1..=4) consecutive primitives from `first`.
 #[inline(always)]
@@ -78,6 +66,8 @@ pub(crate) struct Node8 {
     /// the next node from this field, loaded early, instead of loading `child[i]` after the
     /// slab test: one load fewer on the node-to-node dependency chain.
     pub(crate) first_child: u32,
+    /// Triangle BVHs: the first of the node's leaf blocks (see the child references).
+    pub(crate) first_block: u32,
 }
 
 impl Node8 {
@@ -104,6 +94,7 @@ impl Node8 {
         child: [0; 8],
         leaf_mask: 0,
         first_child: 0,
+        first_block: 0,
     };
 }
 
@@ -114,14 +105,16 @@ pub(crate) const MAX_DEPTH: usize = 32;
 /// The 8-wide tree over primitives `0..n`: obvhs' (`cw`), unless that is deeper than
 /// [`MAX_DEPTH`] — obvhs' builder degenerates into long chains on piles of identical or
 /// stacked primitives — and then a balanced one by median splits. `prim_box(j)` gives the
-/// bounds of primitive `j`; `pack(leaves, order)` stores the leaves of one node (ranges of
-/// `order`, the leaf-order permutation of the primitives) and returns, in the slot order it
-/// wants, each leaf's position in `leaves` and its reference. Returns the nodes (root first)
-/// and `order`.
+/// bounds of primitive `j`. Bottom nodes of at most `max_leaf` primitives become leaves of
+/// their parents ([`collapse`]). `pack(leaves, order)` stores the leaves of one node (ranges
+/// of `order`, the leaf-order permutation of the primitives) and returns, in the slot order
+/// it wants, each leaf's position in `leaves` and its reference, and the node's
+/// [`Node8::first_block`]. Returns the nodes (root first) and `order`.
 pub(crate) fn build_tree(
     cw: CwBvh,
     prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
-    mut pack: impl FnMut(&[(u32, u32)], &[u32]) -> Vec<(usize, u32)>,
+    max_leaf: u32,
+    mut pack: impl FnMut(&[(u32, u32)], &[u32]) -> (Vec<(usize, u32)>, u32),
 ) -> (HugeSlice<Node8>, Vec<u32>) {
     let mut topo = cwbvh_topology(&cw);
     let mut order = cw.primitive_indices;
@@ -130,7 +123,9 @@ pub(crate) fn build_tree(
         topo.clear();
         split_balanced(0, order.len(), &mut order, &prim_box, &mut topo);
     }
-    let mut nodes = HugeSlice::from_iter(topo.len(), std::iter::repeat(Node8::EMPTY));
+    collapse(0, &mut topo, max_leaf);
+    let reachable = reachable_nodes(&topo);
+    let mut nodes = HugeSlice::from_iter(reachable, std::iter::repeat(Node8::EMPTY));
     let mut next = 1;
     emit(
         0,
@@ -141,7 +136,7 @@ pub(crate) fn build_tree(
         &|i| prim_box(order[i] as usize),
         &mut |l| pack(l, &order),
     );
-    debug_assert_eq!(next, topo.len());
+    debug_assert_eq!(next, reachable);
     (nodes, order)
 }
 
@@ -185,6 +180,66 @@ fn depth(topo: &[Children]) -> usize {
         }
     }
     max
+}
+
+/// Blocks a leaf of `count` triangles takes at most (see `pack_leaves`).
+fn leaf_blocks(count: u32) -> u32 {
+    count.div_ceil(4)
+}
+
+/// Turns bottom nodes (all children leaves, their primitives one contiguous range) of at most
+/// `max_leaf` primitives into single leaves of their parents, smallest first, as long as the
+/// parent's leaves fit [`NODE_BLOCKS`] blocks. Leaf tests run in the shadow of the
+/// node-to-node chain, so a shallower tree with larger leaves is faster (docs/accel.md).
+/// Returns node `k`'s range when `k` itself is such a node. Recursive: trees are at most
+/// [`MAX_DEPTH`] levels here.
+fn collapse(k: usize, topo: &mut [Children], max_leaf: u32) -> Option<(u32, u32)> {
+    let mut candidates = Vec::new();
+    for slot in 0..8 {
+        if let Some(Child::Node(c)) = topo[k][slot]
+            && let Some((first, count)) = collapse(c, topo, max_leaf)
+        {
+            candidates.push((count, slot, first));
+        }
+    }
+    let leaf_count = |c: &Option<Child>| match c {
+        Some(Child::Leaf(_, count)) => leaf_blocks(*count),
+        _ => 0,
+    };
+    let mut used: u32 = topo[k].iter().map(leaf_count).sum();
+    candidates.sort_unstable();
+    for (count, slot, first) in candidates {
+        if used + leaf_blocks(count) <= NODE_BLOCKS {
+            used += leaf_blocks(count);
+            topo[k][slot] = Some(Child::Leaf(first, count));
+        }
+    }
+    let mut ranges = Vec::new();
+    for c in topo[k].iter().flatten() {
+        match *c {
+            Child::Leaf(first, count) => ranges.push((first, count)),
+            Child::Node(_) => return None,
+        }
+    }
+    ranges.sort_unstable();
+    let contiguous = ranges.windows(2).all(|w| w[0].0 + w[0].1 == w[1].0);
+    let total: u32 = ranges.iter().map(|r| r.1).sum();
+    (contiguous && total <= max_leaf).then(|| (ranges[0].0, total))
+}
+
+/// Number of nodes reachable from the root.
+fn reachable_nodes(topo: &[Children]) -> usize {
+    let mut count = 0;
+    let mut pending = vec![0usize];
+    while let Some(k) = pending.pop() {
+        count += 1;
+        for c in topo[k].iter().flatten() {
+            if let Child::Node(n) = *c {
+                pending.push(n);
+            }
+        }
+    }
+    count
 }
 
 /// Splits `order[lo..hi]` into up to 8 parts by repeated median splits of the largest part
@@ -250,7 +305,7 @@ fn emit(
     topo: &[Children],
     nodes: &mut [Node8],
     prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
-    pack: &mut impl FnMut(&[(u32, u32)]) -> Vec<(usize, u32)>,
+    pack: &mut impl FnMut(&[(u32, u32)]) -> (Vec<(usize, u32)>, u32),
 ) -> (Vec3A, Vec3A) {
     let mut out = Node8::EMPTY;
     let mut slot = 0;
@@ -288,7 +343,9 @@ fn emit(
     }
     if !leaves.is_empty() {
         let first_leaf = slot;
-        for (i, r) in pack(&leaves) {
+        let (refs, first_block) = pack(&leaves);
+        out.first_block = first_block;
+        for (i, r) in refs {
             out.put(&mut slot, r, leaf_boxes[i]);
         }
         out.leaf_mask = (((1u32 << slot) - 1) & !((1u32 << first_leaf) - 1)) as u8;

@@ -173,6 +173,7 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
             let t = &tris[j];
             (t.v0.min(t.v1).min(t.v2), t.v0.max(t.v1).max(t.v2))
         },
+        MAX_LEAF,
         |leaves, order| pack_leaves(leaves, order, &mut blocks),
     );
     let prims = blocks.iter().map(|&(m, n)| {
@@ -194,47 +195,88 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
 /// A block's triangles (input indices; unused lanes repeat lane 0) and how many lanes it uses.
 type BlockMembers = ([u32; 4], u32);
 
-/// Packs the leaves of one node (BVH-order ranges of ≤ 3 triangles) into as few 4-lane
-/// blocks as first-fit decreasing finds (leaves never straddle blocks), appending them to
-/// `blocks`. Shared blocks save memory (a third of it against one block per leaf, so more
-/// of the tree stays in cache) and let one SIMD pass test several hit leaves. Returns each
-/// leaf's index in `leaves` with its reference, leaves of one block adjacent.
+/// Most triangles in one leaf (see `bvh8::collapse`). Measured on the renderer's AO and
+/// shadow rays over 1M triangles (docs/accel.md).
+const MAX_LEAF: u32 = 8;
+
+/// Packs the leaves of one node (BVH-order ranges of triangles) into consecutive 4-lane
+/// blocks appended to `blocks`: a leaf of 4 or more triangles takes blocks of its own, the
+/// smaller ones (≤ 3, obvhs' leaves) share blocks by first-fit decreasing. Shared blocks save
+/// memory (a third of it against one block per small leaf, so more of the tree stays in
+/// cache) and let one SIMD pass test several hit leaves. Returns each leaf's index in
+/// `leaves` with its reference (lane bits relative to the node's first block, see
+/// `bvh8::NODE_BLOCKS`), and that first block.
 fn pack_leaves(
     leaves: &[(u32, u32)],
     order: &[u32],
     blocks: &mut Vec<BlockMembers>,
-) -> Vec<(usize, u32)> {
+) -> (Vec<(usize, u32)>, u32) {
+    let first_block = blocks.len();
+    assert!(first_block < u32::MAX as usize, "too many BVH leaves");
     let mut by_size: Vec<usize> = (0..leaves.len()).collect();
     by_size.sort_by_key(|&i| std::cmp::Reverse(leaves[i].1));
+    // Blocks as (lanes used, members), members filling lanes in order.
     let mut bins: Vec<(u32, Vec<usize>)> = Vec::new();
+    let mut refs = Vec::with_capacity(leaves.len());
     for i in by_size {
         let count = leaves[i].1;
-        match bins.iter_mut().find(|(used, _)| used + count <= 4) {
-            Some((used, members)) => {
-                *used += count;
-                members.push(i);
+        let lane_of = |bin: usize, used: u32| 4 * bin as u32 + used;
+        if count >= 4 {
+            // Its own blocks, lanes in order across them.
+            refs.push((i, ((1u64 << count) - 1) as u32));
+            let start = bins.len();
+            refs.last_mut().expect("pushed").1 <<= lane_of(start, 0);
+            let mut left = count;
+            while left > 0 {
+                let n = left.min(4);
+                bins.push((n, vec![i]));
+                left -= n;
             }
-            None => bins.push((count, vec![i])),
+            continue;
         }
+        let fit = bins
+            .iter()
+            .position(|(used, m)| used + count <= 4 && m.iter().all(|&j| leaves[j].1 < 4));
+        let bin = match fit {
+            Some(b) => b,
+            None => {
+                bins.push((0, Vec::new()));
+                bins.len() - 1
+            }
+        };
+        let (used, members) = &mut bins[bin];
+        refs.push((i, ((1 << count) - 1) << lane_of(bin, *used)));
+        *used += count;
+        members.push(i);
     }
-    let mut refs = Vec::with_capacity(leaves.len());
-    for (used, members) in bins {
-        let block = blocks.len() as u32;
-        assert!(block <= bvh8::MAX_BLOCK, "too many BVH leaves");
+    assert!(
+        bins.len() as u32 <= bvh8::NODE_BLOCKS,
+        "a node's leaves overflow its blocks"
+    );
+    // Fill the blocks: a big leaf's triangles run across its blocks, small leaves follow
+    // each other in their block.
+    let mut big_done = vec![0u32; leaves.len()];
+    for (used, members) in &bins {
         let mut lanes = [u32::MAX; 4];
         let mut lane = 0;
-        for i in members {
+        for &i in members {
             let (first, count) = leaves[i];
-            for k in 0..count {
-                lanes[(lane + k) as usize] = order[(first + k) as usize];
+            let (skip, n) = if count >= 4 {
+                let skip = big_done[i];
+                big_done[i] += *used;
+                (skip, *used)
+            } else {
+                (0, count)
+            };
+            for k in 0..n {
+                lanes[(lane + k) as usize] = order[(first + skip + k) as usize];
             }
-            refs.push((i, bvh8::block_ref(block, ((1 << count) - 1) << lane)));
-            lane += count;
+            lane += n;
         }
         let pad = lanes[0];
-        blocks.push((lanes.map(|l| if l == u32::MAX { pad } else { l }), used));
+        blocks.push((lanes.map(|l| if l == u32::MAX { pad } else { l }), *used));
     }
-    refs
+    (refs, first_block as u32)
 }
 
 /// The sphere BVH: flat for a few spheres, else obvhs' tree over their boxes.
@@ -251,11 +293,12 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
             let s = &spheres[j];
             (s.center - s.radius, s.center + s.radius)
         },
+        4,
         |leaves, _| {
             let refs = leaves
                 .iter()
                 .map(|&(first, count)| bvh8::range_ref(first, count));
-            refs.enumerate().collect()
+            (refs.enumerate().collect(), 0)
         },
     );
     let prims = order.iter().map(|&i| spheres[i as usize]).collect();
@@ -436,29 +479,35 @@ mod tests {
             .collect();
         // A leaf-order permutation, so that a block's lanes must follow `order`.
         let order: Vec<u32> = (0..first).rev().map(|i| i + 100).collect();
-        let mut blocks = Vec::new();
-        let refs = pack_leaves(&leaves, &order, &mut blocks);
+        // Blocks of an earlier node come first: references are relative to the node's own.
+        let mut blocks = vec![([0; 4], 4); 3];
+        let (refs, first_block) = pack_leaves(&leaves, &order, &mut blocks);
+        assert_eq!(first_block, 3);
+        let blocks = &blocks[3..];
         let mut seen: Vec<usize> = refs.iter().map(|r| r.0).collect();
         seen.sort_unstable();
         assert_eq!(seen, (0..leaves.len()).collect::<Vec<_>>(), "{counts:?}");
-        let mut used = vec![0u32; blocks.len()];
-        for &(i, r) in &refs {
-            let (block, lanes) = bvh8::block_parts(r);
+        let mut used = 0u32;
+        for &(i, lanes) in &refs {
             let (first, count) = leaves[i];
             assert_eq!(lanes.count_ones(), count);
-            assert_eq!(used[block as usize] & lanes, 0, "{counts:?}: lanes shared");
-            used[block as usize] |= lanes;
-            let members = blocks[block as usize].0;
-            let got: Vec<u32> = (0..4)
+            assert_eq!(used & lanes, 0, "{counts:?}: lanes shared");
+            used |= lanes;
+            // The leaf's triangles, in leaf order, in its lanes (block by block).
+            let got: Vec<u32> = (0..32)
                 .filter(|l| lanes >> l & 1 != 0)
-                .map(|l| members[l])
+                .map(|l| blocks[l / 4].0[l % 4])
                 .collect();
             let want: Vec<u32> = (first..first + count).map(|k| order[k as usize]).collect();
             assert_eq!(got, want, "{counts:?}");
+            // Small leaves stay in one block.
+            if count < 4 {
+                assert_eq!(lanes.trailing_zeros() / 4, (31 - lanes.leading_zeros()) / 4);
+            }
         }
         for (b, &(_, n)) in blocks.iter().enumerate() {
             assert_eq!(
-                used[b],
+                used >> (4 * b) & 0xf,
                 (1 << n) - 1,
                 "{counts:?}: block lanes not packed from 0"
             );
@@ -501,9 +550,10 @@ mod tests {
         for node in b.nodes.iter() {
             for ch in 0..8 {
                 if node.leaf_mask >> ch & 1 != 0 {
-                    let (blk, lanes) = bvh8::block_parts(node.child[ch]);
-                    for l in (0..4).filter(|l| lanes >> l & 1 != 0) {
-                        seen[b.ids[blk as usize * 4 + l] as usize] += 1;
+                    let lanes = node.child[ch];
+                    for l in (0..32).filter(|l| lanes >> l & 1 != 0) {
+                        let slot = (node.first_block + l / 4) as usize * 4 + (l % 4) as usize;
+                        seen[b.ids[slot] as usize] += 1;
                     }
                 }
             }
@@ -523,6 +573,10 @@ mod tests {
             (&[1, 1, 1, 1, 1, 1, 1, 1][..], 2),
             (&[3, 3, 3, 3, 3, 3, 3, 3][..], 8),
             (&[2, 3, 1, 2, 3, 1, 2][..], 4),
+            // Leaves of 4 or more triangles (collapsed bottom nodes) take blocks of their own.
+            (&[8, 3, 1][..], 3),
+            (&[5, 2, 4, 1, 1][..], 4),
+            (&[6, 6, 3, 1][..], 5),
         ] {
             assert_eq!(check_packing(counts), blocks, "{counts:?}");
         }

@@ -18,7 +18,7 @@
 //! ([`hit_lanes_avx2`]) instead of a loop over its leaves. The leaf tests themselves run in
 //! the shadow of the node chain (out-of-order execution overlaps them).
 
-use crate::bvh8::{self, Node8, NodeRay, block_parts, range_parts};
+use crate::bvh8::{self, Node8, NodeRay, range_parts};
 use crate::query_ray::QueryRay;
 use crate::{Accel, Blas, Hit, PrimRef, SphereData, sphere, triangle};
 
@@ -171,19 +171,16 @@ impl<const AVX2: bool, const KZ: usize, const CLOSEST: bool> LeafTest
     /// The hit lanes of each of the node's blocks are tested together, in one pass per block.
     #[inline(always)]
     fn test(&mut self, node: &Node8, leaves: u32, tmax: &mut f32) -> bool {
-        // A node's blocks are consecutive, from the block of its first leaf slot (see
-        // `pack_leaves`), and at most 8 (one per leaf at worst).
-        let first_leaf = u32::from(node.leaf_mask).trailing_zeros() as usize;
-        let first = block_parts(node.child[first_leaf]).0;
+        let first = node.first_block;
         #[cfg(target_arch = "x86_64")]
         let mut lanes = if AVX2 {
             // SAFETY: as in `node_test`.
-            unsafe { hit_lanes_avx2(node, leaves, first) }
+            unsafe { hit_lanes_avx2(node, leaves) }
         } else {
-            hit_lanes_scalar(node, leaves, first)
+            hit_lanes_scalar(node, leaves)
         };
         #[cfg(not(target_arch = "x86_64"))]
-        let mut lanes = hit_lanes_scalar(node, leaves, first);
+        let mut lanes = hit_lanes_scalar(node, leaves);
         while lanes != 0 {
             let b = lanes.trailing_zeros() / 4;
             let block_lanes = (lanes >> (4 * b)) & 0xf;
@@ -196,17 +193,17 @@ impl<const AVX2: bool, const KZ: usize, const CLOSEST: bool> LeafTest
     }
 }
 
-/// The triangle lanes of a node's hit leaves `leaves` (a slot mask), 4 bits per block: lanes
-/// of block `first + b` in bits `4b..4b + 4`. Gathering them first makes the leaf test one
-/// loop over hit blocks (usually one or two) instead of a loop over hit leaves that merges
-/// neighbours sharing a block: fewer data-dependent branches.
+/// The triangle lanes of a node's hit leaves `leaves` (a slot mask): the union of their
+/// references, 4 bits per block (lanes of block `first_block + b` in bits `4b..4b + 4`).
+/// Gathering them first makes the leaf test one loop over hit blocks (usually one or two)
+/// instead of a loop over hit leaves that merges neighbours sharing a block: fewer
+/// data-dependent branches.
 #[inline(always)]
-fn hit_lanes_scalar(node: &Node8, mut leaves: u32, first: u32) -> u32 {
+fn hit_lanes_scalar(node: &Node8, mut leaves: u32) -> u32 {
     let mut lanes = 0;
     while leaves != 0 {
-        let (blk, l) = block_parts(node.child[leaves.trailing_zeros() as usize]);
+        lanes |= node.child[leaves.trailing_zeros() as usize];
         leaves &= leaves - 1;
-        lanes |= l << (4 * (blk - first));
     }
     lanes
 }
@@ -218,16 +215,10 @@ fn hit_lanes_scalar(node: &Node8, mut leaves: u32, first: u32) -> u32 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-unsafe fn hit_lanes_avx2(node: &Node8, leaves: u32, first: u32) -> u32 {
+unsafe fn hit_lanes_avx2(node: &Node8, leaves: u32) -> u32 {
     use std::arch::x86_64::*;
-    // SAFETY: `child` holds 8 u32s. Inner and unhit slots are computed too, then masked out.
+    // SAFETY: `child` holds 8 u32s.
     let refs = unsafe { _mm256_loadu_si256(node.child.as_ptr() as *const __m256i) };
-    let block = _mm256_sub_epi32(
-        _mm256_and_si256(refs, _mm256_set1_epi32(bvh8::MAX_BLOCK as i32)),
-        _mm256_set1_epi32(first as i32),
-    );
-    let lanes = _mm256_srli_epi32::<{ bvh8::LANE_SHIFT as i32 }>(refs);
-    let local = _mm256_sllv_epi32(lanes, _mm256_slli_epi32::<2>(block));
     let sel = _mm256_cmpgt_epi32(
         _mm256_and_si256(
             _mm256_set1_epi32(leaves as i32),
@@ -235,7 +226,7 @@ unsafe fn hit_lanes_avx2(node: &Node8, leaves: u32, first: u32) -> u32 {
         ),
         _mm256_setzero_si256(),
     );
-    let v = _mm256_and_si256(local, sel);
+    let v = _mm256_and_si256(refs, sel);
     let v = _mm_or_si128(_mm256_castsi256_si128(v), _mm256_extracti128_si256::<1>(v));
     let v = _mm_or_si128(v, _mm_shuffle_epi32::<0b01_00_11_10>(v));
     let v = _mm_or_si128(v, _mm_shuffle_epi32::<0b10_11_00_01>(v));
@@ -628,24 +619,16 @@ mod tests {
         let mut checked = 0;
         for node in b.nodes.iter().filter(|n| n.leaf_mask != 0) {
             let leaf_mask = u32::from(node.leaf_mask);
-            let first = block_parts(node.child[leaf_mask.trailing_zeros() as usize]).0;
             // Every subset of the node's leaf slots.
             for leaves in (0..256u32).filter(|m| m & !leaf_mask == 0) {
-                let lanes = hit_lanes_scalar(node, leaves, first);
-                // The same (block, lane) pairs as the leaves' references name.
-                let mut want = std::collections::BTreeSet::new();
-                for ch in (0..8).filter(|ch| leaves >> ch & 1 != 0) {
-                    let (blk, l) = block_parts(node.child[ch]);
-                    want.extend((0..4).filter(|i| l >> i & 1 != 0).map(|i| (blk, i)));
-                }
-                let got: std::collections::BTreeSet<_> = (0..32)
-                    .filter(|i| lanes >> i & 1 != 0)
-                    .map(|i| (first + i / 4, i % 4))
-                    .collect();
-                assert_eq!(got, want);
+                let lanes = hit_lanes_scalar(node, leaves);
+                let want = (0..8)
+                    .filter(|ch| leaves >> ch & 1 != 0)
+                    .fold(0, |acc, ch| acc | node.child[ch]);
+                assert_eq!(lanes, want);
                 if crate::Kernel::Avx2.is_supported() {
                     // SAFETY: AVX2 was detected.
-                    assert_eq!(unsafe { hit_lanes_avx2(node, leaves, first) }, lanes);
+                    assert_eq!(unsafe { hit_lanes_avx2(node, leaves) }, lanes);
                 }
                 checked += 1;
             }
@@ -698,8 +681,9 @@ mod tests {
             let ids: Vec<u32> = (0..2000).collect();
             crate::triangle_blas(&vec![t; 2000], &ids)
         };
-        for b in [random_blas(3000), pile] {
+        for (b, n) in [(random_blas(3000), 3000), (pile, 2000)] {
             let mut seen = vec![false; b.nodes.len()];
+            let mut named = vec![false; n];
             for node in b.nodes.iter() {
                 let leaf_mask = u32::from(node.leaf_mask);
                 let inner = (0..8)
@@ -711,14 +695,22 @@ mod tests {
                     assert_eq!(node.child[ch], node.first_child + ch as u32);
                     assert!(!std::mem::replace(&mut seen[node.child[ch] as usize], true));
                 }
-                if leaf_mask != 0 {
-                    // Leaves' blocks: at most 8, from the first leaf slot's block on.
-                    let first = block_parts(node.child[leaf_mask.trailing_zeros() as usize]).0;
-                    for ch in (0..8).filter(|ch| leaf_mask >> ch & 1 != 0) {
-                        assert!((first..first + 8).contains(&block_parts(node.child[ch]).0));
+                // Leaves: disjoint lane sets naming each triangle once; blocks in range.
+                let mut lanes = 0u32;
+                for ch in (0..8).filter(|ch| leaf_mask >> ch & 1 != 0) {
+                    let l = node.child[ch];
+                    assert!(l != 0 && lanes & l == 0 && l.count_ones() <= crate::MAX_LEAF);
+                    lanes |= l;
+                    for i in (0..32).filter(|i| l >> i & 1 != 0) {
+                        let slot = (node.first_block + i / 4) as usize * 4 + (i % 4) as usize;
+                        assert!(!std::mem::replace(&mut named[b.ids[slot] as usize], true));
                     }
                 }
             }
+            assert!(
+                named.iter().all(|&n| n),
+                "every triangle in exactly one leaf"
+            );
             // Every node but the root is some node's child, exactly once.
             assert!(!seen[0] && seen[1..].iter().all(|&s| s));
         }

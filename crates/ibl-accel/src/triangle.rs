@@ -82,9 +82,9 @@ pub(crate) fn intersect_triangle<const KZ: usize>(
     })
 }
 
-/// Four triangles side by side (structure of arrays): `v[vertex][axis][lane]`. Leaves of the
-/// BVH hold up to 3 triangles and are stored as one block each, so one SIMD pass tests a
-/// whole leaf. Unused lanes are never tested (leaf references carry lane masks).
+/// Four triangles side by side (structure of arrays): `v[vertex][axis][lane]`. A BVH node's
+/// leaves are packed into a few consecutive blocks (`pack_leaves`), so one SIMD pass tests
+/// all hit leaves of a block. Unused lanes are never tested (leaf references are lane sets).
 #[derive(Clone, Copy)]
 #[repr(C, align(16))]
 pub(crate) struct Tri4 {

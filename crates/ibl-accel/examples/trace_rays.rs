@@ -1,0 +1,127 @@
+//! Traces recorded rays through `Accel` one at a time and prints Mrays/s: the renderer's own
+//! occlusion rays (recorded with `docs/accel-dump-rays.patch`) or raybench's ray sets, with
+//! the crate built exactly as the renderer builds it (this workspace's release profile).
+//! docs/accel.md compares these figures with raybench's Embree runs.
+//!
+//! `cargo run --release -p ibl-accel --example trace_rays -- MESH RAYS... [--reps N]`
+//! MESH is raybench's `RBMESH01` file (vertex and index arrays), each RAYS an `RBRAYS01` file
+//! (origin and direction per ray; tmin 0, tmax ∞).
+
+use anyhow::{Context, Result, bail, ensure};
+use glam::Vec3;
+use std::time::Instant;
+
+/// The little-endian u32 or f32 at byte `at` of `b` (bounds checked by the callers).
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes(b[at..at + 4].try_into().expect("4 bytes"))
+}
+fn f32_at(b: &[u8], at: usize) -> f32 {
+    f32::from_bits(u32_at(b, at))
+}
+
+/// Reads `path`, checks its 8-byte magic, and returns the bytes with the header's two counts.
+fn read(path: &str, magic: &[u8; 8]) -> Result<(Vec<u8>, usize, usize)> {
+    let b = std::fs::read(path).with_context(|| format!("reading {path}"))?;
+    ensure!(
+        b.len() >= 16 && &b[..8] == magic,
+        "{path}: not a {} file",
+        String::from_utf8_lossy(magic)
+    );
+    let (a, c) = (u32_at(&b, 8) as usize, u32_at(&b, 12) as usize);
+    Ok((b, a, c))
+}
+
+fn load_mesh(path: &str) -> Result<Vec<[Vec3; 3]>> {
+    let (b, nv, nt) = read(path, b"RBMESH01")?;
+    // Sizes from the header are checked against the file before anything is allocated.
+    ensure!(
+        b.len() as u64 == 16 + 12 * (nv as u64 + nt as u64),
+        "{path}: size does not match its header ({nv} vertices, {nt} triangles)"
+    );
+    let v = |i: usize| {
+        let at = 16 + 12 * i;
+        Vec3::new(f32_at(&b, at), f32_at(&b, at + 4), f32_at(&b, at + 8))
+    };
+    let ib = 16 + 12 * nv;
+    (0..nt)
+        .map(|t| {
+            let idx = |k: usize| u32_at(&b, ib + 12 * t + 4 * k) as usize;
+            let [a, b_, c] = [idx(0), idx(1), idx(2)];
+            if a.max(b_).max(c) >= nv {
+                bail!("{path}: triangle {t} indexes a vertex past {nv}");
+            }
+            Ok([v(a), v(b_), v(c)])
+        })
+        .collect()
+}
+
+fn load_rays(path: &str) -> Result<Vec<ibl_core::Ray>> {
+    let (b, n, floats) = read(path, b"RBRAYS01")?;
+    ensure!(floats == 6, "{path}: {floats} floats per ray, expected 6");
+    ensure!(
+        b.len() as u64 == 16 + 24 * n as u64,
+        "{path}: size does not match its header ({n} rays)"
+    );
+    Ok((0..n)
+        .map(|i| {
+            let f = |k: usize| f32_at(&b, 16 + 24 * i + 4 * k);
+            ibl_core::Ray::new(
+                Vec3::new(f(0), f(1), f(2)),
+                Vec3::new(f(3), f(4), f(5)),
+                f32::INFINITY,
+            )
+        })
+        .collect())
+}
+
+fn main() -> Result<()> {
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut reps = 5;
+    if let Some(i) = args.iter().position(|a| a == "--reps") {
+        ensure!(i + 1 < args.len(), "--reps needs a number");
+        reps = args[i + 1].parse().context("--reps needs a number")?;
+        ensure!(reps > 0, "--reps must be at least 1");
+        args.drain(i..i + 2);
+    }
+    if let Some(a) = args.iter().find(|a| a.starts_with('-')) {
+        bail!("unknown flag {a}");
+    }
+    let [mesh, rays @ ..] = &args[..] else {
+        bail!("usage: trace_rays MESH RAYS... [--reps N]");
+    };
+    ensure!(
+        !rays.is_empty(),
+        "usage: trace_rays MESH RAYS... [--reps N]"
+    );
+    let tris = load_mesh(mesh)?;
+    let t = Instant::now();
+    let accel = ibl_accel::Accel::build(&tris, &[]);
+    println!(
+        "{mesh}: {} triangles, build {:.3} s, kernel {:?}",
+        tris.len(),
+        t.elapsed().as_secs_f64(),
+        accel.kernel()
+    );
+    for path in rays {
+        let rays = load_rays(path)?;
+        // Median of `reps` passes per query; the hit count checks that both queries agree.
+        let rate = |query: &dyn Fn(&ibl_core::Ray) -> bool| {
+            let mut times = Vec::new();
+            let mut hits = 0;
+            for _ in 0..reps {
+                let t = Instant::now();
+                hits = rays.iter().filter(|r| query(r)).count();
+                times.push(t.elapsed().as_secs_f64());
+            }
+            times.sort_by(f64::total_cmp);
+            (rays.len() as f64 / times[reps / 2] / 1e6, hits)
+        };
+        let (closest, hits_c) = rate(&|r| accel.intersect(r).is_some());
+        let (occluded, hits_o) = rate(&|r| accel.occluded(r));
+        println!(
+            "{path}: {} rays, closest {closest:.2} Mrays/s, occluded {occluded:.2} Mrays/s, hits {hits_c} / {hits_o}",
+            rays.len()
+        );
+    }
+    Ok(())
+}
