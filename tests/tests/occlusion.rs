@@ -193,3 +193,58 @@ fn images_are_identical_for_any_thread_count() {
         assert!(a.pixels.iter().any(|p| p.x < 0.5 * p.w));
     }
 }
+
+#[test]
+fn tiled_occlusion_render_is_the_plain_sample_loop_bit_for_bit() {
+    // The tile loop traces a group's occlusion rays two at a time (`occluded2`, on a mesh:
+    // the shipped knot over a ground quad, no spheres); every pixel must still be the plain
+    // mean of its samples shaded one by one, for sample counts below, at and past a group.
+    let knot = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/models/knot.obj");
+    let (_d, s) = scene(&format!(
+        "[camera]\nfrom = [0.0, 1.0, 3.5]\nto = [0.0, 0.3, 0.0]\nwidth = 24\nheight = 16\n[render]\nspp = 1\n{GROUND}\n[[object]]\nmesh = \"{knot}\"\nscale = 0.5\ntranslate = [0.0, 0.5, 0.0]\n"
+    ));
+    for mode in [Mode::Ao, Mode::Ro] {
+        for spp in [1, 3, 4, 7] {
+            let mut o = RenderOptions::from_scene(&s);
+            o.mode = mode;
+            o.spp = spp;
+            o.progress = false;
+            o.threads = Some(2);
+            let (film, _) = render(&s, &o).unwrap();
+            let est = Estimator::new(&s, &o).unwrap();
+            let cam = &s.camera;
+            let (mut open, mut blocked) = (0, 0);
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    let (mut v, mut hits) = (ibl_core::Rgb::ZERO, 0u32);
+                    for i in 0..spp {
+                        let mut stream = SampleStream::new(o.seed, x, y, i);
+                        let ray = cam.ray(x, y, stream.next_2d());
+                        match s.intersect(&ray) {
+                            Some(sp) => {
+                                hits += 1;
+                                v += est.shade(&sp, -ray.d, &mut stream).0;
+                            }
+                            None => v += est.miss(&ray),
+                        }
+                    }
+                    let inv = 1.0 / spp as f32;
+                    let want = (v * inv).extend(hits as f32 * inv);
+                    let got = film.pixels[(y * cam.width + x) as usize];
+                    assert_eq!(
+                        got.to_array().map(f32::to_bits),
+                        want.to_array().map(f32::to_bits),
+                        "{mode:?}, {spp} spp, pixel ({x}, {y})"
+                    );
+                    open += (want.x > 0.0) as u32;
+                    blocked += (want.x < want.w) as u32;
+                }
+            }
+            // Both open and occluded samples occur: the test sees real occlusion.
+            assert!(
+                open > 10 && blocked > 10,
+                "{mode:?}: {open} open, {blocked} blocked"
+            );
+        }
+    }
+}

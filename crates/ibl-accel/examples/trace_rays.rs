@@ -104,22 +104,33 @@ fn main() -> Result<()> {
     );
     for path in rays {
         let rays = load_rays(path)?;
-        // Median of `reps` passes per query; the hit count checks that both queries agree.
-        let rate = |query: &dyn Fn(&ibl_core::Ray) -> bool| {
+        // Median of `reps` passes per query over all rays; the hit counts check that the three
+        // queries agree. `occluded2` takes consecutive rays in pairs, as the renderer does.
+        let rate = |query: &dyn Fn() -> usize| {
             let mut times = Vec::new();
             let mut hits = 0;
             for _ in 0..reps {
                 let t = Instant::now();
-                hits = rays.iter().filter(|r| query(r)).count();
+                hits = query();
                 times.push(t.elapsed().as_secs_f64());
             }
             times.sort_by(f64::total_cmp);
             (rays.len() as f64 / times[reps / 2] / 1e6, hits)
         };
-        let (closest, hits_c) = rate(&|r| accel.intersect(r).is_some());
-        let (occluded, hits_o) = rate(&|r| accel.occluded(r));
+        let (closest, hits_c) =
+            rate(&|| rays.iter().filter(|r| accel.intersect(r).is_some()).count());
+        let (occluded, hits_o) = rate(&|| rays.iter().filter(|r| accel.occluded(r)).count());
+        let (paired, hits_p) = rate(&|| {
+            rays.chunks(2)
+                .map(|p| match p {
+                    [a, b] => accel.occluded2(a, b).iter().filter(|&&h| h).count(),
+                    [a] => usize::from(accel.occluded(a)),
+                    _ => unreachable!("chunks of two"),
+                })
+                .sum()
+        });
         println!(
-            "{path}: {} rays, closest {closest:.2} Mrays/s, occluded {occluded:.2} Mrays/s, hits {hits_c} / {hits_o}",
+            "{path}: {} rays, Mrays/s: closest {closest:.2}, occluded {occluded:.2}, occluded2 {paired:.2}; hits {hits_c} / {hits_o} / {hits_p}",
             rays.len()
         );
     }

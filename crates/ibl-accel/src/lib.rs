@@ -404,6 +404,22 @@ impl Accel {
         }
     }
 
+    /// `[self.occluded(a), self.occluded(b)]`, with the two traversals interleaved so that
+    /// their memory and dependency latencies overlap.
+    #[inline]
+    pub fn occluded2(&self, a: &ibl_core::Ray, b: &ibl_core::Ray) -> [bool; 2] {
+        let (ra, rb) = (QueryRay::new(a), QueryRay::new(b));
+        if !ra.is_traceable() || !rb.is_traceable() {
+            return [self.occluded(a), self.occluded(b)];
+        }
+        match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx2` is only ever set after detecting AVX2 and FMA.
+            Kernel::Avx2 => unsafe { self.occluded2_avx2(&ra, &rb) },
+            _ => self.occluded2_impl::<false>(&ra, &rb),
+        }
+    }
+
     /// Whether anything is hit with `t` in `[ray.tmin, ray.tmax]`; stops at the first hit found.
     #[inline]
     pub fn occluded(&self, ray: &ibl_core::Ray) -> bool {

@@ -394,15 +394,26 @@ fn walk<const AVX2: bool, const CLOSEST: bool>(
 ) -> f32 {
     let nr = NodeRay::new(r);
     let mut w = Walk::new(tmax);
-    let mut k = 0usize;
-    loop {
-        // SAFETY: node indices come from the BVH itself; the root exists (non-flat BVH).
-        let node = unsafe { nodes.get_unchecked(k) };
-        let (mask, entry) = node_test::<AVX2>(node, r, &nr, w.tmax);
-        match w.after_test::<AVX2, CLOSEST>(node, mask, &entry, leaf) {
-            Some(n) => k = n as usize,
-            None => return w.tmax,
-        }
+    // The root exists: only non-flat BVHs are walked.
+    walk_on::<AVX2, CLOSEST>(nodes, r, &nr, &mut w, Some(0), leaf);
+    w.tmax
+}
+
+/// Continues walk `w` at node `k` (`None`: nothing left) until it ends.
+#[inline(always)]
+fn walk_on<const AVX2: bool, const CLOSEST: bool>(
+    nodes: &[Node8],
+    r: &QueryRay,
+    nr: &NodeRay,
+    w: &mut Walk,
+    mut k: Option<u32>,
+    leaf: &mut impl LeafTest,
+) {
+    while let Some(n) = k {
+        // SAFETY: node indices come from the BVH itself.
+        let node = unsafe { nodes.get_unchecked(n as usize) };
+        let (mask, entry) = node_test::<AVX2>(node, r, nr, w.tmax);
+        k = w.after_test::<AVX2, CLOSEST>(node, mask, &entry, leaf);
     }
 }
 
@@ -585,6 +596,76 @@ impl Accel {
     #[target_feature(enable = "avx2,fma")]
     pub(crate) unsafe fn occluded_avx2(&self, r: &QueryRay) -> bool {
         self.occluded_impl::<true>(r)
+    }
+}
+
+/// Two occlusion walks advanced in lockstep, one node each per step, so that the CPU overlaps
+/// their node-to-node dependency chains; the one left runs alone.
+#[inline(always)]
+fn any_tri2<const AVX2: bool, const KA: usize, const KB: usize>(
+    b: &Blas<triangle::Tri4>,
+    ra: &QueryRay,
+    rb: &QueryRay,
+) -> [bool; 2] {
+    let nodes = &b.nodes;
+    let (na, nb) = (NodeRay::new(ra), NodeRay::new(rb));
+    let (mut wa, mut wb) = (Walk::new(ra.tmax), Walk::new(rb.tmax));
+    let mut la = TriLeaves::<AVX2, KA, false>::new(b, ra);
+    let mut lb = TriLeaves::<AVX2, KB, false>::new(b, rb);
+    let (mut ka, mut kb) = (Some(0u32), Some(0u32));
+    while let (Some(a), Some(c)) = (ka, kb) {
+        // SAFETY: node indices come from the BVH itself.
+        let (node_a, node_b) = unsafe {
+            (
+                nodes.get_unchecked(a as usize),
+                nodes.get_unchecked(c as usize),
+            )
+        };
+        let (ma, ea) = node_test::<AVX2>(node_a, ra, &na, wa.tmax);
+        let (mb, eb) = node_test::<AVX2>(node_b, rb, &nb, wb.tmax);
+        ka = wa.after_test::<AVX2, false>(node_a, ma, &ea, &mut la);
+        kb = wb.after_test::<AVX2, false>(node_b, mb, &eb, &mut lb);
+    }
+    walk_on::<AVX2, false>(nodes, ra, &na, &mut wa, ka, &mut la);
+    walk_on::<AVX2, false>(nodes, rb, &nb, &mut wb, kb, &mut lb);
+    [la.hit, lb.hit]
+}
+
+impl Accel {
+    /// Two occlusion queries at once (see `any_tri2`), dispatched on both rays' axes.
+    #[inline(always)]
+    pub(crate) fn occluded2_impl<const AVX2: bool>(
+        &self,
+        ra: &QueryRay,
+        rb: &QueryRay,
+    ) -> [bool; 2] {
+        let Some(b) = self
+            .tris
+            .as_ref()
+            .filter(|b| !b.is_flat() && self.spheres.is_none())
+        else {
+            return [
+                self.occluded_impl::<AVX2>(ra),
+                self.occluded_impl::<AVX2>(rb),
+            ];
+        };
+        macro_rules! pair {
+            ($($a:literal $b:literal),*) => {
+                match (ra.kz, rb.kz) {
+                    $(($a, $b) => any_tri2::<AVX2, $a, $b>(b, ra, rb),)*
+                    _ => unreachable!("axes are 0..3"),
+                }
+            };
+        }
+        pair!(0 0, 0 1, 0 2, 1 0, 1 1, 1 2, 2 0, 2 1, 2 2)
+    }
+
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    pub(crate) unsafe fn occluded2_avx2(&self, ra: &QueryRay, rb: &QueryRay) -> [bool; 2] {
+        self.occluded2_impl::<true>(ra, rb)
     }
 }
 

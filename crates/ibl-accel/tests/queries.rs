@@ -737,3 +737,34 @@ fn piles_of_identical_and_stacked_triangles_are_traced() {
         });
     }
 }
+
+#[test]
+fn paired_occlusion_queries_equal_single_ones() {
+    // `occluded2` interleaves two traversals (one instance per pair of ray axes) and falls
+    // back to single queries for flat BVHs, spheres and untraceable rays: every case must
+    // answer exactly as two `occluded` calls, on every kernel.
+    let mut r = rng(12);
+    for (nt, ns) in [(3000, 0), (3000, 5), (6, 0), (0, 0)] {
+        let tris = soup(&mut r, nt, 1.0, Vec3::ZERO);
+        let sph = spheres(&mut r, ns, 1.0, Vec3::ZERO);
+        let mut accel = Accel::build(&tris, &sph);
+        let mut rays = random_rays(&mut r, 4000, 1.0, Vec3::ZERO, true);
+        rays[7].d = Vec3::ZERO; // untraceable
+        rays[8].tmin = f32::NAN;
+        let mut hits = 0;
+        each_kernel(&mut accel, |accel| {
+            for p in rays.chunks_exact(2) {
+                let want = [accel.occluded(&p[0]), accel.occluded(&p[1])];
+                assert_eq!(
+                    accel.occluded2(&p[0], &p[1]),
+                    want,
+                    "{nt} tris, {ns} spheres: {p:?}"
+                );
+                hits += want.iter().filter(|&&h| h).count();
+            }
+        });
+        if nt >= 1000 {
+            assert!(hits > 100, "{nt} triangles: only {hits} hits");
+        }
+    }
+}

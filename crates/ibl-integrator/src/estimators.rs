@@ -80,10 +80,18 @@ impl<'a> Estimator<'a> {
         }
     }
 
+    /// Whether samples are estimated by one occlusion ray each ([`Estimator::occlusion_ray`]):
+    /// the AO and RO modes, whose callers may then trace several samples' rays together.
+    #[inline]
+    pub fn is_occlusion(&self) -> bool {
+        matches!(self.mode, Mode::Ao | Mode::Ro)
+    }
+
     /// The occlusion ray of an AO or RO sample at `sp`: the estimate is 1 when nothing blocks
     /// it, 0 otherwise, and 0 without a ray (a direction into the geometric surface, which
-    /// blocks it). Other modes have none.
-    fn occlusion_ray(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Option<Ray> {
+    /// blocks it). Other modes have none. [`Estimator::shade`] is this ray traced.
+    #[inline]
+    pub fn occlusion_ray(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Option<Ray> {
         let d = match self.mode {
             Mode::Ao => self.ambient_occlusion_dir(sp, s),
             Mode::Ro => self.reflection_occlusion_dir(sp, wo, s),

@@ -137,6 +137,13 @@ impl Scene {
         self.accel.occluded(ray)
     }
 
+    /// `[self.occluded(a), self.occluded(b)]`, traced together (faster: the two traversals
+    /// overlap their latencies).
+    #[inline]
+    pub fn occluded2(&self, a: &Ray, b: &Ray) -> [bool; 2] {
+        self.accel.occluded2(a, b)
+    }
+
     #[inline]
     fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
         let p = ray.at(hit.t);
