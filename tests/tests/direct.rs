@@ -340,31 +340,14 @@ fn tiled_render_is_the_plain_sample_loop_bit_for_bit() {
         o.spp = spp;
         o.threads = Some(2);
         let (film, _) = render(&s, &o).unwrap();
-        let est = Estimator::new(&s, &o).unwrap();
-        let cam = &s.camera;
-        for y in 0..cam.height {
-            for x in 0..cam.width {
-                let (mut rgb, mut hits) = (Rgb::ZERO, 0u32);
-                for i in 0..spp {
-                    let mut stream = SampleStream::new(o.seed, x, y, i);
-                    let ray = cam.ray(x, y, stream.next_2d());
-                    match s.intersect(&ray) {
-                        Some(sp) => {
-                            hits += 1;
-                            rgb += est.shade(&sp, -ray.d, &mut stream).0;
-                        }
-                        None => rgb += est.miss(&ray),
-                    }
-                }
-                let inv = 1.0 / spp as f32;
-                let want = (rgb * inv).extend(hits as f32 * inv);
-                let got = film.pixels[(y * cam.width + x) as usize];
-                assert_eq!(
-                    got.to_array().map(f32::to_bits),
-                    want.to_array().map(f32::to_bits),
-                    "{st:?}, {spp} spp, pixel ({x}, {y}): {got} vs {want}"
-                );
-            }
+        let want = ibl_tests::plain_sample_loop(&s, &o);
+        assert_eq!(film.pixels.len(), want.len());
+        for (i, (got, want)) in film.pixels.iter().zip(&want).enumerate() {
+            assert_eq!(
+                got.to_array().map(f32::to_bits),
+                want.to_array().map(f32::to_bits),
+                "{st:?}, {spp} spp, pixel {i}: {got} vs {want}"
+            );
         }
     }
 }

@@ -211,35 +211,17 @@ fn tiled_occlusion_render_is_the_plain_sample_loop_bit_for_bit() {
             o.progress = false;
             o.threads = Some(2);
             let (film, _) = render(&s, &o).unwrap();
-            let est = Estimator::new(&s, &o).unwrap();
-            let cam = &s.camera;
-            let (mut open, mut blocked) = (0, 0);
-            for y in 0..cam.height {
-                for x in 0..cam.width {
-                    let (mut v, mut hits) = (ibl_core::Rgb::ZERO, 0u32);
-                    for i in 0..spp {
-                        let mut stream = SampleStream::new(o.seed, x, y, i);
-                        let ray = cam.ray(x, y, stream.next_2d());
-                        match s.intersect(&ray) {
-                            Some(sp) => {
-                                hits += 1;
-                                v += est.shade(&sp, -ray.d, &mut stream).0;
-                            }
-                            None => v += est.miss(&ray),
-                        }
-                    }
-                    let inv = 1.0 / spp as f32;
-                    let want = (v * inv).extend(hits as f32 * inv);
-                    let got = film.pixels[(y * cam.width + x) as usize];
-                    assert_eq!(
-                        got.to_array().map(f32::to_bits),
-                        want.to_array().map(f32::to_bits),
-                        "{mode:?}, {spp} spp, pixel ({x}, {y})"
-                    );
-                    open += (want.x > 0.0) as u32;
-                    blocked += (want.x < want.w) as u32;
-                }
+            let want = ibl_tests::plain_sample_loop(&s, &o);
+            assert_eq!(film.pixels.len(), want.len());
+            for (i, (got, want)) in film.pixels.iter().zip(&want).enumerate() {
+                assert_eq!(
+                    got.to_array().map(f32::to_bits),
+                    want.to_array().map(f32::to_bits),
+                    "{mode:?}, {spp} spp, pixel {i}"
+                );
             }
+            let open = want.iter().filter(|p| p.x > 0.0).count();
+            let blocked = want.iter().filter(|p| p.x < p.w).count();
             // Both open and occluded samples occur: the test sees real occlusion.
             assert!(
                 open > 10 && blocked > 10,
