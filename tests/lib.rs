@@ -73,3 +73,22 @@ pub fn plain_sample_loop(
     }
     out
 }
+
+/// Asserts that `pixels` (a rendered film) equal [`plain_sample_loop`] bit for bit; `what`
+/// names the case in the failure message.
+pub fn assert_is_plain_sample_loop(
+    pixels: &[glam::Vec4],
+    scene: &ibl_scene::Scene,
+    opts: &ibl_integrator::RenderOptions,
+    what: &str,
+) {
+    let want = plain_sample_loop(scene, opts);
+    assert_eq!(pixels.len(), want.len(), "{what}");
+    for (i, (got, want)) in pixels.iter().zip(&want).enumerate() {
+        assert_eq!(
+            got.to_array().map(f32::to_bits),
+            want.to_array().map(f32::to_bits),
+            "{what}, pixel {i}: {got} vs {want}"
+        );
+    }
+}

@@ -340,15 +340,7 @@ fn tiled_render_is_the_plain_sample_loop_bit_for_bit() {
         o.spp = spp;
         o.threads = Some(2);
         let (film, _) = render(&s, &o).unwrap();
-        let want = ibl_tests::plain_sample_loop(&s, &o);
-        assert_eq!(film.pixels.len(), want.len());
-        for (i, (got, want)) in film.pixels.iter().zip(&want).enumerate() {
-            assert_eq!(
-                got.to_array().map(f32::to_bits),
-                want.to_array().map(f32::to_bits),
-                "{st:?}, {spp} spp, pixel {i}: {got} vs {want}"
-            );
-        }
+        ibl_tests::assert_is_plain_sample_loop(&film.pixels, &s, &o, &format!("{st:?}, {spp} spp"));
     }
 }
 

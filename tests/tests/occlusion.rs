@@ -211,15 +211,9 @@ fn tiled_occlusion_render_is_the_plain_sample_loop_bit_for_bit() {
             o.progress = false;
             o.threads = Some(2);
             let (film, _) = render(&s, &o).unwrap();
-            let want = ibl_tests::plain_sample_loop(&s, &o);
-            assert_eq!(film.pixels.len(), want.len());
-            for (i, (got, want)) in film.pixels.iter().zip(&want).enumerate() {
-                assert_eq!(
-                    got.to_array().map(f32::to_bits),
-                    want.to_array().map(f32::to_bits),
-                    "{mode:?}, {spp} spp, pixel {i}"
-                );
-            }
+            let what = format!("{mode:?}, {spp} spp");
+            ibl_tests::assert_is_plain_sample_loop(&film.pixels, &s, &o, &what);
+            let want = &film.pixels;
             let open = want.iter().filter(|p| p.x > 0.0).count();
             let blocked = want.iter().filter(|p| p.x < p.w).count();
             // Both open and occluded samples occur: the test sees real occlusion.
