@@ -123,6 +123,8 @@ enum Query {
     ClosestBatch,
     /// `occluded_batch` over chunks of BATCH rays.
     OccludedBatch,
+    /// `occluded2` over consecutive pairs (how the integrator traces AO and RO rays).
+    OccludedPairs,
 }
 
 /// Rays per batched call (what an integrator would hand over per tile or pixel block).
@@ -148,6 +150,14 @@ fn trace(accel: &Accel, rays: &[Ray], q: Query, parallel: bool) -> usize {
                     let mut out = [false; BATCH];
                     accel.occluded_batch(b, &mut out[..b.len()]);
                     out.iter().filter(|&&o| o).count()
+                })
+                .sum(),
+            Query::OccludedPairs => c
+                .chunks(2)
+                .map(|p| match p {
+                    [a, b] => accel.occluded2(a, b).iter().filter(|&&o| o).count(),
+                    [a] => usize::from(accel.occluded(a)),
+                    _ => unreachable!("chunks of two"),
                 })
                 .sum(),
         }
@@ -244,6 +254,21 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 hits as f64 / rays.len() as f64
             );
         }
+    }
+    println!();
+    for (name, rays) in [("coherent", &cam), ("incoherent", &inc)] {
+        let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+        let (single, hits) = pool1.install(|| rate(&accel, rays, Query::Occluded, false, reps));
+        let (pairs, hits_p) =
+            pool1.install(|| rate(&accel, rays, Query::OccludedPairs, false, reps));
+        anyhow::ensure!(
+            hits_p == hits,
+            "paired occlusion queries disagree with single ones"
+        );
+        println!(
+            "{name} occlusion in pairs (occluded2, as AO/RO trace), 1 thread: {pairs:.2} Mrays/s, {:.2}x single ({single:.2})",
+            pairs / single
+        );
     }
     Ok(())
 }
