@@ -19,7 +19,9 @@
 //!   edges or at shared vertices.
 //! * **Traversal**: nearest hit child first, the rest stacked with their entry distances;
 //!   closest-hit queries drop stacked nodes beyond the best hit (Embree's distance stack),
-//!   occlusion queries stop at the first hit.
+//!   occlusion queries stop at the first hit. [`Accel::occluded2`] runs two occlusion
+//!   queries in lockstep so that their dependency chains overlap (how the integrator traces
+//!   AO and RO rays).
 //! * **Spheres** are exact (Ray Tracing Gems ch. 7 quadratic), because the AO tests compare
 //!   against closed forms such as 1 − r³/D³; rays from inside a sphere hit its far side.
 //! * Degenerate triangles (zero area, non-finite vertices) and spheres with a radius that is
