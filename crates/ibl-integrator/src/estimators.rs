@@ -108,8 +108,8 @@ impl<'a> Estimator<'a> {
     #[inline]
     fn occlusion(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
         match self.occlusion_ray(sp, wo, s) {
-            Some(r) => (Rgb::splat(!self.scene.occluded(&r) as u32 as f32), 1),
-            None => (Rgb::ZERO, 0),
+            Some(r) => (occlusion_value(Some(self.scene.occluded(&r))), 1),
+            None => (occlusion_value(None), 0),
         }
     }
 
@@ -135,4 +135,11 @@ impl<'a> Estimator<'a> {
         }
         r
     }
+}
+
+/// An AO or RO sample's estimate from what its occlusion ray found (`None`: the sample had no
+/// ray, its direction pointing into the surface, which blocks it): V as a colour.
+#[inline]
+pub fn occlusion_value(blocked: Option<bool>) -> Rgb {
+    Rgb::splat(f32::from(u8::from(blocked == Some(false))))
 }

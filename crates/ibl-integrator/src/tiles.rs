@@ -1,7 +1,7 @@
 //! Parallel, deterministic tiling of the image over rayon.
 
 use crate::RenderOptions;
-use crate::estimators::Estimator;
+use crate::estimators::{Estimator, occlusion_value};
 use crate::film::Film;
 use anyhow::{Context, Result};
 use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec4};
@@ -212,10 +212,9 @@ fn occlusion_group(
         }
     }
     let value = |k: usize| {
-        hit[k].as_ref().map(|_| match occ[k] {
-            Some(_) => Rgb::splat(!blocked[k] as u32 as f32),
-            None => Rgb::ZERO,
-        })
+        hit[k]
+            .as_ref()
+            .map(|_| occlusion_value(occ[k].map(|_| blocked[k])))
     };
     (std::array::from_fn(value), m as u64)
 }
