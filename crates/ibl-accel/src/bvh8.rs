@@ -118,13 +118,13 @@ pub(crate) fn build_tree(
 ) -> (HugeSlice<Node8>, Vec<u32>) {
     let mut topo = cwbvh_topology(&cw);
     let mut order = cw.primitive_indices;
-    if depth(&topo) > MAX_DEPTH {
+    if tree_shape(&topo).1 > MAX_DEPTH {
         order = (0..order.len() as u32).collect();
         topo.clear();
         split_balanced(0, order.len(), &mut order, &prim_box, &mut topo);
     }
     collapse(0, &mut topo, max_leaf);
-    let reachable = reachable_nodes(&topo);
+    let (reachable, _) = tree_shape(&topo);
     let mut nodes = HugeSlice::from_iter(reachable, std::iter::repeat(Node8::EMPTY));
     let mut next = 1;
     emit(
@@ -167,11 +167,13 @@ fn cwbvh_topology(bvh: &CwBvh) -> Vec<Children> {
     bvh.nodes.iter().map(children).collect()
 }
 
-/// Depth of a topology rooted at node 0 (the root alone: 1), without recursion.
-fn depth(topo: &[Children]) -> usize {
-    let mut max = 0;
+/// The number of nodes reachable from node 0 and the depth of that tree (the root alone: 1),
+/// without recursion (obvhs' trees can be thousands of levels deep).
+fn tree_shape(topo: &[Children]) -> (usize, usize) {
+    let (mut count, mut max) = (0, 0);
     let mut pending = vec![(0usize, 1usize)];
     while let Some((k, d)) = pending.pop() {
+        count += 1;
         max = max.max(d);
         for c in topo[k].iter().flatten() {
             if let Child::Node(n) = *c {
@@ -179,7 +181,7 @@ fn depth(topo: &[Children]) -> usize {
             }
         }
     }
-    max
+    (count, max)
 }
 
 /// Blocks a leaf of `count` triangles takes at most (see `pack_leaves`).
@@ -202,11 +204,11 @@ fn collapse(k: usize, topo: &mut [Children], max_leaf: u32) -> Option<(u32, u32)
             candidates.push((count, slot, first));
         }
     }
-    let leaf_count = |c: &Option<Child>| match c {
+    let blocks_of = |c: &Option<Child>| match c {
         Some(Child::Leaf(_, count)) => leaf_blocks(*count),
         _ => 0,
     };
-    let mut used: u32 = topo[k].iter().map(leaf_count).sum();
+    let mut used: u32 = topo[k].iter().map(blocks_of).sum();
     candidates.sort_unstable();
     for (count, slot, first) in candidates {
         if used + leaf_blocks(count) <= NODE_BLOCKS {
@@ -225,21 +227,6 @@ fn collapse(k: usize, topo: &mut [Children], max_leaf: u32) -> Option<(u32, u32)
     let contiguous = ranges.windows(2).all(|w| w[0].0 + w[0].1 == w[1].0);
     let total: u32 = ranges.iter().map(|r| r.1).sum();
     (contiguous && total <= max_leaf).then(|| (ranges[0].0, total))
-}
-
-/// Number of nodes reachable from the root.
-fn reachable_nodes(topo: &[Children]) -> usize {
-    let mut count = 0;
-    let mut pending = vec![0usize];
-    while let Some(k) = pending.pop() {
-        count += 1;
-        for c in topo[k].iter().flatten() {
-            if let Child::Node(n) = *c {
-                pending.push(n);
-            }
-        }
-    }
-    count
 }
 
 /// Splits `order[lo..hi]` into up to 8 parts by repeated median splits of the largest part
