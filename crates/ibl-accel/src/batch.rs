@@ -11,7 +11,7 @@
 
 use crate::bvh8::{Node8, NodeRay};
 use crate::query_ray::QueryRay;
-use crate::traversal::{TriLeaves, Walk, node_test, prefetch};
+use crate::traversal::{TriLeaves, Walk, hit_blocks, hit_lanes, node_test, prefetch};
 use crate::triangle::Tri4;
 use crate::{Accel, Blas, Hit, Kernel, PrimRef};
 
@@ -58,18 +58,10 @@ fn step<const AVX2: bool, const KZ: usize, const CLOSEST: bool>(
     if l.test_due {
         (l.mask, l.entry) = node_test::<AVX2>(node, &l.r, &l.nr, l.w.tmax);
         l.test_due = false;
-        let mut leaves = l.mask & u32::from(node.leaf_mask);
+        let leaves = l.mask & u32::from(node.leaf_mask);
         if leaves != 0 {
-            let mut lanes = 0;
-            while leaves != 0 {
-                lanes |= node.child[leaves.trailing_zeros() as usize];
-                leaves &= leaves - 1;
-            }
-            while lanes != 0 {
-                let blk = lanes.trailing_zeros() / 4;
-                lanes &= !(0xf << (4 * blk));
-                let at = (node.first_block + blk) as usize;
-                prefetch(b.prims.as_ptr().wrapping_add(at), BLOCK_LINES);
+            for (block, _) in hit_blocks(node, hit_lanes::<AVX2>(node, leaves)) {
+                prefetch(b.prims.as_ptr().wrapping_add(block as usize), BLOCK_LINES);
             }
             return None; // test the (prefetched) triangles on this lane's next turn
         }

@@ -171,26 +171,40 @@ impl<const AVX2: bool, const KZ: usize, const CLOSEST: bool> LeafTest
     /// The hit lanes of each of the node's blocks are tested together, in one pass per block.
     #[inline(always)]
     fn test(&mut self, node: &Node8, leaves: u32, tmax: &mut f32) -> bool {
-        let first = node.first_block;
-        #[cfg(target_arch = "x86_64")]
-        let mut lanes = if AVX2 {
-            // SAFETY: as in `node_test`.
-            unsafe { hit_lanes_avx2(node, leaves) }
-        } else {
-            hit_lanes_scalar(node, leaves)
-        };
-        #[cfg(not(target_arch = "x86_64"))]
-        let mut lanes = hit_lanes_scalar(node, leaves);
-        while lanes != 0 {
-            let b = lanes.trailing_zeros() / 4;
-            let block_lanes = (lanes >> (4 * b)) & 0xf;
-            lanes &= !(0xf << (4 * b));
-            if self.block(first + b, block_lanes, tmax) {
+        for (block, lanes) in hit_blocks(node, hit_lanes::<AVX2>(node, leaves)) {
+            if self.block(block, lanes, tmax) {
                 return true;
             }
         }
         false
     }
+}
+
+/// The triangle lanes of a node's hit leaves `leaves` (see [`hit_lanes_scalar`]), with the
+/// kernel's gathering.
+#[inline(always)]
+pub(crate) fn hit_lanes<const AVX2: bool>(node: &Node8, leaves: u32) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: as in `node_test`.
+        return unsafe { hit_lanes_avx2(node, leaves) };
+    }
+    hit_lanes_scalar(node, leaves)
+}
+
+/// The blocks that node lanes `lanes` touch, in block order: (block index, its 4-bit lane
+/// mask).
+#[inline(always)]
+pub(crate) fn hit_blocks(node: &Node8, mut lanes: u32) -> impl Iterator<Item = (u32, u32)> {
+    let first = node.first_block;
+    std::iter::from_fn(move || {
+        (lanes != 0).then(|| {
+            let b = lanes.trailing_zeros() / 4;
+            let block_lanes = (lanes >> (4 * b)) & 0xf;
+            lanes &= !(0xf << (4 * b));
+            (first + b, block_lanes)
+        })
+    })
 }
 
 /// The triangle lanes of a node's hit leaves `leaves` (a slot mask): the union of their
