@@ -202,12 +202,13 @@ type BlockMembers = ([u32; 4], u32);
 const MAX_LEAF: u32 = 8;
 
 /// Packs the leaves of one node (BVH-order ranges of triangles) into consecutive 4-lane
-/// blocks appended to `blocks`: a leaf of 4 or more triangles takes blocks of its own, the
-/// smaller ones (≤ 3, obvhs' leaves) share blocks by first-fit decreasing. Shared blocks save
-/// memory (a third of it against one block per small leaf, so more of the tree stays in
-/// cache) and let one SIMD pass test several hit leaves. Returns each leaf's index in
-/// `leaves` with its reference (lane bits relative to the node's first block, see
-/// `bvh8::NODE_BLOCKS`), and that first block.
+/// blocks appended to `blocks`, by first-fit decreasing: a leaf of 4 or more triangles
+/// starts a fresh block and runs on into the next ones, a smaller one (≤ 3, obvhs' leaves)
+/// goes into the first block with room, never straddling two. Shared blocks save memory (a
+/// third of it against one block per small leaf, so more of the tree stays in cache) and let
+/// one SIMD pass test several hit leaves. Returns each leaf's index in `leaves` with its
+/// reference (lane bits relative to the node's first block, see `bvh8::NODE_BLOCKS`), and
+/// that first block.
 fn pack_leaves(
     leaves: &[(u32, u32)],
     order: &[u32],
@@ -217,66 +218,34 @@ fn pack_leaves(
     assert!(first_block < u32::MAX as usize, "too many BVH leaves");
     let mut by_size: Vec<usize> = (0..leaves.len()).collect();
     by_size.sort_by_key(|&i| std::cmp::Reverse(leaves[i].1));
-    // Blocks as (lanes used, members), members filling lanes in order.
-    let mut bins: Vec<(u32, Vec<usize>)> = Vec::new();
+    // The node's blocks: leaf-order primitives per lane (u32::MAX: free) and lanes used.
+    let mut bins: Vec<([u32; 4], u32)> = Vec::new();
     let mut refs = Vec::with_capacity(leaves.len());
     for i in by_size {
-        let count = leaves[i].1;
-        let lane_of = |bin: usize, used: u32| 4 * bin as u32 + used;
-        if count >= 4 {
-            // Its own blocks, lanes in order across them.
-            refs.push((i, ((1u64 << count) - 1) as u32));
-            let start = bins.len();
-            refs.last_mut().expect("pushed").1 <<= lane_of(start, 0);
-            let mut left = count;
-            while left > 0 {
-                let n = left.min(4);
-                bins.push((n, vec![i]));
-                left -= n;
-            }
-            continue;
+        let (first, count) = leaves[i];
+        let fit = (count < 4)
+            .then(|| bins.iter().position(|(_, used)| used + count <= 4))
+            .flatten();
+        let bin = fit.unwrap_or_else(|| {
+            let bin = bins.len();
+            bins.resize(bin + count.div_ceil(4) as usize, ([u32::MAX; 4], 0));
+            bin
+        });
+        let start = 4 * bin as u32 + bins[bin].1;
+        for k in 0..count {
+            let (b, l) = (((start + k) / 4) as usize, ((start + k) % 4) as usize);
+            bins[b].0[l] = order[(first + k) as usize];
+            bins[b].1 += 1;
         }
-        let fit = bins
-            .iter()
-            .position(|(used, m)| used + count <= 4 && m.iter().all(|&j| leaves[j].1 < 4));
-        let bin = match fit {
-            Some(b) => b,
-            None => {
-                bins.push((0, Vec::new()));
-                bins.len() - 1
-            }
-        };
-        let (used, members) = &mut bins[bin];
-        refs.push((i, ((1 << count) - 1) << lane_of(bin, *used)));
-        *used += count;
-        members.push(i);
+        refs.push((i, (((1u64 << count) - 1) << start) as u32));
     }
     assert!(
         bins.len() as u32 <= bvh8::NODE_BLOCKS,
         "a node's leaves overflow its blocks"
     );
-    // Fill the blocks: a big leaf's triangles run across its blocks, small leaves follow
-    // each other in their block.
-    let mut big_done = vec![0u32; leaves.len()];
-    for (used, members) in &bins {
-        let mut lanes = [u32::MAX; 4];
-        let mut lane = 0;
-        for &i in members {
-            let (first, count) = leaves[i];
-            let (skip, n) = if count >= 4 {
-                let skip = big_done[i];
-                big_done[i] += *used;
-                (skip, *used)
-            } else {
-                (0, count)
-            };
-            for k in 0..n {
-                lanes[(lane + k) as usize] = order[(first + skip + k) as usize];
-            }
-            lane += n;
-        }
+    for (lanes, used) in bins {
         let pad = lanes[0];
-        blocks.push((lanes.map(|l| if l == u32::MAX { pad } else { l }), *used));
+        blocks.push((lanes.map(|l| if l == u32::MAX { pad } else { l }), used));
     }
     (refs, first_block as u32)
 }
