@@ -2,10 +2,11 @@
 //! scanline or tiled, the largest level of mip/rip-mapped files, half/float/uint channels in
 //! any order, and the `envmap` attribute.
 
+use crate::attributes::{AttrValue, Attributes};
 use crate::buffer::{Image, check_size};
 use crate::{EnvmapAttr, Loaded};
 use anyhow::{Context, Result, bail};
-use exr::meta::attribute::EnvironmentMap;
+use exr::meta::attribute::{AttributeValue, EnvironmentMap, Text};
 use exr::prelude::{
     AnyChannels, Encoding, FlatSamples, Layer, LayerAttributes, ReadChannels, ReadLayers,
     SpecificChannels, WritableImage,
@@ -55,6 +56,19 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
                 }
             )
         })?;
+    let mut attributes = Attributes::new();
+    let others = exr_image.attributes.other.iter();
+    for (name, value) in others.chain(exr_image.layer_data.attributes.other.iter()) {
+        let value = match value {
+            AttributeValue::I32(i) => AttrValue::Int(*i),
+            AttributeValue::F32(f) => AttrValue::Float(*f),
+            AttributeValue::Text(t) => AttrValue::Text(t.to_string()),
+            _ => continue,
+        };
+        // A name or value our formats could not carry is skipped, not an error: it is
+        // somebody else's metadata.
+        let _ = attributes.set(&name.to_string(), value);
+    }
     let layer = exr_image.layer_data;
     let (w, h) = (layer.size.0, layer.size.1);
     check_size(w, h)?;
@@ -103,27 +117,41 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
     Ok(Loaded {
         image: Image::from_pixels(w, h, pixels)?,
         envmap,
+        attributes,
     })
 }
 
-/// Writes linear f32 R, G, B, A scanlines (ZIP), with the `envmap` attribute when given.
+/// Writes linear f32 R, G, B, A scanlines (ZIP), with the `envmap` attribute when given and
+/// `attrs` as header attributes.
 pub(crate) fn write(
     out: &mut (impl Write + Seek),
     img: &Image,
     envmap: Option<EnvmapAttr>,
+    attrs: &Attributes,
 ) -> Result<()> {
     let w = img.width;
     let channels = SpecificChannels::rgba(|pos: exr::math::Vec2<usize>| {
         let p = img.pixels[pos.1 * w + pos.0];
         (p.x, p.y, p.z, p.w)
     });
-    let attributes = LayerAttributes {
+    let mut attributes = LayerAttributes {
         environment_map: envmap.map(|e| match e {
             EnvmapAttr::LatLong => EnvironmentMap::LatitudeLongitude,
             EnvmapAttr::Cube => EnvironmentMap::Cube,
         }),
         ..LayerAttributes::default()
     };
+    for (name, value) in attrs.iter() {
+        let value = match value {
+            AttrValue::Int(i) => AttributeValue::I32(*i),
+            AttrValue::Float(f) => AttributeValue::F32(*f),
+            AttrValue::Text(t) => AttributeValue::Text(
+                Text::new_or_none(t).with_context(|| format!("attribute {name}: not ASCII"))?,
+            ),
+        };
+        let name = Text::new_or_none(name).with_context(|| format!("attribute {name}"))?;
+        attributes.other.insert(name, value);
+    }
     let layer = Layer::new(
         (img.width, img.height),
         attributes,

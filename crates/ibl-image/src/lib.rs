@@ -21,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
+mod attributes;
 mod buffer;
 mod exr_io;
 mod format;
@@ -28,6 +29,7 @@ mod ldr;
 mod pfm;
 mod radiance;
 
+pub use attributes::{AttrValue, Attributes};
 pub use buffer::{Image, MAX_PIXELS, MAX_SIDE, check_size};
 pub use format::Format;
 
@@ -44,13 +46,16 @@ pub enum EnvmapAttr {
     Cube,
 }
 
-/// A decoded file: the pixels and the EXR `envmap` attribute if the file carried one.
+/// A decoded file: the pixels, the EXR `envmap` attribute if the file carried one, and the
+/// other header attributes it carried (EXR int/float/string attributes, our `.hdr` variables).
 #[derive(Clone, Debug)]
 pub struct Loaded {
     /// The pixels, linear RGBA.
     pub image: Image,
     /// OpenEXR's `envmap` attribute (always `None` for non-EXR files).
     pub envmap: Option<EnvmapAttr>,
+    /// Header attributes (empty for PFM, PNG and JPEG, which carry none).
+    pub attributes: Attributes,
 }
 
 /// Options for [`write`].
@@ -61,6 +66,9 @@ pub struct WriteOptions {
     pub exposure: f32,
     /// Written as OpenEXR's `envmap` attribute (EXR output only).
     pub envmap: Option<EnvmapAttr>,
+    /// Header attributes, written to EXR and `.hdr` output (PFM and PNG cannot hold them and
+    /// are written without).
+    pub attributes: Attributes,
 }
 
 impl Default for WriteOptions {
@@ -68,6 +76,7 @@ impl Default for WriteOptions {
         WriteOptions {
             exposure: 0.0,
             envmap: None,
+            attributes: Attributes::new(),
         }
     }
 }
@@ -79,32 +88,37 @@ pub fn read(path: &Path) -> Result<Loaded> {
         format::detect(path).with_context(|| format!("cannot read image {}", path.display()))?;
     let loaded = match fmt {
         Format::Exr => exr_io::read(path),
-        Format::Hdr => radiance::read(path).map(|image| Loaded {
-            image,
-            envmap: None,
+        Format::Hdr => radiance::read(path).and_then(|image| {
+            Ok(Loaded {
+                image,
+                envmap: None,
+                attributes: radiance::read_attributes(path)?,
+            })
         }),
         Format::Pfm => pfm::read(path).map(|image| Loaded {
             image,
             envmap: None,
+            attributes: Attributes::new(),
         }),
         Format::Png | Format::Jpeg => ldr::read(path, fmt).map(|image| Loaded {
             image,
             envmap: None,
+            attributes: Attributes::new(),
         }),
     };
     loaded.with_context(|| format!("cannot read {} image {}", fmt.name(), path.display()))
 }
 
 /// Writes an image, choosing the encoder from the extension: `.exr` = linear f32 R, G, B, A
-/// (with the `envmap` attribute if given), `.png` = 8-bit sRGB RGB after `opts.exposure`,
+/// (with the `envmap` attribute if given, and the header attributes), `.png` = 8-bit sRGB RGB after `opts.exposure`,
 /// `.hdr` = Radiance RGBE, `.pfm` = 3-channel little-endian f32. The file appears atomically
 /// or not at all.
 pub fn write(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
     let fmt = Format::from_extension(path)
         .with_context(|| format!("cannot write image {}", path.display()))?;
     let result = atomic::write_atomically(path, |file| match fmt {
-        Format::Exr => exr_io::write(file, img, opts.envmap),
-        Format::Hdr => radiance::write(file, img),
+        Format::Exr => exr_io::write(file, img, opts.envmap, &opts.attributes),
+        Format::Hdr => radiance::write(file, img, &opts.attributes),
         Format::Pfm => pfm::write(file, img),
         Format::Png => ldr::write_png(file, img, opts.exposure),
         Format::Jpeg => anyhow::bail!("JPEG output is not supported (lossy); use .png"),

@@ -2,7 +2,7 @@
 
 use glam::Vec4;
 use ibl_core::color::{srgb_to_linear, srgb8_to_linear_table};
-use ibl_image::{EnvmapAttr, Image, WriteOptions, read, write};
+use ibl_image::{AttrValue, EnvmapAttr, Image, WriteOptions, read, write};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 
@@ -76,6 +76,7 @@ fn exr_f32_round_trip_is_exact_with_envmap_attribute() {
             &WriteOptions {
                 exposure: 3.0,
                 envmap: attr,
+                ..Default::default()
             },
         )
         .unwrap();
@@ -186,6 +187,7 @@ fn png_8bit_round_trip_is_exact_on_srgb_values_and_applies_exposure() {
         &WriteOptions {
             exposure: 1.0,
             envmap: None,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -391,4 +393,33 @@ fn failed_writes_leave_no_file_behind() {
 fn notice(args: std::fmt::Arguments) {
     use std::io::Write;
     let _ = writeln!(std::io::stderr(), "{args}");
+}
+
+#[test]
+fn header_attributes_round_trip_through_exr_and_hdr_and_leave_the_pixels_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = random_image(9, 7, 3, 0.0, 50.0);
+    let mut attributes = ibl_image::Attributes::new();
+    attributes.set("ibl:spp", AttrValue::Int(37)).unwrap();
+    attributes.set("ibl:scale", AttrValue::Float(0.3)).unwrap();
+    attributes
+        .set("ibl:kind", AttrValue::Text("mirror_ball".into()))
+        .unwrap();
+    let opts = WriteOptions {
+        attributes: attributes.clone(),
+        ..Default::default()
+    };
+    for name in ["a.exr", "a.hdr"] {
+        let p = dir.path().join(name);
+        write(&p, &img, &opts).unwrap();
+        let with = read(&p).unwrap();
+        assert_eq!(with.attributes, attributes, "{name}");
+        write(&p, &img, &WriteOptions::default()).unwrap();
+        let without = read(&p).unwrap();
+        assert!(without.attributes.is_empty(), "{name}");
+        assert_eq!(
+            with.image, without.image,
+            "{name}: attributes change no pixel"
+        );
+    }
 }

@@ -196,6 +196,7 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
             &WriteOptions {
                 exposure: args.exposure,
                 envmap: o.envmap,
+                ..Default::default()
             },
         )?;
     }
