@@ -1,6 +1,6 @@
 //! Ambient and reflection occlusion against closed forms.
 
-use ibl_core::{SampleStream, Vec3};
+use ibl_core::{Ray, SampleStream, Vec3};
 use ibl_integrator::{Estimator, RenderOptions, render};
 use ibl_scene::{Mode, Scene, SurfacePoint};
 use ibl_tests::write_file;
@@ -17,8 +17,12 @@ fn estimate(scene: &Scene, mode: Mode, p: Vec3, n_: Vec3, wo: Vec3, n: u32) -> (
     let mut opts = RenderOptions::from_scene(scene);
     opts.mode = mode;
     let est = Estimator::new(scene, &opts).unwrap();
+    // The error bound a camera ray's hit at p carries (p itself is exact), from a ray that
+    // meets nothing before the surface at p (from below the ground).
+    let hit = scene.intersect(&Ray::new(p - n_, n_, 2.0)).unwrap();
     let sp = SurfacePoint {
         p,
+        p_error: hit.p_error,
         ng: n_,
         ns: n_,
         uv: Default::default(),

@@ -37,12 +37,14 @@
 
 mod batch;
 mod bvh8;
+mod hit_point;
 mod huge_pages;
 mod query_ray;
 mod sphere;
 mod traversal;
 mod triangle;
 
+pub use hit_point::{TRIANGLE_MARGIN_ROUNDOFFS, sphere_hit_point, triangle_hit_point};
 pub use sphere::Sphere;
 
 use bvh8::Node8;

@@ -528,7 +528,7 @@ fn no_self_hits(accel: &Accel, rot: glam::Quat, shift: Vec3) {
         ));
         let side = if k % 2 == 0 { 1.0 } else { -1.0 };
         let dir = w * side;
-        let o = ibl_core::ray::offset_origin(p, n, dir, 1e-4);
+        let o = ibl_core::ray::offset_origin(p, Vec3::splat(1e-4), n, dir);
         assert!(
             !accel.occluded(&Ray::new(o, dir, f32::INFINITY)),
             "self hit at {p:?}"
@@ -644,7 +644,7 @@ fn ao_estimate(accel: &Accel, p: Vec3, n: u32) -> f64 {
     for i in 0..n {
         let mut s = ibl_core::SampleStream::from_seed(11, i);
         let d = frame.to_world(ibl_core::warp::square_to_cosine_hemisphere(s.next_2d()));
-        let o = ibl_core::ray::offset_origin(p, Vec3::Y, d, 1e-4);
+        let o = ibl_core::ray::offset_origin(p, Vec3::splat(1e-4), Vec3::Y, d);
         rays.push(Ray::new(o, d, f32::INFINITY));
     }
     let mut occ = vec![false; rays.len()];

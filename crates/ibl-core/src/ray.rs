@@ -1,4 +1,4 @@
-//! Rays and the self-intersection offset.
+//! Rays, floating-point error bounds and the self-intersection offset.
 
 use glam::Vec3;
 
@@ -34,19 +34,51 @@ impl Ray {
     }
 }
 
-/// Moves a surface point off its surface along the geometric normal `ng`, toward the side
-/// `dir` leaves on, so that a ray started there cannot hit the surface it starts on.
-///
-/// The offset scales with the magnitude of the point's coordinates (floating-point error of a
-/// hit point grows with them) and with `scene_eps`, a floor derived from the scene's size; it
-/// is applied along the geometric normal rather than the ray, so it stays robust at grazing
-/// angles where an offset along the ray would barely leave the surface.
+/// The unit roundoff of f32 (half an ulp of 1): one correctly rounded operation has a relative
+/// error of at most this.
+pub const UNIT_ROUNDOFF: f32 = f32::EPSILON * 0.5;
+
+/// γ(n) = n·u / (1 − n·u) (Higham), u = [`UNIT_ROUNDOFF`]: the relative error bound of `n`
+/// successive rounded operations, as pbrt-v4 uses it for its error bounds.
 #[inline]
-pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3, scene_eps: f32) -> Vec3 {
-    let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
-    let mag = p.abs().max_element();
-    let eps = scene_eps.max(mag * 32.0 * f32::EPSILON);
-    p + n * eps
+pub const fn gamma(n: u32) -> f32 {
+    let nu = n as f32 * UNIT_ROUNDOFF;
+    nu / (1.0 - nu)
+}
+
+/// Starts a ray leaving the surface point `p` toward `dir` at a point that is provably off the
+/// surface: `p_error` is a per-axis bound on how far `p` may lie from the surface as the ray
+/// queries see it (hit-point rounding plus the intersector's own uncertainty, see
+/// `SurfacePoint::p_error`), and `ng` the unit geometric normal.
+///
+/// The origin moves along `ng` (toward the side `dir` leaves on) by `d = |ng|·p_error`, the
+/// largest distance from the surface's plane any point of the error box around `p` can have,
+/// and each moved coordinate is then rounded one float further away from the surface, so that
+/// rounding the sum cannot bring it back inside the box (pbrt-v4's `OffsetRayOrigin`). The
+/// offset is along the normal rather than the ray, so grazing rays leave as reliably as
+/// perpendicular ones. Nothing here scales with the scene: the offset is as small as the error
+/// of this one point allows, which keeps contact shadows where two surfaces touch.
+#[inline]
+pub fn offset_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
+    // The dot product and the products with `ng` round, and `ng` is unit only to a few ulps:
+    // the factor keeps the offset at or beyond the exact bound.
+    let d = ng.abs().dot(p_error) * (1.0 + gamma(8));
+    let offset = if ng.dot(dir) < 0.0 { -d * ng } else { d * ng };
+    let po = p + offset;
+    let away = |v: f32, o: f32| {
+        if o > 0.0 {
+            v.next_up()
+        } else if o < 0.0 {
+            v.next_down()
+        } else {
+            v
+        }
+    };
+    Vec3::new(
+        away(po.x, offset.x),
+        away(po.y, offset.y),
+        away(po.z, offset.z),
+    )
 }
 
 #[cfg(test)]
@@ -54,13 +86,40 @@ mod tests {
     use super::*;
 
     #[test]
+    fn gamma_bounds_n_roundings() {
+        assert_eq!(gamma(0), 0.0);
+        assert!(gamma(1) > UNIT_ROUNDOFF && gamma(1) < 1.0001 * UNIT_ROUNDOFF);
+        // (1 + u)^n − 1 ≤ γ(n): the product of n worst-case roundings stays inside.
+        let worst = (1.0f64 + UNIT_ROUNDOFF as f64).powi(7) - 1.0;
+        assert!(worst <= gamma(7) as f64);
+    }
+
+    #[test]
     fn offset_moves_to_the_side_the_direction_leaves_on() {
         let p = Vec3::new(1.0e4, 0.0, 0.0);
         let n = Vec3::Y;
-        let up = offset_origin(p, n, Vec3::new(1.0, 0.01, 0.0).normalize(), 1e-4);
-        let down = offset_origin(p, n, Vec3::new(1.0, -0.01, 0.0).normalize(), 1e-4);
-        assert!(up.y > 0.0 && down.y < 0.0);
-        // Large coordinates get a larger offset than the floor.
-        assert!(up.y > 1e-4);
+        let err = Vec3::splat(1e-3);
+        let up = offset_origin(p, err, n, Vec3::new(1.0, 0.01, 0.0).normalize());
+        let down = offset_origin(p, err, n, Vec3::new(1.0, -0.01, 0.0).normalize());
+        assert!(up.y >= 1e-3 && down.y <= -1e-3);
+        // Along the normal only: the tangential coordinates do not move.
+        assert_eq!((up.x, up.z, down.x, down.z), (p.x, 0.0, p.x, 0.0));
+    }
+
+    #[test]
+    fn offset_point_lies_outside_every_point_of_the_error_box() {
+        // Tilted normals, points of every magnitude: each corner of the error box around p,
+        // seen along the normal, lies strictly behind the offset origin.
+        for (k, s) in [1e-3f32, 1.0, 3.7e2, 1.2e4, 2.0e5].into_iter().enumerate() {
+            let p = Vec3::new(1.3, -0.7, 0.4 + k as f32) * s;
+            let n = Vec3::new(0.3, 0.9, -0.2 + 0.1 * k as f32).normalize();
+            let err = p.abs() * gamma(7);
+            let o = offset_origin(p, err, n, n + Vec3::X * 0.5);
+            for corner in 0..8 {
+                let sign = |b: u32| if corner >> b & 1 == 0 { -1.0 } else { 1.0 };
+                let c = p.as_dvec3() + err.as_dvec3() * glam::DVec3::new(sign(0), sign(1), sign(2));
+                assert!(n.as_dvec3().dot(o.as_dvec3() - c) > 0.0, "{s}");
+            }
+        }
     }
 }

@@ -67,7 +67,6 @@ pub(crate) struct Direct<'a> {
     pub materials: Materials,
     pub strategy: Strategy,
     pub ris: RisCandidates,
-    pub eps: f32,
 }
 
 /// Power heuristic (β = 2) weight of a technique with density `a` against one with `b`.
@@ -78,15 +77,15 @@ fn power(a: f32, b: f32) -> f32 {
 }
 
 impl Direct<'_> {
-    /// Whether the environment (or a light at `tmax`) is visible from `sp` along world `d`.
+    /// Whether the environment is visible from `sp` along world `d`.
     #[inline]
-    fn visible(&self, sp: &SurfacePoint, d: Vec3, tmax: f32, rays: &mut u32) -> bool {
+    fn visible(&self, sp: &SurfacePoint, d: Vec3, rays: &mut u32) -> bool {
         if d.dot(sp.ng) <= 0.0 {
             return false;
         }
         *rays += 1;
-        let o = offset_origin(sp.p, sp.ng, d, self.eps);
-        !self.scene.occluded(&Ray::new(o, d, tmax))
+        let o = offset_origin(sp.p, sp.p_error, sp.ng, d);
+        !self.scene.occluded(&Ray::new(o, d, f32::INFINITY))
     }
 
     /// Radiance a camera ray that misses the scene sees.
@@ -152,7 +151,7 @@ impl Direct<'_> {
             return Rgb::ZERO;
         };
         let wi = f.to_world(bs.wi);
-        if !self.visible(sp, wi, f32::INFINITY, rays) {
+        if !self.visible(sp, wi, rays) {
             return Rgb::ZERO;
         }
         if mis {
@@ -188,10 +187,7 @@ impl Direct<'_> {
         } else {
             (brdf.eval(wi, wo), 0.0)
         };
-        if fr == Rgb::ZERO
-            || e.radiance == Rgb::ZERO
-            || !self.visible(sp, e.dir, f32::INFINITY, rays)
-        {
+        if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(sp, e.dir, rays) {
             return Rgb::ZERO;
         }
         let w = if mis { power(e.pdf, pb) } else { 1.0 };
@@ -286,7 +282,7 @@ impl Direct<'_> {
         let Some((dir, contrib, target)) = chosen else {
             return Rgb::ZERO;
         };
-        if !self.visible(sp, dir, f32::INFINITY, rays) {
+        if !self.visible(sp, dir, rays) {
             return Rgb::ZERO;
         }
         // f(y)/p̂(y) · (1/M) Σ w_i
@@ -303,7 +299,8 @@ impl Direct<'_> {
         light: &AnalyticLight,
         rays: &mut u32,
     ) -> Rgb {
-        let (dir, tmax, e) = match *light {
+        // The shadow ray: its direction and extent, and the light's contribution along it.
+        let (ray, e) = match *light {
             AnalyticLight::Point {
                 position,
                 intensity,
@@ -313,20 +310,32 @@ impl Direct<'_> {
                 if !(dist2 > 0.0) {
                     return Rgb::ZERO;
                 }
-                let dist = dist2.sqrt();
-                (d / dist, dist * (1.0 - 1e-5), intensity / dist2)
+                // The ray runs from the offset origin to the light itself (a point in free
+                // space, so no offset at that end): direction and tmax are both measured from
+                // the origin the ray really starts at, so it ends exactly at the light.
+                let o = offset_origin(sp.p, sp.p_error, sp.ng, d);
+                let to_light = position - o;
+                let dist = to_light.length();
+                (Ray::new(o, to_light / dist, dist), intensity / dist2)
             }
             AnalyticLight::Directional {
                 direction,
                 irradiance,
-            } => (direction, f32::INFINITY, irradiance),
+            } => {
+                let o = offset_origin(sp.p, sp.p_error, sp.ng, direction);
+                (Ray::new(o, direction, f32::INFINITY), irradiance)
+            }
         };
-        let wi = f.to_local(dir);
-        if wi.z <= 0.0 {
+        let wi = f.to_local(ray.d);
+        if wi.z <= 0.0 || ray.d.dot(sp.ng) <= 0.0 {
             return Rgb::ZERO;
         }
         let fr = brdf.eval(wi, wo);
-        if fr == Rgb::ZERO || !self.visible(sp, dir, tmax, rays) {
+        if fr == Rgb::ZERO {
+            return Rgb::ZERO;
+        }
+        *rays += 1;
+        if self.scene.occluded(&ray) {
             return Rgb::ZERO;
         }
         fr * e * wi.z

@@ -23,7 +23,6 @@ pub struct Estimator<'a> {
     mode: Mode,
     max_distance: f32,
     ro_exponent: f32,
-    eps: f32,
     direct: Option<Direct<'a>>,
 }
 
@@ -31,7 +30,6 @@ impl<'a> Estimator<'a> {
     /// The estimator for `opts.mode` over `scene`; for direct illumination this loads the
     /// environment map and the measured BRDFs (errors name the files).
     pub fn new(scene: &'a Scene, opts: &RenderOptions) -> anyhow::Result<Self> {
-        let eps = scene.ray_epsilon();
         let direct = if opts.mode == Mode::Direct {
             let lighting =
                 Lighting::from_scene(scene, opts.compensated && opts.strategy.can_compensate())?;
@@ -42,7 +40,6 @@ impl<'a> Estimator<'a> {
                 materials,
                 strategy: opts.strategy,
                 ris: opts.ris,
-                eps,
             })
         } else {
             None
@@ -52,7 +49,6 @@ impl<'a> Estimator<'a> {
             mode: opts.mode,
             max_distance: opts.max_distance,
             ro_exponent: opts.ro_exponent,
-            eps,
             direct,
         })
     }
@@ -100,7 +96,7 @@ impl<'a> Estimator<'a> {
         if d.dot(sp.ng) <= 0.0 {
             return None;
         }
-        let o = offset_origin(sp.p, sp.ng, d, self.eps);
+        let o = offset_origin(sp.p, sp.p_error, sp.ng, d);
         Some(Ray::new(o, d, self.max_distance))
     }
 

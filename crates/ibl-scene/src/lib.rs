@@ -28,7 +28,7 @@ pub use shapes::{Plane, SphereShape};
 pub use texture::{Texture, TextureId};
 
 use anyhow::{Context, Result};
-use ibl_accel::{Accel, Hit, PrimRef};
+use ibl_accel::{Accel, Hit, PrimRef, sphere_hit_point, triangle_hit_point};
 use ibl_core::{Ray, Vec2, Vec3};
 use std::path::{Path, PathBuf};
 
@@ -66,8 +66,12 @@ pub struct Scene {
 /// What a ray hit, ready for shading.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfacePoint {
-    /// Hit position.
+    /// Hit position, recomputed from the primitive (not `o + t·d`, whose error grows with the
+    /// ray's length).
     pub p: Vec3,
+    /// Per-axis bound on how far `p` may lie from the surface as the ray queries see it: what
+    /// [`ibl_core::ray::offset_origin`] needs to start secondary rays off the surface.
+    pub p_error: Vec3,
     /// Geometric normal, facing the side the ray came from.
     pub ng: Vec3,
     /// Shading normal (interpolated or exact), on the same side as `ng`.
@@ -113,10 +117,18 @@ impl Scene {
         self.bounding_sphere
     }
 
-    /// The floor of the self-intersection offset: a small fraction of the scene's size.
-    pub fn ray_epsilon(&self) -> f32 {
-        let (c, r) = self.bounding_sphere;
-        (r.max(c.abs().max_element()) * 2e-6).max(1e-6)
+    /// The smallest distance from a surface the ray queries resolve anywhere in this scene:
+    /// 2·10⁻⁶ of its bounding radius, a lower bound of every [`SurfacePoint::p_error`].
+    ///
+    /// A point's own error bound covers its own primitive, but not a *neighbour's*: a
+    /// triangle's test is only as precise as its vertices' distance from the ray origin
+    /// allows, so next to a primitive as large as the scene (a ground or wall plane) a ray
+    /// starting within ~10⁻⁷ of the scene size of it may be counted on its wrong side
+    /// (tests/tests/occlusion.rs, base of a 10⁵-unit wall: AO 0.489 instead of 0.5 without the
+    /// floor). The floor no longer grows with the scene's distance from the origin, as the old
+    /// fixed epsilon did: that part is the point's own rounding, which `p_error` now bounds.
+    pub fn offset_floor(&self) -> f32 {
+        self.bounding_sphere.1 * 2e-6
     }
 
     /// Number of triangles in the scene.
@@ -146,22 +158,24 @@ impl Scene {
 
     #[inline]
     fn surface_point(&self, ray: &Ray, hit: &Hit) -> SurfacePoint {
-        let p = ray.at(hit.t);
-        let (mut ng, mut ns, uv, material) = match hit.prim {
+        let (p, p_error, mut ng, mut ns, uv, material) = match hit.prim {
             PrimRef::Triangle(i) => {
                 let (m, t) = self.tri_owner[i as usize];
-                self.meshes[m as usize].shading(t as usize, hit.b1, hit.b2)
+                let mesh = &self.meshes[m as usize];
+                let (p, p_error) = triangle_hit_point(&mesh.triangle(t as usize), hit.b1, hit.b2);
+                let (ng, ns, uv, material) = mesh.shading(t as usize, hit.b1, hit.b2);
+                (p, p_error, ng, ns, uv, material)
             }
             PrimRef::Sphere(i) => {
                 let s = &self.spheres[i as usize];
-                let n = ((p - s.center) / s.radius).normalize();
+                let (p, p_error, n) = sphere_hit_point(s.center, s.radius, ray.at(hit.t));
                 // Only a textured material reads uv: two inverse trig functions saved per hit.
                 let uv = if self.materials[s.material as usize].is_textured() {
                     s.uv(n)
                 } else {
                     Vec2::ZERO
                 };
-                (n, n, uv, s.material)
+                (p, p_error, n, n, uv, s.material)
             }
         };
         // Surfaces are two-sided: face the normals toward the incoming ray.
@@ -173,6 +187,7 @@ impl Scene {
         }
         SurfacePoint {
             p,
+            p_error: p_error.max(Vec3::splat(self.offset_floor())),
             ng,
             ns,
             uv,

@@ -99,7 +99,7 @@ fn surface_rays(tris: &[[Vec3; 3]], n: usize) -> Vec<Ray> {
             if b1 + b2 > 1.0 {
                 (b1, b2) = (1.0 - b1, 1.0 - b2);
             }
-            let p = t[0] * (1.0 - b1 - b2) + t[1] * b1 + t[2] * b2;
+            let (p, p_error) = ibl_accel::triangle_hit_point(t, b1, b2);
             let ng = (t[1] - t[0]).cross(t[2] - t[0]).normalize();
             let ng = if ng.dot(p) < 0.0 { -ng } else { ng }; // outward
             let d = Frame::from_normal(ng).to_world(warp::square_to_cosine_hemisphere(Vec2::new(
@@ -107,7 +107,7 @@ fn surface_rays(tris: &[[Vec3; 3]], n: usize) -> Vec<Ray> {
                 unit(k, 4),
             )));
             Ray::new(
-                ibl_core::ray::offset_origin(p, ng, d, 1e-4),
+                ibl_core::ray::offset_origin(p, p_error, ng, d),
                 d,
                 f32::INFINITY,
             )
