@@ -208,8 +208,8 @@ fn a_diffuse_sphere_under_a_uniform_sky_reflects_albedo_times_sky() {
 fn check_furnace(px: &[glam::Vec4], albedo: [f32; 3], sky: f32, st: Strategy, what: &str) {
     let covered: Vec<_> = px.iter().filter(|p| p.w > 0.0).collect();
     assert!(covered.len() > 40, "{what}");
-    for c in 0..3 {
-        let want = |a: f32| a * albedo[c] * sky + (1.0 - a) * sky;
+    for (c, &albedo) in albedo.iter().enumerate() {
+        let want = |a: f32| a * albedo * sky + (1.0 - a) * sky;
         if st == Strategy::Brdf {
             for p in &covered {
                 let got = p.to_array()[c];
@@ -230,7 +230,7 @@ fn check_furnace(px: &[glam::Vec4], albedo: [f32; 3], sky: f32, st: Strategy, wh
             let mean = full.iter().sum::<f64>() / n;
             let var = full.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
             let se = (var / n).sqrt();
-            let exact = (albedo[c] * sky) as f64;
+            let exact = (albedo * sky) as f64;
             assert!(
                 (mean - exact).abs() <= 5.0 * se + 1e-4,
                 "{what}: channel {c}: mean {mean} vs {exact} (se {se})"

@@ -61,7 +61,7 @@ fn rays_leaving_triangles_never_hit_them() {
         let (a, b) = (c + rand_vec(&mut r) * size, c + rand_vec(&mut r) * size);
         let v = [a, b, (a + b) * 0.5 + rand_vec(&mut r) * (size / aspect)];
         let e = (v[1] - v[0]).cross(v[2] - v[0]);
-        if !(e.length() > 0.0) {
+        if e.length() == 0.0 || !e.is_finite() {
             continue;
         }
         let ng = e.normalize();
