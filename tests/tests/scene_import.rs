@@ -319,9 +319,12 @@ fn malformed_inputs_give_clear_errors() {
     );
     assert!(e.contains("exactly one"), "{e}");
     let e = load_err(d, "badidx.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n");
-    assert!(e.contains("badidx.obj"), "{e}");
+    assert!(
+        e.contains("badidx.obj:4") && e.contains("vertex 7 does not exist"),
+        "{e}"
+    );
     let e = load_err(d, "nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
-    assert!(e.contains("nan.obj") && e.contains("non-finite"), "{e}");
+    assert!(e.contains("nan.obj:2") && e.contains("not a finite number"), "{e}");
     let e = load_err(
         d,
         "nomtl.obj",

@@ -213,6 +213,8 @@ pub(crate) struct SceneBuilder {
     dropped_triangles: usize,
     /// Every file the scene reads, so that an output can never overwrite one.
     pub inputs: Vec<PathBuf>,
+    /// Warnings for [`Scene::warnings`].
+    pub warnings: Vec<String>,
 }
 
 impl SceneBuilder {
@@ -230,6 +232,7 @@ impl SceneBuilder {
             lights: Vec::new(),
             dropped_triangles: 0,
             inputs: Vec::new(),
+            warnings: Vec::new(),
         }
     }
 
@@ -293,7 +296,7 @@ impl SceneBuilder {
     }
 
     /// Validates everything, builds the acceleration structure and the camera.
-    pub fn finish(self, source: &Path) -> Result<Scene> {
+    pub fn finish(mut self, source: &Path) -> Result<Scene> {
         if self.meshes.is_empty() && self.spheres.is_empty() {
             bail!("the scene has no geometry (add an [[object]])");
         }
@@ -304,11 +307,11 @@ impl SceneBuilder {
             m.validate().with_context(|| format!("material {i}"))?;
         }
         if self.dropped_triangles > 0 {
-            eprintln!(
-                "warning: {}: dropped {} zero-area triangles",
+            self.warnings.push(format!(
+                "{}: dropped {} zero-area triangles",
                 source.display(),
                 self.dropped_triangles
-            );
+            ));
         }
         let s = &self.settings;
         if s.spp == 0 {
@@ -370,6 +373,7 @@ impl SceneBuilder {
             lights: self.lights,
             source: source.to_path_buf(),
             inputs: self.inputs,
+            warnings: self.warnings,
             accel,
             tri_owner,
             bounding_sphere: (center, radius),

@@ -11,16 +11,22 @@
 
 mod camera;
 mod file;
+mod gltf_accessor;
 mod gltf_import;
+mod gltf_material;
+mod input_file;
 mod material;
 mod mesh;
 mod obj_import;
+mod obj_scan;
 mod settings;
 mod shapes;
 mod texture;
+mod uri;
 
 pub use camera::Camera;
 pub use file::{EnvironmentDesc, EnvironmentSource, LightDesc};
+pub use gltf_import::MAX_NODE_DEPTH;
 pub use material::{Material, MaterialId};
 pub use mesh::Mesh;
 pub use settings::{Mode, RenderSettings, Strategy};
@@ -56,6 +62,10 @@ pub struct Scene {
     /// Every file the scene reads (the scene file, meshes, textures, environment, BRDF
     /// packs): outputs must never overwrite one of them.
     pub inputs: Vec<PathBuf>,
+    /// What the loaders could not honour but did not refuse (unsupported material features,
+    /// dropped zero-area triangles), one message per source file and kind, each naming the
+    /// file. Libraries do not print: tools show these.
+    pub warnings: Vec<String>,
     accel: Accel,
     /// For each accel triangle: (mesh index, triangle index within the mesh).
     tri_owner: Vec<(u32, u32)>,

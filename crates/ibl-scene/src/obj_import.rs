@@ -3,12 +3,21 @@
 //! Materials: `Kd` (diffuse), `Ks` and `Ns` (Phong when Ks is non-zero), `map_Kd` (diffuse
 //! texture, resolved relative to the OBJ). Missing normals get angle-weighted smooth normals;
 //! OBJ's texture origin (bottom-left) is flipped to glTF's (top-left).
+//!
+//! The OBJ and every MTL are checked line by line first ([`crate::obj_scan`]), so errors say
+//! `file:line`; we read the files ourselves (size-checked) and hand `tobj` the text, so a
+//! missing `mtllib` names the file, the OBJ and the line that refers to it. MTL statements
+//! that change the look but are not rendered (`map_Bump`, `bump`, `map_d`, `d`, `Ke`, …)
+//! become one warning per OBJ.
 
 use crate::file::SceneBuilder;
 use crate::material::{Material, MaterialId};
 use crate::mesh::Mesh;
-use anyhow::{Context, Result, anyhow};
+use crate::{input_file, obj_scan};
+use anyhow::{Context, Result, anyhow, bail};
 use ibl_core::{Mat3, Mat4, Rgb, Vec2, Vec3};
+use std::cell::RefCell;
+use std::collections::BTreeSet;
 use std::path::Path;
 
 /// Imports `path` into the builder with the object transform `xform`; `material` overrides
@@ -19,56 +28,173 @@ pub(crate) fn import(
     material: Option<MaterialId>,
     b: &mut SceneBuilder,
 ) -> Result<()> {
-    if !path.is_file() {
-        anyhow::bail!("{}: no such file", path.display());
-    }
+    let name = path.display();
+    let text = read_text(path)?;
+    let scan = obj_scan::scan_obj(&text).map_err(|e| anyhow!("{name}:{e}"))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
         ..Default::default()
     };
-    let (models, mtl) = tobj::load_obj(path, &opts)
-        .map_err(|e| anyhow!("{}: malformed OBJ: {e}", path.display()))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let mtl_failure = RefCell::new(None);
+    let mtl_files = RefCell::new(Vec::new());
+    let loaded = tobj::load_obj_buf(&mut text.as_bytes(), &opts, |lib: &Path| {
+        let lib_name = lib.to_string_lossy();
+        let line = scan
+            .mtllibs
+            .iter()
+            .find(|(_, n)| *n == lib_name)
+            .map_or(0, |l| l.0);
+        let mtl_path = dir.join(lib);
+        let parsed = read_mtl(&mtl_path).and_then(|text| {
+            tobj::load_mtl_buf(&mut text.as_bytes())
+                .map_err(|e| anyhow!("{}: malformed MTL: {e}", mtl_path.display()))
+        });
+        match parsed {
+            Ok(r) => {
+                mtl_files.borrow_mut().push(mtl_path);
+                Ok(r)
+            }
+            Err(e) => {
+                let e = e.context(format!("{name}:{line}: mtllib {lib_name}"));
+                mtl_failure.borrow_mut().get_or_insert(e);
+                Err(tobj::LoadError::GenericFailure)
+            }
+        }
+    });
+    let (models, mtl) = loaded.map_err(|e| anyhow!("{name}: malformed OBJ: {e}"))?;
+    b.inputs.extend(mtl_files.into_inner());
     let file_materials: Vec<MaterialId> = match (material, mtl) {
         (Some(_), _) => Vec::new(),
-        (None, Ok(mats)) => {
-            let mut ids = Vec::with_capacity(mats.len());
-            for m in &mats {
-                let kd = m.diffuse.map_or(Rgb::splat(0.8), Rgb::from);
-                let ks = m.specular.map_or(Rgb::ZERO, Rgb::from);
-                let texture = match &m.diffuse_texture {
-                    Some(t) => {
-                        // MTL options (`-bm 1 file.png`) precede the file name.
-                        let file = t.split_whitespace().last().unwrap_or(t);
-                        Some(b.texture_file(&dir.join(file)).with_context(|| {
-                            format!("{}: material `{}` map_Kd", path.display(), m.name)
-                        })?)
-                    }
-                    None => None,
-                };
-                let mat = if ks.max_element() > 0.0 {
-                    Material::Phong {
-                        kd,
-                        ks,
-                        exponent: m.shininess.unwrap_or(1.0).max(0.0),
-                        kd_texture: texture,
-                    }
-                } else {
-                    Material::Diffuse {
-                        albedo: kd,
-                        texture,
-                    }
-                };
-                ids.push(b.add_material(mat));
+        (None, Ok(mats)) => materials(path, dir, &mats, b)?,
+        (None, Err(e)) => match mtl_failure.into_inner() {
+            Some(err) => {
+                return Err(err.context(
+                    "cannot load the material library; give the object a `material` in a scene file to render it without",
+                ));
             }
-            ids
-        }
-        (None, Err(e)) => anyhow::bail!(
-            "{}: cannot load its material library (mtllib): {e}; give the object a `material` in a scene file to render it without",
-            path.display()
-        ),
+            None if scan.mtllibs.is_empty() => Vec::new(),
+            None => bail!("{name}: cannot load its material library (mtllib): {e}"),
+        },
     };
+    add_meshes(path, xform, material, &file_materials, models, b)
+}
+
+/// The file as text (invalid UTF-8, e.g. Latin-1 comments, replaced: names and numbers are
+/// ASCII).
+fn read_text(path: &Path) -> Result<String> {
+    let bytes = input_file::read(path)?;
+    Ok(match String::from_utf8(bytes) {
+        Ok(s) => s,
+        Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
+    })
+}
+
+/// Reads and checks one MTL file.
+fn read_mtl(path: &Path) -> Result<String> {
+    let text = read_text(path)?;
+    obj_scan::scan_mtl(&text).map_err(|e| anyhow!("{}:{e}", path.display()))?;
+    Ok(text)
+}
+
+/// The scene materials for the MTL materials, and one warning listing what they say that is
+/// not rendered.
+fn materials(
+    path: &Path,
+    dir: &Path,
+    mats: &[tobj::Material],
+    b: &mut SceneBuilder,
+) -> Result<Vec<MaterialId>> {
+    let mut ids = Vec::with_capacity(mats.len());
+    let mut ignored = BTreeSet::new();
+    for m in mats {
+        note_ignored(m, &mut ignored);
+        let kd = m.diffuse.map_or(Rgb::splat(0.8), Rgb::from);
+        let ks = m.specular.map_or(Rgb::ZERO, Rgb::from);
+        let texture = match &m.diffuse_texture {
+            Some(t) => {
+                // MTL options (`-bm 1 file.png`) precede the file name.
+                let file = t.split_whitespace().last().unwrap_or(t);
+                Some(b.texture_file(&dir.join(file)).with_context(|| {
+                    format!("{}: material `{}` map_Kd {file}", path.display(), m.name)
+                })?)
+            }
+            None => None,
+        };
+        let mat = if ks.max_element() > 0.0 {
+            Material::Phong {
+                kd,
+                ks,
+                exponent: m.shininess.unwrap_or(1.0).max(0.0),
+                kd_texture: texture,
+            }
+        } else {
+            Material::Diffuse {
+                albedo: kd,
+                texture,
+            }
+        };
+        ids.push(b.add_material(mat));
+    }
+    if !ignored.is_empty() {
+        let list: Vec<String> = ignored.into_iter().collect();
+        b.warnings.push(format!(
+            "{}: ignored MTL statements the renderer does not support (the image may look different): {}",
+            path.display(),
+            list.join(", ")
+        ));
+    }
+    Ok(ids)
+}
+
+/// Records the MTL statements of `m` that change the look but are not rendered.
+fn note_ignored(m: &tobj::Material, out: &mut BTreeSet<String>) {
+    let mut add = |s: &str| {
+        out.insert(s.to_owned());
+    };
+    if m.normal_texture.is_some() {
+        add("map_Bump/bump");
+    }
+    if m.dissolve_texture.is_some() {
+        add("map_d");
+    }
+    if m.specular_texture.is_some() {
+        add("map_Ks");
+    }
+    if m.shininess_texture.is_some() {
+        add("map_Ns");
+    }
+    if m.ambient_texture.is_some() {
+        add("map_Ka");
+    }
+    if m.dissolve.is_some_and(|d| d < 1.0) {
+        add("d < 1 (transparency)");
+    }
+    if m.emissive.is_some_and(|e| e.iter().any(|&x| x > 0.0)) {
+        add("Ke (emission)");
+    }
+    for (k, v) in &m.unknown_param {
+        // Neutral values of the transparency statements change nothing.
+        let neutral = match k.as_str() {
+            "Tr" => v.trim().parse::<f32>().is_ok_and(|t| t == 0.0),
+            "Tf" => v.split_whitespace().all(|x| x.parse::<f32>() == Ok(1.0)),
+            _ => false,
+        };
+        if !neutral {
+            out.insert(k.clone());
+        }
+    }
+}
+
+fn add_meshes(
+    path: &Path,
+    xform: Mat4,
+    material: Option<MaterialId>,
+    file_materials: &[MaterialId],
+    models: Vec<tobj::Model>,
+    b: &mut SceneBuilder,
+) -> Result<()> {
     let nmat = Mat3::from_mat4(xform).inverse().transpose();
     let mut fallback = None;
     for model in models {

@@ -55,6 +55,50 @@ impl Texture {
         )
     }
 
+    /// Decodes an encoded image held in memory (a glTF image in a buffer view or a data:
+    /// URI): PNG or JPEG, decoded from sRGB to linear (16-bit too), or Radiance HDR, linear
+    /// already. Dimensions are checked against ibl-image's limits before pixels are allocated.
+    pub fn decode(bytes: &[u8]) -> Result<Texture> {
+        use image::{DynamicImage, ImageReader, Limits};
+        let mut reader = ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .context("cannot read the image bytes")?;
+        if reader.format().is_none() {
+            anyhow::bail!("the image bytes are not PNG, JPEG or HDR");
+        }
+        let mut limits = Limits::default();
+        limits.max_image_width = Some(ibl_image::MAX_SIDE as u32);
+        limits.max_image_height = Some(ibl_image::MAX_SIDE as u32);
+        limits.max_alloc = Some(ibl_image::MAX_PIXELS as u64 * 16);
+        reader.limits(limits);
+        let img = reader.decode().context("cannot decode the image")?;
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        ibl_image::check_size(w, h)?;
+        let texels: Vec<Rgb> = match img {
+            DynamicImage::ImageRgb32F(_) | DynamicImage::ImageRgba32F(_) => {
+                img.into_rgb32f().pixels().map(|p| Rgb::from(p.0)).collect()
+            }
+            DynamicImage::ImageLuma16(_)
+            | DynamicImage::ImageLumaA16(_)
+            | DynamicImage::ImageRgb16(_)
+            | DynamicImage::ImageRgba16(_) => {
+                let c = |v: u16| ibl_core::color::srgb_to_linear(v as f32 / 65535.0);
+                img.into_rgb16()
+                    .pixels()
+                    .map(|p| Rgb::new(c(p.0[0]), c(p.0[1]), c(p.0[2])))
+                    .collect()
+            }
+            _ => {
+                let lut = ibl_core::color::srgb8_to_linear_table();
+                img.into_rgb8()
+                    .pixels()
+                    .map(|p| p.0.map(|v| lut[v as usize]).into())
+                    .collect()
+            }
+        };
+        Texture::new(w, h, texels)
+    }
+
     /// Width in texels.
     pub fn width(&self) -> usize {
         self.width

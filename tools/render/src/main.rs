@@ -93,6 +93,7 @@ fn run(args: Args) -> Result<()> {
     }
 
     let mut scene = Scene::load(&scene_path)?;
+    print_warnings(&scene, args.quiet);
     if let Ok(out) = output.canonicalize() {
         for input in &scene.inputs {
             if input.canonicalize().is_ok_and(|i| i == out) {
@@ -176,6 +177,16 @@ fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The loaders' warnings (unsupported material features, dropped triangles), on stderr
+/// unless `--quiet`: the scene library collects them and never prints.
+fn print_warnings(scene: &Scene, quiet: bool) {
+    if !quiet {
+        for w in &scene.warnings {
+            eprintln!("render: warning: {w}");
+        }
+    }
 }
 
 /// The process's peak resident set size (Linux `VmHWM`), for the summary line.
