@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests in `tests/tests/`: where the shared real-world
 //! assets live (with a loud notice when they are absent), and small scene-writing helpers.
 
+pub mod loaders;
+
 use std::path::{Path, PathBuf};
 
 /// The repository root.

@@ -324,7 +324,10 @@ fn malformed_inputs_give_clear_errors() {
         "{e}"
     );
     let e = load_err(d, "nan.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
-    assert!(e.contains("nan.obj:2") && e.contains("not a finite number"), "{e}");
+    assert!(
+        e.contains("nan.obj:2") && e.contains("not a finite number"),
+        "{e}"
+    );
     let e = load_err(
         d,
         "nomtl.obj",

@@ -1,7 +1,7 @@
 //! Wavefront OBJ/MTL import through `tobj` (triangulated, one index per vertex).
 //!
 //! Materials: `Kd` (diffuse), `Ks` and `Ns` (Phong when Ks is non-zero), `map_Kd` (diffuse
-//! texture, resolved relative to the OBJ). Missing normals get angle-weighted smooth normals;
+//! texture, resolved relative to its MTL file). Missing normals get angle-weighted smooth normals;
 //! OBJ's texture origin (bottom-left) is flipped to glTF's (top-left).
 //!
 //! The OBJ and every MTL are checked line by line first ([`crate::obj_scan`]), so errors say
@@ -18,7 +18,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use ibl_core::{Mat3, Mat4, Rgb, Vec2, Vec3};
 use std::cell::RefCell;
 use std::collections::BTreeSet;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Imports `path` into the builder with the object transform `xform`; `material` overrides
 /// the file's materials.
@@ -53,26 +53,25 @@ pub(crate) fn import(
         });
         match parsed {
             Ok(r) => {
-                mtl_files.borrow_mut().push(mtl_path);
+                mtl_files.borrow_mut().push((mtl_path, r.0.len()));
                 Ok(r)
             }
             Err(e) => {
-                let e = e.context(format!("{name}:{line}: mtllib {lib_name}"));
+                let e = anyhow!("{name}:{line}: cannot load material library {lib_name}: {e:#}");
                 mtl_failure.borrow_mut().get_or_insert(e);
                 Err(tobj::LoadError::GenericFailure)
             }
         }
     });
     let (models, mtl) = loaded.map_err(|e| anyhow!("{name}: malformed OBJ: {e}"))?;
-    b.inputs.extend(mtl_files.into_inner());
+    let mtl_files = mtl_files.into_inner();
+    b.inputs.extend(mtl_files.iter().map(|(p, _)| p.clone()));
     let file_materials: Vec<MaterialId> = match (material, mtl) {
         (Some(_), _) => Vec::new(),
-        (None, Ok(mats)) => materials(path, dir, &mats, b)?,
+        (None, Ok(mats)) => materials(path, &mtl_files, &mats, b)?,
         (None, Err(e)) => match mtl_failure.into_inner() {
             Some(err) => {
-                return Err(err.context(
-                    "cannot load the material library; give the object a `material` in a scene file to render it without",
-                ));
+                bail!("{err:#} (give the object a `material` in a scene file to render it without)")
             }
             None if scan.mtllibs.is_empty() => Vec::new(),
             None => bail!("{name}: cannot load its material library (mtllib): {e}"),
@@ -98,17 +97,22 @@ fn read_mtl(path: &Path) -> Result<String> {
     Ok(text)
 }
 
-/// The scene materials for the MTL materials, and one warning listing what they say that is
-/// not rendered.
+/// The scene materials for the MTL materials (`tobj` appends each library's materials in
+/// load order; `libs` holds each library's path and material count), and one warning listing
+/// what they say that is not rendered. Textures resolve relative to their MTL file.
 fn materials(
     path: &Path,
-    dir: &Path,
+    libs: &[(PathBuf, usize)],
     mats: &[tobj::Material],
     b: &mut SceneBuilder,
 ) -> Result<Vec<MaterialId>> {
     let mut ids = Vec::with_capacity(mats.len());
     let mut ignored = BTreeSet::new();
-    for m in mats {
+    let lib_of = libs
+        .iter()
+        .flat_map(|(p, n)| std::iter::repeat_n(p.as_path(), *n));
+    for (m, lib) in mats.iter().zip(lib_of) {
+        let dir = lib.parent().unwrap_or(Path::new("."));
         note_ignored(m, &mut ignored);
         let kd = m.diffuse.map_or(Rgb::splat(0.8), Rgb::from);
         let ks = m.specular.map_or(Rgb::ZERO, Rgb::from);
@@ -117,7 +121,12 @@ fn materials(
                 // MTL options (`-bm 1 file.png`) precede the file name.
                 let file = t.split_whitespace().last().unwrap_or(t);
                 Some(b.texture_file(&dir.join(file)).with_context(|| {
-                    format!("{}: material `{}` map_Kd {file}", path.display(), m.name)
+                    format!(
+                        "{}: material `{}` of {}: map_Kd {file}",
+                        path.display(),
+                        m.name,
+                        lib.display()
+                    )
                 })?)
             }
             None => None,
