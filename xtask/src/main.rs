@@ -1,8 +1,9 @@
-//! `cargo xtask`: benchmarks, asset generation and reports, in the manner of rust-analyzer's
+//! `cargo xtask`: benchmarks, asset generation, reports and fuzzing, in the manner of rust-analyzer's
 //! xtask — plain Rust instead of shell scripts, so it runs wherever cargo does.
 
 mod bench;
 mod converge;
+mod fuzz;
 mod gen_scenes;
 mod render_bin;
 
@@ -23,6 +24,11 @@ enum Command {
     GenScenes,
     /// Convergence report: MSE against a reference, per strategy, over an spp ladder.
     Converge(converge::ConvergeArgs),
+    /// Fuzzes a loader of untrusted files (or `all`): mutated inputs, crashes recorded.
+    Fuzz(fuzz::FuzzArgs),
+    /// Internal: one fuzz worker process under a memory cap (started by `fuzz`).
+    #[command(hide = true)]
+    FuzzWorker(fuzz::WorkerArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -30,5 +36,7 @@ fn main() -> anyhow::Result<()> {
         Command::Bench(args) => bench::run(&args),
         Command::GenScenes => gen_scenes::run(),
         Command::Converge(args) => converge::run(&args),
+        Command::Fuzz(args) => fuzz::run(&args),
+        Command::FuzzWorker(args) => fuzz::worker(&args),
     }
 }
