@@ -353,3 +353,115 @@ fn malformed_inputs_give_clear_errors() {
     let e = load_err(d, "scene.xyz", "");
     assert!(e.contains("unknown scene type"), "{e}");
 }
+
+/// A data: URI holding `bytes`.
+fn data_uri(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::from("data:application/octet-stream;base64,");
+    for c in bytes.chunks(3) {
+        let n = (c[0] as u32) << 16
+            | (*c.get(1).unwrap_or(&0) as u32) << 8
+            | *c.get(2).unwrap_or(&0) as u32;
+        for k in 0..4 {
+            s.push(if k <= c.len() {
+                A[(n >> (18 - 6 * k) & 63) as usize] as char
+            } else {
+                '='
+            });
+        }
+    }
+    s
+}
+
+#[test]
+fn gltf_sparse_positions_and_normalized_uvs_read_exactly() {
+    // Positions: a triangle, then sparse entry (vertex 2 ← (0, 5, 0)); UVs: normalized u8.
+    let mut bin = Vec::new();
+    for c in [
+        0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 5.0, 0.0,
+    ] {
+        bin.extend_from_slice(&c.to_le_bytes());
+    }
+    bin.extend_from_slice(&[2, 0, 0, 0]); // sparse index 2 (u8), padded
+    bin.extend_from_slice(&[0, 0, 255, 0, 0, 255, 0, 0]); // uv (0,0) (1,0) (0,1), u8 stride 2
+    let json = format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}], "nodes": [{{"mesh": 0}}],
+"meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0, "TEXCOORD_0": 1}}}}]}}],
+"accessors": [
+ {{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [1,5,0],
+   "sparse": {{"count": 1, "indices": {{"bufferView": 2, "componentType": 5121}}, "values": {{"bufferView": 1}}}}}},
+ {{"bufferView": 3, "componentType": 5121, "normalized": true, "count": 3, "type": "VEC2"}}],
+"bufferViews": [{{"buffer": 0, "byteLength": 36}}, {{"buffer": 0, "byteOffset": 36, "byteLength": 12}},
+ {{"buffer": 0, "byteOffset": 48, "byteLength": 1}}, {{"buffer": 0, "byteOffset": 52, "byteLength": 6}}],
+"buffers": [{{"uri": "{}", "byteLength": {}}}]}}"#,
+        data_uri(&bin),
+        bin.len()
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let s = Scene::load(&write_file(dir.path(), "sparse.gltf", json)).unwrap();
+    assert_eq!(
+        all_triangles(&s),
+        vec![[Vec3::ZERO, Vec3::X, Vec3::new(0.0, 5.0, 0.0)]]
+    );
+    let uvs = &s.meshes[0].uvs;
+    assert_eq!(uvs[0], glam::Vec2::ZERO);
+    assert_eq!(uvs[1], glam::Vec2::X);
+    assert_eq!(uvs[2], glam::Vec2::Y);
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+}
+
+#[test]
+fn unsupported_material_content_is_one_warning_per_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = test_gltf(Some("tri.bin"));
+    write_file(dir.path(), "tri.bin", &g.bin);
+    let json = g
+        .json
+        .replacen(
+            r#""asset": {"version": "2.0"},"#,
+            r#""asset": {"version": "2.0"}, "extensionsUsed": ["KHR_materials_clearcoat"],
+  "materials": [{"normalTexture": {"index": 0}, "emissiveFactor": [1, 0, 0], "pbrMetallicRoughness": {"metallicFactor": 0.5}}],
+  "textures": [{"source": 0}], "images": [{"uri": "unused.png"}],"#,
+            1,
+        )
+        .replacen(r#""indices": 1}"#, r#""indices": 1, "material": 0}"#, 1);
+    let s = Scene::load(&write_file(dir.path(), "mat.gltf", json)).unwrap();
+    assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+    let w = &s.warnings[0];
+    for part in [
+        "mat.gltf",
+        "normal maps",
+        "emission",
+        "metallic-roughness",
+        "KHR_materials_clearcoat",
+    ] {
+        assert!(w.contains(part), "{part}: {w}");
+    }
+    // MTL: bump, emission and an unknown statement in one warning; a neutral Tf is not one.
+    write_file(
+        dir.path(),
+        "w.mtl",
+        "newmtl a\nKd 1 1 1\nKe 1 1 1\nmap_Bump b.png\nTf 1 1 1\nPr 0.5\n",
+    );
+    let obj = write_file(
+        dir.path(),
+        "w.obj",
+        "mtllib w.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 1\nusemtl a\nf 1 2 3\nf 1 1 4\n",
+    );
+    let s = Scene::load(&obj).unwrap();
+    assert_eq!(s.warnings.len(), 2, "{:?}", s.warnings);
+    let w = &s.warnings[0];
+    assert!(
+        w.contains("w.obj")
+            && w.contains("map_Bump/bump")
+            && w.contains("Ke (emission)")
+            && w.contains("Pr")
+            && !w.contains("Tf"),
+        "{w}"
+    );
+    assert!(
+        s.warnings[1].contains("dropped 1 zero-area triangles"),
+        "{:?}",
+        s.warnings
+    );
+}
