@@ -216,7 +216,7 @@ mod tests {
         let run = |seed| {
             let mut rng = Rng::new(seed);
             (0..50)
-                .map(|_| mutate(&pool[0], &pool, &["x"], &mut rng))
+                .map(|_| mutate(&pool[0], &pool, &["x"], true, &mut rng))
                 .collect::<Vec<_>>()
         };
         assert_eq!(run(7), run(7));

@@ -19,7 +19,7 @@ pub struct Seeds {
 /// get past the checksum test to the checks behind it (`.ibrdf` header and payload CRCs, PNG
 /// chunk CRCs).
 pub fn fix_checksums(target: &str, data: &mut [u8], coin: u64) {
-    if coin % 4 == 0 {
+    if coin.is_multiple_of(4) {
         return;
     }
     match target {
