@@ -13,7 +13,9 @@
 //! - `slow` — one load took more than [`SLOW`].
 //!
 //! Findings are written to `--out` (default `tests/corpus/found/<target>/`) for the regression
-//! corpus. Same seed, same sequence of inputs.
+//! corpus. Same seed, same sequence of inputs. `cargo xtask` builds in release, where integer
+//! overflow wraps silently; run `cargo run -p xtask -- fuzz …` (a debug build, overflow checks
+//! on, as CI's short pass is) to catch overflows as panics.
 
 mod mutate;
 mod seeds;

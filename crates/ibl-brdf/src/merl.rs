@@ -80,7 +80,8 @@ pub fn read(path: &Path) -> Result<MerlData> {
 fn check_header(h: &[u8], len: u64) -> Result<()> {
     let dim = |k: usize| i32::from_le_bytes(h[4 * k..4 * k + 4].try_into().unwrap());
     let dims = [dim(0), dim(1), dim(2)];
-    let product = dims.iter().map(|&d| d as i64).product::<i64>();
+    // Three i32s can multiply past i64 (found by `cargo xtask fuzz merl`): saturate.
+    let product = dims.iter().fold(1i64, |p, &d| p.saturating_mul(d as i64));
     if dims.iter().any(|&d| d <= 0) || product != ENTRIES as i64 {
         bail!(
             "dimensions {}×{}×{} (product {product}) do not match 90×90×180 = {ENTRIES}",

@@ -472,8 +472,10 @@ fn material_from_spec(spec: MaterialSpec, dir: &Path, b: &mut SceneBuilder) -> R
 
 /// Parses and loads a `.toml` scene file.
 pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read scene file {}", path.display()))?;
+    // Size-checked like every input: a scene path could name a huge or endless file.
+    let bytes = crate::input_file::read(path).context("cannot read scene file")?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| anyhow::anyhow!("{}: a scene file must be UTF-8 text", path.display()))?;
     let file: SceneFile = toml::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
     let dir = path.parent().unwrap_or(Path::new("."));

@@ -82,7 +82,8 @@ fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>)> {
     );
     let (mut json, mut bin, mut at) = (None, None, 12);
     while at < length {
-        let (Some(len), Some(ty)) = (u32_at(at), u32_at(at + 4)) else {
+        let (Some(len), Some(ty)) = (u32_at(at).filter(|_| length - at >= 8), u32_at(at + 4))
+        else {
             bail!("chunk header at byte {at} is cut off");
         };
         let start = at + 8;

@@ -12,13 +12,15 @@ pub(crate) const MAX_INPUT_BYTES: u64 = 1 << 30;
 /// file); the path itself is in every message.
 pub(crate) fn read(path: &Path) -> Result<Vec<u8>> {
     let name = path.display();
+    // Before opening: opening a FIFO would block, and a device has no size.
+    let meta = std::fs::metadata(path).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    if !meta.is_file() {
+        bail!("{name}: not a regular file");
+    }
     let file = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
     let meta = file
         .metadata()
         .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
-    if !meta.is_file() {
-        bail!("{name}: not a regular file");
-    }
     if meta.len() > MAX_INPUT_BYTES {
         bail!(
             "{name}: {} bytes is more than the limit of {MAX_INPUT_BYTES}",
