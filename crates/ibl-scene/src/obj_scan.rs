@@ -60,6 +60,13 @@ fn numbers(
         .collect()
 }
 
+/// A line's words up to a `#` comment (exporters write `Ka 0.63 0.06 0.05 # Red`).
+fn statement(raw: &str) -> Vec<&str> {
+    raw.split_whitespace()
+        .take_while(|w| !w.starts_with('#'))
+        .collect()
+}
+
 /// Vertex counts so far: positions, texture coordinates, normals.
 const KINDS: [&str; 3] = ["vertex", "texture coordinate", "normal"];
 
@@ -71,7 +78,7 @@ pub(crate) fn scan_obj(text: &str) -> Result<ObjScan, LineError> {
     let mut forward: Vec<(usize, usize, usize)> = Vec::new(); // (line, kind, index)
     for (n, raw) in text.lines().enumerate() {
         let line = n + 1;
-        let words: Vec<&str> = raw.split_whitespace().collect();
+        let words = statement(raw);
         let Some((&key, args)) = words.split_first() else {
             continue;
         };
@@ -171,7 +178,7 @@ fn face_corner(
 pub(crate) fn scan_mtl(text: &str) -> Result<(), LineError> {
     for (n, raw) in text.lines().enumerate() {
         let line = n + 1;
-        let words: Vec<&str> = raw.split_whitespace().collect();
+        let words = statement(raw);
         let Some((&key, args)) = words.split_first() else {
             continue;
         };
@@ -229,6 +236,8 @@ mod tests {
     #[test]
     fn mtl_errors_name_their_line() {
         assert!(scan_mtl("newmtl a\nKd 1 1 1\nmap_Kd -bm 1 t.png\nillum 2\n").is_ok());
+        assert!(scan_mtl("  Ka 0.63 0.065 0.05 # Red\r\n# only a comment\n").is_ok());
+        assert!(scan_obj("v 0 0 0 # origin\nf 1 1 1 # degenerate\n").is_ok());
         for (text, line) in [
             ("newmtl a\nKd 1 1\n", 2),
             ("newmtl a\n\nKs 1 inf 1\n", 3),
