@@ -11,12 +11,12 @@ use crate::cube::{self, Cube};
 use crate::disc::{Disc, Radial};
 use crate::envmap::EnvMap;
 use crate::grid::{Grid, Placement};
-use crate::latlong;
 use crate::mapping::Mapping;
 use anyhow::{Result, bail};
 use glam::{Vec2, Vec3, Vec4};
 use ibl_image::{EnvmapAttr, Image};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// What to produce.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,18 +65,90 @@ pub fn default_size(env: &EnvMap, to: Mapping) -> usize {
     ((s / 2.0).round() as usize * 2).max(2)
 }
 
-/// Builds an image in parallel from a per-pixel function.
-fn render(w: usize, h: usize, f: impl Fn(usize, usize) -> Vec4 + Sync) -> Result<Image> {
+/// Reports a conversion's progress: called with (rows done, rows in all), from any thread,
+/// as rows finish (a front end draws a bar; the values only grow).
+pub type Progress<'a> = &'a (dyn Fn(usize, usize) + Sync);
+
+/// Counts finished rows over all the images one conversion makes.
+struct Ticker<'a> {
+    done: AtomicUsize,
+    total: usize,
+    report: Progress<'a>,
+}
+
+impl Ticker<'_> {
+    fn tick(&self) {
+        let d = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        (self.report)(d, self.total);
+    }
+}
+
+/// Builds an image in parallel over rows from a per-row function (each pixel depends only on
+/// its own coordinates, so the result is the same for any number of threads).
+fn render_rows(
+    w: usize,
+    h: usize,
+    ticker: &Ticker,
+    f: impl Fn(usize, &mut [Vec4]) + Sync,
+) -> Result<Image> {
     let mut img = Image::new(w, h)?;
     img.pixels
         .par_chunks_mut(w)
         .enumerate()
         .for_each(|(j, row)| {
-            for (i, p) in row.iter_mut().enumerate() {
-                *p = f(i, j);
-            }
+            f(j, row);
+            ticker.tick();
         });
     Ok(img)
+}
+
+/// Builds an image in parallel from a per-pixel function.
+fn render(
+    w: usize,
+    h: usize,
+    ticker: &Ticker,
+    f: impl Fn(usize, usize) -> Vec4 + Sync,
+) -> Result<Image> {
+    render_rows(w, h, ticker, |j, row| {
+        for (i, p) in row.iter_mut().enumerate() {
+            *p = f(i, j);
+        }
+    })
+}
+
+/// (sin, cos) of the sub-sample positions along one lat-long axis: `angle(s)` in half turns
+/// at s = centre of texel i + offset × texel width, for every texel and offset.
+fn axis_table(p: Placement, n: usize, off: &[f32], angle: impl Fn(f32) -> f32) -> Vec<(f32, f32)> {
+    let ws = p.coord_to_s(1.0, n) - p.coord_to_s(0.0, n);
+    let angle = &angle;
+    (0..n)
+        .flat_map(|i| {
+            let c = p.coord_to_s(i as f32, n);
+            off.iter()
+                .map(move |&a| ibl_core::trig::sin_cos_pi(angle(c + a * ws)))
+        })
+        .collect()
+}
+
+/// The lat-long resampling: [`texel`] with the sub-sample directions built from per-axis
+/// tables of (sin, cos) — the same directions as [`crate::latlong::uv_to_dir`], bit for bit, without
+/// four polynomial evaluations per lookup.
+fn latlong_image(env: &EnvMap, (w, h): (usize, usize), p: Placement, off: &[f32], ticker: &Ticker) -> Result<Image> {
+    let k = off.len();
+    let cols = axis_table(p, w, off, |u| 1.0 - 2.0 * u);
+    let rows = axis_table(p, h, off, |v| v);
+    let norm = 1.0 / (k * k) as f32;
+    render_rows(w, h, ticker, |j, out| {
+        for (i, px) in out.iter_mut().enumerate() {
+            let mut acc = Vec3::ZERO;
+            for &(st, ct) in &rows[j * k..(j + 1) * k] {
+                for &(sp, cp) in &cols[i * k..(i + 1) * k] {
+                    acc += env.eval_unit(Vec3::new(st * sp, ct, st * cp));
+                }
+            }
+            *px = (acc * norm).extend(1.0);
+        }
+    })
 }
 
 /// Sub-sample offsets in [−0.5, 0.5) of a texel footprint.
@@ -109,10 +181,16 @@ fn texel(
 }
 
 /// The six faces of a cube resampled from `env`, OpenGL orientation.
-fn cube_faces(env: &EnvMap, n: usize, p: Placement, off: &[f32]) -> Result<Vec<Grid>> {
+fn cube_faces(
+    env: &EnvMap,
+    n: usize,
+    p: Placement,
+    off: &[f32],
+    ticker: &Ticker,
+) -> Result<Vec<Grid>> {
     (0..6)
         .map(|f| {
-            let img = render(n, n, |i, j| {
+            let img = render(n, n, ticker, |i, j| {
                 texel(env, p, (i, j), (n, n), off, &|st| {
                     cube::face_to_dir_unnormalized(f, st)
                 })
@@ -133,6 +211,15 @@ fn grid_to_image(g: &Grid) -> Result<Image> {
 
 /// Resamples `env` (including its transform and scale) into `opts.to`.
 pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
+    convert_with_progress(env, opts, &|_, _| {})
+}
+
+/// [`convert`], reporting finished rows to `progress` as it goes.
+pub fn convert_with_progress(
+    env: &EnvMap,
+    opts: &ConvertOptions,
+    progress: Progress,
+) -> Result<Vec<Output>> {
     let size = opts.size.unwrap_or_else(|| default_size(env, opts.to));
     if !(2..=32768).contains(&size) {
         bail!("output size {size} is outside [2, 32768]");
@@ -144,6 +231,16 @@ pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
         );
     }
     let off = offsets(opts.supersample);
+    let total = match opts.to {
+        Mapping::LatLong => size / 2,
+        Mapping::Cube | Mapping::Faces | Mapping::Cross => 6 * size,
+        Mapping::MirrorBall | Mapping::Angular => size,
+    };
+    let ticker = Ticker {
+        done: AtomicUsize::new(0),
+        total,
+        report: progress,
+    };
     let one = |image, envmap| {
         Ok(vec![Output {
             suffix: None,
@@ -162,9 +259,7 @@ pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
             } else {
                 Placement::Centred
             };
-            let img = render(w, h, |i, j| {
-                texel(env, p, (i, j), (w, h), &off, &latlong::uv_to_dir).extend(1.0)
-            })?;
+            let img = latlong_image(env, (w, h), p, &off, &ticker)?;
             one(img, opts.openexr.then_some(EnvmapAttr::LatLong))
         }
         Mapping::Cube => {
@@ -173,7 +268,7 @@ pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
             } else {
                 Placement::Centred
             };
-            let faces = cube_faces(env, size, p, &off)?;
+            let faces = cube_faces(env, size, p, &off, &ticker)?;
             let grid = Cube::new(faces, p).to_openexr();
             one(
                 grid_to_image(&grid)?,
@@ -181,7 +276,7 @@ pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
             )
         }
         Mapping::Faces => {
-            let faces = cube_faces(env, size, Placement::Centred, &off)?;
+            let faces = cube_faces(env, size, Placement::Centred, &off, &ticker)?;
             faces
                 .iter()
                 .enumerate()
@@ -195,7 +290,7 @@ pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
                 .collect()
         }
         Mapping::Cross => {
-            let faces = cube_faces(env, size, Placement::Centred, &off)?;
+            let faces = cube_faces(env, size, Placement::Centred, &off, &ticker)?;
             let mut img = cross::pack(&faces, CrossLayout::Horizontal)?;
             // Unused cells: transparent black.
             for (i, p) in img.pixels.iter_mut().enumerate() {
@@ -217,7 +312,7 @@ pub fn convert(env: &EnvMap, opts: &ConvertOptions) -> Result<Vec<Output>> {
                     Radial::MirrorBall
                 },
             };
-            let img = render(size, size, |i, j| {
+            let img = render(size, size, &ticker, |i, j| {
                 let mut acc = Vec3::ZERO;
                 let mut n = 0usize;
                 for &b in &off {

@@ -123,8 +123,79 @@ impl Edges {
     }
 }
 
-/// Finds the ball's circle: returns (centre, radius) in pixels of `img`.
+/// A circle fitted to a photographed ball, with how well the image supports it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallFit {
+    /// Centre in pixels of the image (pixel i spans [i, i + 1]).
+    pub centre: Vec2,
+    /// Radius in pixels.
+    pub radius: f32,
+    /// RMS distance (pixels of the image) between the circle and the rim edge found on it,
+    /// over the rays of [`Self::coverage`].
+    pub residual: f32,
+    /// The fraction of [`FIT_RAYS`] rays from the centre whose strongest radial edge within
+    /// ±[`FIT_WINDOW`] is a clear one lying on the circle (within one pixel of the finest
+    /// level): the share of the rim the image shows.
+    pub coverage: f32,
+}
+
+/// Rays cast from the fitted centre to measure a fit.
+pub const FIT_RAYS: usize = 360;
+/// The smallest accepted coverage. Measured: the real ball photos 51 % (room.jpg) and 66 %
+/// (lamp.jpg); lat-long maps 12–26 % (Debevec's grace, Blender's city, night, studio);
+/// edges at random offsets would give 3/13 ≈ 23 %.
+pub const MIN_COVERAGE: f32 = 0.4;
+/// Half-width (pixels of the finest level) of the window each ray searches for the rim.
+pub const FIT_WINDOW: i32 = 6;
+
+impl Edges {
+    /// Along [`FIT_RAYS`] rays from `c`, the offset from radius `r` of the strongest radial
+    /// edge within ±[`FIT_WINDOW`]; returns (RMS offset, fraction) of the rays whose edge is
+    /// clear (half the clipping level) and within one pixel of the circle.
+    fn residual(&self, c: Vec2, r: f32) -> (f32, f32) {
+        let mut sq = 0.0;
+        let mut found = 0;
+        for k in 0..FIT_RAYS {
+            let a = k as f32 / FIT_RAYS as f32 * std::f32::consts::TAU;
+            let dir = Vec2::new(a.cos(), a.sin());
+            let mut best = (0.0f32, 0i32);
+            for t in -FIT_WINDOW..=FIT_WINDOW {
+                let p = c + dir * (r + t as f32);
+                let (x, y) = (p.x as isize, p.y as isize);
+                if x < 1 || y < 1 || x >= self.w as isize - 1 || y >= self.h as isize - 1 {
+                    continue;
+                }
+                let i = y as usize * self.w + x as usize;
+                let g = (self.gx[i] * dir.x + self.gy[i] * dir.y).abs();
+                if g > best.0 {
+                    best = (g, t);
+                }
+            }
+            if best.0 >= 0.5 * self.clip && best.1.abs() <= 1 {
+                sq += (best.1 * best.1) as f32;
+                found += 1;
+            }
+        }
+        let rms = if found > 0 {
+            (sq / found as f32).sqrt()
+        } else {
+            f32::INFINITY
+        };
+        (rms, found as f32 / FIT_RAYS as f32)
+    }
+}
+
+/// Finds the ball's circle: returns (centre, radius) in pixels of `img`, or an error (with
+/// the fit's figures) when the image shows no clear circle ([`fit_ball`]).
 pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
+    let fit = fit_ball(img)?;
+    Ok((fit.centre, fit.radius))
+}
+
+/// Fits the ball's circle and measures the fit; an error when the best circle is not a clear
+/// one: fewer than [`MIN_COVERAGE`] of the rays find the rim on it (a lat-long map, a
+/// landscape: edges everywhere, none round).
+pub fn fit_ball(img: &Image) -> Result<BallFit> {
     if img.width < 32 || img.height < 32 {
         bail!(
             "image {}×{} is too small to find a ball in",
@@ -138,7 +209,7 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
     let full = grey(img);
     let (iw, ih) = (img.width, img.height);
     let (g, w, h, f) = downsample(&full, iw, ih, 160);
-    let e = Edges::new(&g, w, h);
+    let mut e = Edges::new(&g, w, h);
     let (c, r, _) = e.search(
         centre / f,
         0.3 * half / f,
@@ -154,16 +225,34 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
         if f >= f_prev {
             continue;
         }
-        let e = Edges::new(&g, w, h);
+        let e2 = Edges::new(&g, w, h);
         let span = 2.0 * f_prev / f;
-        let (c2, r2, s) = e.search(c / f, span, r / f - span, r / f + span, 1.0);
+        let (c2, r2, s) = e2.search(c / f, span, r / f - span, r / f + span, 1.0);
         if s <= 0.0 {
             break;
         }
-        (c, r, f_prev) = (c2 * f, r2 * f, f);
+        (c, r, f_prev, e) = (c2 * f, r2 * f, f, e2);
     }
-    if r < 8.0 {
-        bail!("no ball found (best circle radius {r:.1} px)");
+    let (residual, coverage) = e.residual(c / f_prev, r / f_prev);
+    let fit = BallFit {
+        centre: c,
+        radius: r,
+        residual: residual * f_prev,
+        coverage,
+    };
+    let msg = || {
+        format!(
+            "best circle: centre ({:.1}, {:.1}), radius {:.1} px; rim found on {:.0} % of it (need ≥ {:.0} %), residual {:.2} px",
+            c.x,
+            c.y,
+            r,
+            100.0 * coverage,
+            100.0 * MIN_COVERAGE,
+            residual * f_prev,
+        )
+    };
+    if r < 8.0 || !(coverage >= MIN_COVERAGE) {
+        bail!("no clear ball in the image ({})", msg());
     }
-    Ok((c, r))
+    Ok(fit)
 }

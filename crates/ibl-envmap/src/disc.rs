@@ -154,6 +154,17 @@ impl Disc {
     /// The unit-disc point showing direction `d`, `None` in the blind cone beyond θ_max.
     #[inline]
     pub fn dir_to_xy(&self, d: Vec3) -> Option<Vec2> {
+        if let Radial::MirrorBall = self.radial {
+            // r / sin θ = sin(θ/2) / sin θ = 1 / √(2(1 + cos θ)): one root, no trigonometry
+            // (the conversion's inner loop). Near −Z the quotient is ill-conditioned, so the
+            // last sliver (θ within ~0.1° of π) takes the general path.
+            let q = 2.0 * (1.0 + d.z);
+            if q > 1e-6 {
+                let xy = Vec2::new(d.x, d.y) / q.sqrt();
+                let r2 = xy.length_squared();
+                return Some(if r2 > 1.0 { xy / r2.sqrt() } else { xy });
+            }
+        }
         let theta = d.z.clamp(-1.0, 1.0).acos();
         let r = self.radial.rho(theta)?;
         let l = (d.x * d.x + d.y * d.y).sqrt();
@@ -228,6 +239,17 @@ impl Disc {
 
     /// Bilinear lookup at unit-disc point `xy`, renormalized over the texels inside the disc.
     pub fn lookup_xy(&self, xy: Vec2) -> Vec3 {
+        // Well inside the disc all four texels are valid (their centres lie within √2 texels
+        // of the point): the plain bilinear blend, without the per-texel disc tests.
+        if xy.length_squared() * self.radius * self.radius
+            <= (self.radius - 1.5).max(0.0).powi(2)
+        {
+            let x = self.centre.x + xy.x * self.radius - 0.5;
+            let y = self.centre.y - xy.y * self.radius - 0.5;
+            if let Some(v) = self.grid.bilinear_interior(x, y) {
+                return v;
+            }
+        }
         for shrink in [
             1.0,
             1.0 - 1.0 / self.radius.max(1.0),

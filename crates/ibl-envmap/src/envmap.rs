@@ -14,7 +14,7 @@ use crate::transform::Transform;
 use anyhow::{Context, Result, bail};
 use glam::{Mat3, Vec2, Vec3};
 use ibl_core::{INV_4PI, Rgb, warp};
-use ibl_image::{EnvmapAttr, Image};
+use ibl_image::{AttrValue, Attributes, EnvmapAttr, Image, Loaded};
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -100,6 +100,55 @@ fn warn_bad(bad: usize, what: &str) -> usize {
     bad
 }
 
+/// How far (as a fraction of the radius, plus one pixel) a disc may reach beyond the image: a
+/// ball touching the frame is usable, one mostly outside it is a wrong crop.
+const DISC_OVERHANG: f32 = 0.02;
+
+/// An error unless the disc lies inside the `w × h` image (within [`DISC_OVERHANG`]): texels
+/// outside the image carry no data, so a disc off the image would convert to black.
+fn check_disc_inside(view: &BallView, w: usize, h: usize) -> Result<()> {
+    let (c, r) = (view.centre, view.radius);
+    let slack = DISC_OVERHANG * r + 1.0;
+    let over = [r - c.x, c.x + r - w as f32, r - c.y, c.y + r - h as f32]
+        .into_iter()
+        .fold(0.0f32, f32::max);
+    if over > slack {
+        bail!(
+            "the disc (centre ({:.1}, {:.1}), radius {:.1} px) reaches {over:.1} px beyond the {w}×{h} image: the ball must lie inside the photo (pixels span [0, {w}] × [0, {h}])",
+            c.x,
+            c.y,
+            r
+        );
+    }
+    Ok(())
+}
+
+/// The header attribute in which envmap-convert records the kind of map it wrote.
+pub const KIND_ATTR: &str = "ibl:kind";
+
+/// The header attributes that record `mapping` (what envmap-convert writes with every map).
+pub fn kind_attributes(mapping: Mapping) -> Attributes {
+    let mut a = Attributes::new();
+    a.set(KIND_ATTR, AttrValue::Text(mapping.name().into()))
+        .expect("a valid static attribute");
+    a
+}
+
+/// The mapping a file records: OpenEXR's `envmap` attribute, else [`KIND_ATTR`]; `None` when
+/// it records neither, an error when the recorded kind is not one we know.
+pub fn recorded_mapping(loaded: &Loaded) -> Result<Option<Mapping>> {
+    match (loaded.envmap, loaded.attributes.get(KIND_ATTR)) {
+        (Some(EnvmapAttr::LatLong), _) => Ok(Some(Mapping::LatLong)),
+        (Some(EnvmapAttr::Cube), _) => Ok(Some(Mapping::Cube)),
+        (None, None) => Ok(None),
+        (None, Some(AttrValue::Text(t))) => t
+            .parse()
+            .map(Some)
+            .with_context(|| format!("attribute {KIND_ATTR} = {t:?}")),
+        (None, Some(v)) => bail!("attribute {KIND_ATTR} is {v:?}, expected text"),
+    }
+}
+
 /// The mapping an image's size, name and EXR attribute imply.
 pub fn infer_mapping(
     path: Option<&Path>,
@@ -149,7 +198,9 @@ impl EnvMap {
         let loaded = ibl_image::read(path)?;
         let mapping = match mapping {
             Some(m) => m,
-            None => infer_mapping(Some(path), &loaded.image, loaded.envmap)
+            None => recorded_mapping(&loaded)
+                .transpose()
+                .unwrap_or_else(|| infer_mapping(Some(path), &loaded.image, loaded.envmap))
                 .with_context(|| format!("environment map {}", path.display()))?,
         };
         if mapping == Mapping::Faces {
@@ -292,6 +343,7 @@ impl EnvMap {
         if !(view.radius >= 1.0 && view.radius.is_finite() && view.centre.is_finite()) {
             bail!("bad disc: centre {:?}, radius {}", view.centre, view.radius);
         }
+        check_disc_inside(&view, img.width, img.height)?;
         let radial = match (mapping, view.fov_deg) {
             (Mapping::MirrorBall, None) => Radial::MirrorBall,
             (Mapping::MirrorBall, Some(fov)) => {
@@ -458,6 +510,23 @@ impl EnvMap {
             Source::Constant(c) => *c,
             Source::Chart(chart) => {
                 let d = self.map_dir(dir);
+                chart.lookup(d) * self.scale
+            }
+        }
+    }
+
+    /// [`Self::eval`] of a *unit* world direction, without renormalizing it (a rotation keeps
+    /// it unit): what a conversion, which builds exact unit directions, looks up.
+    #[inline]
+    pub(crate) fn eval_unit(&self, dir: Vec3) -> Rgb {
+        match &self.source {
+            Source::Constant(c) => *c,
+            Source::Chart(chart) => {
+                let d = if self.unrotated {
+                    dir
+                } else {
+                    self.map_from_world * dir
+                };
                 chart.lookup(d) * self.scale
             }
         }

@@ -35,7 +35,9 @@ pub mod sampling;
 pub mod stats;
 mod transform;
 
-pub use envmap::{BallView, EnvMap, EnvSample, infer_mapping};
+pub use envmap::{
+    BallView, EnvMap, EnvSample, KIND_ATTR, infer_mapping, kind_attributes, recorded_mapping,
+};
 pub use ibl_core::Rgb;
 pub use mapping::Mapping;
 pub use sampling::SamplerKind;

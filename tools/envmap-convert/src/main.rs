@@ -6,8 +6,8 @@
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use glam::Vec2;
-use ibl_envmap::convert::{ConvertOptions, convert};
-use ibl_envmap::{BallView, EnvMap, Mapping, Transform, faces};
+use ibl_envmap::convert::{ConvertOptions, Progress, convert_with_progress};
+use ibl_envmap::{BallView, EnvMap, Mapping, Transform, faces, kind_attributes};
 use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -56,6 +56,9 @@ struct ConvertArgs {
     /// Mirror ball: the full angle the ball subtends from the camera (perspective correction).
     #[arg(long)]
     ball_fov: Option<f32>,
+    /// Worker threads (default: all cores); the output is the same for any number.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 /// Print statistics of an environment map.
@@ -114,11 +117,19 @@ fn load(args: &ConvertArgs, t: &Transform) -> Result<EnvMap> {
                 view.centre = Vec2::new(cx, cy);
                 view.radius = r;
             } else if args.detect {
-                let (c, r) = ibl_envmap::detect::detect_ball(&img)
+                let fit = ibl_envmap::detect::fit_ball(&img)
                     .with_context(|| format!("cannot find the ball in {}", args.input.display()))?;
+                let (c, r) = (fit.centre, fit.radius);
                 eprintln!(
-                    "detected ball: centre ({:.1}, {:.1}), radius {:.1} px (--crop {:.1},{:.1},{:.1})",
-                    c.x, c.y, r, c.x, c.y, r
+                    "detected ball: centre ({:.1}, {:.1}), radius {:.1} px (--crop {:.1},{:.1},{:.1}); rim found on {:.0} %, residual {:.2} px",
+                    c.x,
+                    c.y,
+                    r,
+                    c.x,
+                    c.y,
+                    r,
+                    100.0 * fit.coverage,
+                    fit.residual
                 );
                 view.centre = c;
                 view.radius = r;
@@ -139,6 +150,16 @@ fn load(args: &ConvertArgs, t: &Transform) -> Result<EnvMap> {
 }
 
 fn run_convert(args: ConvertArgs) -> Result<()> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = args.threads {
+        pool = pool.num_threads(t.max(1));
+    }
+    pool.build()
+        .context("cannot start the worker threads")?
+        .install(|| convert_files(args))
+}
+
+fn convert_files(args: ConvertArgs) -> Result<()> {
     let to = args.to.unwrap_or(Mapping::LatLong);
     let t = Transform {
         rotate_y_deg: args.rotate_y,
@@ -178,15 +199,13 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     let t1 = Instant::now();
-    let images = convert(
-        &env,
-        &ConvertOptions {
-            to,
-            size: args.size,
-            supersample: args.supersample,
-            openexr,
-        },
-    )?;
+    let opts = ConvertOptions {
+        to,
+        size: args.size,
+        supersample: args.supersample,
+        openexr,
+    };
+    let images = with_progress(|p| convert_with_progress(&env, &opts, p))?;
     let t_conv = t1.elapsed().as_secs_f64();
     let texels: usize = images.iter().map(|o| o.image.width * o.image.height).sum();
     for (o, path) in images.iter().zip(&outputs) {
@@ -196,7 +215,7 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
             &WriteOptions {
                 exposure: args.exposure,
                 envmap: o.envmap,
-                ..Default::default()
+                attributes: kind_attributes(to),
             },
         )?;
     }
@@ -216,6 +235,29 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
         args.supersample
     );
     Ok(())
+}
+
+/// Runs `work` with a progress callback that draws a bar on stderr when it is a terminal
+/// (and nothing otherwise, so logs and pipes stay clean).
+fn with_progress<T>(work: impl FnOnce(Progress) -> T) -> T {
+    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return work(&|_, _| {});
+    }
+    let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}")
+            .expect("static template"),
+    );
+    // One call per finished row; rows finish out of order on several threads, so count
+    // calls rather than trusting the reported `done`.
+    let out = work(&|_, total| {
+        bar.set_length(total as u64);
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    out
 }
 
 fn run_info(args: InfoArgs) -> Result<()> {
