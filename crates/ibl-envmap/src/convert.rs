@@ -133,7 +133,13 @@ fn axis_table(p: Placement, n: usize, off: &[f32], angle: impl Fn(f32) -> f32) -
 /// The lat-long resampling: [`texel`] with the sub-sample directions built from per-axis
 /// tables of (sin, cos) — the same directions as [`crate::latlong::uv_to_dir`], bit for bit, without
 /// four polynomial evaluations per lookup.
-fn latlong_image(env: &EnvMap, (w, h): (usize, usize), p: Placement, off: &[f32], ticker: &Ticker) -> Result<Image> {
+fn latlong_image(
+    env: &EnvMap,
+    (w, h): (usize, usize),
+    p: Placement,
+    off: &[f32],
+    ticker: &Ticker,
+) -> Result<Image> {
     let k = off.len();
     let cols = axis_table(p, w, off, |u| 1.0 - 2.0 * u);
     let rows = axis_table(p, h, off, |v| v);

@@ -194,7 +194,8 @@ pub fn detect_ball(img: &Image) -> Result<(Vec2, f32)> {
 
 /// Fits the ball's circle and measures the fit; an error when the best circle is not a clear
 /// one: fewer than [`MIN_COVERAGE`] of the rays find the rim on it (a lat-long map, a
-/// landscape: edges everywhere, none round).
+/// landscape: edges everywhere, none round), or it is smaller than a quarter of the frame's
+/// shorter half side.
 pub fn fit_ball(img: &Image) -> Result<BallFit> {
     if img.width < 32 || img.height < 32 {
         bail!(
@@ -242,16 +243,19 @@ pub fn fit_ball(img: &Image) -> Result<BallFit> {
     };
     let msg = || {
         format!(
-            "best circle: centre ({:.1}, {:.1}), radius {:.1} px; rim found on {:.0} % of it (need ≥ {:.0} %), residual {:.2} px",
+            "best circle: centre ({:.1}, {:.1}), radius {:.1} px (need ≥ {:.1}); rim found on {:.0} % of it (need ≥ {:.0} %), residual {:.2} px",
             c.x,
             c.y,
             r,
+            (0.25 * half).max(8.0),
             100.0 * coverage,
             100.0 * MIN_COVERAGE,
             residual * f_prev,
         )
     };
-    if r < 8.0 || !(coverage >= MIN_COVERAGE) {
+    // The search's own prior: a ball fills at least a quarter of the frame's shorter half
+    // side (a small round blob in a map — a sun, a lamp — is not a ball photo).
+    if r < (0.25 * half).max(8.0) || !(coverage >= MIN_COVERAGE) {
         bail!("no clear ball in the image ({})", msg());
     }
     Ok(fit)

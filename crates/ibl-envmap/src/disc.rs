@@ -241,9 +241,7 @@ impl Disc {
     pub fn lookup_xy(&self, xy: Vec2) -> Vec3 {
         // Well inside the disc all four texels are valid (their centres lie within √2 texels
         // of the point): the plain bilinear blend, without the per-texel disc tests.
-        if xy.length_squared() * self.radius * self.radius
-            <= (self.radius - 1.5).max(0.0).powi(2)
-        {
+        if xy.length_squared() * self.radius * self.radius <= (self.radius - 1.5).max(0.0).powi(2) {
             let x = self.centre.x + xy.x * self.radius - 0.5;
             let y = self.centre.y - xy.y * self.radius - 0.5;
             if let Some(v) = self.grid.bilinear_interior(x, y) {

@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod angular;
+pub mod ball;
 pub mod chart;
 pub mod convert;
 pub mod cross;
@@ -41,4 +42,4 @@ pub use envmap::{
 pub use ibl_core::Rgb;
 pub use mapping::Mapping;
 pub use sampling::SamplerKind;
-pub use transform::Transform;
+pub use transform::{Transform, rotation_xyz};

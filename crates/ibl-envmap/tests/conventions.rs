@@ -394,6 +394,7 @@ fn transforms_rotate_mirror_and_scale() {
             rotate_y_deg: 90.0,
             scale: 2.0,
             mirror: false,
+            ..Transform::default()
         },
     )
     .unwrap();

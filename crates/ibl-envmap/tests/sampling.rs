@@ -137,6 +137,7 @@ fn latlong_samplers_match_their_pdfs() {
         rotate_y_deg: 37.0,
         scale: 2.0,
         mirror: true,
+        ..Transform::default()
     };
     check(
         "lat-long rotated + mirrored",

@@ -3,8 +3,9 @@
 
 use anyhow::{Context, Result};
 use ibl_core::{Rgb, Vec3};
+use ibl_envmap::ball::BallOptions;
 use ibl_envmap::{EnvMap, Mapping, SamplerKind, Transform};
-use ibl_scene::{EnvironmentSource, LightDesc, Scene};
+use ibl_scene::{BallDesc, EnvironmentSource, LightDesc, Scene};
 
 /// An analytic light, sampled explicitly with one shadow ray.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -23,6 +24,34 @@ pub enum AnalyticLight {
         /// Irradiance.
         irradiance: Rgb,
     },
+}
+
+/// Loads an environment file: a raw ball photo through [`ibl_envmap::ball`] when the scene
+/// gives ball keys (or says `mapping = "mirrorball"`), as envmap-convert reads it; any other
+/// map by its recorded or inferred kind.
+fn load_file(
+    path: &std::path::Path,
+    mapping: Option<Mapping>,
+    ball: &BallDesc,
+    t: &Transform,
+) -> Result<EnvMap> {
+    let disc = matches!(mapping, None | Some(Mapping::MirrorBall | Mapping::Angular));
+    if disc && (ball.any() || mapping == Some(Mapping::MirrorBall)) {
+        let opts = BallOptions {
+            crop: ball.crop.map(|[x, y, r]| (x, y, r)),
+            detect: ball.detect,
+            fov_deg: ball.fov,
+            reflectance: ball.reflectance.map(Vec3::from),
+        };
+        let m = mapping.unwrap_or(Mapping::MirrorBall);
+        return ibl_envmap::ball::load_ball(path, m, &opts, t, &mut |_| {});
+    }
+    if ball.any() {
+        anyhow::bail!(
+            "[environment] crop, detect, ball_fov and ball_reflectance apply to mirror-ball or angular maps"
+        );
+    }
+    EnvMap::load(path, mapping, t)
 }
 
 /// Everything that emits light in a render.
@@ -47,6 +76,7 @@ impl Lighting {
         let e = &scene.environment;
         let t = Transform {
             rotate_y_deg: e.rotate_y,
+            rotate_deg: e.rotate.into(),
             scale: e.scale,
             mirror: e.mirror,
         };
@@ -60,7 +90,7 @@ impl Lighting {
                     .with_context(|| {
                         format!("{}: [environment] mapping", scene.source.display())
                     })?;
-                EnvMap::load(path, mapping, &t)
+                load_file(path, mapping, &e.ball, &t)
                     .with_context(|| {
                         format!(
                             "{}: cannot load the environment {}",

@@ -61,16 +61,58 @@ struct EnvironmentSpec {
     constant: Option<[f32; 3]>,
     #[serde(default)]
     rotate_y: f32,
+    #[serde(default)]
+    rotate: [f32; 3],
     #[serde(default = "one")]
     scale: f32,
     #[serde(default)]
     mirror: bool,
     #[serde(default)]
     hide: bool,
+    crop: Option<[f32; 3]>,
+    #[serde(default)]
+    detect: bool,
+    ball_fov: Option<f32>,
+    ball_reflectance: Option<ScaleSpec>,
 }
 
 fn one() -> f32 {
     1.0
+}
+
+/// The ball keys of `[environment]`, checked (the message names the bad key).
+fn ball_desc(e: &EnvironmentSpec) -> std::result::Result<BallDesc, String> {
+    if e.crop.is_some() && e.detect {
+        return Err("takes either `crop` or `detect`, not both".into());
+    }
+    if let Some(c) = e.crop
+        && !(c.iter().all(|x| x.is_finite()) && c[2] > 0.0)
+    {
+        return Err(format!("crop {c:?} must be finite [cx, cy, r] with r > 0"));
+    }
+    if let Some(f) = e.ball_fov
+        && !(f > 0.0 && f < 179.0)
+    {
+        return Err(format!("ball_fov {f} must lie in (0, 179) degrees"));
+    }
+    let reflectance = match e.ball_reflectance {
+        None => None,
+        Some(ScaleSpec::Uniform(r)) => Some([r; 3]),
+        Some(ScaleSpec::PerAxis(r)) => Some(r),
+    };
+    if let Some(r) = reflectance
+        && !r.iter().all(|&x| x > 0.0 && x <= 1.0)
+    {
+        return Err(format!(
+            "ball_reflectance {r:?} must lie in (0, 1] (per channel)"
+        ));
+    }
+    Ok(BallDesc {
+        crop: e.crop,
+        detect: e.detect,
+        fov: e.ball_fov,
+        reflectance,
+    })
 }
 
 /// Where the environment's radiance comes from.
@@ -95,6 +137,11 @@ pub struct EnvironmentDesc {
     pub source: EnvironmentSource,
     /// Rotation about +Y, degrees, counter-clockwise seen from above.
     pub rotate_y: f32,
+    /// Levelling rotation, degrees about world X, then Y, then Z (R = Rz·Ry·Rx, as an
+    /// object's `rotate`), applied before `rotate_y`.
+    pub rotate: [f32; 3],
+    /// How to read a raw mirror-ball photo (all unset for any other map).
+    pub ball: BallDesc,
     /// Radiance scale.
     pub scale: f32,
     /// Flip left-right.
@@ -108,10 +155,35 @@ impl Default for EnvironmentDesc {
         EnvironmentDesc {
             source: EnvironmentSource::Constant(Rgb::ONE),
             rotate_y: 0.0,
+            rotate: [0.0; 3],
+            ball: BallDesc::default(),
             scale: 1.0,
             mirror: false,
             hide: false,
         }
+    }
+}
+
+/// `[environment]` keys for a raw mirror-ball photo: where the ball is (`crop` = [cx, cy, r]
+/// in pixels, or `detect`), how it was seen (`ball_fov`, degrees) and the chrome's
+/// `ball_reflectance` (one number or [r, g, b], radiance divided by it). As envmap-convert's
+/// `--crop`, `--detect`, `--ball-fov`, `--ball-reflectance`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BallDesc {
+    /// Disc centre and radius in pixels.
+    pub crop: Option<[f32; 3]>,
+    /// Find the disc in the photo.
+    pub detect: bool,
+    /// Full angle the ball subtends from the camera.
+    pub fov: Option<f32>,
+    /// Per-channel reflectance in (0, 1].
+    pub reflectance: Option<[f32; 3]>,
+}
+
+impl BallDesc {
+    /// Whether any key was given (the file is then read as a ball photo).
+    pub fn any(&self) -> bool {
+        self.crop.is_some() || self.detect || self.fov.is_some() || self.reflectance.is_some()
     }
 }
 
@@ -488,6 +560,7 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
         s.compensated = r.compensated.unwrap_or(s.compensated);
     }
     if let Some(e) = file.environment {
+        let ball = ball_desc(&e).map_err(|m| anyhow::anyhow!(ctx(format!("[environment] {m}"))))?;
         let source = match (e.file, e.constant) {
             (Some(_), Some(_)) => bail!(ctx(
                 "[environment] takes either `file` or `constant`, not both".into()
@@ -512,14 +585,25 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
                 EnvironmentSource::Constant(c)
             }
         };
-        if !(e.scale.is_finite() && e.scale >= 0.0 && e.rotate_y.is_finite()) {
+        if !(e.scale.is_finite()
+            && e.scale >= 0.0
+            && e.rotate_y.is_finite()
+            && e.rotate.iter().all(|x| x.is_finite()))
+        {
             bail!(ctx(
-                "[environment] scale must be finite and ≥ 0, rotate_y finite".into()
+                "[environment] scale must be finite and ≥ 0, rotate_y and rotate finite".into()
+            ));
+        }
+        if ball.any() && matches!(source, EnvironmentSource::Constant(_)) {
+            bail!(ctx(
+                "[environment] crop, detect, ball_fov and ball_reflectance need a `file`".into()
             ));
         }
         b.environment = EnvironmentDesc {
             source,
             rotate_y: e.rotate_y,
+            rotate: e.rotate,
+            ball,
             scale: e.scale,
             mirror: e.mirror,
             hide: e.hide,

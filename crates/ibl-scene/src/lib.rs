@@ -20,7 +20,7 @@ mod shapes;
 mod texture;
 
 pub use camera::Camera;
-pub use file::{EnvironmentDesc, EnvironmentSource, LightDesc};
+pub use file::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use material::{Material, MaterialId};
 pub use mesh::Mesh;
 pub use settings::{Mode, RenderSettings, Strategy};

@@ -5,9 +5,10 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use glam::Vec2;
+use glam::Vec3;
+use ibl_envmap::ball::BallOptions;
 use ibl_envmap::convert::{ConvertOptions, Progress, convert_with_progress};
-use ibl_envmap::{BallView, EnvMap, Mapping, Transform, faces, kind_attributes};
+use ibl_envmap::{EnvMap, Mapping, Transform, faces, kind_attributes};
 use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -47,18 +48,45 @@ struct ConvertArgs {
     /// Exposure in stops for PNG output.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     exposure: f32,
+    /// Level the map: rotate it by X,Y,Z degrees about world X, then Y, then Z
+    /// (R = Rz·Ry·Rx, as a scene object's `rotate`), before --rotate-y.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    rotate: Option<Vec3>,
+    #[command(flatten)]
+    ball: BallArgs,
+    /// Worker threads (default: all cores); the output is the same for any number.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+/// How to read a mirror-ball photo (convert and info).
+#[derive(clap::Args, Debug)]
+struct BallArgs {
     /// Mirror ball: the disc's centre and radius in pixels, `CX,CY,R`.
     #[arg(long, value_parser = parse_crop)]
     crop: Option<(f32, f32, f32)>,
-    /// Mirror ball: find the ball's circle in the photo automatically.
+    /// Mirror ball: find the ball's circle in the photo automatically (refused, with the
+    /// fit's figures, when the image shows no clear circle).
     #[arg(long, conflicts_with = "crop")]
     detect: bool,
     /// Mirror ball: the full angle the ball subtends from the camera (perspective correction).
     #[arg(long)]
     ball_fov: Option<f32>,
-    /// Worker threads (default: all cores); the output is the same for any number.
-    #[arg(long)]
-    threads: Option<usize>,
+    /// Mirror ball: the chrome's reflectance, `R` or `R,G,B` in (0, 1] (chrome ≈ 0.6–0.7);
+    /// radiance is divided by it.
+    #[arg(long, value_parser = parse_reflectance)]
+    ball_reflectance: Option<Vec3>,
+}
+
+impl BallArgs {
+    fn options(&self) -> BallOptions {
+        BallOptions {
+            crop: self.crop,
+            detect: self.detect,
+            fov_deg: self.ball_fov,
+            reflectance: self.ball_reflectance,
+        }
+    }
 }
 
 /// Print statistics of an environment map.
@@ -67,9 +95,45 @@ struct ConvertArgs {
 struct InfoArgs {
     /// The map.
     file: PathBuf,
-    /// Its parameterization (inferred when absent).
+    /// Its parameterization (recorded in the file or inferred when absent).
     #[arg(long)]
     from: Option<Mapping>,
+    #[command(flatten)]
+    ball: BallArgs,
+}
+
+fn parse_numbers(s: &str, what: &str) -> Result<Vec<f32>, String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{what}: {e}"))?;
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(v)
+    } else {
+        Err(format!("{what}: got {s:?}, numbers must be finite"))
+    }
+}
+
+fn parse_vec3(s: &str) -> Result<Vec3, String> {
+    match parse_numbers(s, "expected X,Y,Z degrees")?[..] {
+        [x, y, z] => Ok(Vec3::new(x, y, z)),
+        _ => Err(format!("expected X,Y,Z degrees, got {s:?}")),
+    }
+}
+
+fn parse_reflectance(s: &str) -> Result<Vec3, String> {
+    let what = "expected a reflectance R or R,G,B in (0, 1]";
+    let v = match parse_numbers(s, what)?[..] {
+        [r] => Vec3::splat(r),
+        [r, g, b] => Vec3::new(r, g, b),
+        _ => return Err(format!("{what}, got {s:?}")),
+    };
+    if v.min_element() > 0.0 && v.max_element() <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{what}, got {s:?}"))
+    }
 }
 
 fn parse_crop(s: &str) -> Result<(f32, f32, f32), String> {
@@ -100,28 +164,19 @@ fn same_file(a: &Path, b: &Path) -> bool {
     matches!((canon(a), canon(b)), (Some(x), Some(y)) if x == y)
 }
 
-fn load(args: &ConvertArgs, t: &Transform) -> Result<EnvMap> {
-    let ball_flags = args.crop.is_some() || args.detect || args.ball_fov.is_some();
-    let from = match (args.from, ball_flags) {
-        (Some(m), _) => Some(m),
-        (None, true) => Some(Mapping::MirrorBall),
-        (None, false) => None,
-    };
+/// Loads the input: a ball photo through [`ibl_envmap::ball`] when the ball options or
+/// `--from mirrorball` say so, any other map by its recorded or inferred kind.
+fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
+    let opts = ball.options();
     match from {
-        Some(m @ (Mapping::MirrorBall | Mapping::Angular))
-            if ball_flags || m == Mapping::MirrorBall =>
+        None | Some(Mapping::MirrorBall | Mapping::Angular)
+            if opts.any() || from == Some(Mapping::MirrorBall) =>
         {
-            let img = ibl_image::read(&args.input)?.image;
-            let mut view = BallView::inscribed(img.width, img.height);
-            if let Some((cx, cy, r)) = args.crop {
-                view.centre = Vec2::new(cx, cy);
-                view.radius = r;
-            } else if args.detect {
-                let fit = ibl_envmap::detect::fit_ball(&img)
-                    .with_context(|| format!("cannot find the ball in {}", args.input.display()))?;
+            let m = from.unwrap_or(Mapping::MirrorBall);
+            ibl_envmap::ball::load_ball(input, m, &opts, t, &mut |fit| {
                 let (c, r) = (fit.centre, fit.radius);
                 eprintln!(
-                    "detected ball: centre ({:.1}, {:.1}), radius {:.1} px (--crop {:.1},{:.1},{:.1}); rim found on {:.0} %, residual {:.2} px",
+                    "detected ball: centre ({:.1}, {:.1}), radius {:.1} px (--crop {:.1},{:.1},{:.1}); rim found on {:.0} % of the circle, residual {:.2} px",
                     c.x,
                     c.y,
                     r,
@@ -131,21 +186,12 @@ fn load(args: &ConvertArgs, t: &Transform) -> Result<EnvMap> {
                     100.0 * fit.coverage,
                     fit.residual
                 );
-                view.centre = c;
-                view.radius = r;
-            } else if img.width != img.height {
-                bail!(
-                    "{}: a {}×{} mirror-ball photo is not square: give --crop CX,CY,R or --detect",
-                    args.input.display(),
-                    img.width,
-                    img.height
-                );
-            }
-            view.fov_deg = args.ball_fov;
-            EnvMap::from_disc(&img, m, view, t)
-                .with_context(|| format!("mirror ball {}", args.input.display()))
+            })
         }
-        _ => EnvMap::load(&args.input, from, t),
+        Some(m) if opts.any() => bail!(
+            "--crop, --detect, --ball-fov and --ball-reflectance apply to mirror-ball or angular inputs, not {m}"
+        ),
+        _ => EnvMap::load(input, from, t),
     }
 }
 
@@ -163,6 +209,7 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
     let to = args.to.unwrap_or(Mapping::LatLong);
     let t = Transform {
         rotate_y_deg: args.rotate_y,
+        rotate_deg: args.rotate.unwrap_or(Vec3::ZERO),
         scale: args.scale,
         mirror: args.mirror,
     };
@@ -191,7 +238,7 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
         }
     }
     let t0 = Instant::now();
-    let env = load(&args, &t)?;
+    let env = load(&args.input, args.from, &args.ball, &t)?;
     let t_load = t0.elapsed().as_secs_f64();
     let openexr = matches!(to, Mapping::LatLong | Mapping::Cube)
         && args
@@ -261,7 +308,7 @@ fn with_progress<T>(work: impl FnOnce(Progress) -> T) -> T {
 }
 
 fn run_info(args: InfoArgs) -> Result<()> {
-    let env = EnvMap::load(&args.file, args.from, &Transform::default())?;
+    let env = load(&args.file, args.from, &args.ball, &Transform::default())?;
     let s = ibl_envmap::stats::stats(&env);
     let d = s.brightest_dir;
     let uv = ibl_envmap::latlong::dir_to_uv(d);
