@@ -130,3 +130,61 @@ impl Lighting {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ibl_core::Vec4;
+
+    /// `[environment] rotate` (and the ball keys) build the same map as envmap-convert's
+    /// `--rotate` (the same `Transform` through the same loader), lookup for lookup.
+    #[test]
+    fn environment_rotate_and_ball_keys_are_the_tools_transform() {
+        let dir = std::env::temp_dir().join(format!("ibl-lighting-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut img = ibl_image::Image::new(64, 64).unwrap();
+        for (k, p) in img.pixels.iter_mut().enumerate() {
+            let (x, y) = ((k % 64) as f32 / 64.0, (k / 64) as f32 / 64.0);
+            *p = Vec4::new(1.0 + x, 1.0 + y * y, 2.0 - x * y, 1.0);
+        }
+        ibl_image::write(&dir.join("ball.pfm"), &img, &Default::default()).unwrap();
+        let toml = "[environment]\nfile = \"ball.pfm\"\nrotate = [24.0, -10.0, 1.0]\nrotate_y = 30.0\n\
+                    crop = [32.0, 31.0, 30.0]\nball_reflectance = [0.6, 0.65, 0.7]\n\
+                    [[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n";
+        std::fs::write(dir.join("scene.toml"), toml).unwrap();
+        let scene = Scene::load(&dir.join("scene.toml")).unwrap();
+        let lighting = Lighting::from_scene(&scene, false).unwrap();
+        let t = Transform {
+            rotate_y_deg: 30.0,
+            rotate_deg: Vec3::new(24.0, -10.0, 1.0),
+            ..Transform::default()
+        };
+        let opts = BallOptions {
+            crop: Some((32.0, 31.0, 30.0)),
+            reflectance: Some(Vec3::new(0.6, 0.65, 0.7)),
+            ..Default::default()
+        };
+        let tool = ibl_envmap::ball::load_ball(
+            &dir.join("ball.pfm"),
+            Mapping::MirrorBall,
+            &opts,
+            &t,
+            &mut |_| {},
+        )
+        .unwrap();
+        for k in 0..200 {
+            let u = ibl_core::Vec2::new((k as f32 + 0.5) / 200.0, (k as f32 * 0.618).fract());
+            let d = ibl_core::warp::square_to_uniform_sphere(u);
+            assert_eq!(lighting.env.eval(d), tool.eval(d), "{d}");
+        }
+        // A constant sky cannot take ball keys.
+        std::fs::write(
+            dir.join("bad.toml"),
+            "[environment]\nconstant = [1.0, 1.0, 1.0]\ndetect = true\n",
+        )
+        .unwrap();
+        let e = Scene::load(&dir.join("bad.toml")).err().expect("accepted");
+        assert!(format!("{e:#}").contains("need a `file`"), "{e:#}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

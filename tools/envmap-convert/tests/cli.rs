@@ -312,6 +312,127 @@ fn mirror_ball_photos_with_crop_detect_and_fov() {
     }
 }
 
+#[test]
+fn dishonest_inputs_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ll = d.join("world.exr");
+    ibl_image::write(&ll, &latlong(128), &WriteOptions::default()).unwrap();
+    let ball = d.join("ball.pfm");
+    ibl_image::write(
+        &ball,
+        &Image::new(64, 64).unwrap(),
+        &WriteOptions::default(),
+    )
+    .unwrap();
+    let out = d.join("out.exr");
+    for (args, needle) in [
+        // A crop off the photo used to give an all-black map and exit 0.
+        (
+            vec![s(&ball), s(&out), "--crop", "500,32,30"],
+            "beyond the 64×64 image",
+        ),
+        // Detection in a lat-long map used to "find" an 8 px ball.
+        (vec![s(&ll), s(&out), "--detect"], "no clear ball"),
+        (
+            vec![s(&ll), s(&out), "--ball-reflectance", "1.5"],
+            "reflectance",
+        ),
+        (vec![s(&ll), s(&out), "--rotate", "1,2"], "X,Y,Z"),
+        (
+            vec![s(&ll), s(&out), "--from", "latlong", "--crop", "1,1,1"],
+            "apply to mirror-ball",
+        ),
+    ] {
+        let (ok, _, err) = run(&args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} left an output");
+    }
+    let (ok, _, err) = run(&["info", s(&ball), "--crop", "500,32,30"]);
+    assert!(!ok && err.contains("beyond"), "{err}");
+}
+
+#[test]
+fn an_angular_map_written_is_read_back_as_angular() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ll = d.join("world.exr");
+    ibl_image::write(&ll, &latlong(128), &WriteOptions::default()).unwrap();
+    for ext in ["exr", "hdr"] {
+        // The name says nothing: without the recorded kind a square map is a mirror ball.
+        let ang = d.join(format!("map.{ext}"));
+        let (ok, _, err) = run(&[s(&ll), s(&ang), "--to", "angular", "--size", "64"]);
+        assert!(ok, "{err}");
+        let (ok, info, err) = run(&["info", s(&ang)]);
+        assert!(ok, "{err}");
+        assert!(info.contains("parameterization: angular"), "{info}");
+        // Back to lat-long, it is the map again (not a mirror ball's warp of it).
+        let back = d.join(format!("back_{ext}.pfm"));
+        let (ok, _, err) = run(&[s(&ang), s(&back), "--size", "64"]);
+        assert!(ok, "{err}");
+        let a = ibl_image::read(&back).unwrap().image;
+        let b = latlong(64);
+        let err = (0..64 * 32)
+            .map(|k| (a.pixels[k] - b.pixels[k]).truncate().abs().max_element())
+            .fold(0.0f32, f32::max);
+        assert!(err < 0.15, ".{ext}: max error {err}");
+    }
+}
+
+#[test]
+fn rotate_matches_the_library_and_threads_do_not_change_the_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ll = d.join("world.exr");
+    ibl_image::write(&ll, &latlong(128), &WriteOptions::default()).unwrap();
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = d.join(format!("rot{threads}.pfm"));
+        let (ok, _, err) = run(&[
+            s(&ll),
+            s(&out),
+            "--rotate",
+            "24,-10,1",
+            "--rotate-y",
+            "30",
+            "--size",
+            "96",
+            "--threads",
+            threads,
+        ]);
+        assert!(ok, "{err}");
+        outs.push(std::fs::read(&out).unwrap());
+    }
+    assert!(outs[0] == outs[1], "1 and 2 threads differ");
+    // The same transform through the library, as a scene's [environment] rotate builds it.
+    let t = ibl_envmap::Transform {
+        rotate_y_deg: 30.0,
+        rotate_deg: Vec3::new(24.0, -10.0, 1.0),
+        ..Default::default()
+    };
+    let env = ibl_envmap::EnvMap::load(&ll, None, &t).unwrap();
+    let opts = ibl_envmap::convert::ConvertOptions {
+        to: ibl_envmap::Mapping::LatLong,
+        size: Some(96),
+        supersample: 4,
+        openexr: false,
+    };
+    let lib = ibl_envmap::convert::convert(&env, &opts)
+        .unwrap()
+        .remove(0)
+        .image;
+    let cli = ibl_image::read(&d.join("rot1.pfm")).unwrap().image;
+    let rgb = |i: &Image| {
+        i.pixels
+            .iter()
+            .flat_map(|p| p.truncate().to_array())
+            .map(f32::to_bits)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(rgb(&lib), rgb(&cli));
+}
+
 /// Prints a notice straight to the process's stderr: libtest captures `eprintln!` of passing
 /// tests, and a skipped check must be visible.
 fn notice(args: std::fmt::Arguments) {
