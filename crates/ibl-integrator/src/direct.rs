@@ -130,7 +130,13 @@ impl Direct<'_> {
             Strategy::Product => self.sample_product(sp, &frame, brdf, wo_l, s, &mut rays),
         };
         for light in &self.lighting.lights {
-            lo += self.analytic(sp, &frame, brdf, wo_l, light, &mut rays);
+            // Suns draw a direction in their cone (the dimensions after the strategy's, so
+            // scenes without suns draw exactly what they drew before).
+            let u = match light {
+                AnalyticLight::Sun(_) => s.next_2d(),
+                _ => Vec2::ZERO,
+            };
+            lo += self.analytic(sp, &frame, brdf, wo_l, light, u, &mut rays);
         }
         (lo, rays)
     }
@@ -155,11 +161,14 @@ impl Direct<'_> {
         if !self.visible(sp, wi, f32::INFINITY, rays) {
             return Rgb::ZERO;
         }
+        // A BRDF sample that lands in a sun's cone counts it (MIS against the sun's own
+        // cone sampling, in `analytic`).
+        let suns = self.lighting.suns_hit(wi, bs.pdf) * bs.weight;
         if mis {
             let (le, pe) = self.lighting.env.eval_pdf(wi);
-            le * bs.weight * power(bs.pdf, pe)
+            le * bs.weight * power(bs.pdf, pe) + suns
         } else {
-            self.lighting.env.eval(wi) * bs.weight
+            self.lighting.env.eval(wi) * bs.weight + suns
         }
     }
 
@@ -293,7 +302,8 @@ impl Direct<'_> {
         contrib * (total / (m * target))
     }
 
-    /// One shadow ray to an analytic light.
+    /// One shadow ray to an analytic light (`u` places it in a sun's cone).
+    #[allow(clippy::too_many_arguments)]
     fn analytic(
         &self,
         sp: &SurfacePoint,
@@ -301,9 +311,11 @@ impl Direct<'_> {
         brdf: &Brdf,
         wo: Vec3,
         light: &AnalyticLight,
+        u: Vec2,
         rays: &mut u32,
     ) -> Rgb {
         let (dir, tmax, e) = match *light {
+            AnalyticLight::Sun(sun) => return self.sun(sp, f, brdf, wo, &sun, u, rays),
             AnalyticLight::Point {
                 position,
                 intensity,
@@ -330,6 +342,37 @@ impl Direct<'_> {
             return Rgb::ZERO;
         }
         fr * e * wi.z
+    }
+
+    /// A sun sampled uniformly over its cone, weighted by the power heuristic against the
+    /// BRDF sample of `brdf` and `mis` (which counts suns, `sample_brdf`); alone (weight 1)
+    /// under `env` and `product`, whose BRDF draws do not count them.
+    #[allow(clippy::too_many_arguments)]
+    fn sun(
+        &self,
+        sp: &SurfacePoint,
+        f: &Frame,
+        brdf: &Brdf,
+        wo: Vec3,
+        sun: &crate::lighting::Sun,
+        u: Vec2,
+        rays: &mut u32,
+    ) -> Rgb {
+        let dir = sun.sample(u);
+        let p = sun.pdf(dir);
+        let wi = f.to_local(dir);
+        if !(p > 0.0) || wi.z <= 0.0 {
+            return Rgb::ZERO;
+        }
+        let (fr, pb) = brdf.eval_pdf(wi, wo);
+        if fr == Rgb::ZERO || !self.visible(sp, dir, f32::INFINITY, rays) {
+            return Rgb::ZERO;
+        }
+        let w = match self.strategy {
+            Strategy::Brdf | Strategy::Mis => power(p, pb),
+            Strategy::Env | Strategy::Product => 1.0,
+        };
+        sun.radiance * fr * (wi.z * w / p)
     }
 }
 

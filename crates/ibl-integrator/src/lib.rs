@@ -19,7 +19,7 @@ mod tiles;
 pub use direct::{MAX_RIS_CANDIDATES, RisCandidates};
 pub use estimators::Estimator;
 pub use film::Film;
-pub use lighting::{AnalyticLight, Lighting};
+pub use lighting::{AnalyticLight, Lighting, Sun};
 pub use tiles::{RenderStats, render};
 
 use ibl_scene::{Mode, Scene, Strategy};

@@ -24,6 +24,85 @@ pub enum AnalyticLight {
         /// Irradiance.
         irradiance: Rgb,
     },
+    /// A disc at infinity of uniform radiance, sampled uniformly over its cone (and hit by
+    /// BRDF samples that land in it, weighted by MIS).
+    Sun(Sun),
+}
+
+/// A disc light at infinity: radiance `radiance` from every direction within the cone of
+/// half-angle acos(`cos_max`) about `axis`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sun {
+    /// Toward the disc's centre (unit).
+    pub axis: Vec3,
+    /// Cosine of the half-angle.
+    pub cos_max: f32,
+    /// Radiance inside the cone.
+    pub radiance: Rgb,
+}
+
+impl Sun {
+    /// A sun toward `direction` (any length) of half-angle `angular_radius_deg`.
+    pub fn new(direction: Vec3, angular_radius_deg: f32, radiance: Rgb) -> Sun {
+        Sun {
+            axis: direction.normalize(),
+            cos_max: angular_radius_deg.to_radians().cos().min(1.0 - 1e-7),
+            radiance,
+        }
+    }
+
+    /// The cone's solid angle 2π(1 − cos θmax).
+    pub fn solid_angle(&self) -> f32 {
+        std::f32::consts::TAU * (1.0 - self.cos_max)
+    }
+
+    /// Whether world direction `d` (unit) lies in the cone.
+    #[inline]
+    pub fn contains(&self, d: Vec3) -> bool {
+        d.dot(self.axis) >= self.cos_max
+    }
+
+    /// The radiance arriving from `d` (unit): `radiance` inside the cone, 0 outside.
+    #[inline]
+    pub fn eval(&self, d: Vec3) -> Rgb {
+        if self.contains(d) {
+            self.radiance
+        } else {
+            Rgb::ZERO
+        }
+    }
+
+    /// The density of [`Self::sample`]: uniform over the cone, 1 / solid angle, 0 outside.
+    #[inline]
+    pub fn pdf(&self, d: Vec3) -> f32 {
+        if self.contains(d) {
+            1.0 / self.solid_angle()
+        } else {
+            0.0
+        }
+    }
+
+    /// A direction uniformly distributed over the cone: cos θ uniform in [cos θmax, 1].
+    /// Rounding can put a draw at the very edge a few ulps outside the cone (where
+    /// [`Self::pdf`] and [`Self::eval`] say 0); such a draw is pulled onto the axis side by
+    /// 10⁻⁶ rad at most, so that every draw is one the sun's pdf covers.
+    #[inline]
+    pub fn sample(&self, u: ibl_core::Vec2) -> Vec3 {
+        let cos_t = 1.0 - u.x as f64 * (1.0 - self.cos_max as f64);
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        let (s, c) = (std::f64::consts::TAU * u.y as f64).sin_cos();
+        let f = ibl_core::Frame::from_normal(self.axis);
+        let (t, b, n) = (f.to_world(Vec3::X), f.to_world(Vec3::Y), self.axis);
+        let d = t.as_dvec3() * (sin_t * c) + b.as_dvec3() * (sin_t * s) + n.as_dvec3() * cos_t;
+        let mut d = d.normalize().as_vec3();
+        for _ in 0..4 {
+            if self.contains(d) {
+                break;
+            }
+            d = (d + self.axis * 1e-6).normalize();
+        }
+        d
+    }
 }
 
 /// Loads an environment file: a raw ball photo through [`ibl_envmap::ball`] when the scene
@@ -60,8 +139,27 @@ pub struct Lighting {
     pub env: EnvMap,
     /// Camera rays that miss show black instead of the environment.
     pub hide_env: bool,
-    /// Point and directional lights.
+    /// Point, directional and sun lights.
     pub lights: Vec<AnalyticLight>,
+}
+
+impl Lighting {
+    /// The radiance the suns send along world direction `d` (unit), each weighted by the power
+    /// heuristic of a BRDF sample of density `pdf_brdf` against that sun's cone sampling: what
+    /// a BRDF-sampled direction adds for the suns it lands in.
+    #[inline]
+    pub(crate) fn suns_hit(&self, d: Vec3, pdf_brdf: f32) -> Rgb {
+        let mut acc = Rgb::ZERO;
+        for l in &self.lights {
+            if let AnalyticLight::Sun(sun) = l
+                && sun.contains(d)
+            {
+                let p = sun.pdf(d);
+                acc += sun.radiance * (pdf_brdf * pdf_brdf / (pdf_brdf * pdf_brdf + p * p));
+            }
+        }
+        acc
+    }
 }
 
 impl Lighting {
@@ -119,6 +217,13 @@ impl Lighting {
                     direction: Vec3::from(direction).normalize(),
                     irradiance: irradiance.into(),
                 },
+                LightDesc::Sun {
+                    direction,
+                    angular_radius,
+                    radiance,
+                } => {
+                    AnalyticLight::Sun(Sun::new(direction.into(), angular_radius, radiance.into()))
+                }
             })
             .collect();
         // Build the sampler here, in the set-up, not in the first render thread to sample.
@@ -135,6 +240,54 @@ impl Lighting {
 mod tests {
     use super::*;
     use ibl_core::Vec4;
+
+    /// The sun's cone sampler draws what its pdf says (χ²), and the pdf integrates to 1.
+    #[test]
+    fn the_sun_sampler_matches_its_pdf() {
+        use ibl_core::chi2::{Chi2Config, chi2_test};
+        for (deg, axis) in [
+            (0.53f32, Vec3::new(0.3, 0.8, -0.5)),
+            (12.0, Vec3::new(-1.0, 0.2, 0.1)),
+        ] {
+            let sun = Sun::new(axis, deg, Rgb::ONE);
+            // Bins over a cap a little wider than the cone, around its axis.
+            let s_cap = 0.5 * (1.0 - (2.0 * deg).to_radians().cos()) as f64;
+            let cfg = Chi2Config {
+                axis: sun.axis,
+                s_max: s_cap,
+                samples: 200_000,
+                tests_in_suite: 2,
+                ..Default::default()
+            };
+            chi2_test(
+                &cfg,
+                |i| Some(sun.sample(ibl_core::SampleStream::from_seed(3, i).next_2d())),
+                |d| sun.pdf(d) as f64,
+            )
+            .unwrap_or_else(|e| panic!("{deg}°: {e}"));
+            // ∫ pdf dω over the sphere, midpoint rule in (cos θ, φ) about world +Y (not the
+            // cone's axis, so the rule does not follow the cone's edge).
+            let (nt, np) = (4000usize, 4000usize);
+            let mut acc = 0.0f64;
+            for a in 0..nt {
+                let c = 1.0 - 2.0 * (a as f64 + 0.5) / nt as f64;
+                let s = (1.0 - c * c).sqrt();
+                for b in 0..np {
+                    let phi = std::f64::consts::TAU * (b as f64 + 0.5) / np as f64;
+                    let d = Vec3::new((s * phi.cos()) as f32, c as f32, (s * phi.sin()) as f32);
+                    acc += sun.pdf(d) as f64;
+                }
+            }
+            let integral = acc * 4.0 * std::f64::consts::PI / (nt * np) as f64;
+            // The rule's error at the cone's edge: about one cell's width around the rim.
+            let tol = 3.0 * (2.0 / nt as f64 + std::f64::consts::TAU / np as f64)
+                / (deg.to_radians() as f64);
+            assert!(
+                (integral - 1.0).abs() < tol.max(1e-3),
+                "{deg}°: ∫pdf = {integral}"
+            );
+        }
+    }
 
     /// `[environment] rotate` (and the ball keys) build the same map as envmap-convert's
     /// `--rotate` (the same `Transform` through the same loader), lookup for lookup.

@@ -206,6 +206,16 @@ pub enum LightDesc {
         /// Irradiance (RGB).
         irradiance: [f32; 3],
     },
+    /// A disc of uniform `radiance` at infinity (the sun, a lamp extracted from a probe):
+    /// `direction` toward its centre, `angular_radius` its half-angle in degrees.
+    Sun {
+        /// Toward the disc's centre.
+        direction: [f32; 3],
+        /// Half-angle of the disc, degrees, in (0, 90].
+        angular_radius: f32,
+        /// Radiance inside the disc (RGB).
+        radiance: [f32; 3],
+    },
 }
 
 #[derive(Deserialize)]
@@ -625,10 +635,22 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
                     && Vec3::from(*direction).length() > 0.0
                     && irradiance.iter().all(|&x| x >= 0.0)
             }
+            LightDesc::Sun {
+                direction,
+                angular_radius,
+                radiance,
+            } => {
+                ok(direction)
+                    && ok(radiance)
+                    && Vec3::from(*direction).length() > 0.0
+                    && radiance.iter().all(|&x| x >= 0.0)
+                    && *angular_radius > 0.0
+                    && *angular_radius <= 90.0
+            }
         };
         if !valid {
             bail!(ctx(format!(
-                "light {i} has non-finite, negative or zero-length values"
+                "light {i} has non-finite, negative or zero-length values (a sun's angular_radius must lie in (0, 90] degrees)"
             )));
         }
     }
