@@ -1,0 +1,97 @@
+//! `cargo xtask bench capture` (the conversion case): a 4096² mirror-ball photo → a 4096×2048
+//! lat-long map at the default 4×4 supersampling, `envmap-convert` timed as a whole process
+//! (JPEG decoding, ball detection, conversion and writing included) at 1 and all threads.
+//! Uses the real photo `probes/mirrorball-photos/room.jpg` of the shared assets when present,
+//! else a synthetic ball photo of the same size.
+
+use super::{BenchArgs, median};
+use crate::gen_scenes::repo_root;
+use anyhow::{Context, Result, bail};
+use glam::{Vec2, Vec3};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// The `envmap-convert` binary beside this xtask binary, built first in the same profile.
+fn convert_binary() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate the xtask binary")?;
+    let dir = exe.parent().context("the xtask binary has no directory")?;
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.args(["build", "--quiet", "-p", "envmap-convert"]);
+    if dir.file_name().is_some_and(|n| n == "release") {
+        cmd.arg("--release");
+    }
+    if !cmd.status().context("cannot run cargo")?.success() {
+        bail!("building envmap-convert failed");
+    }
+    Ok(dir.join(format!("envmap-convert{}", std::env::consts::EXE_SUFFIX)))
+}
+
+/// The real photo, or a synthetic 4096² ball photo written to `dir`.
+fn photo(dir: &Path) -> Result<(PathBuf, &'static str)> {
+    let root = std::env::var_os("IBL_SHARED_ASSETS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join("../shared/assets"));
+    let real = root.join("probes/mirrorball-photos/room.jpg");
+    if real.is_file() {
+        return Ok((real, "room.jpg"));
+    }
+    let n = 4096;
+    let mut img = ibl_image::Image::new(n, n)?;
+    let (c, r) = (Vec2::splat(n as f32 / 2.0), 0.47 * n as f32);
+    for (k, p) in img.pixels.iter_mut().enumerate() {
+        let xy = (Vec2::new((k % n) as f32, (k / n) as f32) - c) / r;
+        let v = if xy.length() < 1.0 {
+            Vec3::new(0.5 + 0.4 * xy.x, 0.5 + 0.4 * xy.y, 0.6)
+        } else {
+            Vec3::splat(0.05)
+        };
+        *p = v.extend(1.0);
+    }
+    let p = dir.join("ball.png");
+    ibl_image::write(&p, &img, &Default::default())?;
+    Ok((p, "synthetic ball (room.jpg absent)"))
+}
+
+/// Runs the conversion benchmark.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let bin = convert_binary()?;
+    let tmp = tempfile::tempdir()?;
+    let (input, what) = photo(tmp.path())?;
+    let reps = if args.quick { 1 } else { args.reps.max(1) };
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    println!(
+        "\n## capture: {what} → 4096×2048 lat-long, --detect, 4×4 supersampling (whole process, median of {reps})\n"
+    );
+    println!("| output | threads | wall s |");
+    println!("|---|---|---|");
+    for ext in ["exr", "hdr"] {
+        let out = tmp.path().join(format!("ll.{ext}"));
+        let counts = [1, threads];
+        let mut times = vec![Vec::new(); counts.len()];
+        // Thread counts alternate run by run, so load from other tenants hits both alike.
+        for _ in 0..reps {
+            for (k, t) in counts.iter().enumerate() {
+                let t0 = Instant::now();
+                let o = Command::new(&bin)
+                    .arg(&input)
+                    .arg(&out)
+                    .args(["--detect", "--size", "4096", "--threads", &t.to_string()])
+                    .output()
+                    .context("run envmap-convert")?;
+                if !o.status.success() {
+                    bail!(
+                        "envmap-convert failed: {}",
+                        String::from_utf8_lossy(&o.stderr)
+                    );
+                }
+                times[k].push(t0.elapsed().as_secs_f64());
+            }
+        }
+        for (t, ts) in counts.iter().zip(times) {
+            println!("| .{ext} | {t} | {:.2} |", median(ts));
+        }
+    }
+    Ok(())
+}
