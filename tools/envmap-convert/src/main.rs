@@ -1,7 +1,9 @@
 //! `envmap-convert IN OUT [--from KIND] [--to KIND] [--size N] [--supersample K]
-//! [--rotate-y DEG] [--scale S] [--mirror] [--exposure E] [--crop CX,CY,R] [--detect]
-//! [--ball-fov DEG]` and `envmap-convert info FILE`: a thin front end over
-//! `ibl_envmap::convert` and `ibl_envmap::stats`. Conventions: `docs/envmap.md`.
+//! [--rotate X,Y,Z] [--rotate-y DEG] [--scale S] [--mirror] [--exposure E] [--crop CX,CY,R]
+//! [--detect] [--ball-fov DEG] [--ball-reflectance R[,G,B]] [--threads T]` and
+//! `envmap-convert info FILE [--from KIND] [ball options]`: a thin front end over
+//! `ibl_envmap::convert`, `ibl_envmap::ball` and `ibl_envmap::stats`. Conventions:
+//! `docs/envmap.md`; the photographer's workflow: `docs/capture.md`.
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
