@@ -255,7 +255,7 @@ pub fn fit_ball(img: &Image) -> Result<BallFit> {
     };
     // The search's own prior: a ball fills at least a quarter of the frame's shorter half
     // side (a small round blob in a map — a sun, a lamp — is not a ball photo).
-    if r < (0.25 * half).max(8.0) || !(coverage >= MIN_COVERAGE) {
+    if r < (0.25 * half).max(8.0) || coverage < MIN_COVERAGE {
         bail!("no clear ball in the image ({})", msg());
     }
     Ok(fit)

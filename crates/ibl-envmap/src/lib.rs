@@ -30,6 +30,7 @@ mod envmap;
 pub mod faces;
 pub mod grid;
 pub mod latlong;
+pub mod lights;
 mod mapping;
 pub mod mirror_ball;
 pub mod sampling;

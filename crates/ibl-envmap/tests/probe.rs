@@ -298,3 +298,81 @@ fn conversions_are_the_same_at_one_and_two_threads() {
         assert_eq!(bits(a), bits(b));
     }
 }
+
+/// A smooth sky with a disc sun of half-angle `alpha_deg` toward `axis`, `w` wide, each texel
+/// the mean over 4×4 points (the sun's edge texels partly covered).
+pub fn sky_with_sun(w: usize, axis: Vec3, alpha_deg: f32, radiance: f32) -> (Image, Image) {
+    let h = w / 2;
+    let (mut with, mut without) = (Image::new(w, h).unwrap(), Image::new(w, h).unwrap());
+    let cos_max = alpha_deg.to_radians().cos();
+    for j in 0..h {
+        for i in 0..w {
+            let mut sun = 0.0;
+            for b in 0..4 {
+                for a in 0..4 {
+                    let u = (i as f32 + (a as f32 + 0.5) / 4.0) / w as f32;
+                    let v = (j as f32 + (b as f32 + 0.5) / 4.0) / h as f32;
+                    if latlong_uv_dir(u, v).dot(axis) >= cos_max {
+                        sun += radiance / 16.0;
+                    }
+                }
+            }
+            let sky = smooth(latlong_dir(i, j, w, h)) * 0.5;
+            with.set(i, j, (sky + Vec3::splat(sun)).extend(1.0));
+            without.set(i, j, sky.extend(1.0));
+        }
+    }
+    (with, without)
+}
+
+#[test]
+fn a_sun_is_extracted_with_its_power_and_filled_in() {
+    use ibl_envmap::lights::{ExtractOptions, extract_lights};
+    let axis = Vec3::new(0.3, 0.8, 0.5).normalize();
+    let (w, h) = (512, 256);
+    let (img, sky) = sky_with_sun(w, axis, 3.0, 400.0);
+    let ex = extract_lights(&img, &ExtractOptions::default()).unwrap();
+    assert_eq!(ex.lights.len(), 1, "{:?}", ex.lights);
+    let l = ex.lights[0];
+    // The sun's power in the image: Σ (L − sky) Ω over all texels.
+    let mut power = Vec3::ZERO;
+    for j in 0..h {
+        let om = ibl_envmap::latlong::cell_solid_angle(
+            0.0,
+            1.0 / w as f32,
+            j as f32 / h as f32,
+            (j + 1) as f32 / h as f32,
+        );
+        for i in 0..w {
+            power += (rgb(&img, i, j) - rgb(&sky, i, j)) * om;
+        }
+    }
+    let angle = l.direction.dot(axis).clamp(-1.0, 1.0).acos().to_degrees();
+    eprintln!(
+        "light {l:?}, power {} vs {power}, {angle:.3}° off",
+        l.power()
+    );
+    assert!(angle < 0.3, "direction {angle}° off");
+    assert!(
+        (l.angular_radius_deg - 3.0).abs() < 0.5,
+        "{}",
+        l.angular_radius_deg
+    );
+    assert!(
+        ((l.power() - power) / power).abs().max_element() < 0.02,
+        "{} vs {power}",
+        l.power()
+    );
+    // The cleaned map is the sky again where the sun was (and untouched elsewhere).
+    let err = (0..w * h)
+        .map(|k| {
+            let (a, b) = (ex.cleaned.pixels[k].truncate(), sky.pixels[k].truncate());
+            ((a - b) / b).abs().max_element()
+        })
+        .fold(0.0f32, f32::max);
+    assert!(err < 0.03, "cleaned map {err} off the sky");
+    // A map without compact lights gives none; a lat-long of the wrong shape is an error.
+    let none = extract_lights(&sky, &ExtractOptions::default()).unwrap();
+    assert!(none.lights.is_empty(), "{:?}", none.lights);
+    assert!(extract_lights(&Image::new(30, 20).unwrap(), &ExtractOptions::default()).is_err());
+}

@@ -19,7 +19,7 @@ use std::time::Instant;
 #[derive(Parser, Debug)]
 #[command(
     name = "envmap-convert",
-    after_help = "Also: `envmap-convert info FILE` prints statistics.\nKINDS: latlong | cube (OpenEXR one-image layout) | faces (six OpenGL files) | cross (horizontal cross) | mirrorball | angular"
+    after_help = "Also: `envmap-convert info FILE` prints statistics; `envmap-convert extract-lights IN -o OUT --lights LIGHTS.toml` extracts suns and lamps.\nKINDS: latlong | cube (OpenEXR one-image layout) | faces (six OpenGL files) | cross (horizontal cross) | mirrorball | angular"
 )]
 struct ConvertArgs {
     /// Input map (for `faces`, any one of the six files).
@@ -59,6 +59,41 @@ struct ConvertArgs {
     /// Worker threads (default: all cores); the output is the same for any number.
     #[arg(long)]
     threads: Option<usize>,
+}
+
+/// Find the compact bright regions (sun, lamps) of a map, write them as `[[light]] type =
+/// "sun"` tables and the map with them filled in.
+#[derive(Parser, Debug)]
+#[command(name = "envmap-convert extract-lights")]
+struct ExtractArgs {
+    /// The map (any kind; resampled to lat-long first).
+    input: PathBuf,
+    /// The cleaned lat-long map (.exr, .hdr, .pfm, .png).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// The scene-file fragment with the lights (TOML).
+    #[arg(long)]
+    lights: PathBuf,
+    /// Luminance above which a texel belongs to a light (default: 10 × the mean).
+    #[arg(long)]
+    threshold: Option<f32>,
+    /// The most lights to extract (most powerful first).
+    #[arg(long, default_value_t = 4)]
+    max: usize,
+    /// Multiply each light's radiance (a clipped light boosted to a known level).
+    #[arg(long, default_value_t = 1.0)]
+    scale: f32,
+    /// Regions wider than this half-angle (degrees) stay in the map.
+    #[arg(long, default_value_t = 10.0)]
+    max_radius: f32,
+    /// Input parameterization (recorded in the file or inferred when absent).
+    #[arg(long)]
+    from: Option<Mapping>,
+    /// Lat-long width of the cleaned map (default: about the input's texel count).
+    #[arg(long)]
+    size: Option<usize>,
+    #[command(flatten)]
+    ball: BallArgs,
 }
 
 /// How to read a mirror-ball photo (convert and info).
@@ -309,6 +344,66 @@ fn with_progress<T>(work: impl FnOnce(Progress) -> T) -> T {
     out
 }
 
+fn run_extract(args: ExtractArgs) -> Result<()> {
+    for o in [&args.output, &args.lights] {
+        if same_file(&args.input, o) {
+            bail!(
+                "refusing to overwrite the input {} with an output",
+                o.display()
+            );
+        }
+    }
+    ibl_image::Format::from_extension(&args.output)
+        .with_context(|| format!("output {}", args.output.display()))?;
+    let env = load(&args.input, args.from, &args.ball, &Transform::default())?;
+    let opts = ConvertOptions {
+        to: Mapping::LatLong,
+        size: args.size,
+        supersample: 4,
+        openexr: false,
+    };
+    let ll = with_progress(|p| convert_with_progress(&env, &opts, p))?
+        .remove(0)
+        .image;
+    let ex = ibl_envmap::lights::extract_lights(
+        &ll,
+        &ibl_envmap::lights::ExtractOptions {
+            threshold: args.threshold,
+            max_lights: args.max,
+            max_radius_deg: args.max_radius,
+            scale: args.scale,
+        },
+    )
+    .with_context(|| format!("extracting lights from {}", args.input.display()))?;
+    ibl_image::write(
+        &args.output,
+        &ex.cleaned,
+        &WriteOptions {
+            attributes: kind_attributes(Mapping::LatLong),
+            ..Default::default()
+        },
+    )?;
+    let toml = ibl_envmap::lights::lights_toml(&ex.lights);
+    ibl_image::atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
+        .with_context(|| format!("cannot write {}", args.lights.display()))?;
+    eprintln!(
+        "{}: threshold {:.4e}, {} light(s) → {}, cleaned map → {}",
+        args.input.display(),
+        ex.threshold,
+        ex.lights.len(),
+        args.lights.display(),
+        args.output.display()
+    );
+    for l in &ex.lights {
+        let d = l.direction;
+        eprintln!(
+            "  sun toward ({:.3}, {:.3}, {:.3}), radius {:.2}°, radiance ({:.4e}, {:.4e}, {:.4e}), {} texels",
+            d.x, d.y, d.z, l.angular_radius_deg, l.radiance.x, l.radiance.y, l.radiance.z, l.texels
+        );
+    }
+    Ok(())
+}
+
 fn run_info(args: InfoArgs) -> Result<()> {
     let env = load(&args.file, args.from, &args.ball, &Transform::default())?;
     let s = ibl_envmap::stats::stats(&env);
@@ -346,10 +441,15 @@ fn run_info(args: InfoArgs) -> Result<()> {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let result = if args.get(1).map(String::as_str) == Some("info") {
-        let mut rest = vec![format!("{} info", args[0])];
+    let sub = |name: &str| {
+        let mut rest = vec![format!("{} {name}", args[0])];
         rest.extend(args[2..].iter().cloned());
-        run_info(InfoArgs::parse_from(rest))
+        rest
+    };
+    let result = if args.get(1).map(String::as_str) == Some("info") {
+        run_info(InfoArgs::parse_from(sub("info")))
+    } else if args.get(1).map(String::as_str) == Some("extract-lights") {
+        run_extract(ExtractArgs::parse_from(sub("extract-lights")))
     } else {
         run_convert(ConvertArgs::parse())
     };
