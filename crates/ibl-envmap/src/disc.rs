@@ -155,12 +155,12 @@ impl Disc {
     #[inline]
     pub fn dir_to_xy(&self, d: Vec3) -> Option<Vec2> {
         if let Radial::MirrorBall = self.radial {
-            // r / sin θ = sin(θ/2) / sin θ = 1 / √(2(1 + cos θ)): one root, no trigonometry
-            // (the conversion's inner loop). Near −Z the quotient is ill-conditioned, so the
-            // last sliver (θ within ~0.1° of π) takes the general path.
-            let q = 2.0 * (1.0 + d.z);
-            if q > 1e-6 {
-                let xy = Vec2::new(d.x, d.y) / q.sqrt();
+            // r² = sin²(θ/2) = (1 − cos θ)/2 and the azimuth is that of (x, y): one root, no
+            // trigonometry (the conversion's inner loop). Both factors are well conditioned
+            // near −Z, where 1 + cos θ (and acos) would cancel.
+            let l2 = d.x * d.x + d.y * d.y;
+            if l2 > 1e-12 {
+                let xy = Vec2::new(d.x, d.y) * ((1.0 - d.z) / (2.0 * l2)).sqrt();
                 let r2 = xy.length_squared();
                 return Some(if r2 > 1.0 { xy / r2.sqrt() } else { xy });
             }
