@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod angular;
+pub mod ball;
 pub mod chart;
 pub mod convert;
 pub mod cross;
@@ -29,14 +30,17 @@ mod envmap;
 pub mod faces;
 pub mod grid;
 pub mod latlong;
+pub mod lights;
 mod mapping;
 pub mod mirror_ball;
 pub mod sampling;
 pub mod stats;
 mod transform;
 
-pub use envmap::{BallView, EnvMap, EnvSample, infer_mapping};
+pub use envmap::{
+    BallView, EnvMap, EnvSample, KIND_ATTR, infer_mapping, kind_attributes, recorded_mapping,
+};
 pub use ibl_core::Rgb;
 pub use mapping::Mapping;
 pub use sampling::SamplerKind;
-pub use transform::Transform;
+pub use transform::{Transform, rotation_xyz};

@@ -25,7 +25,7 @@ mod texture;
 mod uri;
 
 pub use camera::Camera;
-pub use file::{EnvironmentDesc, EnvironmentSource, LightDesc};
+pub use file::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use gltf_import::MAX_NODE_DEPTH;
 pub use material::{Material, MaterialId};
 pub use mesh::Mesh;

@@ -1,13 +1,16 @@
 //! `envmap-convert IN OUT [--from KIND] [--to KIND] [--size N] [--supersample K]
-//! [--rotate-y DEG] [--scale S] [--mirror] [--exposure E] [--crop CX,CY,R] [--detect]
-//! [--ball-fov DEG]` and `envmap-convert info FILE`: a thin front end over
-//! `ibl_envmap::convert` and `ibl_envmap::stats`. Conventions: `docs/envmap.md`.
+//! [--rotate X,Y,Z] [--rotate-y DEG] [--scale S] [--mirror] [--exposure E] [--crop CX,CY,R]
+//! [--detect] [--ball-fov DEG] [--ball-reflectance R[,G,B]] [--threads T]` and
+//! `envmap-convert info FILE [--from KIND] [ball options]`: a thin front end over
+//! `ibl_envmap::convert`, `ibl_envmap::ball` and `ibl_envmap::stats`. Conventions:
+//! `docs/envmap.md`; the photographer's workflow: `docs/capture.md`.
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use glam::Vec2;
-use ibl_envmap::convert::{ConvertOptions, convert};
-use ibl_envmap::{BallView, EnvMap, Mapping, Transform, faces};
+use glam::Vec3;
+use ibl_envmap::ball::BallOptions;
+use ibl_envmap::convert::{ConvertOptions, Progress, convert_with_progress};
+use ibl_envmap::{EnvMap, Mapping, Transform, faces, kind_attributes};
 use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -16,7 +19,7 @@ use std::time::Instant;
 #[derive(Parser, Debug)]
 #[command(
     name = "envmap-convert",
-    after_help = "Also: `envmap-convert info FILE` prints statistics.\nKINDS: latlong | cube (OpenEXR one-image layout) | faces (six OpenGL files) | cross (horizontal cross) | mirrorball | angular"
+    after_help = "Also: `envmap-convert info FILE` prints statistics; `envmap-convert extract-lights IN -o OUT --lights LIGHTS.toml` extracts suns and lamps.\nKINDS: latlong | cube (OpenEXR one-image layout) | faces (six OpenGL files) | cross (horizontal cross) | mirrorball | angular"
 )]
 struct ConvertArgs {
     /// Input map (for `faces`, any one of the six files).
@@ -47,15 +50,80 @@ struct ConvertArgs {
     /// Exposure in stops for PNG output.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     exposure: f32,
+    /// Level the map: rotate it by X,Y,Z degrees about world X, then Y, then Z
+    /// (R = Rz·Ry·Rx, as a scene object's `rotate`), before --rotate-y.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    rotate: Option<Vec3>,
+    #[command(flatten)]
+    ball: BallArgs,
+    /// Worker threads (default: all cores); the output is the same for any number.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+/// Find the compact bright regions (sun, lamps) of a map, write them as `[[light]] type =
+/// "sun"` tables and the map with them filled in.
+#[derive(Parser, Debug)]
+#[command(name = "envmap-convert extract-lights")]
+struct ExtractArgs {
+    /// The map (any kind; resampled to lat-long first).
+    input: PathBuf,
+    /// The cleaned lat-long map (.exr, .hdr, .pfm, .png).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// The scene-file fragment with the lights (TOML).
+    #[arg(long)]
+    lights: PathBuf,
+    /// Luminance above which a texel belongs to a light (default: 10 × the mean).
+    #[arg(long)]
+    threshold: Option<f32>,
+    /// The most lights to extract (most powerful first).
+    #[arg(long, default_value_t = 4)]
+    max: usize,
+    /// Multiply each light's radiance (a clipped light boosted to a known level).
+    #[arg(long, default_value_t = 1.0)]
+    scale: f32,
+    /// Regions wider than this half-angle (degrees) stay in the map.
+    #[arg(long, default_value_t = 10.0)]
+    max_radius: f32,
+    /// Input parameterization (recorded in the file or inferred when absent).
+    #[arg(long)]
+    from: Option<Mapping>,
+    /// Lat-long width of the cleaned map (default: about the input's texel count).
+    #[arg(long)]
+    size: Option<usize>,
+    #[command(flatten)]
+    ball: BallArgs,
+}
+
+/// How to read a mirror-ball photo (convert and info).
+#[derive(clap::Args, Debug)]
+struct BallArgs {
     /// Mirror ball: the disc's centre and radius in pixels, `CX,CY,R`.
     #[arg(long, value_parser = parse_crop)]
     crop: Option<(f32, f32, f32)>,
-    /// Mirror ball: find the ball's circle in the photo automatically.
+    /// Mirror ball: find the ball's circle in the photo automatically (refused, with the
+    /// fit's figures, when the image shows no clear circle).
     #[arg(long, conflicts_with = "crop")]
     detect: bool,
     /// Mirror ball: the full angle the ball subtends from the camera (perspective correction).
     #[arg(long)]
     ball_fov: Option<f32>,
+    /// Mirror ball: the chrome's reflectance, `R` or `R,G,B` in (0, 1] (chrome ≈ 0.6–0.7);
+    /// radiance is divided by it.
+    #[arg(long, value_parser = parse_reflectance)]
+    ball_reflectance: Option<Vec3>,
+}
+
+impl BallArgs {
+    fn options(&self) -> BallOptions {
+        BallOptions {
+            crop: self.crop,
+            detect: self.detect,
+            fov_deg: self.ball_fov,
+            reflectance: self.ball_reflectance,
+        }
+    }
 }
 
 /// Print statistics of an environment map.
@@ -64,9 +132,45 @@ struct ConvertArgs {
 struct InfoArgs {
     /// The map.
     file: PathBuf,
-    /// Its parameterization (inferred when absent).
+    /// Its parameterization (recorded in the file or inferred when absent).
     #[arg(long)]
     from: Option<Mapping>,
+    #[command(flatten)]
+    ball: BallArgs,
+}
+
+fn parse_numbers(s: &str, what: &str) -> Result<Vec<f32>, String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{what}: {e}"))?;
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(v)
+    } else {
+        Err(format!("{what}: got {s:?}, numbers must be finite"))
+    }
+}
+
+fn parse_vec3(s: &str) -> Result<Vec3, String> {
+    match parse_numbers(s, "expected X,Y,Z degrees")?[..] {
+        [x, y, z] => Ok(Vec3::new(x, y, z)),
+        _ => Err(format!("expected X,Y,Z degrees, got {s:?}")),
+    }
+}
+
+fn parse_reflectance(s: &str) -> Result<Vec3, String> {
+    let what = "expected a reflectance R or R,G,B in (0, 1]";
+    let v = match parse_numbers(s, what)?[..] {
+        [r] => Vec3::splat(r),
+        [r, g, b] => Vec3::new(r, g, b),
+        _ => return Err(format!("{what}, got {s:?}")),
+    };
+    if v.min_element() > 0.0 && v.max_element() <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{what}, got {s:?}"))
+    }
 }
 
 fn parse_crop(s: &str) -> Result<(f32, f32, f32), String> {
@@ -97,51 +201,52 @@ fn same_file(a: &Path, b: &Path) -> bool {
     matches!((canon(a), canon(b)), (Some(x), Some(y)) if x == y)
 }
 
-fn load(args: &ConvertArgs, t: &Transform) -> Result<EnvMap> {
-    let ball_flags = args.crop.is_some() || args.detect || args.ball_fov.is_some();
-    let from = match (args.from, ball_flags) {
-        (Some(m), _) => Some(m),
-        (None, true) => Some(Mapping::MirrorBall),
-        (None, false) => None,
-    };
+/// Loads the input: a ball photo through [`ibl_envmap::ball`] when the ball options or
+/// `--from mirrorball` say so, any other map by its recorded or inferred kind.
+fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
+    let opts = ball.options();
     match from {
-        Some(m @ (Mapping::MirrorBall | Mapping::Angular))
-            if ball_flags || m == Mapping::MirrorBall =>
+        None | Some(Mapping::MirrorBall | Mapping::Angular)
+            if opts.any() || from == Some(Mapping::MirrorBall) =>
         {
-            let img = ibl_image::read(&args.input)?.image;
-            let mut view = BallView::inscribed(img.width, img.height);
-            if let Some((cx, cy, r)) = args.crop {
-                view.centre = Vec2::new(cx, cy);
-                view.radius = r;
-            } else if args.detect {
-                let (c, r) = ibl_envmap::detect::detect_ball(&img)
-                    .with_context(|| format!("cannot find the ball in {}", args.input.display()))?;
+            let m = from.unwrap_or(Mapping::MirrorBall);
+            ibl_envmap::ball::load_ball(input, m, &opts, t, &mut |fit| {
+                let (c, r) = (fit.centre, fit.radius);
                 eprintln!(
-                    "detected ball: centre ({:.1}, {:.1}), radius {:.1} px (--crop {:.1},{:.1},{:.1})",
-                    c.x, c.y, r, c.x, c.y, r
+                    "detected ball: centre ({:.1}, {:.1}), radius {:.1} px (--crop {:.1},{:.1},{:.1}); rim found on {:.0} % of the circle, residual {:.2} px",
+                    c.x,
+                    c.y,
+                    r,
+                    c.x,
+                    c.y,
+                    r,
+                    100.0 * fit.coverage,
+                    fit.residual
                 );
-                view.centre = c;
-                view.radius = r;
-            } else if img.width != img.height {
-                bail!(
-                    "{}: a {}×{} mirror-ball photo is not square: give --crop CX,CY,R or --detect",
-                    args.input.display(),
-                    img.width,
-                    img.height
-                );
-            }
-            view.fov_deg = args.ball_fov;
-            EnvMap::from_disc(&img, m, view, t)
-                .with_context(|| format!("mirror ball {}", args.input.display()))
+            })
         }
-        _ => EnvMap::load(&args.input, from, t),
+        Some(m) if opts.any() => bail!(
+            "--crop, --detect, --ball-fov and --ball-reflectance apply to mirror-ball or angular inputs, not {m}"
+        ),
+        _ => EnvMap::load(input, from, t),
     }
 }
 
 fn run_convert(args: ConvertArgs) -> Result<()> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = args.threads {
+        pool = pool.num_threads(t.max(1));
+    }
+    pool.build()
+        .context("cannot start the worker threads")?
+        .install(|| convert_files(args))
+}
+
+fn convert_files(args: ConvertArgs) -> Result<()> {
     let to = args.to.unwrap_or(Mapping::LatLong);
     let t = Transform {
         rotate_y_deg: args.rotate_y,
+        rotate_deg: args.rotate.unwrap_or(Vec3::ZERO),
         scale: args.scale,
         mirror: args.mirror,
     };
@@ -170,7 +275,7 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
         }
     }
     let t0 = Instant::now();
-    let env = load(&args, &t)?;
+    let env = load(&args.input, args.from, &args.ball, &t)?;
     let t_load = t0.elapsed().as_secs_f64();
     let openexr = matches!(to, Mapping::LatLong | Mapping::Cube)
         && args
@@ -178,15 +283,13 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     let t1 = Instant::now();
-    let images = convert(
-        &env,
-        &ConvertOptions {
-            to,
-            size: args.size,
-            supersample: args.supersample,
-            openexr,
-        },
-    )?;
+    let opts = ConvertOptions {
+        to,
+        size: args.size,
+        supersample: args.supersample,
+        openexr,
+    };
+    let images = with_progress(|p| convert_with_progress(&env, &opts, p))?;
     let t_conv = t1.elapsed().as_secs_f64();
     let texels: usize = images.iter().map(|o| o.image.width * o.image.height).sum();
     for (o, path) in images.iter().zip(&outputs) {
@@ -196,7 +299,7 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
             &WriteOptions {
                 exposure: args.exposure,
                 envmap: o.envmap,
-                ..Default::default()
+                attributes: kind_attributes(to),
             },
         )?;
     }
@@ -218,8 +321,91 @@ fn run_convert(args: ConvertArgs) -> Result<()> {
     Ok(())
 }
 
+/// Runs `work` with a progress callback that draws a bar on stderr when it is a terminal
+/// (and nothing otherwise, so logs and pipes stay clean).
+fn with_progress<T>(work: impl FnOnce(Progress) -> T) -> T {
+    use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return work(&|_, _| {});
+    }
+    let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}")
+            .expect("static template"),
+    );
+    // One call per finished row; rows finish out of order on several threads, so count
+    // calls rather than trusting the reported `done`.
+    let out = work(&|_, total| {
+        bar.set_length(total as u64);
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    out
+}
+
+fn run_extract(args: ExtractArgs) -> Result<()> {
+    for o in [&args.output, &args.lights] {
+        if same_file(&args.input, o) {
+            bail!(
+                "refusing to overwrite the input {} with an output",
+                o.display()
+            );
+        }
+    }
+    ibl_image::Format::from_extension(&args.output)
+        .with_context(|| format!("output {}", args.output.display()))?;
+    let env = load(&args.input, args.from, &args.ball, &Transform::default())?;
+    let opts = ConvertOptions {
+        to: Mapping::LatLong,
+        size: args.size,
+        supersample: 4,
+        openexr: false,
+    };
+    let ll = with_progress(|p| convert_with_progress(&env, &opts, p))?
+        .remove(0)
+        .image;
+    let ex = ibl_envmap::lights::extract_lights(
+        &ll,
+        &ibl_envmap::lights::ExtractOptions {
+            threshold: args.threshold,
+            max_lights: args.max,
+            max_radius_deg: args.max_radius,
+            scale: args.scale,
+        },
+    )
+    .with_context(|| format!("extracting lights from {}", args.input.display()))?;
+    ibl_image::write(
+        &args.output,
+        &ex.cleaned,
+        &WriteOptions {
+            attributes: kind_attributes(Mapping::LatLong),
+            ..Default::default()
+        },
+    )?;
+    let toml = ibl_envmap::lights::lights_toml(&ex.lights);
+    ibl_image::atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
+        .with_context(|| format!("cannot write {}", args.lights.display()))?;
+    eprintln!(
+        "{}: threshold {:.4e}, {} light(s) → {}, cleaned map → {}",
+        args.input.display(),
+        ex.threshold,
+        ex.lights.len(),
+        args.lights.display(),
+        args.output.display()
+    );
+    for l in &ex.lights {
+        let d = l.direction;
+        eprintln!(
+            "  sun toward ({:.3}, {:.3}, {:.3}), radius {:.2}°, radiance ({:.4e}, {:.4e}, {:.4e}), {} texels",
+            d.x, d.y, d.z, l.angular_radius_deg, l.radiance.x, l.radiance.y, l.radiance.z, l.texels
+        );
+    }
+    Ok(())
+}
+
 fn run_info(args: InfoArgs) -> Result<()> {
-    let env = EnvMap::load(&args.file, args.from, &Transform::default())?;
+    let env = load(&args.file, args.from, &args.ball, &Transform::default())?;
     let s = ibl_envmap::stats::stats(&env);
     let d = s.brightest_dir;
     let uv = ibl_envmap::latlong::dir_to_uv(d);
@@ -255,10 +441,15 @@ fn run_info(args: InfoArgs) -> Result<()> {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let result = if args.get(1).map(String::as_str) == Some("info") {
-        let mut rest = vec![format!("{} info", args[0])];
+    let sub = |name: &str| {
+        let mut rest = vec![format!("{} {name}", args[0])];
         rest.extend(args[2..].iter().cloned());
-        run_info(InfoArgs::parse_from(rest))
+        rest
+    };
+    let result = if args.get(1).map(String::as_str) == Some("info") {
+        run_info(InfoArgs::parse_from(sub("info")))
+    } else if args.get(1).map(String::as_str) == Some("extract-lights") {
+        run_extract(ExtractArgs::parse_from(sub("extract-lights")))
     } else {
         run_convert(ConvertArgs::parse())
     };
