@@ -42,10 +42,11 @@ pub fn write_file(dir: &Path, name: &str, text: impl AsRef<[u8]>) -> PathBuf {
     p
 }
 
-/// What a render must equal: each pixel the plain mean of its samples, each traced and
-/// shaded one by one from its own stream through [`ibl_integrator::Estimator`] and summed in
-/// index order (RGB, then A = fraction of samples that hit). The tile loop reorders and
-/// groups this work for the CPU; tests compare its film with this bit for bit.
+/// What a render must equal: each pixel the exact sums of its samples, each traced and
+/// shaded one by one from its own stream through [`ibl_integrator::Estimator`] and added in
+/// index order to an [`ibl_integrator::PixelSum`], then divided by the spp. The tile loop
+/// groups this work for the CPU and splits it into passes; tests compare its film with this
+/// bit for bit (the sums are exact integers, so any order of the additions gives the same).
 pub fn plain_sample_loop(
     scene: &ibl_scene::Scene,
     opts: &ibl_integrator::RenderOptions,
@@ -55,20 +56,16 @@ pub fn plain_sample_loop(
     let mut out = Vec::with_capacity((cam.width * cam.height) as usize);
     for y in 0..cam.height {
         for x in 0..cam.width {
-            let (mut rgb, mut hits) = (ibl_core::Rgb::ZERO, 0u32);
+            let mut sum = ibl_integrator::PixelSum::default();
             for i in 0..opts.spp {
                 let mut stream = ibl_core::SampleStream::new(opts.seed, x, y, i);
                 let ray = cam.ray(x, y, stream.next_2d());
                 match scene.intersect(&ray) {
-                    Some(sp) => {
-                        hits += 1;
-                        rgb += est.shade(&sp, -ray.d, &mut stream).0;
-                    }
-                    None => rgb += est.miss(&ray),
+                    Some(sp) => sum.add(est.shade(&sp, -ray.d, &mut stream).0, true),
+                    None => sum.add(est.miss(&ray), false),
                 }
             }
-            let inv = 1.0 / opts.spp as f32;
-            out.push((rgb * inv).extend(hits as f32 * inv));
+            out.push(sum.mean(opts.spp));
         }
     }
     out

@@ -33,7 +33,6 @@ fn opts(scene: &Scene, (strategy, compensated): (Strategy, bool)) -> RenderOptio
     o.mode = Mode::Direct;
     o.strategy = strategy;
     o.compensated = compensated;
-    o.progress = false;
     o
 }
 

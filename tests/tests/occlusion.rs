@@ -64,7 +64,6 @@ plane = { point = [10000.0, 10000.0, 10000.0], normal = [0.0, 1.0, 0.0], size = 
     for mode in [Mode::Ao, Mode::Ro] {
         let mut opts = RenderOptions::from_scene(&s);
         opts.mode = mode;
-        opts.progress = false;
         let (film, stats) = render(&s, &opts).unwrap();
         let below_horizon = film.pixels.iter().filter(|p| p.w > 0.0).count();
         assert!(below_horizon > 0);
@@ -175,7 +174,6 @@ fn images_are_identical_for_any_thread_count() {
     for mode in [Mode::Ao, Mode::Ro] {
         let mut opts = RenderOptions::from_scene(&s);
         opts.mode = mode;
-        opts.progress = false;
         opts.threads = Some(1);
         let (a, _) = render(&s, &opts).unwrap();
         opts.threads = Some(2);
@@ -208,7 +206,6 @@ fn tiled_occlusion_render_is_the_plain_sample_loop_bit_for_bit() {
             let mut o = RenderOptions::from_scene(&s);
             o.mode = mode;
             o.spp = spp;
-            o.progress = false;
             o.threads = Some(2);
             let (film, _) = render(&s, &o).unwrap();
             let what = format!("{mode:?}, {spp} spp");

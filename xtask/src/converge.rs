@@ -328,7 +328,6 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     base.mode = Mode::Direct;
     base.ris = ris;
     base.threads = args.threads;
-    base.progress = false;
     base.compensated = false;
     let ref_strategy = match &args.ref_strategy {
         Some(s) => s.parse::<Strategy>()?,
@@ -344,7 +343,6 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             spp: half,
             seed: 0x5EED_0000_0000 + 2 * args.seed + k,
             strategy: ref_strategy,
-            progress: true,
             ..base.clone()
         };
         eprintln!(

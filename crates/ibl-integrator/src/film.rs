@@ -1,8 +1,14 @@
-//! The film: per-pixel averages of radiance (RGB) and coverage (A).
+//! The film: exact per-pixel sample sums while rendering ([`Accumulators`]), and the finished
+//! per-pixel averages of radiance (RGB) and coverage (A) they give ([`Film`]).
 
-use anyhow::Result;
+use crate::accumulator::PixelSum;
+use anyhow::{Result, bail};
 use ibl_core::Vec4;
 use ibl_image::Image;
+
+/// Tile edge in pixels: small enough to balance load across threads, large enough that
+/// scheduling costs nothing.
+pub(crate) const TILE: u32 = 16;
 
 /// A finished render: RGB is the mean over the pixel's camera samples (misses contribute
 /// their background, 0 for occlusion modes), A the fraction of samples that hit geometry.
@@ -27,5 +33,226 @@ impl Film {
         let mut img = Image::new(self.width as usize, self.height as usize)?;
         img.pixels.copy_from_slice(&self.pixels);
         Ok(img)
+    }
+
+    /// The film as an image for writing, without copying its pixels.
+    pub fn into_image(self) -> Result<Image> {
+        Image::from_pixels(self.width as usize, self.height as usize, self.pixels)
+    }
+}
+
+/// A render in progress: every pixel's exact sample sums ([`PixelSum`]) over the first `spp`
+/// samples of each pixel. Stored tile by tile (each tile's pixels contiguous, so that tiles
+/// are rendered in place in parallel); read and written by pixel coordinates.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Accumulators {
+    width: u32,
+    height: u32,
+    spp: u32,
+    sums: Vec<PixelSum>,
+}
+
+impl Accumulators {
+    /// Empty sums (0 spp) for a `width`×`height` image; an error rather than an abort when
+    /// the memory cannot be had.
+    pub fn new(width: u32, height: u32) -> Result<Accumulators> {
+        if width == 0 || height == 0 {
+            bail!("image size {width}x{height} has no pixels");
+        }
+        let n = width as usize * height as usize;
+        let mut sums = Vec::new();
+        if sums.try_reserve_exact(n).is_err() {
+            bail!(
+                "cannot allocate the accumulators of a {width}x{height} image ({} MiB)",
+                (n * size_of::<PixelSum>()) >> 20
+            );
+        }
+        sums.resize(n, PixelSum::default());
+        Ok(Accumulators {
+            width,
+            height,
+            spp: 0,
+            sums,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Samples per pixel summed so far (every pixel has the same).
+    pub fn spp(&self) -> u32 {
+        self.spp
+    }
+
+    /// Declares how many samples per pixel the sums hold (for sums read back from a file).
+    /// Fails if a pixel has more hits than that.
+    pub fn set_spp(&mut self, spp: u32) -> Result<()> {
+        if let Some(p) = self.sums.iter().find(|p| p.hits > spp) {
+            bail!("a pixel has {} hits out of {spp} samples", p.hits);
+        }
+        self.spp = spp;
+        Ok(())
+    }
+
+    /// The sums of pixel (`x`, `y`).
+    pub fn get(&self, x: u32, y: u32) -> &PixelSum {
+        &self.sums[self.index(x, y)]
+    }
+
+    /// Replaces the sums of pixel (`x`, `y`).
+    pub fn set(&mut self, x: u32, y: u32, sum: PixelSum) {
+        let i = self.index(x, y);
+        self.sums[i] = sum;
+    }
+
+    /// Adds another set of sums of the same image over a disjoint range of samples (another
+    /// pass or shard): exact, so the order of merges does not matter.
+    pub fn merge(&mut self, other: &Accumulators) -> Result<()> {
+        if (self.width, self.height) != (other.width, other.height) {
+            bail!(
+                "cannot merge {}x{} sums into {}x{}",
+                other.width,
+                other.height,
+                self.width,
+                self.height
+            );
+        }
+        let Some(spp) = self.spp.checked_add(other.spp) else {
+            bail!("merged sums would exceed {} spp", u32::MAX);
+        };
+        for (a, b) in self.sums.iter_mut().zip(&other.sums) {
+            a.merge(b);
+        }
+        self.spp = spp;
+        Ok(())
+    }
+
+    /// The finished film: each pixel's sums divided by the spp, rounded once.
+    pub fn to_film(&self) -> Film {
+        let mut pixels = Vec::with_capacity(self.sums.len());
+        for y in 0..self.height {
+            for x in 0..self.width {
+                pixels.push(self.get(x, y).mean(self.spp));
+            }
+        }
+        Film {
+            width: self.width,
+            height: self.height,
+            pixels,
+        }
+    }
+
+    /// Each tile's pixels, mutable, in the order of [`Accumulators::tiles`].
+    pub(crate) fn tile_sums_mut(&mut self) -> Vec<&mut [PixelSum]> {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let t = TILE as usize;
+        self.sums
+            .chunks_mut(t * w)
+            .enumerate()
+            .flat_map(|(ty, band)| band.chunks_mut(t * t.min(h - ty * t)))
+            .collect()
+    }
+
+    /// Tiles (column, row of tiles), row by row, in storage order.
+    pub(crate) fn tiles(&self) -> Vec<(u32, u32)> {
+        let (w, h) = (self.width, self.height);
+        (0..h.div_ceil(TILE))
+            .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty)))
+            .collect()
+    }
+
+    /// Records that a pass added `n` more samples to every pixel.
+    pub(crate) fn advance_spp(&mut self, n: u32) {
+        self.spp += n;
+    }
+
+    /// Storage index of pixel (`x`, `y`): bands of `TILE` rows are contiguous, and within a
+    /// band each tile's pixels are contiguous, row by row.
+    fn index(&self, x: u32, y: u32) -> usize {
+        assert!(
+            x < self.width && y < self.height,
+            "pixel ({x}, {y}) outside"
+        );
+        let (w, t) = (self.width as usize, TILE as usize);
+        let (x, y) = (x as usize, y as usize);
+        let (tx, ty) = (x / t, y / t);
+        let band_h = t.min(self.height as usize - ty * t);
+        let tile_w = t.min(w - tx * t);
+        ty * t * w + tx * t * band_h + (y - ty * t) * tile_w + (x - tx * t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ibl_core::Rgb;
+
+    #[test]
+    fn tiles_partition_the_storage_in_index_order() {
+        // Sizes with partial tiles on both edges.
+        for (w, h) in [(1, 1), (16, 16), (37, 21), (5, 40)] {
+            let mut acc = Accumulators::new(w, h).unwrap();
+            let tiles = acc.tiles();
+            // Mark every pixel through the tile views with its tile number and position.
+            {
+                let views = acc.tile_sums_mut();
+                assert_eq!(views.len(), tiles.len());
+                for (k, (view, &(tx, ty))) in views.into_iter().zip(&tiles).enumerate() {
+                    let tw = TILE.min(w - tx * TILE);
+                    let th = TILE.min(h - ty * TILE);
+                    assert_eq!(view.len() as u32, tw * th);
+                    for (i, p) in view.iter_mut().enumerate() {
+                        let (x, y) = (tx * TILE + i as u32 % tw, ty * TILE + i as u32 / tw);
+                        p.hits = k as u32;
+                        p.rgb = [x.into(), y.into(), 0];
+                    }
+                }
+            }
+            // Read back by coordinates: every pixel was reached exactly once, where index() says.
+            for y in 0..h {
+                for x in 0..w {
+                    let p = acc.get(x, y);
+                    assert_eq!(p.rgb, [x.into(), y.into(), 0], "{w}x{h} ({x}, {y})");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn merging_passes_equals_one_pass() {
+        let value = |x: u32, y: u32, i: u32| Rgb::new(x as f32 * 0.1, y as f32, i as f32 * 1e-3);
+        let fill = |acc: &mut Accumulators, range: std::ops::Range<u32>| {
+            for y in 0..acc.height() {
+                for x in 0..acc.width() {
+                    let mut p = *acc.get(x, y);
+                    for i in range.clone() {
+                        p.add(value(x, y, i), (x + i) % 2 == 0);
+                    }
+                    acc.set(x, y, p);
+                }
+            }
+            acc.set_spp(acc.spp() + range.len() as u32).unwrap();
+        };
+        let mut whole = Accumulators::new(19, 7).unwrap();
+        fill(&mut whole, 0..10);
+        let (mut a, mut b) = (
+            Accumulators::new(19, 7).unwrap(),
+            Accumulators::new(19, 7).unwrap(),
+        );
+        fill(&mut a, 3..10);
+        fill(&mut b, 0..3);
+        a.merge(&b).unwrap();
+        assert_eq!(a, whole);
+        assert_eq!(a.to_film(), whole.to_film());
+        assert!(a.merge(&Accumulators::new(7, 19).unwrap()).is_err());
+        // More hits than samples is refused.
+        assert!(a.set_spp(2).is_err());
     }
 }

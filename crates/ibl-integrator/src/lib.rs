@@ -1,14 +1,20 @@
-//! The integrator: per-pixel Monte Carlo estimators over a [`Scene`], the film they write,
-//! and the parallel tiling that runs them.
+//! The integrator: per-pixel Monte Carlo estimators over a [`Scene`], the exact sums they
+//! add to, and the parallel tiling that runs them in passes.
 //!
 //! Determinism is structural: every pixel's value is a pure function of (scene, seed, spp,
-//! pixel), because each camera sample draws from its own [`ibl_core::SampleStream`] and
-//! accumulates in a fixed order. Threads only decide *when* a tile is computed, never *what*
-//! it contains, so images are bit-identical for any thread count.
+//! pixel), because each camera sample draws from its own [`ibl_core::SampleStream`] and adds
+//! to exact integer sums ([`PixelSum`]), whose result does not depend on the order of the
+//! additions. Threads and passes only decide *when* a sample is computed, never *what* it
+//! contributes, so images are bit-identical for any thread count and pass schedule, and a
+//! render stopped after K spp equals a render of K spp.
+//!
+//! The library prints nothing and handles no signals: [`render_passes`] takes a [`Control`]
+//! (a stop request checked between passes, a progress callback) and returns the sums.
 
 // `!(x > 0.0)` is deliberate throughout: it is true for NaN, which must count as "no sample".
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod accumulator;
 mod direct;
 mod estimators;
 mod film;
@@ -16,11 +22,12 @@ mod lighting;
 mod materials;
 mod tiles;
 
+pub use accumulator::{PixelSum, QUANTUM, QUANTUM_BITS, SAMPLE_LIMIT, mean, quantize};
 pub use direct::{MAX_RIS_CANDIDATES, RisCandidates};
 pub use estimators::Estimator;
-pub use film::Film;
+pub use film::{Accumulators, Film};
 pub use lighting::{AnalyticLight, Lighting};
-pub use tiles::{RenderStats, render};
+pub use tiles::{Control, Progress, RenderStats, render, render_passes};
 
 use ibl_scene::{Mode, Scene, Strategy};
 
@@ -46,8 +53,6 @@ pub struct RenderOptions {
     pub compensated: bool,
     /// Worker threads (`None` = all cores). Does not change the result.
     pub threads: Option<usize>,
-    /// Draw a progress bar on stderr (only when it is a terminal).
-    pub progress: bool,
 }
 
 impl RenderOptions {
@@ -64,7 +69,6 @@ impl RenderOptions {
             ris: RisCandidates::default(),
             compensated: s.compensated,
             threads: None,
-            progress: true,
         }
     }
 }

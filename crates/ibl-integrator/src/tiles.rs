@@ -1,22 +1,27 @@
-//! Parallel, deterministic tiling of the image over rayon.
+//! Parallel, deterministic rendering in passes: each pass adds a range of sample indices to
+//! every pixel's exact sums, tile by tile over rayon.
+//!
+//! With exact sums ([`crate::accumulator`]) neither the pass schedule nor the thread count
+//! can change the image, so passes are sized by the clock (about a second each) and a caller
+//! may stop between any two of them and keep an image equal to a render of that many spp.
 
 use crate::RenderOptions;
+use crate::accumulator::PixelSum;
 use crate::estimators::{Estimator, occlusion_value};
-use crate::film::Film;
-use anyhow::{Context, Result};
-use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec4};
+use crate::film::{Accumulators, Film, TILE};
+use anyhow::{Context, Result, bail};
+use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream};
 use ibl_scene::{Scene, SurfacePoint};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
-use std::io::IsTerminal;
+use std::ops::Range;
 use std::time::Instant;
-
-/// Tile edge in pixels: small enough to balance load across threads, large enough that
-/// scheduling costs nothing.
-const TILE: u32 = 16;
 
 /// Camera samples of a pixel traced together before any is shaded.
 const GROUP: u32 = 4;
+
+/// The wall-clock time a pass aims at: short enough that a stop request is honoured
+/// promptly, long enough that the per-pass overhead (a walk over all pixels) is noise.
+const PASS_SECONDS: f64 = 1.0;
 
 /// What a render did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -29,6 +34,10 @@ pub struct RenderStats {
     pub seconds: f64,
     /// Threads used.
     pub threads: usize,
+    /// Samples per pixel reached (less than asked when the render was stopped).
+    pub spp: u32,
+    /// Passes run.
+    pub passes: u32,
 }
 
 impl RenderStats {
@@ -43,140 +52,207 @@ impl RenderStats {
     }
 }
 
-/// Renders the scene's camera view.
+/// What a running render reports through [`Control::progress`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Progress {
+    /// A tile finished its part of the current pass: this many camera samples.
+    Samples(u64),
+    /// A pass finished: every pixel now has `spp` samples; the pass took `seconds`.
+    Pass {
+        /// Samples per pixel done.
+        spp: u32,
+        /// Wall-clock seconds of the pass.
+        seconds: f64,
+    },
+}
+
+/// How a caller steers a running render. The library does no signal handling and prints
+/// nothing: a tool turns signals or a clock into `stop`, and `progress` into a bar or lines.
+#[derive(Clone, Copy)]
+pub struct Control<'a> {
+    /// Asked after each pass (never during one): `true` ends the render with the passes
+    /// completed so far. At least one pass runs, so a stopped render has at least 1 spp more
+    /// than it started with.
+    pub stop: &'a (dyn Fn() -> bool + Sync),
+    /// Told of progress, from the worker threads.
+    pub progress: &'a (dyn Fn(Progress) + Sync),
+}
+
+fn never() -> bool {
+    false
+}
+
+fn ignore(_: Progress) {}
+
+impl Default for Control<'static> {
+    /// Runs to the requested spp and reports nothing.
+    fn default() -> Self {
+        Control {
+            stop: &never,
+            progress: &ignore,
+        }
+    }
+}
+
+/// Renders the scene's camera view at `opts.spp`.
 pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)> {
     let est = Estimator::new(scene, opts)?;
+    let acc = Accumulators::new(scene.camera.width, scene.camera.height)?;
+    let (acc, stats) = render_passes(&est, scene, opts, acc, &Control::default())?;
+    Ok((acc.to_film(), stats))
+}
+
+/// Continues `acc` (fresh, or read back from a checkpoint) in passes until it holds
+/// `opts.spp` samples per pixel or `control.stop` asks to stop; returns the sums with the spp
+/// reached. Samples `acc.spp()..` are drawn exactly as a straight render draws them, so the
+/// result equals a render of its spp bit for bit.
+pub fn render_passes(
+    est: &Estimator,
+    scene: &Scene,
+    opts: &RenderOptions,
+    mut acc: Accumulators,
+    control: &Control,
+) -> Result<(Accumulators, RenderStats)> {
     let cam = &scene.camera;
-    let (w, h) = (cam.width, cam.height);
-    let tiles: Vec<(u32, u32)> = (0..h.div_ceil(TILE))
-        .flat_map(|ty| (0..w.div_ceil(TILE)).map(move |tx| (tx, ty)))
-        .collect();
+    if (acc.width(), acc.height()) != (cam.width, cam.height) {
+        bail!(
+            "the sums are of a {}x{} image, the camera renders {}x{}",
+            acc.width(),
+            acc.height(),
+            cam.width,
+            cam.height
+        );
+    }
+    if acc.spp() > opts.spp {
+        bail!(
+            "the sums already hold {} spp, more than the {} asked",
+            acc.spp(),
+            opts.spp
+        );
+    }
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = opts.threads {
         builder = builder.num_threads(t.max(1));
     }
     let pool = builder.build().context("cannot start the worker threads")?;
-    let bar = if opts.progress && std::io::stderr().is_terminal() {
-        let b =
-            ProgressBar::with_draw_target(Some(tiles.len() as u64), ProgressDrawTarget::stderr());
-        b.set_style(
-            ProgressStyle::with_template("{bar:40} {percent:>3}% {elapsed_precise} eta {eta}")
-                .expect("static template"),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
-    let start = Instant::now();
-    let results: Vec<(Vec<Vec4>, u64, u64)> = pool.install(|| {
-        tiles
-            .par_iter()
-            .map(|&(tx, ty)| {
-                let r = render_tile(&est, scene, opts, tx, ty);
-                bar.inc(1);
-                r
-            })
-            .collect()
-    });
-    let seconds = start.elapsed().as_secs_f64();
-    bar.finish_and_clear();
-    let mut film = Film {
-        width: w,
-        height: h,
-        pixels: vec![Vec4::ZERO; w as usize * h as usize],
-    };
+    let tiles = acc.tiles();
     let mut stats = RenderStats {
-        seconds,
         threads: pool.current_num_threads(),
         ..Default::default()
     };
-    for (&(tx, ty), (px, cam_rays, shadow_rays)) in tiles.iter().zip(results) {
-        stats.camera_rays += cam_rays;
+    let start = Instant::now();
+    let mut size = GROUP;
+    while acc.spp() < opts.spp {
+        let range = acc.spp()..acc.spp() + size.min(opts.spp - acc.spp());
+        let n = range.len() as u32;
+        let t = Instant::now();
+        let mut views = acc.tile_sums_mut();
+        let shadow_rays: u64 = pool.install(|| {
+            views
+                .par_iter_mut()
+                .zip(&tiles)
+                .map(|(sums, &(tx, ty))| {
+                    let rays = render_tile(est, scene, opts.seed, range.clone(), tx, ty, sums);
+                    (control.progress)(Progress::Samples(sums.len() as u64 * u64::from(n)));
+                    rays
+                })
+                .sum()
+        });
+        acc.advance_spp(n);
+        let seconds = t.elapsed().as_secs_f64();
+        stats.camera_rays += u64::from(cam.width) * u64::from(cam.height) * u64::from(n);
         stats.shadow_rays += shadow_rays;
-        let (x0, y0) = (tx * TILE, ty * TILE);
-        let tw = TILE.min(w - x0);
-        for (k, v) in px.into_iter().enumerate() {
-            let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
-            film.pixels[(y * w + x) as usize] = v;
+        stats.passes += 1;
+        (control.progress)(Progress::Pass {
+            spp: acc.spp(),
+            seconds,
+        });
+        if (control.stop)() {
+            break;
         }
+        size = next_pass_size(n, seconds);
     }
-    Ok((film, stats))
+    stats.seconds = start.elapsed().as_secs_f64();
+    stats.spp = acc.spp();
+    Ok((acc, stats))
 }
 
+/// The next pass's spp: what fills [`PASS_SECONDS`] at the last pass's speed, at most twice
+/// the last (a slow start must not predict a huge pass), in whole groups of [`GROUP`] (a pass
+/// that ends inside a group would trace that group's camera rays with idle lanes). The first
+/// pass is one group: its time is the measurement.
+fn next_pass_size(last: u32, seconds: f64) -> u32 {
+    let per_spp = seconds.max(1e-6) / f64::from(last);
+    let fits = (PASS_SECONDS / per_spp).clamp(1.0, 2.0 * f64::from(last)) as u32;
+    (fits / GROUP).max(1) * GROUP
+}
+
+/// Adds samples `range` of every pixel of tile (`tx`, `ty`) to its sums (the tile's pixels,
+/// row by row); returns the occlusion rays traced.
 fn render_tile(
     est: &Estimator,
     scene: &Scene,
-    opts: &RenderOptions,
+    seed: u64,
+    range: Range<u32>,
     tx: u32,
     ty: u32,
-) -> (Vec<Vec4>, u64, u64) {
+    sums: &mut [PixelSum],
+) -> u64 {
     let cam = &scene.camera;
     let (x0, y0) = (tx * TILE, ty * TILE);
     let (x1, y1) = ((x0 + TILE).min(cam.width), (y0 + TILE).min(cam.height));
-    let mut out = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
     let mut shadow_rays = 0u64;
-    for y in y0..y1 {
-        for x in x0..x1 {
-            let mut rgb = ibl_core::Rgb::ZERO;
-            let mut hits = 0u32;
-            let pixel = PixelSeeds::new(opts.seed, x, y);
-            // Camera samples go in groups of four: their camera rays are traced back to back,
-            // so the CPU overlaps the independent traversals (measured: docs/speed.md), then
-            // each is shaded in sample order (the sums are those of one-by-one order, bit for
-            // bit).
-            let mut i = 0;
-            while i < opts.spp {
-                let n = (opts.spp - i).min(GROUP);
-                let stream = |k: u32| pixel.stream(i.wrapping_add(k));
-                let mut s = [stream(0), stream(1), stream(2), stream(3)];
-                let rays = [
-                    cam.ray(x, y, s[0].next_2d()),
-                    cam.ray(x, y, s[1].next_2d()),
-                    cam.ray(x, y, s[2].next_2d()),
-                    cam.ray(x, y, s[3].next_2d()),
-                ];
-                let trace = |k: u32| {
-                    (k < n)
-                        .then(|| scene.intersect(&rays[k as usize]))
-                        .flatten()
-                };
-                let hit = [trace(0), trace(1), trace(2), trace(3)];
-                if est.is_occlusion() {
-                    // AO / RO: the group's occlusion rays are traced two at a time (measured:
-                    // +12-17 % on the renderer's AO rays); the same values, summed in order.
-                    let (values, traced) = occlusion_group(est, scene, &hit, &rays, &mut s, n);
-                    for k in 0..n as usize {
-                        match values[k] {
-                            Some(v) => {
-                                hits += 1;
-                                rgb += v;
-                            }
-                            None => rgb += est.miss(&rays[k]),
-                        }
-                    }
-                    shadow_rays += traced;
-                    i += n;
-                    continue;
-                }
+    let pixels = (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y)));
+    for ((x, y), sum) in pixels.zip(sums.iter_mut()) {
+        let pixel = PixelSeeds::new(seed, x, y);
+        // Camera samples go in groups of four: their camera rays are traced back to back,
+        // so the CPU overlaps the independent traversals (measured: docs/speed.md), then
+        // each is shaded from its own stream, as it would be alone.
+        let mut i = range.start;
+        while i < range.end {
+            let n = (range.end - i).min(GROUP);
+            let stream = |k: u32| pixel.stream(i.wrapping_add(k));
+            let mut s = [stream(0), stream(1), stream(2), stream(3)];
+            let rays = [
+                cam.ray(x, y, s[0].next_2d()),
+                cam.ray(x, y, s[1].next_2d()),
+                cam.ray(x, y, s[2].next_2d()),
+                cam.ray(x, y, s[3].next_2d()),
+            ];
+            let trace = |k: u32| {
+                (k < n)
+                    .then(|| scene.intersect(&rays[k as usize]))
+                    .flatten()
+            };
+            let hit = [trace(0), trace(1), trace(2), trace(3)];
+            if est.is_occlusion() {
+                // AO / RO: the group's occlusion rays are traced two at a time (measured:
+                // +12-17 % on the renderer's AO rays); the same values.
+                let (values, traced) = occlusion_group(est, scene, &hit, &rays, &mut s, n);
                 for k in 0..n as usize {
-                    match &hit[k] {
-                        Some(sp) => {
-                            hits += 1;
-                            let (v, rays) = est.shade(sp, -rays[k].d, &mut s[k]);
-                            rgb += v;
-                            shadow_rays += rays as u64;
-                        }
-                        None => rgb += est.miss(&rays[k]),
+                    match values[k] {
+                        Some(v) => sum.add(v, true),
+                        None => sum.add(est.miss(&rays[k]), false),
                     }
                 }
+                shadow_rays += traced;
                 i += n;
+                continue;
             }
-            let inv = 1.0 / opts.spp as f32;
-            out.push((rgb * inv).extend(hits as f32 * inv));
+            for k in 0..n as usize {
+                match &hit[k] {
+                    Some(sp) => {
+                        let (v, rays) = est.shade(sp, -rays[k].d, &mut s[k]);
+                        sum.add(v, true);
+                        shadow_rays += u64::from(rays);
+                    }
+                    None => sum.add(est.miss(&rays[k]), false),
+                }
+            }
+            i += n;
         }
     }
-    let camera_rays = out.len() as u64 * opts.spp as u64;
-    (out, camera_rays, shadow_rays)
+    shadow_rays
 }
 
 /// AO / RO for a group of `n` camera samples: each hit sample's occlusion ray, drawn from its

@@ -1,11 +1,19 @@
-//! `render`: the command-line front end of the ibl renderer — parse flags, load the scene,
-//! render, write the image atomically, print one summary line.
+//! `render`: the command-line front end of the ibl renderer — check the budgets, load the
+//! scene, render in passes (stopping cleanly on a signal or a time limit, resuming from a
+//! checkpoint), write the image atomically, print one summary line.
+
+mod budget;
+mod checkpoint;
+mod interrupt;
+mod progress;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use ibl_integrator::{RenderOptions, render};
+use ibl_integrator::{Accumulators, Control, Estimator, RenderOptions, RenderStats, render_passes};
 use ibl_scene::{Mode, Scene, Strategy};
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
 
 /// Renders a scene (a .toml scene file, or a .gltf/.glb/.obj model with default settings).
 #[derive(Parser, Debug)]
@@ -42,9 +50,21 @@ struct Args {
     /// Seed of the sample streams.
     #[arg(long)]
     seed: Option<u64>,
-    /// Worker threads (default: all cores); the image does not depend on it.
+    /// Worker threads (default: all cores, at most 16 per core); the image does not depend on
+    /// it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Stop after about this many seconds (finishing the pass in flight), write the image of
+    /// the samples done and a checkpoint beside it (OUT.ckpt), and exit 0.
+    #[arg(long, value_name = "SECONDS")]
+    time_limit: Option<f64>,
+    /// Continue the render saved in this checkpoint (same scene and options) to --spp.
+    #[arg(long, value_name = "CKPT")]
+    resume: Option<PathBuf>,
+    /// The memory the render may use (e.g. 8G, 512M), instead of the lower of the machine's
+    /// available memory and the address-space limit.
+    #[arg(long, value_name = "SIZE", value_parser = budget::parse_size)]
+    max_memory: Option<u64>,
     /// Occlusion rays ignore hits beyond this distance.
     #[arg(long)]
     max_distance: Option<f32>,
@@ -68,7 +88,15 @@ fn default_scene() -> PathBuf {
 
 const OUTPUT_EXTENSIONS: [&str; 4] = ["exr", "png", "hdr", "pfm"];
 
-fn run(args: Args) -> Result<()> {
+/// How a render ended.
+enum Outcome {
+    /// All the samples asked for.
+    Complete,
+    /// Stopped by a signal: exit with this status.
+    Interrupted(u8),
+}
+
+fn run(args: Args, started: Instant) -> Result<Outcome> {
     let scene_path = args.scene.clone().unwrap_or_else(default_scene);
     let output = args.output.clone().unwrap_or_else(|| {
         let stem = scene_path
@@ -76,7 +104,86 @@ fn run(args: Args) -> Result<()> {
             .map_or("render".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{stem}.png"))
     });
-    // Fail before the (possibly long) render, never after it.
+    // Fail before the (possibly long) loading and render, never after them.
+    check_flags(&args, &output)?;
+
+    let mut scene = Scene::load(&scene_path)?;
+    let ckpt_path = checkpoint::path_for(&output);
+    refuse_overwriting_inputs(&scene, &[&output, &ckpt_path])?;
+    if args.width.is_some() || args.height.is_some() {
+        let (w, h) = (
+            args.width.unwrap_or(scene.camera.width),
+            args.height.unwrap_or(scene.camera.height),
+        );
+        scene.camera = scene
+            .camera
+            .with_resolution(w, h)
+            .with_context(|| format!("{}: --width/--height", scene_path.display()))?;
+    }
+    let opts = options(&args, &scene)?;
+    let what = scene_path.display().to_string();
+    // The memory check twice: at once for what the resolution alone asks, then with the
+    // environment map and BRDF tables the estimator has loaded.
+    check_memory(&what, &scene, &opts, args.max_memory)?;
+    let est = Estimator::new(&scene, &opts)
+        .with_context(|| format!("{}: render failed", scene_path.display()))?;
+    check_memory(&what, &scene, &opts, args.max_memory)?;
+    let id = checkpoint::Identity::of(&scene, &opts)?;
+    let acc = match &args.resume {
+        Some(p) => resumed(p, &id, opts.spp)?,
+        None => Accumulators::new(scene.camera.width, scene.camera.height)?,
+    };
+
+    let interrupt = interrupt::Interrupt::install(!args.quiet)?;
+    let limit = args.time_limit.map(Duration::from_secs_f64);
+    let out_of_time = || limit.is_some_and(|l| started.elapsed() >= l);
+    let stop = || interrupt.requested() || out_of_time();
+    let pixels = u64::from(scene.camera.width) * u64::from(scene.camera.height);
+    let reporter = progress::Reporter::new(args.quiet, pixels, acc.spp(), opts.spp);
+    let report = |p| reporter.report(p);
+    let control = Control {
+        stop: &stop,
+        progress: &report,
+    };
+    let (acc, stats) = render_passes(&est, &scene, &opts, acc, &control)
+        .with_context(|| format!("{}: render failed", scene_path.display()))?;
+    reporter.finish();
+
+    let stopped = acc.spp() < opts.spp;
+    write_image(&output, &acc, args.exposure)?;
+    if stopped {
+        checkpoint::write(&ckpt_path, &id, &acc)?;
+    }
+    if stopped && interrupt.requested() {
+        eprintln!(
+            "render: interrupted after {} spp; wrote {} and {} (continue with --resume {} --spp {})",
+            acc.spp(),
+            output.display(),
+            ckpt_path.display(),
+            ckpt_path.display(),
+            opts.spp
+        );
+        return Ok(Outcome::Interrupted(interrupt.exit_status()));
+    }
+    if !args.quiet {
+        let note = if stopped {
+            format!(
+                " (time limit: {} of {} spp; checkpoint {})",
+                acc.spp(),
+                opts.spp,
+                ckpt_path.display()
+            )
+        } else {
+            String::new()
+        };
+        print_summary(&what, &output, &acc, &stats, &note);
+    }
+    Ok(Outcome::Complete)
+}
+
+/// Everything about the command line that can be refused before loading anything: the output
+/// format and folder, the thread count, the time limit, the checkpoint to resume.
+fn check_flags(args: &Args, output: &Path) -> Result<()> {
     let ext = output
         .extension()
         .and_then(|e| e.to_str())
@@ -91,9 +198,30 @@ fn run(args: Args) -> Result<()> {
     if !args.exposure.is_finite() {
         bail!("--exposure must be finite");
     }
+    if let Some(t) = args.threads {
+        budget::check_threads(t)?;
+    }
+    if args.spp == Some(0) {
+        bail!("--spp must be at least 1");
+    }
+    if args.time_limit.is_some_and(|t| !(t > 0.0 && t < 1e9)) {
+        bail!("--time-limit must be a positive number of seconds");
+    }
+    // The output's folder also holds the checkpoint, so one check covers both.
+    budget::check_folder_writable(output)?;
+    if let Some(r) = &args.resume {
+        std::fs::File::open(r)
+            .with_context(|| format!("--resume {}: cannot open the checkpoint", r.display()))?;
+    }
+    Ok(())
+}
 
-    let mut scene = Scene::load(&scene_path)?;
-    if let Ok(out) = output.canonicalize() {
+/// Refuses outputs (the image, its checkpoint) that are files the scene reads.
+fn refuse_overwriting_inputs(scene: &Scene, outputs: &[&Path]) -> Result<()> {
+    for output in outputs {
+        let Ok(out) = output.canonicalize() else {
+            continue;
+        };
         for input in &scene.inputs {
             if input.canonicalize().is_ok_and(|i| i == out) {
                 bail!(
@@ -103,17 +231,12 @@ fn run(args: Args) -> Result<()> {
             }
         }
     }
-    if args.width.is_some() || args.height.is_some() {
-        let (w, h) = (
-            args.width.unwrap_or(scene.camera.width),
-            args.height.unwrap_or(scene.camera.height),
-        );
-        scene.camera = scene
-            .camera
-            .with_resolution(w, h)
-            .with_context(|| format!("{}: --width/--height", scene_path.display()))?;
-    }
-    let mut opts = RenderOptions::from_scene(&scene);
+    Ok(())
+}
+
+/// The render options: the scene file's, overridden by the flags.
+fn options(args: &Args, scene: &Scene) -> Result<RenderOptions> {
+    let mut opts = RenderOptions::from_scene(scene);
     if let Some(m) = &args.mode {
         opts.mode = m.parse::<Mode>()?;
     }
@@ -132,9 +255,6 @@ fn run(args: Args) -> Result<()> {
         opts.compensated = c;
     }
     if let Some(spp) = args.spp {
-        if spp == 0 {
-            bail!("--spp must be at least 1");
-        }
         opts.spp = spp;
     }
     if let Some(seed) = args.seed {
@@ -146,36 +266,70 @@ fn run(args: Args) -> Result<()> {
         }
         opts.max_distance = d;
     }
-    if args.threads == Some(0) {
-        bail!("--threads must be at least 1");
-    }
     opts.threads = args.threads;
-    opts.progress = !args.quiet;
+    Ok(opts)
+}
 
-    let (film, stats) = render(&scene, &opts)
-        .with_context(|| format!("{}: render failed", scene_path.display()))?;
-    let image = film.to_image()?;
-    let write_opts = ibl_image::WriteOptions {
-        exposure: args.exposure,
-        ..Default::default()
-    };
-    ibl_image::write(&output, &image, &write_opts)?;
-    if !args.quiet {
-        let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
-        eprintln!(
-            "{}: {}x{} {} spp, {:.2} s, {} rays, {:.2} Mrays/s, {} threads{rss} -> {}",
-            scene_path.display(),
-            film.width,
-            film.height,
-            opts.spp,
-            stats.seconds,
-            stats.rays(),
-            stats.mrays_per_second(),
-            stats.threads,
-            output.display()
+/// Refuses a render that would not fit in the memory the process can have.
+fn check_memory(
+    what: &str,
+    scene: &Scene,
+    opts: &RenderOptions,
+    max_memory: Option<u64>,
+) -> Result<()> {
+    let threads = opts
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let estimate = budget::Estimate::new(
+        scene.camera.width,
+        scene.camera.height,
+        threads,
+        budget::resident_bytes(),
+    );
+    budget::check_memory(what, &estimate, budget::limit(max_memory).as_ref())
+}
+
+/// The sums of the checkpoint at `path`, which must belong to this render and hold at most
+/// `spp` samples.
+fn resumed(path: &Path, id: &checkpoint::Identity, spp: u32) -> Result<Accumulators> {
+    let acc = checkpoint::read(path, id).with_context(|| format!("--resume {}", path.display()))?;
+    if acc.spp() > spp {
+        bail!(
+            "--resume {}: the checkpoint already holds {} spp, more than --spp {spp}",
+            path.display(),
+            acc.spp()
         );
     }
-    Ok(())
+    Ok(acc)
+}
+
+/// Writes the image of `acc`, recording its spp (`ibl:spp`) where the format can hold it.
+fn write_image(output: &Path, acc: &Accumulators, exposure: f32) -> Result<()> {
+    let image = acc.to_film().into_image()?;
+    let mut write_opts = ibl_image::WriteOptions {
+        exposure,
+        ..Default::default()
+    };
+    let spp = i32::try_from(acc.spp()).unwrap_or(i32::MAX);
+    write_opts
+        .attributes
+        .set("ibl:spp", ibl_image::AttrValue::Int(spp))?;
+    ibl_image::write(output, &image, &write_opts)
+}
+
+fn print_summary(what: &str, output: &Path, acc: &Accumulators, stats: &RenderStats, note: &str) {
+    let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
+    eprintln!(
+        "{what}: {}x{} {} spp, {:.2} s, {} rays, {:.2} Mrays/s, {} threads{rss} -> {}{note}",
+        acc.width(),
+        acc.height(),
+        acc.spp(),
+        stats.seconds,
+        stats.rays(),
+        stats.mrays_per_second(),
+        stats.threads,
+        output.display()
+    );
 }
 
 /// The process's peak resident set size (Linux `VmHWM`), for the summary line.
@@ -186,12 +340,14 @@ fn peak_rss_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
-fn main() -> std::process::ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+fn main() -> ExitCode {
+    let started = Instant::now();
+    match run(Args::parse(), started) {
+        Ok(Outcome::Complete) => ExitCode::SUCCESS,
+        Ok(Outcome::Interrupted(status)) => ExitCode::from(status),
         Err(e) => {
             eprintln!("render: error: {e:#}");
-            std::process::ExitCode::FAILURE
+            ExitCode::FAILURE
         }
     }
 }
