@@ -36,13 +36,23 @@ pub const SAMPLE_LIMIT: f64 = (1u64 << 31) as f64;
 /// A sample value in quanta: `round(v / QUANTUM)`, saturated below ±2⁶³; 0 for NaN and ±inf.
 #[inline]
 pub fn quantize(v: f32) -> i64 {
-    if !v.is_finite() {
-        return 0;
-    }
     // Scaling by a power of two is exact in f64, so the rounding is the only inexact step.
-    // `as` saturates at i64's range; the max() keeps saturation symmetric.
-    ((f64::from(v) * (1u64 << QUANTUM_BITS) as f64).round_ties_even() as i64).max(-i64::MAX)
+    let x = f64::from(v) * (1u64 << QUANTUM_BITS) as f64;
+    if x.abs() < LIMIT_QUANTA {
+        // The common case, kept to a multiply, a rounding and a conversion per channel: every
+        // sample of every pixel passes here.
+        // SAFETY: |x| < 2^63 and x is not NaN, and an f64 below 2^63 rounds to at most
+        // 2^63 - 1024 (f64s that large are whole numbers), so the integer fits an i64.
+        unsafe { x.round_ties_even().to_int_unchecked::<i64>() }
+    } else if v.is_finite() {
+        if v > 0.0 { i64::MAX } else { -i64::MAX }
+    } else {
+        0
+    }
 }
+
+/// 2⁶³ quanta = [`SAMPLE_LIMIT`].
+const LIMIT_QUANTA: f64 = 9_223_372_036_854_775_808.0;
 
 /// The exact sums of a pixel's camera samples: RGB in quanta, and how many samples hit.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

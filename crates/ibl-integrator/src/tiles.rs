@@ -20,8 +20,14 @@ use std::time::Instant;
 const GROUP: u32 = 4;
 
 /// The wall-clock time a pass aims at: short enough that a stop request is honoured
-/// promptly, long enough that the per-pass overhead (a walk over all pixels) is noise.
-const PASS_SECONDS: f64 = 1.0;
+/// promptly, long enough that the per-pass overhead (a walk over all pixels, hashing each
+/// pixel's seeds again) is noise.
+const PASS_SECONDS: f64 = 1.5;
+
+/// A pass is at most this many times the last: the first passes' times include warm-up
+/// (page faults, cold caches) and must not predict a huge pass, yet the schedule should reach
+/// full-length passes in few steps.
+const PASS_GROWTH: f64 = 4.0;
 
 /// What a render did.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -177,13 +183,13 @@ pub fn render_passes(
     Ok((acc, stats))
 }
 
-/// The next pass's spp: what fills [`PASS_SECONDS`] at the last pass's speed, at most twice
-/// the last (a slow start must not predict a huge pass), in whole groups of [`GROUP`] (a pass
+/// The next pass's spp: what fills [`PASS_SECONDS`] at the last pass's speed, at most
+/// [`PASS_GROWTH`] times the last, in whole groups of [`GROUP`] (a pass
 /// that ends inside a group would trace that group's camera rays with idle lanes). The first
 /// pass is one group: its time is the measurement.
 fn next_pass_size(last: u32, seconds: f64) -> u32 {
     let per_spp = seconds.max(1e-6) / f64::from(last);
-    let fits = (PASS_SECONDS / per_spp).clamp(1.0, 2.0 * f64::from(last)) as u32;
+    let fits = (PASS_SECONDS / per_spp).clamp(1.0, PASS_GROWTH * f64::from(last)) as u32;
     (fits / GROUP).max(1) * GROUP
 }
 
