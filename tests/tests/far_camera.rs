@@ -145,8 +145,7 @@ fn a_lone_convex_sphere_has_ao_exactly_one_from_any_distance() {
     for case in cases() {
         let (shape, radius, dist, shift) = case;
         let s = scene(dir.path(), case, "[render]\nspp = 4\nmode = \"ao\"", "");
-        let mut o = RenderOptions::from_scene(&s);
-        o.progress = false;
+        let o = RenderOptions::from_scene(&s);
         let (film, stats) = render(&s, &o).unwrap();
         let covered = film.pixels.iter().filter(|p| p.w > 0.0).count();
         assert!(
@@ -185,7 +184,6 @@ fn a_diffuse_sphere_under_a_uniform_sky_reflects_albedo_times_sky() {
         let s = scene(dir.path(), case, &extra, &material);
         for st in STRATEGIES {
             let mut o = RenderOptions::from_scene(&s);
-            o.progress = false;
             o.strategy = st.0;
             o.compensated = st.1;
             let (film, _) = render(&s, &o).unwrap();

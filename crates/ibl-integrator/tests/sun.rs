@@ -39,7 +39,6 @@ fn sun_case(alpha_deg: f32, axis: ibl_core::Vec3) {
     ] {
         let opts = RenderOptions {
             strategy,
-            progress: false,
             ..RenderOptions::from_scene(&scene)
         };
         let (film, _) = render(&scene, &opts).unwrap();
@@ -113,7 +112,6 @@ fn an_extracted_sun_with_the_cleaned_map_renders_as_the_original() {
     let film = |name: &str| {
         let scene = Scene::load(&d.join(name)).unwrap();
         let opts = RenderOptions {
-            progress: false,
             ..RenderOptions::from_scene(&scene)
         };
         render(&scene, &opts).unwrap().0
