@@ -11,6 +11,8 @@
 //!   float; OpenEXR's `envmap` attribute is returned in [`Loaded::envmap`]), `.hdr` (Radiance
 //!   RGBE), `.pfm` (1 or 3 channels, either endianness), `.png`/`.jpg`/`.jpeg` (8-bit and
 //!   16-bit, sRGB-decoded to linear; alpha kept, else 1).
+//! - [`read_codes`] returns a photograph's raw 8/16-bit RGB code values (PNG, JPEG, TIFF),
+//!   undecoded, for camera-response recovery (`ibl-capture`).
 //! - [`write`] picks the encoder from the extension and writes atomically (a temporary file in
 //!   the same directory, renamed over the target), so a failed write never leaves a partial
 //!   file.
@@ -23,6 +25,7 @@
 pub mod atomic;
 mod attributes;
 mod buffer;
+mod codes;
 mod exr_io;
 mod format;
 mod ldr;
@@ -31,6 +34,7 @@ mod radiance;
 
 pub use attributes::{AttrValue, Attributes};
 pub use buffer::{Image, MAX_PIXELS, MAX_SIDE, check_size};
+pub use codes::{CodeData, Codes, read_codes};
 pub use format::Format;
 
 use anyhow::{Context, Result};

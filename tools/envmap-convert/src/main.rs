@@ -12,6 +12,8 @@ use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+mod merge;
+
 /// Convert an environment map between parameterizations.
 #[derive(Parser, Debug)]
 #[command(
@@ -259,6 +261,8 @@ fn main() {
         let mut rest = vec![format!("{} info", args[0])];
         rest.extend(args[2..].iter().cloned());
         run_info(InfoArgs::parse_from(rest))
+    } else if args.get(1).map(String::as_str) == Some("merge") {
+        merge::main(&args)
     } else {
         run_convert(ConvertArgs::parse())
     };
