@@ -85,6 +85,9 @@ fn read_codes_inner(path: &Path) -> Result<Codes> {
     } else {
         bail!("not a PNG, JPEG or TIFF file (unrecognised signature)");
     };
+    if format == ImageFormat::Jpeg {
+        check_jpeg_complete(&std::fs::read(path).context("cannot read the file")?)?;
+    }
     let img = decode_with_limits(path, format)?;
     let (width, height) = (img.width() as usize, img.height() as usize);
     check_size(width, height)?;
@@ -107,6 +110,56 @@ fn read_codes_inner(path: &Path) -> Result<Codes> {
         height,
         data,
     })
+}
+
+/// Walks a JPEG's marker structure from SOI to EOI and fails if the stream ends first. The
+/// decoder does not: it fills the missing part of a truncated file with grey and succeeds,
+/// and a merge would then take that grey for a measurement.
+fn check_jpeg_complete(b: &[u8]) -> Result<()> {
+    let truncated =
+        || anyhow::anyhow!("the JPEG stream is truncated (it ends before its end-of-image marker)");
+    let mut i = 2; // after SOI
+    loop {
+        // Skip fill bytes before a marker.
+        while b.get(i) == Some(&0xff) && b.get(i + 1) == Some(&0xff) {
+            i += 1;
+        }
+        if b.get(i) != Some(&0xff) {
+            bail!("corrupt JPEG: no marker at byte {i}");
+        }
+        let marker = *b.get(i + 1).ok_or_else(truncated)?;
+        i += 2;
+        match marker {
+            0xd9 => return Ok(()),
+            0x01 | 0xd0..=0xd7 => continue,
+            _ => {}
+        }
+        let len = u16::from_be_bytes([
+            *b.get(i).ok_or_else(truncated)?,
+            *b.get(i + 1).ok_or_else(truncated)?,
+        ]) as usize;
+        if len < 2 {
+            bail!("corrupt JPEG: segment length {len} at byte {i}");
+        }
+        i += len;
+        if i > b.len() {
+            return Err(truncated());
+        }
+        if marker == 0xda {
+            // Entropy-coded data: runs until a marker other than a stuffed 0xFF00 or a restart.
+            loop {
+                let k = b[i..]
+                    .iter()
+                    .position(|&v| v == 0xff)
+                    .ok_or_else(truncated)?;
+                i += k;
+                match *b.get(i + 1).ok_or_else(truncated)? {
+                    0x00 | 0xd0..=0xd7 | 0xff => i += if b[i + 1] == 0xff { 1 } else { 2 },
+                    _ => break,
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -136,6 +189,23 @@ mod tests {
             let c = read_codes(&p).unwrap();
             assert_eq!(c.max_code(), 65535, "{name}");
             assert_eq!(c.data, CodeData::U16(img16.clone().into_raw()), "{name}");
+        }
+    }
+
+    #[test]
+    fn a_truncated_jpeg_is_refused_and_a_whole_one_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let img: ImageBuffer<Rgb<u8>, Vec<u8>> =
+            ImageBuffer::from_fn(64, 48, |x, y| Rgb([(x * 4) as u8, (y * 5) as u8, 90]));
+        let p = dir.path().join("a.jpg");
+        img.save(&p).unwrap();
+        let c = read_codes(&p).unwrap();
+        assert_eq!((c.width, c.height, c.max_code()), (64, 48, 255));
+        let bytes = std::fs::read(&p).unwrap();
+        for cut in [bytes.len() - 2, bytes.len() / 2, 300] {
+            std::fs::write(&p, &bytes[..cut]).unwrap();
+            let e = format!("{:#}", read_codes(&p).unwrap_err());
+            assert!(e.contains("a.jpg") && e.contains("truncated"), "{cut}: {e}");
         }
     }
 
