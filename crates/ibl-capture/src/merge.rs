@@ -28,9 +28,19 @@ pub struct Merged {
 }
 
 struct Tables {
+    /// w(z) f_c(z) per channel, and w(z): one load each in the inner loop.
+    wf: [Vec<f32>; 3],
     weight: Vec<f32>,
     f: [Vec<f32>; 3],
     clipped: Vec<bool>,
+}
+
+/// Per-row scratch: every photo's codes for the row, whether it has the row, and the sums.
+struct Scratch {
+    codes: Vec<u16>,
+    has_row: Vec<bool>,
+    num: Vec<f32>,
+    den: Vec<f32>,
 }
 
 /// Merges the bracket with `response`; `shifts[j]` says where photo j's pixel for the
@@ -44,9 +54,12 @@ pub fn merge(bracket: &Bracket, response: &Response, shifts: &[Shift]) -> Result
     let shifts = if shifts.is_empty() { &zero[..] } else { shifts };
     let (w, h) = bracket.size();
     let max = bracket.max_code();
+    let weight: Vec<f32> = (0..=max).map(|z| weight(z, max) as f32).collect();
+    let f = [0, 1, 2].map(|c| response.table(c, max));
     let t = Tables {
-        weight: (0..=max).map(|z| weight(z, max) as f32).collect(),
-        f: [0, 1, 2].map(|c| response.table(c, max)),
+        wf: [0, 1, 2].map(|c| weight.iter().zip(&f[c]).map(|(w, f)| w * f).collect()),
+        weight,
+        f,
         clipped: (0..=max).map(|z| is_clipped(z, max)).collect(),
     };
     let x: Vec<f32> = bracket.exposures().iter().map(|&x| x as f32).collect();
@@ -56,8 +69,13 @@ pub fn merge(bracket: &Bracket, response: &Response, shifts: &[Shift]) -> Result
         .par_chunks_mut(w)
         .enumerate()
         .map_init(
-            || (vec![0u16; np * 3 * w], vec![false; np]),
-            |(buf, has_row), (y, out)| merge_row(bracket, shifts, &t, &x, y, (buf, has_row), out),
+            || Scratch {
+                codes: vec![0; np * 3 * w],
+                has_row: vec![false; np],
+                num: vec![0.0; 3 * w],
+                den: vec![0.0; 3 * w],
+            },
+            |scratch, (y, out)| merge_row(bracket, shifts, &t, &x, y, scratch, out),
         )
         .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     Ok(Merged {
@@ -67,25 +85,53 @@ pub fn merge(bracket: &Bracket, response: &Response, shifts: &[Shift]) -> Result
     })
 }
 
-/// One output row; returns its (clipped, dark) pixel counts.
+/// The output columns photo j covers when shifted by `dx`: x with 0 ≤ x + dx < w.
+fn columns(w: usize, dx: i32) -> std::ops::Range<usize> {
+    let dx = dx as i64;
+    let lo = (-dx).clamp(0, w as i64) as usize;
+    let hi = (w as i64 - dx).clamp(0, w as i64) as usize;
+    lo..hi.max(lo)
+}
+
+/// One output row; returns its (clipped, dark) pixel counts. The sums run photo by photo
+/// over the whole row (sequential reads, one table load per code), in photo order, so the
+/// result does not depend on threads.
 fn merge_row(
     bracket: &Bracket,
     shifts: &[Shift],
     t: &Tables,
     x: &[f32],
     y: usize,
-    (buf, has_row): (&mut [u16], &mut [bool]),
+    s: &mut Scratch,
     out: &mut [Vec4],
 ) -> (usize, usize) {
     let w = out.len();
-    let np = x.len();
-    // Which photos have a row for this output row, and their codes.
+    s.num.fill(0.0);
+    s.den.fill(0.0);
     for (j, p) in bracket.photos.iter().enumerate() {
         let sy = y as i64 + shifts[j].dy as i64;
-        has_row[j] = (0..p.codes.height as i64).contains(&sy);
-        if has_row[j] {
-            p.codes
-                .row_into(sy as usize, &mut buf[j * 3 * w..(j + 1) * 3 * w]);
+        s.has_row[j] = (0..p.codes.height as i64).contains(&sy);
+        if !s.has_row[j] {
+            continue;
+        }
+        let row = &mut s.codes[j * 3 * w..(j + 1) * 3 * w];
+        p.codes.row_into(sy as usize, row);
+        let cols = columns(w, shifts[j].dx);
+        let off = 3 * (cols.start as i64 + shifts[j].dx as i64) as usize;
+        let n = 3 * cols.len();
+        let src = &row[off..off + n];
+        let num = &mut s.num[3 * cols.start..3 * cols.start + n];
+        let den = &mut s.den[3 * cols.start..3 * cols.start + n];
+        for ((z, nu), de) in src
+            .chunks_exact(3)
+            .zip(num.chunks_exact_mut(3))
+            .zip(den.chunks_exact_mut(3))
+        {
+            for c in 0..3 {
+                let z = z[c] as usize;
+                nu[c] += t.wf[c][z];
+                de[c] += t.weight[z] * x[j];
+            }
         }
     }
     let (mut n_clip, mut n_dark) = (0, 0);
@@ -93,33 +139,35 @@ fn merge_row(
         let mut v = [0.0f32; 3];
         let (mut clip, mut dim) = (false, false);
         for (c, vc) in v.iter_mut().enumerate() {
-            let (mut num, mut den) = (0.0f32, 0.0f32);
-            let mut shortest: Option<(usize, u16)> = None;
-            let mut longest = (0usize, 0u16);
-            for j in 0..np {
-                let sx = px as i64 + shifts[j].dx as i64;
-                if !has_row[j] || !(0..w as i64).contains(&sx) {
-                    continue;
-                }
-                let z = buf[j * 3 * w + 3 * sx as usize + c];
-                let wz = t.weight[z as usize];
-                num += wz * t.f[c][z as usize];
-                den += wz * x[j];
-                shortest.get_or_insert((j, z));
-                longest = (j, z);
+            let k = 3 * px + c;
+            if s.den[k] > 0.0 {
+                *vc = s.num[k] / s.den[k];
+                continue;
             }
-            *vc = if den > 0.0 {
-                num / den
-            } else {
-                match shortest {
-                    Some((j, z)) if t.clipped[z as usize] => {
-                        clip = true;
-                        t.f[c][z as usize] / x[j]
-                    }
-                    _ => {
-                        dim = true;
-                        t.f[c][longest.1 as usize] / x[longest.0]
-                    }
+            // No photo measured it: the shortest photo that covers the pixel if it is
+            // clipped there (a lower bound), else the longest.
+            let covering = (0..x.len())
+                .filter(|&j| s.has_row[j] && columns(w, shifts[j].dx).contains(&px))
+                .map(|j| {
+                    (
+                        j,
+                        s.codes[j * 3 * w + 3 * (px as i64 + shifts[j].dx as i64) as usize + c],
+                    )
+                });
+            let mut first = None;
+            let mut last = (0, 0u16);
+            for jz in covering {
+                first.get_or_insert(jz);
+                last = jz;
+            }
+            *vc = match first {
+                Some((j, z)) if t.clipped[z as usize] => {
+                    clip = true;
+                    t.f[c][z as usize] / x[j]
+                }
+                _ => {
+                    dim = true;
+                    t.f[c][last.1 as usize] / x[last.0]
                 }
             };
         }

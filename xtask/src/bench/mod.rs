@@ -2,6 +2,7 @@
 
 pub mod accel;
 pub mod brdf;
+pub mod capture;
 pub mod envmap;
 pub mod render;
 
@@ -10,7 +11,8 @@ use clap::Args;
 /// Options shared by every benchmark group.
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
-    /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render).
+    /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render,
+    /// capture).
     pub filter: Vec<String>,
     /// Fewer repetitions and smaller inputs, for a quick look.
     #[arg(long)]
@@ -67,6 +69,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     }
     if args.wants("render") {
         render::run(args)?;
+    }
+    if args.wants("capture") {
+        capture::run(args)?;
     }
     Ok(())
 }
