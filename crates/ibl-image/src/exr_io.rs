@@ -121,13 +121,14 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
     })
 }
 
-/// Writes linear f32 R, G, B, A scanlines (ZIP), with the `envmap` attribute when given and
+/// Writes linear f32 R, G, B, A (ZIP scanlines, or RLE tiles), with the `envmap` attribute when given and
 /// `attrs` as header attributes.
 pub(crate) fn write(
     out: &mut (impl Write + Seek),
     img: &Image,
     envmap: Option<EnvmapAttr>,
     attrs: &Attributes,
+    compression: crate::ExrCompression,
 ) -> Result<()> {
     let w = img.width;
     let channels = SpecificChannels::rgba(|pos: exr::math::Vec2<usize>| {
@@ -155,7 +156,10 @@ pub(crate) fn write(
     let layer = Layer::new(
         (img.width, img.height),
         attributes,
-        Encoding::SMALL_LOSSLESS,
+        match compression {
+            crate::ExrCompression::Zip => Encoding::SMALL_LOSSLESS,
+            crate::ExrCompression::Rle => Encoding::FAST_LOSSLESS,
+        },
         channels,
     );
     exr::prelude::Image::from_layer(layer)

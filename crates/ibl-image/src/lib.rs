@@ -62,6 +62,19 @@ pub struct Loaded {
     pub attributes: Attributes,
 }
 
+/// How EXR output is compressed (both lossless).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ExrCompression {
+    /// ZIP over blocks of 16 scanlines: the smallest files, but deflate is slow on float
+    /// noise (the default).
+    #[default]
+    Zip,
+    /// Run-length over 64×64 tiles: close to the speed of writing raw data; shrinks only
+    /// runs of equal values (a constant alpha, masks). For large outputs written in a hurry
+    /// (`envmap-convert merge`).
+    Rle,
+}
+
 /// Options for [`write`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct WriteOptions {
@@ -73,6 +86,8 @@ pub struct WriteOptions {
     /// Header attributes, written to EXR and `.hdr` output (PFM and PNG cannot hold them and
     /// are written without).
     pub attributes: Attributes,
+    /// EXR compression (EXR output only).
+    pub exr_compression: ExrCompression,
 }
 
 impl Default for WriteOptions {
@@ -81,6 +96,7 @@ impl Default for WriteOptions {
             exposure: 0.0,
             envmap: None,
             attributes: Attributes::new(),
+            exr_compression: ExrCompression::Zip,
         }
     }
 }
@@ -121,11 +137,49 @@ pub fn write(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
     let fmt = Format::from_extension(path)
         .with_context(|| format!("cannot write image {}", path.display()))?;
     let result = atomic::write_atomically(path, |file| match fmt {
-        Format::Exr => exr_io::write(file, img, opts.envmap, &opts.attributes),
+        Format::Exr => exr_io::write(
+            file,
+            img,
+            opts.envmap,
+            &opts.attributes,
+            opts.exr_compression,
+        ),
         Format::Hdr => radiance::write(file, img, &opts.attributes),
         Format::Pfm => pfm::write(file, img),
         Format::Png => ldr::write_png(file, img, opts.exposure),
         Format::Jpeg => anyhow::bail!("JPEG output is not supported (lossy); use .png"),
     });
     result.with_context(|| format!("cannot write {} image {}", fmt.name(), path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec4;
+
+    #[test]
+    fn both_exr_compressions_round_trip_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut img = Image::new(70, 33).unwrap();
+        for (k, p) in img.pixels.iter_mut().enumerate() {
+            let v = ibl_core::hash::hash_u32(k as u32) as f32 / 1e6;
+            *p = Vec4::new(v, 1.0 / (1.0 + v), -v, 1.0);
+        }
+        let mut attributes = Attributes::new();
+        attributes
+            .set("ibl:kind", AttrValue::Text("x".into()))
+            .unwrap();
+        for c in [ExrCompression::Zip, ExrCompression::Rle] {
+            let p = dir.path().join(format!("{c:?}.exr"));
+            let opts = WriteOptions {
+                attributes: attributes.clone(),
+                exr_compression: c,
+                ..Default::default()
+            };
+            write(&p, &img, &opts).unwrap();
+            let back = read(&p).unwrap();
+            assert_eq!(back.image, img, "{c:?}");
+            assert_eq!(back.attributes, attributes, "{c:?}");
+        }
+    }
 }

@@ -147,6 +147,9 @@ fn run(args: MergeArgs) -> Result<()> {
         &merged.image,
         &WriteOptions {
             attributes,
+            // Deflate of 4096² float noise took most of a merge's time (33 of 43 s on the
+            // shared, loaded machine, measured); run-length tiles write at close to raw speed.
+            exr_compression: ibl_image::ExrCompression::Rle,
             ..Default::default()
         },
     )?;

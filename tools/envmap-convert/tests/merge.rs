@@ -337,6 +337,38 @@ fn bad_brackets_fail_clearly_and_write_nothing() {
     assert!(paths[1].exists());
 }
 
+#[test]
+fn a_bracket_whose_aperture_varies_merges_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = synth::scene(128, 64);
+    let cam = Camera::default();
+    // Same time and ISO, f/4 then f/8: two stops apart through the aperture alone.
+    let paths: Vec<PathBuf> = [(4.0, 0.02), (8.0, 0.005)]
+        .iter()
+        .enumerate()
+        .map(|(j, &(n, x))| {
+            let bytes = synth::jpeg(
+                &cam.photograph(&img, x),
+                128,
+                64,
+                95,
+                Some((x * n * n, n, 100)),
+            )
+            .unwrap();
+            let p = dir.path().join(format!("f{j}.jpg"));
+            std::fs::write(&p, bytes).unwrap();
+            p
+        })
+        .collect();
+    let out = dir.path().join("f.exr");
+    let (ok, err) = run(&[s(&paths[0]), s(&paths[1]), "-o", s(&out)]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("warning: the aperture varies across the bracket (f/4 … f/8)"),
+        "{err}"
+    );
+}
+
 trait TapMkdir {
     fn tap_mkdir(self) -> Self;
 }
