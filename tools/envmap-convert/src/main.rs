@@ -15,6 +15,8 @@ use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+mod merge;
+
 /// Convert an environment map between parameterizations.
 #[derive(Parser, Debug)]
 #[command(
@@ -300,6 +302,7 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
                 exposure: args.exposure,
                 envmap: o.envmap,
                 attributes: kind_attributes(to),
+                ..Default::default()
             },
         )?;
     }
@@ -450,6 +453,8 @@ fn main() {
         run_info(InfoArgs::parse_from(sub("info")))
     } else if args.get(1).map(String::as_str) == Some("extract-lights") {
         run_extract(ExtractArgs::parse_from(sub("extract-lights")))
+    } else if args.get(1).map(String::as_str) == Some("merge") {
+        merge::main(&args)
     } else {
         run_convert(ConvertArgs::parse())
     };

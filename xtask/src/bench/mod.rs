@@ -2,6 +2,7 @@
 
 pub mod accel;
 pub mod brdf;
+pub mod capture;
 pub mod capture_convert;
 pub mod envmap;
 pub mod render;
@@ -11,7 +12,8 @@ use clap::Args;
 /// Options shared by every benchmark group.
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
-    /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render, capture).
+    /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render,
+    /// capture).
     pub filter: Vec<String>,
     /// Fewer repetitions and smaller inputs, for a quick look.
     #[arg(long)]
@@ -70,6 +72,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         render::run(args)?;
     }
     if args.wants("capture") {
+        capture::run(args)?;
         capture_convert::run(args)?;
     }
     Ok(())
