@@ -1,12 +1,12 @@
 //! The 8-wide BVH the queries traverse: obvhs' CWBVH topology with exact float boxes.
 //!
-//! obvhs builds the tree (PLOC, reinsertion, SAH-optimal collapse to 8 children, ≤ 3
-//! primitives per leaf); its nodes store child boxes quantised to 8 bits, which costs a
-//! decode per node and loosens every box. We keep the topology and re-store each node as
+//! Our binned-SAH binary tree (`sah`), refined and collapsed by obvhs (reinsertion,
+//! SAH-optimal collapse to 8 children, ≤ 3 primitives per leaf). obvhs' nodes store child
+//! boxes quantised to 8 bits, which costs a decode per node and loosens every box. We keep the topology and re-store each node as
 //! eight exact float boxes in structure-of-arrays form, recomputed bottom-up from the
 //! primitives: a node test is then six loads and six FMAs for all eight children (one AVX2
-//! pass), and tighter boxes mean fewer nodes visited. Where obvhs' tree degenerates (piles of
-//! identical primitives), [`build_tree`] builds a balanced one instead.
+//! pass), and tighter boxes mean fewer nodes visited. Should the collapsed tree still be too
+//! deep for the traversal's stack, [`build_tree`] builds a balanced one instead.
 //!
 //! The slab test is *conservative* in floating point (after Ize 2013, "Robust BVH ray
 //! traversal"; see [`NodeRay`]): a ray that touches a box in exact arithmetic hits it in
@@ -102,29 +102,31 @@ impl Node8 {
 /// node on the current path (see `traversal::STACK`).
 pub(crate) const MAX_DEPTH: usize = 32;
 
-/// The 8-wide tree over primitives `0..n`: obvhs' (`cw`), unless that is deeper than
-/// [`MAX_DEPTH`] — obvhs' builder degenerates into long chains on piles of identical or
-/// stacked primitives — and then a balanced one by median splits. `prim_box(j)` gives the
+/// The 8-wide tree over primitives `0..n`: obvhs' collapse (`cw`) of our binary tree,
+/// unless that is deeper than [`MAX_DEPTH`] — the binary tree may be ~60 levels deep (see
+/// `sah`) and the SAH-optimal collapse need not cut its depth by three — and then a
+/// balanced one by median splits. `prim_box(j)` gives the
 /// bounds of primitive `j`. Bottom nodes of at most `max_leaf` primitives become leaves of
 /// their parents ([`collapse`]). `pack(leaves, order)` stores the leaves of one node (ranges
 /// of `order`, the leaf-order permutation of the primitives) and returns, in the slot order
 /// it wants, each leaf's position in `leaves` and its reference, and the node's
-/// [`Node8::first_block`]. Returns the nodes (root first) and `order`.
+/// [`Node8::first_block`]. Returns the nodes (root first), `order` and the tree's shape.
 pub(crate) fn build_tree(
     cw: CwBvh,
     prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
     max_leaf: u32,
     mut pack: impl FnMut(&[(u32, u32)], &[u32]) -> (Vec<(usize, u32)>, u32),
-) -> (HugeSlice<Node8>, Vec<u32>) {
+) -> (HugeSlice<Node8>, Vec<u32>, Shape) {
     let mut topo = cwbvh_topology(&cw);
     let mut order = cw.primitive_indices;
-    if tree_shape(&topo).1 > MAX_DEPTH {
+    let balanced_fallback = tree_shape(&topo).1 > MAX_DEPTH;
+    if balanced_fallback {
         order = (0..order.len() as u32).collect();
         topo.clear();
         split_balanced(0, order.len(), &mut order, &prim_box, &mut topo);
     }
     collapse(0, &mut topo, max_leaf);
-    let (reachable, _) = tree_shape(&topo);
+    let (reachable, depth) = tree_shape(&topo);
     let mut nodes = HugeSlice::from_iter(reachable, std::iter::repeat(Node8::EMPTY));
     let mut next = 1;
     emit(
@@ -137,7 +139,22 @@ pub(crate) fn build_tree(
         &mut |l| pack(l, &order),
     );
     debug_assert_eq!(next, reachable);
-    (nodes, order)
+    let shape = Shape {
+        nodes: reachable,
+        depth,
+        balanced_fallback,
+    };
+    (nodes, order, shape)
+}
+
+/// The shape of a built 8-wide tree.
+pub(crate) struct Shape {
+    /// Nodes.
+    pub(crate) nodes: usize,
+    /// Levels (the root alone: 1).
+    pub(crate) depth: usize,
+    /// Whether the tree came from the balanced fallback ([`MAX_DEPTH`]).
+    pub(crate) balanced_fallback: bool,
 }
 
 /// A child in a tree's topology: a leaf range `(first, count)` of the leaf order, or a node.

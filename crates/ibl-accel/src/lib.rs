@@ -3,8 +3,9 @@
 //!
 //! [`Accel::build`] takes world-space triangles and spheres and builds two 8-wide BVHs, one
 //! over the triangles, one over the spheres (scenes have few spheres; a separate tree keeps
-//! the triangle leaves uniform). `obvhs` builds each tree (PLOC, reinsertion, SAH collapse to
-//! 8 children, CWBVH); `bvh8.rs` re-stores it with exact float boxes, which is what the
+//! the triangle leaves uniform). `sah.rs` builds each binary tree top down by binned SAH
+//! (near-linear on fans, sheets, piles and slivers), `obvhs` refines it (reinsertion) and
+//! collapses it to 8 children (CWBVH); `bvh8.rs` re-stores that with exact float boxes, which is what the
 //! queries traverse:
 //!
 //! * **Node test**: all 8 children in one AVX2 pass (one FMA per slab), clamped to the ray's
@@ -39,6 +40,7 @@ mod batch;
 mod bvh8;
 mod huge_pages;
 mod query_ray;
+mod sah;
 mod sphere;
 mod traversal;
 mod triangle;
@@ -48,9 +50,9 @@ pub use sphere::Sphere;
 use bvh8::Node8;
 use glam::{Vec3, Vec3A};
 use huge_pages::HugeSlice;
-use obvhs::{BvhBuildParams, aabb::Aabb, cwbvh::CwBvh, triangle::Triangle};
+use obvhs::cwbvh::{CwBvh, bvh2_to_cwbvh::bvh2_to_cwbvh};
+use obvhs::{aabb::Aabb, triangle::Triangle};
 use query_ray::QueryRay;
-use std::time::Duration;
 use triangle::Tri4;
 
 /// Which input primitive a hit refers to: an index into the slices given to [`Accel::build`].
@@ -130,6 +132,8 @@ pub(crate) struct Blas<P: Copy> {
     /// vertices (the default scene's ground plane: a few % of the whole render against
     /// `Tri4` lanes, interleaved runs).
     pub(crate) flat_tris: Vec<[Vec3A; 3]>,
+    /// What building it did (zero when flat).
+    pub(crate) stats: BuildStats,
 }
 
 impl<P: Copy> Blas<P> {
@@ -142,12 +146,18 @@ impl<P: Copy> Blas<P> {
 }
 
 /// A BVH over plain primitives (no flat triangles).
-fn blas_from_parts<P: Copy>(nodes: HugeSlice<Node8>, prims: Vec<P>, ids: Vec<u32>) -> Blas<P> {
+fn blas_from_parts<P: Copy>(
+    nodes: HugeSlice<Node8>,
+    prims: Vec<P>,
+    ids: Vec<u32>,
+    stats: BuildStats,
+) -> Blas<P> {
     Blas {
         nodes,
         prims: HugeSlice::from_iter(prims.len(), prims),
         ids,
         flat_tris: Vec::new(),
+        stats,
     }
 }
 
@@ -161,15 +171,13 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
             prims: HugeSlice::from_iter(0, std::iter::empty()),
             ids: input_ids.to_vec(),
             flat_tris: (0..tris.len()).map(verts).collect(),
+            stats: BuildStats::default(),
         };
     }
-    let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
-        tris,
-        build_params(),
-        &mut Duration::default(),
-    );
+    let boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
+    let (bvh, stats) = cwbvh(&boxes);
     let mut blocks = Vec::new();
-    let (nodes, _) = bvh8::build_tree(
+    let (nodes, _, shape) = bvh8::build_tree(
         bvh,
         |j| {
             let t = &tris[j];
@@ -191,6 +199,7 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
         prims: HugeSlice::from_iter(blocks.len(), prims),
         ids,
         flat_tris: Vec::new(),
+        stats: BuildStats::new(stats, shape),
     }
 }
 
@@ -254,11 +263,11 @@ fn pack_leaves(
 fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Blas<SphereData> {
     if spheres.len() <= FLAT {
         let empty = HugeSlice::from_iter(0, std::iter::empty());
-        return blas_from_parts(empty, spheres.to_vec(), input_ids.to_vec());
+        let (spheres, ids) = (spheres.to_vec(), input_ids.to_vec());
+        return blas_from_parts(empty, spheres, ids, BuildStats::default());
     }
-    let bvh: CwBvh =
-        obvhs::cwbvh::builder::build_cwbvh(boxes, build_params(), &mut Duration::default());
-    let (nodes, order) = bvh8::build_tree(
+    let (bvh, stats) = cwbvh(boxes);
+    let (nodes, order, shape) = bvh8::build_tree(
         bvh,
         |j| {
             let s = &spheres[j];
@@ -274,7 +283,7 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
     );
     let prims = order.iter().map(|&i| spheres[i as usize]).collect();
     let ids = order.iter().map(|&i| input_ids[i as usize]).collect();
-    blas_from_parts(nodes, prims, ids)
+    blas_from_parts(nodes, prims, ids, BuildStats::new(stats, shape))
 }
 
 /// A sphere in BVH order.
@@ -295,10 +304,63 @@ pub struct Accel {
     kernel: Kernel,
 }
 
-fn build_params() -> BvhBuildParams {
-    // The sweep in shared/tools/raybench: presets beyond `medium` trace ≤ 10 % faster for
-    // 2–6× the build time.
-    BvhBuildParams::medium_build()
+/// Most primitives in one of obvhs' CWBVH leaves (its maximum); `bvh8::collapse` then
+/// merges bottom nodes into leaves of up to [`MAX_LEAF`].
+const CWBVH_LEAF: u32 = 3;
+
+/// obvhs' 8-wide tree over `boxes` (finite): our binned-SAH binary tree ([`sah`]:
+/// near-linear on any input, where obvhs' PLOC is quadratic on fans and piles), collapsed by
+/// obvhs' SAH-optimal conversion. No reinsertion pass: on this tree it changed nothing the
+/// traversal feels (80 489 vs 80 490 nodes on the bench mesh, the same instruction count on
+/// its rays), and its search is itself superlinear on overlapping boxes (2 s for 200 000
+/// random coplanar triangles).
+fn cwbvh(boxes: &[Aabb]) -> (CwBvh, sah::Stats) {
+    let (bvh2, stats) = sah::build(boxes);
+    (bvh2_to_cwbvh(&bvh2, CWBVH_LEAF, true, false), stats)
+}
+
+/// What building the BVHs did and made ([`Accel::build_stats`]): the work of the binary
+/// build, and the shape of the 8-wide trees traversed. Sums (visits, splits, nodes) or
+/// maxima (depths) over the triangle and sphere BVHs; all zero for flat sets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct BuildStats {
+    /// Primitives passed over by the binary build's split passes (the sum of every inner
+    /// node's primitive count): at most n times its depth.
+    pub visits: u64,
+    /// Levels of the binary tree.
+    pub binary_depth: u32,
+    /// Binary nodes split by count instead of by SAH (coinciding centroids, or too deep).
+    pub count_splits: u64,
+    /// 8-wide nodes.
+    pub nodes: usize,
+    /// Levels of the 8-wide tree (the root alone: 1).
+    pub depth: usize,
+    /// Whether the 8-wide tree was too deep for the traversal and rebuilt balanced.
+    pub balanced_fallback: bool,
+}
+
+impl BuildStats {
+    fn new(s: sah::Stats, shape: bvh8::Shape) -> BuildStats {
+        BuildStats {
+            visits: s.visits,
+            binary_depth: s.depth,
+            count_splits: s.count_splits,
+            nodes: shape.nodes,
+            depth: shape.depth,
+            balanced_fallback: shape.balanced_fallback,
+        }
+    }
+
+    fn join(self, o: BuildStats) -> BuildStats {
+        BuildStats {
+            visits: self.visits + o.visits,
+            binary_depth: self.binary_depth.max(o.binary_depth),
+            count_splits: self.count_splits + o.count_splits,
+            nodes: self.nodes + o.nodes,
+            depth: self.depth.max(o.depth),
+            balanced_fallback: self.balanced_fallback || o.balanced_fallback,
+        }
+    }
 }
 
 impl Accel {
@@ -447,6 +509,14 @@ impl Accel {
     pub fn sphere_count(&self) -> usize {
         self.sphere_count
     }
+
+    /// What the build did and made: its work and the trees' shape (for tests that bound
+    /// the build's cost without timing it, and for benchmarks).
+    pub fn build_stats(&self) -> BuildStats {
+        let tris = self.tris.as_ref().map(|b| b.stats).unwrap_or_default();
+        let spheres = self.spheres.as_ref().map(|b| b.stats).unwrap_or_default();
+        tris.join(spheres)
+    }
 }
 
 #[cfg(test)]
@@ -518,22 +588,9 @@ mod tests {
         max
     }
 
-    #[test]
-    fn piles_of_identical_triangles_get_a_shallow_tree() {
-        // obvhs' builder makes 2000 identical triangles a chain ~290 levels deep, more than
-        // the traversal stack covers; the balanced fallback must take over, and keep every
-        // triangle exactly once.
-        let t = Triangle {
-            v0: Vec3A::new(-1.0, 0.0, -1.0),
-            v1: Vec3A::new(1.0, 0.0, -1.0),
-            v2: Vec3A::new(0.0, 0.0, 1.0),
-        };
-        let n = 2000;
-        let ids: Vec<u32> = (0..n).collect();
-        let b = triangle_blas(&vec![t; n as usize], &ids);
-        let d = depth(&b.nodes);
-        assert!(d <= bvh8::MAX_DEPTH, "depth {d}");
-        let mut seen = vec![0; n as usize];
+    /// How often each of `n` input triangles appears in the leaves of `b`.
+    fn leaf_counts(b: &Blas<Tri4>, n: usize) -> Vec<u32> {
+        let mut seen = vec![0; n];
         for node in b.nodes.iter() {
             for ch in 0..8 {
                 if node.leaf_mask >> ch & 1 != 0 {
@@ -545,7 +602,67 @@ mod tests {
                 }
             }
         }
-        assert!(seen.iter().all(|&c| c == 1));
+        seen
+    }
+
+    fn pile(n: usize) -> Vec<Triangle> {
+        let t = Triangle {
+            v0: Vec3A::new(-1.0, 0.0, -1.0),
+            v1: Vec3A::new(1.0, 0.0, -1.0),
+            v2: Vec3A::new(0.0, 0.0, 1.0),
+        };
+        vec![t; n]
+    }
+
+    #[test]
+    fn piles_of_identical_triangles_get_a_shallow_tree() {
+        // Identical centroids: the binary build cuts by count, so the tree is balanced
+        // without the 8-wide fallback, and keeps every triangle exactly once.
+        let n = 2000;
+        let ids: Vec<u32> = (0..n).collect();
+        let b = triangle_blas(&pile(n as usize), &ids);
+        let stats = b.stats;
+        let d = depth(&b.nodes);
+        assert!(d <= 8 && !stats.balanced_fallback, "depth {d}, {stats:?}");
+        assert_eq!(d, stats.depth);
+        assert_eq!(b.nodes.len(), stats.nodes);
+        assert!(leaf_counts(&b, n as usize).iter().all(|&c| c == 1));
+    }
+
+    #[test]
+    fn a_tree_too_deep_for_the_traversal_is_rebuilt_balanced() {
+        // obvhs' PLOC makes 2000 identical triangles a chain ~290 levels deep: the fallback
+        // must take over (whatever tree it is given), and keep every triangle exactly once.
+        let n = 2000;
+        let tris = pile(n);
+        let cw = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &tris,
+            obvhs::BvhBuildParams::medium_build(),
+            &mut std::time::Duration::default(),
+        );
+        let mut blocks = Vec::new();
+        let (nodes, _, shape) = bvh8::build_tree(
+            cw,
+            |j| {
+                (
+                    tris[j].v0.min(tris[j].v1).min(tris[j].v2),
+                    tris[j].v0.max(tris[j].v1).max(tris[j].v2),
+                )
+            },
+            MAX_LEAF,
+            |leaves, order| pack_leaves(leaves, order, &mut blocks),
+        );
+        assert!(shape.balanced_fallback);
+        let d = depth(&nodes);
+        assert!(d <= bvh8::MAX_DEPTH && d == shape.depth, "depth {d}");
+        let b = Blas {
+            nodes,
+            prims: HugeSlice::from_iter(0, std::iter::empty()),
+            ids: blocks.iter().flat_map(|(m, _)| *m).collect(),
+            flat_tris: Vec::new(),
+            stats: BuildStats::default(),
+        };
+        assert!(leaf_counts(&b, n).iter().all(|&c| c == 1));
     }
 
     #[test]

@@ -709,14 +709,15 @@ fn ambient_occlusion_matches_closed_forms() {
 
 #[test]
 fn piles_of_identical_and_stacked_triangles_are_traced() {
-    // Degenerate inputs for the builder (equal Morton codes, equal boxes) must still give a
-    // tree the traversal's fixed stack can walk, and the right answers.
+    // Degenerate inputs for the builder (equal centroids, equal boxes) must still give a
+    // tree the traversal's fixed stack can walk, and the right answers (tests/degenerate.rs
+    // has fans, sheets and slivers too).
     let t = [
         Vec3::new(-1.0, 0.0, -1.0),
         Vec3::new(1.0, 0.0, -1.0),
         Vec3::new(0.0, 0.0, 1.0),
     ];
-    // 2000 identical copies make obvhs' tree ~290 levels deep.
+    // 2000 identical copies made obvhs' PLOC tree ~290 levels deep.
     let n = 2000;
     let same = vec![t; n];
     let stacked: Vec<[Vec3; 3]> = (0..n)

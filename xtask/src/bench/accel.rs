@@ -7,6 +7,11 @@
 //! kernel gains over the portable one. The mesh and rays are deterministic (no files, no RNG
 //! state shared with anything else), so runs are comparable across commits.
 //!
+//! Then degenerate input at 1M triangles — a fan (a triangulated polygon), a flat sheet, one
+//! triangle repeated, long slivers crossing each other — each with its build time and
+//! closest-hit / occlusion rate on rays aimed into its bounds: the build must stay
+//! near-linear there (docs/accel.md, "Degenerate input").
+//!
 //! Speed against Embree is measured with shared/tools/raybench (same meshes and rays for
 //! both); the ratios are in docs/accel.md.
 
@@ -182,8 +187,139 @@ fn rate(accel: &Accel, rays: &[Ray], q: Query, parallel: bool, reps: usize) -> (
     (rays.len() as f64 / median(times) / 1e6, hits)
 }
 
+/// The CPU's model name (Linux `/proc/cpuinfo`), for the figures' context.
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("model name")?.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
+/// n triangles around the origin in z = 0: an n-gon triangulated as a fan, as tobj
+/// triangulates an OBJ polygon. Every box holds the centre.
+fn fan(n: usize) -> Vec<[Vec3; 3]> {
+    let p = |i: usize| {
+        let a = i as f32 / n as f32 * std::f32::consts::TAU;
+        Vec3::new(a.cos(), a.sin(), 0.0)
+    };
+    (0..n).map(|i| [Vec3::ZERO, p(i), p(i + 1)]).collect()
+}
+
+/// A flat grid of about n triangles in z = 0 (zero-thickness boxes, two per square alike).
+fn sheet(n: usize) -> Vec<[Vec3; 3]> {
+    let w = ((n / 2) as f64).sqrt() as usize;
+    let p = |i: usize, j: usize| Vec3::new(i as f32 / w as f32, j as f32 / w as f32, 0.0);
+    (0..w * w)
+        .flat_map(|k| {
+            let (i, j) = (k % w, k / w);
+            [
+                [p(i, j), p(i + 1, j), p(i + 1, j + 1)],
+                [p(i, j), p(i + 1, j + 1), p(i, j + 1)],
+            ]
+        })
+        .collect()
+}
+
+/// One triangle, n times (a mesh exported with every face repeated).
+fn duplicates(n: usize) -> Vec<[Vec3; 3]> {
+    vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; n]
+}
+
+/// n long thin triangles side by side, each across the whole unit cube, every one leaning
+/// the other way by a little more: boxes with one and the same centre.
+fn slivers(n: usize) -> Vec<[Vec3; 3]> {
+    let h = 1.0 / n as f32;
+    (0..n)
+        .map(|i| {
+            let y = i as f32 * h;
+            [
+                Vec3::new(0.0, y, 0.0),
+                Vec3::new(1.0, 1.0 - y, 1.0),
+                Vec3::new(0.0, y + h, 0.0),
+            ]
+        })
+        .collect()
+}
+
+/// n rays from a sphere around the mesh's bounds, each aimed at a random point inside them.
+fn probe_rays(accel: &Accel, n: usize) -> Vec<Ray> {
+    let (lo, hi) = accel.bounds();
+    let (c, r) = ((lo + hi) * 0.5, (hi - lo).length().max(1e-3));
+    (0..n as u32)
+        .map(|k| {
+            let from = c + warp::square_to_uniform_sphere(Vec2::new(unit(k, 5), unit(k, 6))) * r;
+            let to = lo + (hi - lo) * Vec3::new(unit(k, 7), unit(k, 8), unit(k, 9));
+            Ray::new(from, (to - from).normalize(), f32::INFINITY)
+        })
+        .collect()
+}
+
+/// The degenerate-input table: build time (1 and `threads` threads), the build's shape and
+/// work, and single-ray rates at 1 thread. `rays` per case is small where every ray must
+/// pass over most triangles (boxes that all overlap: inherent to a box hierarchy without
+/// spatial splits, not the build's doing).
+fn degenerate(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
+    let (n, reps) = if args.quick {
+        (100_000, args.reps.min(3))
+    } else {
+        (1_000_000, args.reps.min(3))
+    };
+    println!("\n### accel: degenerate input, {n} triangles each, single rays (medians of {reps})");
+    println!(
+        "\n| mesh | build, 1 thread s | build, {threads} threads s | binary depth | count splits | 8-wide nodes / depth | rays | closest Mrays/s | occluded Mrays/s | hit fraction |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    type Mesh = fn(usize) -> Vec<[Vec3; 3]>;
+    let cases: [(&str, Mesh, usize); 4] = [
+        ("fan", fan, 1024),
+        ("sheet", sheet, 65_536),
+        ("duplicates", duplicates, 256),
+        ("slivers", slivers, 256),
+    ];
+    let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let pooln = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    for (name, mesh, n_rays) in cases {
+        let tris = mesh(n);
+        let mut accel = None;
+        let b1 = time_median(reps, || {
+            drop(accel.take());
+            accel = Some(pool1.install(|| Accel::build(&tris, &[])));
+        });
+        let bn = time_median(reps, || {
+            drop(accel.take());
+            accel = Some(pooln.install(|| Accel::build(&tris, &[])));
+        });
+        let accel = accel.expect("built");
+        let s = accel.build_stats();
+        let rays = probe_rays(&accel, n_rays);
+        let (closest, hits) = pool1.install(|| rate(&accel, &rays, Query::Closest, false, reps));
+        let (occluded, hits_o) =
+            pool1.install(|| rate(&accel, &rays, Query::Occluded, false, reps));
+        anyhow::ensure!(
+            hits == hits_o,
+            "{name}: occlusion disagrees with closest hits"
+        );
+        println!(
+            "| {name} | {b1:.3} | {bn:.3} | {} | {} | {} / {} | {n_rays} | {closest:.4} | {occluded:.3} | {:.3} |",
+            s.binary_depth,
+            s.count_splits,
+            s.nodes,
+            s.depth,
+            hits as f64 / rays.len() as f64
+        );
+    }
+    Ok(())
+}
+
 /// Runs the accel benchmark group.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    println!("\nCPU: {}", cpu_model());
     let (n, w, n_inc, reps) = if args.quick {
         (91, 256, 65_536, args.reps.min(3))
     } else {
@@ -270,5 +406,5 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             pairs / single
         );
     }
-    Ok(())
+    degenerate(args, threads)
 }

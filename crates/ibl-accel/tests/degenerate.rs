@@ -1,0 +1,287 @@
+//! Degenerate input for the BVH build — fans, coplanar sheets, duplicated triangles, long
+//! slivers — must give the brute-force answers, and a tree whose depth, size and build work
+//! stay within bounds proportional to n·log n (the builder used to be quadratic there: a
+//! bound on counted work, not a timed test).
+
+use glam::Vec3;
+use ibl_accel::{Accel, Kernel, PrimRef};
+use ibl_core::Ray;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+/// n triangles around the origin: an n-gon triangulated as a fan (how tobj triangulates a
+/// polygon), tilted out of the axis planes so that it is not a flat-box special case.
+fn fan(n: usize) -> Vec<[Vec3; 3]> {
+    let tilt = glam::Quat::from_rotation_x(0.3);
+    let p = |i: usize| {
+        let a = i as f32 / n as f32 * std::f32::consts::TAU;
+        tilt * Vec3::new(a.cos(), a.sin(), 0.0)
+    };
+    (0..n).map(|i| [Vec3::ZERO, p(i), p(i + 1)]).collect()
+}
+
+/// n random, overlapping triangles in the plane z = 0.5 (flat boxes, coplanar hits).
+fn sheet(r: &mut Pcg64, n: usize) -> Vec<[Vec3; 3]> {
+    let mut v = || Vec3::new(r.random(), r.random(), 0.5);
+    (0..n).map(|_| [v(), v(), v()]).collect()
+}
+
+/// A flat grid of w×w squares in z = 0 (two triangles per square, with one box).
+fn grid(w: usize) -> Vec<[Vec3; 3]> {
+    let p = |i: usize, j: usize| Vec3::new(i as f32, j as f32, 0.0) / w as f32;
+    (0..w * w)
+        .flat_map(|k| {
+            let (i, j) = (k % w, k / w);
+            [
+                [p(i, j), p(i + 1, j), p(i + 1, j + 1)],
+                [p(i, j), p(i + 1, j + 1), p(i, j + 1)],
+            ]
+        })
+        .collect()
+}
+
+/// n copies of one triangle, plus a few copies of two others (so that not every centroid
+/// is equal).
+fn duplicates(n: usize) -> Vec<[Vec3; 3]> {
+    let a = [Vec3::ZERO, Vec3::X, Vec3::Y];
+    let b = [Vec3::Z, Vec3::new(1.0, 0.0, 1.0), Vec3::ONE];
+    let c = [
+        Vec3::splat(0.2),
+        Vec3::new(0.9, 0.3, 0.4),
+        Vec3::new(0.1, 0.8, 0.6),
+    ];
+    (0..n)
+        .map(|i| match i % 10 {
+            3 => b,
+            7 => c,
+            _ => a,
+        })
+        .collect()
+}
+
+/// n long thin triangles across the unit cube, side by side, each leaning a little more:
+/// their boxes all have the same centre.
+fn slivers(n: usize) -> Vec<[Vec3; 3]> {
+    let h = 1.0 / n as f32;
+    (0..n)
+        .map(|i| {
+            let y = i as f32 * h;
+            [
+                Vec3::new(0.0, y, 0.0),
+                Vec3::new(1.0, 1.0 - y, 1.0),
+                Vec3::new(0.0, y + h, 0.0),
+            ]
+        })
+        .collect()
+}
+
+/// Where `ray` crosses triangle `t` (f64, two-sided): its distance and how far inside the
+/// triangle the crossing lies (the smallest barycentric; negative outside).
+fn crossing(t: &[Vec3; 3], ray: &Ray) -> Option<(f64, f64)> {
+    let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3());
+    let (v0, v1, v2) = (t[0].as_dvec3(), t[1].as_dvec3(), t[2].as_dvec3());
+    let (e1, e2) = (v1 - v0, v2 - v0);
+    let p = d.cross(e2);
+    let det = e1.dot(p);
+    if det.abs() < 1e-300 {
+        return None;
+    }
+    let s = o - v0;
+    let u = s.dot(p) / det;
+    let q = s.cross(e1);
+    let v = d.dot(q) / det;
+    let t = e2.dot(q) / det;
+    (t >= ray.tmin as f64 && t <= ray.tmax as f64).then_some((t, u.min(v).min(1.0 - u - v)))
+}
+
+/// Barycentric slack for crossings on an edge or vertex, where f32 and f64 may disagree:
+/// such a triangle may be hit or missed.
+const EDGE: f64 = 1e-5;
+
+/// Checks `accel` against brute force over all triangles on `rays`, on every kernel: a hit
+/// wherever some triangle is surely crossed, a miss where none may be; the closest hit's `t`
+/// that of the nearest crossing, and its triangle one the ray crosses there (any of a tie:
+/// coplanar and duplicated triangles tie); occlusion the same verdict. Returns the number
+/// of hits. `rel` is the relative tolerance on `t`: the f32 watertight test's distance
+/// error grows as the triangle thins (≈ ε·length/width: 4·10⁻⁴ seen on slivers 1/3000
+/// wide), however the tree is built.
+fn check(accel: &mut Accel, tris: &[[Vec3; 3]], rays: &[Ray], rel: f64) -> usize {
+    let mut hits = 0;
+    for k in [Kernel::Scalar, Kernel::Avx2] {
+        if !accel.set_kernel(k) {
+            continue;
+        }
+        hits = 0;
+        for (i, ray) in rays.iter().enumerate() {
+            let all: Vec<(f64, f64)> = tris.iter().filter_map(|t| crossing(t, ray)).collect();
+            let nearest = |slack: f64| {
+                all.iter()
+                    .filter(|c| c.1 >= slack)
+                    .map(|c| c.0)
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let (sure, maybe) = (nearest(EDGE), nearest(-EDGE));
+            let got = accel.intersect(ray);
+            assert_eq!(accel.occluded(ray), got.is_some(), "{k:?} ray {i}");
+            let Some(h) = got else {
+                assert!(
+                    sure.is_infinite(),
+                    "{k:?} ray {i} {ray:?}: missed t = {sure}"
+                );
+                continue;
+            };
+            hits += 1;
+            let t = h.t as f64;
+            let tol = rel * t.max(1.0);
+            let PrimRef::Triangle(p) = h.prim else {
+                panic!("no spheres here")
+            };
+            let crossed = crossing(&tris[p as usize], ray);
+            assert!(
+                crossed.is_some_and(|(tp, inside)| (tp - t).abs() <= tol && inside >= -EDGE),
+                "{k:?} ray {i} {ray:?}: t {t} on prim {p}, which it crosses at {crossed:?}"
+            );
+            assert!(
+                t >= maybe - tol && t <= sure + tol,
+                "{k:?} ray {i}: t {t}, {maybe}..{sure}"
+            );
+        }
+    }
+    accel.set_kernel(Kernel::best());
+    hits
+}
+
+/// Rays from a sphere around the mesh's bounds towards random points inside them; a quarter
+/// with a random `[tmin, tmax]` window.
+fn rays_into(tris: &[[Vec3; 3]], r: &mut Pcg64, n: usize) -> Vec<Ray> {
+    let (lo, hi) = tris
+        .iter()
+        .flatten()
+        .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(*p), hi.max(*p))
+        });
+    let (c, rad) = ((lo + hi) * 0.5, (hi - lo).length());
+    (0..n)
+        .map(|_| {
+            let from = c + Vec3::new(r.random(), r.random(), r.random()).normalize() * rad
+                - Vec3::splat(rad * 0.5);
+            let to = lo + (hi - lo) * Vec3::new(r.random(), r.random(), r.random());
+            let mut ray = Ray::new(from, (to - from).normalize(), f32::INFINITY);
+            if r.random_bool(0.25) {
+                ray.tmin = r.random_range(0.0..rad);
+                ray.tmax = ray.tmin + r.random_range(0.0..rad);
+            }
+            ray
+        })
+        .collect()
+}
+
+#[test]
+fn degenerate_meshes_answer_as_brute_force() {
+    let mut r = Pcg64::seed_from_u64(31);
+    let meshes = [
+        ("fan", fan(3000), 1e-4),
+        ("sheet", sheet(&mut r, 1500), 1e-4),
+        ("grid", grid(40), 1e-4),
+        ("duplicates", duplicates(3000), 1e-4),
+        ("slivers", slivers(3000), 3e-3),
+    ];
+    for (name, tris, rel) in meshes {
+        let mut accel = Accel::build(&tris, &[]);
+        let rays = rays_into(&tris, &mut r, 600);
+        let hits = check(&mut accel, &tris, &rays, rel);
+        assert!(hits > 60, "{name}: only {hits} of {} rays hit", rays.len());
+    }
+}
+
+#[test]
+fn rays_through_a_fans_shared_vertex_and_along_its_edges_hit() {
+    // Every triangle of a fan holds the centre; rays through it (and through the spokes
+    // between neighbours) cross a shared vertex or edge, which the watertight test counts.
+    let n = 5000;
+    let mut accel = Accel::build(&fan(n), &[]);
+    let tilt = glam::Quat::from_rotation_x(0.3);
+    let normal = tilt * Vec3::Z;
+    for k in [Kernel::Scalar, Kernel::Avx2] {
+        if !accel.set_kernel(k) {
+            continue;
+        }
+        for i in (0..n).step_by(97) {
+            let a = i as f32 / n as f32 * std::f32::consts::TAU;
+            for s in [0.0, 0.25, 0.5, 0.999] {
+                let target = tilt * Vec3::new(a.cos(), a.sin(), 0.0) * s;
+                let from = target + normal * 2.0 + tilt * Vec3::new(0.3, -0.2, 0.0);
+                let ray = Ray::new(from, (target - from).normalize(), f32::INFINITY);
+                let h = accel
+                    .intersect(&ray)
+                    .unwrap_or_else(|| panic!("{k:?} {i} {s}"));
+                let want = (target - from).length();
+                assert!((h.t - want).abs() < 1e-5 * want, "{k:?} {i} {s}: {}", h.t);
+                assert!(accel.occluded(&ray));
+            }
+        }
+    }
+}
+
+/// The build's bound for n primitives: a binary tree at most 2·log₂ n + 8 levels deep
+/// (these meshes split well or by count, never down to SAH_DEPTH), so each split pass over
+/// at most n·depth primitives; an 8-wide tree with fewer nodes than primitives, not from the
+/// balanced fallback.
+fn assert_bounded(name: &str, n: usize, accel: &Accel) {
+    let s = accel.build_stats();
+    let levels = 2 * (n as f64).log2().ceil() as u32 + 8;
+    assert!(s.binary_depth <= levels, "{name} {n}: {s:?}");
+    assert!(
+        s.visits <= n as u64 * u64::from(s.binary_depth),
+        "{name} {n}: {s:?}"
+    );
+    assert!(
+        s.nodes < n && s.depth <= 24 && !s.balanced_fallback,
+        "{name} {n}: {s:?}"
+    );
+}
+
+#[test]
+fn degenerate_builds_do_work_proportional_to_n_log_n() {
+    let mut r = Pcg64::seed_from_u64(32);
+    for n in [5_000, 40_000] {
+        let meshes = [
+            ("fan", fan(n)),
+            ("sheet", sheet(&mut r, n)),
+            ("grid", grid(((n / 2) as f64).sqrt() as usize)),
+            ("duplicates", duplicates(n)),
+            ("slivers", slivers(n)),
+        ];
+        for (name, tris) in meshes {
+            let accel = Accel::build(&tris, &[]);
+            assert_bounded(name, tris.len(), &accel);
+        }
+    }
+    // Identical triangles are all cut by count: a balanced tree, ⌈log₂ n⌉ + 1 levels.
+    let n = 40_000;
+    let s = Accel::build(&vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; n], &[]).build_stats();
+    assert_eq!(s.binary_depth, 17, "{s:?}");
+    assert_eq!(s.count_splits, n as u64 - 1, "{s:?}");
+    // Each triangle is passed over once per inner ancestor: 15 or 16 of them.
+    let n = n as u64;
+    assert!(s.visits >= 15 * n && s.visits <= 16 * n, "{s:?}");
+}
+
+#[test]
+fn a_fan_among_ordinary_triangles_answers_as_brute_force() {
+    // The case that exposed the old builder: one huge polygon (triangulated as a fan) in an
+    // otherwise ordinary scene.
+    let mut r = Pcg64::seed_from_u64(33);
+    let mut tris: Vec<[Vec3; 3]> = (0..2000)
+        .map(|_| {
+            let c = Vec3::new(r.random(), r.random(), r.random()) * 4.0 - 2.0;
+            let mut v = || c + Vec3::new(r.random(), r.random(), r.random()) * 0.2;
+            [v(), v(), v()]
+        })
+        .collect();
+    tris.extend(fan(4000).iter().map(|t| t.map(|p| p * 1.5)));
+    let mut accel = Accel::build(&tris, &[]);
+    assert_bounded("fan in a scene", tris.len(), &accel);
+    let rays = rays_into(&tris, &mut r, 500);
+    assert!(check(&mut accel, &tris, &rays, 1e-4) > 100);
+}
