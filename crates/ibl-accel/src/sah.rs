@@ -20,8 +20,8 @@ use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node};
 
-/// Centroid slots per axis. 16 gives the tree quality of obvhs' PLOC + reinsertion on the
-/// bench mesh (docs/accel.md); more only costs build time.
+/// Centroid slots per axis (pbrt-v4 takes 12, Embree 32). With 16 the bench mesh's tree
+/// costs 6 % fewer traversal instructions than obvhs' PLOC tree did (docs/accel.md).
 const BINS: usize = 16;
 
 /// Deepest level at which a node is still split by SAH; below it, by object median.
