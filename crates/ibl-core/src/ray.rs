@@ -58,27 +58,33 @@ pub const fn gamma(n: u32) -> f32 {
 /// offset is along the normal rather than the ray, so grazing rays leave as reliably as
 /// perpendicular ones. Nothing here scales with the scene: the offset is as small as the error
 /// of this one point allows, which keeps contact shadows where two surfaces touch.
-#[inline]
+#[inline(always)]
 pub fn offset_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
     // The dot product and the products with `ng` round, and `ng` is unit only to a few ulps:
     // the factor keeps the offset at or beyond the exact bound.
     let d = ng.abs().dot(p_error) * (1.0 + gamma(8));
     let offset = if ng.dot(dir) < 0.0 { -d * ng } else { d * ng };
     let po = p + offset;
-    let away = |v: f32, o: f32| {
-        if o > 0.0 {
-            v.next_up()
-        } else if o < 0.0 {
-            v.next_down()
-        } else {
-            v
-        }
-    };
     Vec3::new(
-        away(po.x, offset.x),
-        away(po.y, offset.y),
-        away(po.z, offset.z),
+        step_away(po.x, offset.x),
+        step_away(po.y, offset.y),
+        step_away(po.z, offset.z),
     )
+}
+
+/// `v` moved to the next float in the direction of `sign`'s sign (unchanged for ±0): pbrt's
+/// `NextFloatUp`/`NextFloatDown` for the finite coordinates of a hit point, written with
+/// selects instead of `f32::next_up`'s special-case branches (this runs once per shadow ray).
+#[inline(always)]
+fn step_away(v: f32, sign: f32) -> f32 {
+    // next_down(v) = −next_up(−v): flip into the "up" case and back.
+    let flip = sign < 0.0;
+    let w = if flip { -v } else { v } + 0.0; // + 0.0 turns −0 into +0
+    let bits = w.to_bits() as i32;
+    // Up from a non-negative float is one more in its bits, from a negative one one less.
+    let up = f32::from_bits(bits.wrapping_add(1 | (bits >> 31)) as u32);
+    let r = if flip { -up } else { up };
+    if sign == 0.0 { v } else { r }
 }
 
 #[cfg(test)]
@@ -104,6 +110,25 @@ mod tests {
         assert!(up.y >= 1e-3 && down.y <= -1e-3);
         // Along the normal only: the tangential coordinates do not move.
         assert_eq!((up.x, up.z, down.x, down.z), (p.x, 0.0, p.x, 0.0));
+    }
+
+    #[test]
+    fn step_away_is_next_up_and_next_down() {
+        for v in [
+            0.0f32,
+            -0.0,
+            1.0,
+            -1.0,
+            1.5e-42,
+            -1.5e-42,
+            3.7e4,
+            -2.2e-3,
+            f32::MAX / 2.0,
+        ] {
+            assert_eq!(step_away(v, 1.0).to_bits(), v.next_up().to_bits(), "{v}");
+            assert_eq!(step_away(v, -0.5).to_bits(), v.next_down().to_bits(), "{v}");
+            assert_eq!(step_away(v, 0.0).to_bits(), v.to_bits());
+        }
     }
 
     #[test]
