@@ -35,6 +35,21 @@ pub const TRIANGLE_MARGIN_ROUNDOFFS: f32 = 4.0;
 ///   0, so this margin is added to the bound instead.
 #[inline]
 pub fn triangle_hit_point(v: &[Vec3; 3], b1: f32, b2: f32) -> (Vec3, Vec3) {
+    let two_area = (v[1] - v[0]).cross(v[2] - v[0]).length();
+    triangle_hit_point_with_area(v, b1, b2, two_area)
+}
+
+/// [`triangle_hit_point`] for a caller that already has twice the triangle's area,
+/// `|(v1 − v0) × (v2 − v0)|` (computed exactly so: the bound depends on its bits), e.g. from
+/// the unnormalised geometric normal it needs anyway: saves a cross product and a square root
+/// per hit.
+#[inline]
+pub fn triangle_hit_point_with_area(
+    v: &[Vec3; 3],
+    b1: f32,
+    b2: f32,
+    two_area: f32,
+) -> (Vec3, Vec3) {
     let b0 = 1.0 - b1 - b2;
     let (q0, q1, q2) = (v[0] * b0, v[1] * b1, v[2] * b2);
     let p = q0 + q1 + q2;
@@ -43,7 +58,6 @@ pub fn triangle_hit_point(v: &[Vec3; 3], b1: f32, b2: f32) -> (Vec3, Vec3) {
         .length_squared()
         .max((v[1] - p).length_squared())
         .max((v[2] - p).length_squared());
-    let two_area = (v[1] - v[0]).cross(v[2] - v[0]).length();
     let shape = 1.0 + r2 / two_area;
     let margin = TRIANGLE_MARGIN_ROUNDOFFS * UNIT_ROUNDOFF * r2.sqrt() * shape;
     (p, rounding + Vec3::splat(margin))

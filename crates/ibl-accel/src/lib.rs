@@ -44,7 +44,9 @@ mod sphere;
 mod traversal;
 mod triangle;
 
-pub use hit_point::{TRIANGLE_MARGIN_ROUNDOFFS, sphere_hit_point, triangle_hit_point};
+pub use hit_point::{
+    TRIANGLE_MARGIN_ROUNDOFFS, sphere_hit_point, triangle_hit_point, triangle_hit_point_with_area,
+};
 pub use sphere::Sphere;
 
 use bvh8::Node8;
@@ -394,7 +396,9 @@ impl Accel {
     }
 
     /// Whether anything is hit with `t` in `[ray.tmin, ray.tmax]`; stops at the first hit found.
-    #[inline]
+    // Always inlined: a thin dispatch run once per shadow ray, which the callers' growth
+    // (offset origins) had pushed out of line.
+    #[inline(always)]
     pub fn occluded(&self, ray: &ibl_core::Ray) -> bool {
         let r = QueryRay::new(ray);
         if !r.is_traceable() {

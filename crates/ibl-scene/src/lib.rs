@@ -28,7 +28,7 @@ pub use shapes::{Plane, SphereShape};
 pub use texture::{Texture, TextureId};
 
 use anyhow::{Context, Result};
-use ibl_accel::{Accel, Hit, PrimRef, sphere_hit_point, triangle_hit_point};
+use ibl_accel::{Accel, Hit, PrimRef, sphere_hit_point, triangle_hit_point_with_area};
 use ibl_core::{Ray, Vec2, Vec3};
 use std::path::{Path, PathBuf};
 
@@ -144,7 +144,7 @@ impl Scene {
     }
 
     /// Whether anything blocks `ray` within `[tmin, tmax]`.
-    #[inline]
+    #[inline(always)]
     pub fn occluded(&self, ray: &Ray) -> bool {
         self.accel.occluded(ray)
     }
@@ -162,8 +162,11 @@ impl Scene {
             PrimRef::Triangle(i) => {
                 let (m, t) = self.tri_owner[i as usize];
                 let mesh = &self.meshes[m as usize];
-                let (p, p_error) = triangle_hit_point(&mesh.triangle(t as usize), hit.b1, hit.b2);
-                let (ng, ns, uv, material) = mesh.shading(t as usize, hit.b1, hit.b2);
+                let v = mesh.triangle(t as usize);
+                // One cross product gives both the normal and the area the error bound needs.
+                let cross = (v[1] - v[0]).cross(v[2] - v[0]);
+                let (p, p_error) = triangle_hit_point_with_area(&v, hit.b1, hit.b2, cross.length());
+                let (ng, ns, uv, material) = mesh.shading(t as usize, cross, hit.b1, hit.b2);
                 (p, p_error, ng, ns, uv, material)
             }
             PrimRef::Sphere(i) => {

@@ -122,11 +122,18 @@ impl Mesh {
     }
 
     /// Geometric normal, interpolated shading normal, texture coordinates and material at
-    /// barycentrics (b1, b2) of triangle `t`.
-    pub(crate) fn shading(&self, t: usize, b1: f32, b2: f32) -> (Vec3, Vec3, Vec2, MaterialId) {
+    /// barycentrics (b1, b2) of triangle `t`, whose unnormalised normal `(p1 − p0) × (p2 − p0)`
+    /// the caller passes as `cross` (it also needs its length for the hit point's error bound).
+    #[inline]
+    pub(crate) fn shading(
+        &self,
+        t: usize,
+        cross: Vec3,
+        b1: f32,
+        b2: f32,
+    ) -> (Vec3, Vec3, Vec2, MaterialId) {
         let [i0, i1, i2] = self.indices[t].map(|i| i as usize);
-        let (p0, p1, p2) = (self.positions[i0], self.positions[i1], self.positions[i2]);
-        let ng = (p1 - p0).cross(p2 - p0).normalize();
+        let ng = cross.normalize();
         let b0 = 1.0 - b1 - b2;
         let ns = (self.normals[i0] * b0 + self.normals[i1] * b1 + self.normals[i2] * b2)
             .normalize_or_zero();
