@@ -76,16 +76,36 @@ fn power(a: f32, b: f32) -> f32 {
     if a2 + b2 > 0.0 { a2 / (a2 + b2) } else { 0.0 }
 }
 
-impl Direct<'_> {
-    /// Whether the environment is visible from `sp` along world `d`.
+/// Where the environment's shadow rays from one surface point start: they all leave on the
+/// side `ng` points to (`visible` traces no other), and `offset_origin` depends on the
+/// direction only through that side, so one origin serves every such ray of the point.
+#[derive(Clone, Copy)]
+struct ShadowOrigin {
+    /// `offset_origin(p, p_error, ng, ng)`: the same bits as for any `dir` with `dir·ng > 0`.
+    o: Vec3,
+    /// The point's (two-sided, viewer-facing) geometric normal.
+    ng: Vec3,
+}
+
+impl ShadowOrigin {
     #[inline]
-    fn visible(&self, sp: &SurfacePoint, d: Vec3, rays: &mut u32) -> bool {
-        if d.dot(sp.ng) <= 0.0 {
+    fn new(sp: &SurfacePoint) -> Self {
+        ShadowOrigin {
+            o: offset_origin(sp.p, sp.p_error, sp.ng, sp.ng),
+            ng: sp.ng,
+        }
+    }
+}
+
+impl Direct<'_> {
+    /// Whether the environment is visible from `from` along world `d`.
+    #[inline]
+    fn visible(&self, from: &ShadowOrigin, d: Vec3, rays: &mut u32) -> bool {
+        if d.dot(from.ng) <= 0.0 {
             return false;
         }
         *rays += 1;
-        let o = offset_origin(sp.p, sp.p_error, sp.ng, d);
-        !self.scene.occluded(&Ray::new(o, d, f32::INFINITY))
+        !self.scene.occluded(&Ray::new(from.o, d, f32::INFINITY))
     }
 
     /// Radiance a camera ray that misses the scene sees.
@@ -109,13 +129,14 @@ impl Direct<'_> {
             // The interpolated normal faces away from the viewer: nothing is reflected.
             return (Rgb::ZERO, 0);
         }
+        let from = &ShadowOrigin::new(sp);
         let mut lo = match self.strategy {
             Strategy::Brdf => {
-                self.sample_brdf(sp, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
+                self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
             }
             Strategy::Env => {
                 let e = self.lighting.env.sample(s.next_2d());
-                self.sample_env(sp, &frame, brdf, wo_l, e, false, &mut rays)
+                self.sample_env(from, &frame, brdf, wo_l, e, false, &mut rays)
             }
             Strategy::Mis => {
                 let (ub, ue) = (s.next_2d(), s.next_2d());
@@ -123,10 +144,10 @@ impl Direct<'_> {
                 // loads, which the CPU then overlaps with the BRDF technique's independent
                 // work instead of waiting for it at the end (measured: docs/speed.md).
                 let e = self.lighting.env.sample(ue);
-                self.sample_brdf(sp, &frame, brdf, wo_l, ub, true, &mut rays)
-                    + self.sample_env(sp, &frame, brdf, wo_l, e, true, &mut rays)
+                self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays)
+                    + self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays)
             }
-            Strategy::Product => self.sample_product(sp, &frame, brdf, wo_l, s, &mut rays),
+            Strategy::Product => self.sample_product(from, &frame, brdf, wo_l, s, &mut rays),
         };
         for light in &self.lighting.lights {
             lo += self.analytic(sp, &frame, brdf, wo_l, light, &mut rays);
@@ -139,7 +160,7 @@ impl Direct<'_> {
     #[allow(clippy::too_many_arguments)]
     fn sample_brdf(
         &self,
-        sp: &SurfacePoint,
+        from: &ShadowOrigin,
         f: &Frame,
         brdf: &Brdf,
         wo: Vec3,
@@ -151,7 +172,7 @@ impl Direct<'_> {
             return Rgb::ZERO;
         };
         let wi = f.to_world(bs.wi);
-        if !self.visible(sp, wi, rays) {
+        if !self.visible(from, wi, rays) {
             return Rgb::ZERO;
         }
         if mis {
@@ -167,7 +188,7 @@ impl Direct<'_> {
     #[allow(clippy::too_many_arguments)]
     fn sample_env(
         &self,
-        sp: &SurfacePoint,
+        from: &ShadowOrigin,
         f: &Frame,
         brdf: &Brdf,
         wo: Vec3,
@@ -187,7 +208,7 @@ impl Direct<'_> {
         } else {
             (brdf.eval(wi, wo), 0.0)
         };
-        if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(sp, e.dir, rays) {
+        if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(from, e.dir, rays) {
             return Rgb::ZERO;
         }
         let w = if mis { power(e.pdf, pb) } else { 1.0 };
@@ -197,7 +218,7 @@ impl Direct<'_> {
     /// Resampled importance sampling of Le·fr·cos with candidates from both samplers.
     fn sample_product(
         &self,
-        sp: &SurfacePoint,
+        from: &ShadowOrigin,
         f: &Frame,
         brdf: &Brdf,
         wo: Vec3,
@@ -282,7 +303,7 @@ impl Direct<'_> {
         let Some((dir, contrib, target)) = chosen else {
             return Rgb::ZERO;
         };
-        if !self.visible(sp, dir, rays) {
+        if !self.visible(from, dir, rays) {
             return Rgb::ZERO;
         }
         // f(y)/p̂(y) · (1/M) Σ w_i
