@@ -36,6 +36,7 @@ pub mod mirror_ball;
 pub mod sampling;
 pub mod stats;
 mod transform;
+pub mod two_view;
 
 pub use envmap::{
     BallView, EnvMap, EnvSample, KIND_ATTR, infer_mapping, kind_attributes, recorded_mapping,

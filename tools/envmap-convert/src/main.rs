@@ -1,8 +1,9 @@
 //! `envmap-convert IN OUT [--from KIND] [--to KIND] [--size N] [--supersample K]
 //! [--rotate X,Y,Z] [--rotate-y DEG] [--scale S] [--mirror] [--exposure E] [--crop CX,CY,R]
 //! [--detect] [--ball-fov DEG] [--ball-reflectance R[,G,B]] [--threads T]` and
-//! `envmap-convert info FILE [--from KIND] [ball options]`: a thin front end over
-//! `ibl_envmap::convert`, `ibl_envmap::ball` and `ibl_envmap::stats`. Conventions:
+//! `envmap-convert info FILE [--from KIND] [ball options]`, `extract-lights` and
+//! `merge-views A B -o OUT --angle DEG [--mask FILE] …`: a thin front end over
+//! `ibl_envmap::convert`, `ball`, `stats`, `lights` and `two_view`. Conventions:
 //! `docs/envmap.md`; the photographer's workflow: `docs/capture.md`.
 
 use anyhow::{Context, Result, bail};
@@ -10,6 +11,7 @@ use clap::Parser;
 use glam::Vec3;
 use ibl_envmap::ball::BallOptions;
 use ibl_envmap::convert::{ConvertOptions, Progress, convert_with_progress};
+use ibl_envmap::two_view::{TwoViewOptions, View, merge_views};
 use ibl_envmap::{EnvMap, Mapping, Transform, faces, kind_attributes};
 use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
@@ -19,7 +21,7 @@ use std::time::Instant;
 #[derive(Parser, Debug)]
 #[command(
     name = "envmap-convert",
-    after_help = "Also: `envmap-convert info FILE` prints statistics; `envmap-convert extract-lights IN -o OUT --lights LIGHTS.toml` extracts suns and lamps.\nKINDS: latlong | cube (OpenEXR one-image layout) | faces (six OpenGL files) | cross (horizontal cross) | mirrorball | angular"
+    after_help = "Also: `envmap-convert info FILE` prints statistics; `envmap-convert extract-lights IN -o OUT --lights LIGHTS.toml` extracts suns and lamps; `envmap-convert merge-views A B -o OUT --angle DEG` merges two ball views without the photographer and the blind spot.\nKINDS: latlong | cube (OpenEXR one-image layout) | faces (six OpenGL files) | cross (horizontal cross) | mirrorball | angular"
 )]
 struct ConvertArgs {
     /// Input map (for `faces`, any one of the six files).
@@ -94,6 +96,69 @@ struct ExtractArgs {
     size: Option<usize>,
     #[command(flatten)]
     ball: BallArgs,
+}
+
+/// Merge two mirror-ball photos (or their HDRs) of one scene, taken from camera directions
+/// --angle degrees apart about +Y, into one lat-long in A's frame without the photographer,
+/// the camera or the blind spot behind the ball (docs/capture.md).
+#[derive(Parser, Debug)]
+#[command(name = "envmap-convert merge-views")]
+struct MergeViewsArgs {
+    /// View A: its frame is the output's.
+    a: PathBuf,
+    /// View B: its camera is A's turned by --angle about +Y.
+    b: PathBuf,
+    /// The merged lat-long (.exr, .hdr, .pfm, .png).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// B's camera direction is A's turned by DEG about +Y, counter-clockwise seen from above
+    /// (as --rotate-y).
+    #[arg(long, allow_hyphen_values = true)]
+    angle: f32,
+    /// A lat-long in A's frame (the output's; e.g. painted over `envmap-convert A a.exr`):
+    /// white paints view A out there, filled from B.
+    #[arg(long)]
+    mask: Option<PathBuf>,
+    /// The same for view B (also a lat-long in A's frame), filled from A.
+    #[arg(long)]
+    mask_b: Option<PathBuf>,
+    /// Half-angle in degrees around each camera direction taken from the other view.
+    #[arg(long, default_value_t = 20.0)]
+    front: f32,
+    /// Half-angle in degrees around the direction away from each camera taken from the other
+    /// view (the blind spot and the stand).
+    #[arg(long, default_value_t = 25.0)]
+    back: f32,
+    /// Width in degrees over which the views blend.
+    #[arg(long, default_value_t = 15.0)]
+    blend: f32,
+    /// Lat-long width (default: about one view's texel count).
+    #[arg(long)]
+    size: Option<usize>,
+    /// Each output texel averages K×K sub-samples.
+    #[arg(long, default_value_t = 4)]
+    supersample: usize,
+    /// View A's disc `CX,CY,R` in pixels.
+    #[arg(long, value_parser = parse_crop)]
+    crop_a: Option<(f32, f32, f32)>,
+    /// View B's disc `CX,CY,R` in pixels.
+    #[arg(long, value_parser = parse_crop)]
+    crop_b: Option<(f32, f32, f32)>,
+    /// Find the ball in each photo without a crop.
+    #[arg(long)]
+    detect: bool,
+    /// The full angle the ball subtends from the camera (both views).
+    #[arg(long)]
+    ball_fov: Option<f32>,
+    /// The chrome's reflectance, `R` or `R,G,B` in (0, 1] (both views).
+    #[arg(long, value_parser = parse_reflectance)]
+    ball_reflectance: Option<Vec3>,
+    /// Exposure in stops for PNG output.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    exposure: f32,
+    /// Worker threads (default: all cores); the output is the same for any number.
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 /// How to read a mirror-ball photo (convert and info).
@@ -404,6 +469,124 @@ fn run_extract(args: ExtractArgs) -> Result<()> {
     Ok(())
 }
 
+fn run_merge_views(args: MergeViewsArgs) -> Result<()> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = args.threads {
+        pool = pool.num_threads(t.max(1));
+    }
+    pool.build()
+        .context("cannot start the worker threads")?
+        .install(|| merge_view_files(args))
+}
+
+/// Loads one view of `merge-views` as a mirror ball in its own frame.
+fn load_view(path: &Path, crop: Option<(f32, f32, f32)>, args: &MergeViewsArgs) -> Result<EnvMap> {
+    let ball = BallArgs {
+        crop,
+        detect: args.detect && crop.is_none(),
+        ball_fov: args.ball_fov,
+        ball_reflectance: args.ball_reflectance,
+    };
+    load(
+        path,
+        Some(Mapping::MirrorBall),
+        &ball,
+        &Transform::default(),
+    )
+}
+
+fn merge_view_files(args: MergeViewsArgs) -> Result<()> {
+    ibl_image::Format::from_extension(&args.output)
+        .with_context(|| format!("output {}", args.output.display()))?;
+    let inputs = [
+        Some(&args.a),
+        Some(&args.b),
+        args.mask.as_ref(),
+        args.mask_b.as_ref(),
+    ];
+    if inputs.iter().flatten().any(|i| same_file(i, &args.output)) {
+        bail!(
+            "refusing to overwrite an input with the output {}",
+            args.output.display()
+        );
+    }
+    if !args.exposure.is_finite() {
+        bail!("--exposure must be a finite number");
+    }
+    let t0 = Instant::now();
+    let a = load_view(&args.a, args.crop_a, &args)?;
+    let b = load_view(&args.b, args.crop_b, &args)?;
+    let load_mask = |p: &Option<PathBuf>| -> Result<Option<EnvMap>> {
+        p.as_ref()
+            .map(|p| {
+                EnvMap::load(p, Some(Mapping::LatLong), &Transform::default())
+                    .with_context(|| format!("mask {}", p.display()))
+            })
+            .transpose()
+    };
+    let (mask_a, mask_b) = (load_mask(&args.mask)?, load_mask(&args.mask_b)?);
+    let t_load = t0.elapsed().as_secs_f64();
+    let blind_deg = args.ball_fov.map_or(0.0, |f| 0.5 * f);
+    let (va, vb) = (
+        View {
+            map: &a,
+            blind_deg,
+            mask: mask_a.as_ref(),
+        },
+        View {
+            map: &b,
+            blind_deg,
+            mask: mask_b.as_ref(),
+        },
+    );
+    let openexr = args
+        .output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    let opts = TwoViewOptions {
+        angle_deg: args.angle,
+        front_deg: args.front,
+        back_deg: args.back,
+        blend_deg: args.blend,
+        width: args
+            .size
+            .unwrap_or_else(|| ibl_envmap::convert::default_size(&a, Mapping::LatLong)),
+        supersample: args.supersample,
+        openexr,
+    };
+    let t1 = Instant::now();
+    let merged = with_progress(|p| merge_views(&va, &vb, &opts, p))
+        .with_context(|| format!("merging {} and {}", args.a.display(), args.b.display()))?;
+    let t_merge = t1.elapsed().as_secs_f64();
+    ibl_image::write(
+        &args.output,
+        &merged.image,
+        &WriteOptions {
+            exposure: args.exposure,
+            envmap: openexr.then_some(ibl_image::EnvmapAttr::LatLong),
+            attributes: kind_attributes(Mapping::LatLong),
+        },
+    )?;
+    eprintln!(
+        "{} + {} ({}° apart) → {} ({}×{}): load {:.2} s, merge {:.2} s",
+        args.a.display(),
+        args.b.display(),
+        args.angle,
+        args.output.display(),
+        merged.image.width,
+        merged.image.height,
+        t_load,
+        t_merge
+    );
+    if merged.holes > 0 {
+        eprintln!(
+            "  {} texels are masked in both views: filled from their surroundings",
+            merged.holes
+        );
+    }
+    Ok(())
+}
+
 fn run_info(args: InfoArgs) -> Result<()> {
     let env = load(&args.file, args.from, &args.ball, &Transform::default())?;
     let s = ibl_envmap::stats::stats(&env);
@@ -450,6 +633,8 @@ fn main() {
         run_info(InfoArgs::parse_from(sub("info")))
     } else if args.get(1).map(String::as_str) == Some("extract-lights") {
         run_extract(ExtractArgs::parse_from(sub("extract-lights")))
+    } else if args.get(1).map(String::as_str) == Some("merge-views") {
+        run_merge_views(MergeViewsArgs::parse_from(sub("merge-views")))
     } else {
         run_convert(ConvertArgs::parse())
     };

@@ -354,6 +354,57 @@ fn dishonest_inputs_are_errors() {
 }
 
 #[test]
+fn merge_views_matches_the_library_and_refuses_opposite_views() {
+    use ibl_envmap::two_view::{TwoViewOptions, View, merge_views};
+    use ibl_envmap::{EnvMap, Mapping, Transform};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ll = d.join("world.exr");
+    ibl_image::write(&ll, &latlong(128), &WriteOptions::default()).unwrap();
+    // View A in the world's frame; view B's camera turned by 90° about +Y, so its own frame
+    // is the world turned by −90°.
+    let (a, b) = (d.join("a.exr"), d.join("b.exr"));
+    for (out, rot) in [(&a, "0"), (&b, "-90")] {
+        let args = [s(&ll), s(out), "--to", "mirrorball", "--size", "96"];
+        let (ok, _, err) = run(&[&args[..], &["--rotate-y", rot]].concat());
+        assert!(ok, "{err}");
+    }
+    let m = d.join("merged.exr");
+    let args = ["merge-views", s(&a), s(&b), "-o", s(&m), "--angle", "90"];
+    let (ok, _, err) = run(&[&args[..], &["--size", "64", "--supersample", "2"]].concat());
+    assert!(ok, "{err}");
+    let got = ibl_image::read(&m).unwrap();
+    assert_eq!(
+        ibl_envmap::recorded_mapping(&got).unwrap(),
+        Some(Mapping::LatLong)
+    );
+    let load = |p: &Path| EnvMap::load(p, Some(Mapping::MirrorBall), &Transform::default());
+    let (ea, eb) = (load(&a).unwrap(), load(&b).unwrap());
+    let va = View {
+        map: &ea,
+        blind_deg: 0.0,
+        mask: None,
+    };
+    let vb = View { map: &eb, ..va };
+    let o = TwoViewOptions {
+        angle_deg: 90.0,
+        width: 64,
+        supersample: 2,
+        openexr: true,
+        ..Default::default()
+    };
+    let want = merge_views(&va, &vb, &o, &|_, _| {}).unwrap().image;
+    assert_eq!(got.image.pixels, want.pixels);
+    // Opposite views hide each other's photographer in their blind spots: refused, no output.
+    let m2 = d.join("m2.exr");
+    let (ok, _, err) = run(&["merge-views", s(&a), s(&b), "-o", s(&m2), "--angle", "180"]);
+    assert!(!ok && err.contains("apart"), "{err}");
+    assert!(!m2.exists());
+    let (ok, _, err) = run(&[&args[..], &["--mask", "no_such_mask.png"]].concat());
+    assert!(!ok && err.contains("no_such_mask.png"), "{err}");
+}
+
+#[test]
 fn an_angular_map_written_is_read_back_as_angular() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
