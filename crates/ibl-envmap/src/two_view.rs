@@ -124,7 +124,7 @@ fn check_coverage(a: &View, b: &View, o: &TwoViewOptions) -> Result<()> {
     if !finite.iter().all(|x| x.is_finite()) || o.front_deg < 0.0 || o.back_deg < 0.0 {
         bail!("the merge angles must be finite and the cones non-negative");
     }
-    if !(o.blend_deg > 0.0) {
+    if o.blend_deg <= 0.0 {
         bail!("the blend width {}° must be positive", o.blend_deg);
     }
     let ((fa, ba), (fb, bb)) = (cones(a, o), cones(b, o));
