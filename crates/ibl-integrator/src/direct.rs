@@ -395,7 +395,7 @@ impl Direct<'_> {
             return Rgb::ZERO;
         }
         let (fr, pb) = brdf.eval_pdf(wi, wo);
-        if fr == Rgb::ZERO || !self.visible(sp, dir, rays) {
+        if fr == Rgb::ZERO || !self.visible(&ShadowOrigin::new(sp), dir, rays) {
             return Rgb::ZERO;
         }
         let w = match self.strategy {
