@@ -125,11 +125,14 @@ pub fn load_bracket(paths: &[PathBuf], times: Option<&[f64]>) -> Result<(Bracket
             bail!("--times: {bad} is not a positive exposure time");
         }
     }
-    let mut photos = paths
+    // Decoded in parallel, but the error reported is the first photo's in command-line order
+    // (collecting into one `Result` would report whichever failing photo finished first).
+    let loaded: Vec<Result<Photo>> = paths
         .par_iter()
         .enumerate()
         .map(|(i, p)| load_photo(p, times.map(|t| t[i])))
-        .collect::<Result<Vec<_>>>()?;
+        .collect();
+    let mut photos = loaded.into_iter().collect::<Result<Vec<_>>>()?;
     let first = &photos[0];
     for p in &photos[1..] {
         let (a, b) = (&first.codes, &p.codes);
