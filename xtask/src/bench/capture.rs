@@ -9,7 +9,7 @@
 //! inside the trusted codes 4..=249). One function per case, so that more cases can join.
 
 use super::{BenchArgs, median};
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use ibl_capture::synth::{self, Camera};
 use ibl_image::Image;
 use rayon::prelude::*;
@@ -36,22 +36,6 @@ fn cpu_model() -> String {
                 .map(|m| m.trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into())
-}
-
-/// The `envmap-convert` binary beside this xtask binary, built in the same profile.
-fn envmap_convert() -> Result<PathBuf> {
-    let exe = std::env::current_exe().context("cannot locate the xtask binary")?;
-    let dir = exe.parent().context("the xtask binary has no directory")?;
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--quiet", "-p", "envmap-convert"]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
-    if !cmd.status().context("cannot run cargo")?.success() {
-        bail!("building envmap-convert failed");
-    }
-    Ok(dir.join(format!("envmap-convert{}", std::env::consts::EXE_SUFFIX)))
 }
 
 /// Seven JPEGs of the generated scene, 2 stops apart, EXIF at f/8, ISO 100.
@@ -119,7 +103,7 @@ fn accuracy(b: &Bracket, merged: &Image) -> f64 {
 
 /// Our merge as users run it: the whole `envmap-convert merge` process.
 fn ours(b: &Bracket, dir: &Path, reps: usize) -> Result<()> {
-    let bin = envmap_convert()?;
+    let bin = crate::render_bin::tool_binary("envmap-convert")?;
     let out = dir.join("merged.exr");
     let mut times = Vec::new();
     let mut last = String::new();

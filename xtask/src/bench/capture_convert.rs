@@ -12,22 +12,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-/// The `envmap-convert` binary beside this xtask binary, built first in the same profile.
-fn convert_binary() -> Result<PathBuf> {
-    let exe = std::env::current_exe().context("cannot locate the xtask binary")?;
-    let dir = exe.parent().context("the xtask binary has no directory")?;
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--quiet", "-p", "envmap-convert"]);
-    if dir.file_name().is_some_and(|n| n == "release") {
-        cmd.arg("--release");
-    }
-    if !cmd.status().context("cannot run cargo")?.success() {
-        bail!("building envmap-convert failed");
-    }
-    Ok(dir.join(format!("envmap-convert{}", std::env::consts::EXE_SUFFIX)))
-}
-
 /// The real photo, or a synthetic 4096² ball photo written to `dir`.
 fn photo(dir: &Path) -> Result<(PathBuf, &'static str)> {
     let root = std::env::var_os("IBL_SHARED_ASSETS")
@@ -56,7 +40,7 @@ fn photo(dir: &Path) -> Result<(PathBuf, &'static str)> {
 
 /// Runs the conversion benchmark.
 pub fn run(args: &BenchArgs) -> Result<()> {
-    let bin = convert_binary()?;
+    let bin = crate::render_bin::tool_binary("envmap-convert")?;
     let tmp = tempfile::tempdir()?;
     let (input, what) = photo(tmp.path())?;
     let reps = if args.quick { 1 } else { args.reps.max(1) };
