@@ -3,7 +3,19 @@
 
 pub mod loaders;
 
+use ibl_scene::Strategy;
 use std::path::{Path, PathBuf};
+
+/// Every direct-lighting estimator: each strategy, and `mis` and `product` also with the
+/// MIS-compensated environment density (the scene default).
+pub const ESTIMATORS: [(Strategy, bool); 6] = [
+    (Strategy::Brdf, false),
+    (Strategy::Env, false),
+    (Strategy::Mis, false),
+    (Strategy::Mis, true),
+    (Strategy::Product, false),
+    (Strategy::Product, true),
+];
 
 /// The repository root.
 pub fn repo_root() -> PathBuf {

@@ -5,19 +5,11 @@ use glam::{Vec2, Vec3, Vec4};
 use ibl_core::{Ray, Rgb, SampleStream};
 use ibl_integrator::{Estimator, RenderOptions, render};
 use ibl_scene::{Mode, Scene, Strategy};
-use ibl_tests::write_file;
+use ibl_tests::{ESTIMATORS, write_file};
 use std::path::Path;
 
-/// Every estimator: each strategy, and `mis` and `product` also with the MIS-compensated
-/// environment density (the scene default).
-const STRATEGIES: [(Strategy, bool); 6] = [
-    (Strategy::Brdf, false),
-    (Strategy::Env, false),
-    (Strategy::Mis, false),
-    (Strategy::Mis, true),
-    (Strategy::Product, false),
-    (Strategy::Product, true),
-];
+/// Every estimator (see [`ESTIMATORS`]).
+const STRATEGIES: [(Strategy, bool); 6] = ESTIMATORS;
 
 /// The strategies that sample the environment (all but `brdf`).
 fn env_sampling() -> impl Iterator<Item = (Strategy, bool)> {

@@ -163,14 +163,6 @@ fn a_lone_convex_sphere_has_ao_exactly_one_from_any_distance() {
 
 #[test]
 fn a_diffuse_sphere_under_a_uniform_sky_reflects_albedo_times_sky() {
-    const STRATEGIES: [(Strategy, bool); 6] = [
-        (Strategy::Brdf, false),
-        (Strategy::Env, false),
-        (Strategy::Mis, false),
-        (Strategy::Mis, true),
-        (Strategy::Product, false),
-        (Strategy::Product, true),
-    ];
     let dir = tempfile::tempdir().unwrap();
     let (albedo, sky) = ([0.8f32, 0.5, 0.25], 2.0f32);
     let [ar, ag, ab] = albedo;
@@ -182,7 +174,7 @@ fn a_diffuse_sphere_under_a_uniform_sky_reflects_albedo_times_sky() {
     for case in cases() {
         let (shape, radius, dist, shift) = case;
         let s = scene(dir.path(), case, &extra, &material);
-        for st in STRATEGIES {
+        for st in ibl_tests::ESTIMATORS {
             let mut o = RenderOptions::from_scene(&s);
             o.strategy = st.0;
             o.compensated = st.1;
