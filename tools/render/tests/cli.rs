@@ -2,19 +2,9 @@
 //! outputs, and clear failures (exit code ≠ 0, one message, no partial output).
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn render(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_render"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run render")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{render, stderr};
 
 const SCENE: &str = "[camera]\nfrom = [0.0, 1.0, 3.0]\nto = [0.0, 0.3, 0.0]\nwidth = 16\nheight = 12\n[render]\nspp = 2\n\
                      [[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 10.0 }\n\

@@ -5,7 +5,7 @@
 
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const SCENE: &str = "[camera]\nfrom = [0.0, 1.0, 3.0]\nto = [0.0, 0.3, 0.0]\nwidth = 24\nheight = 16\n\
@@ -16,17 +16,8 @@ const SCENE: &str = "[camera]\nfrom = [0.0, 1.0, 3.0]\nto = [0.0, 0.3, 0.0]\nwid
 /// Far more samples than any test waits for: these renders only end when stopped.
 const ENDLESS: &str = "100000000";
 
-fn render(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_render"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run render")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{render, stderr};
 
 fn setup() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
