@@ -478,7 +478,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     let table = report_markdown(
         &ctx, &variants, &regions, &labels, &ref_noise, &points, &equal,
     );
-    ibl_image::atomic::write_bytes_atomically(&out_dir.join("table.md"), table.as_bytes())?;
+    ibl_atomic::write_bytes_atomically(&out_dir.join("table.md"), table.as_bytes())?;
     println!("{table}");
 
     let mut panels = vec![("all pixels".to_string(), series(&variants, &points, 0))];
@@ -854,7 +854,7 @@ fn write_png_rgb8(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
         image::ExtendedColorType::Rgb8,
     )
     .with_context(|| format!("cannot encode {}", path.display()))?;
-    ibl_image::atomic::write_bytes_atomically(path, &bytes)
+    ibl_atomic::write_bytes_atomically(path, &bytes)
 }
 
 const COLORS: [RGBColor; 6] = [

@@ -237,7 +237,7 @@ pub fn write_raw(path: &Path, dims: [i32; 3], values: &[f64]) -> Result<()> {
     for v in values {
         buf.extend_from_slice(&v.to_le_bytes());
     }
-    ibl_image::atomic::write_bytes_atomically(path, &buf)
+    ibl_atomic::write_bytes_atomically(path, &buf)
 }
 
 /// The raw (unscaled) MERL values of `f(ωi, ωo)` sampled at the bin centres (φh = 0), in file

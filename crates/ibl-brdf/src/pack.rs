@@ -368,6 +368,6 @@ pub fn write_pack(
     no_data: u64,
 ) -> Result<u64> {
     let bytes = encode(table, precision, source, no_data)?;
-    ibl_image::atomic::write_bytes_atomically(path, &bytes)?;
+    ibl_atomic::write_bytes_atomically(path, &bytes)?;
     Ok(bytes.len() as u64)
 }

@@ -196,7 +196,7 @@ impl Response {
     /// Writes the response file atomically.
     pub fn save(&self, path: &Path) -> Result<()> {
         let text = self.to_csv();
-        ibl_image::atomic::write_atomically(path, |f| {
+        ibl_atomic::write_atomically(path, |f| {
             use std::io::Write;
             f.write_all(text.as_bytes())?;
             Ok(())

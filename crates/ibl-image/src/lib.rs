@@ -22,7 +22,6 @@
 
 #![warn(missing_docs)]
 
-pub mod atomic;
 mod attributes;
 mod buffer;
 mod codes;
@@ -32,6 +31,9 @@ mod ldr;
 mod pfm;
 mod radiance;
 
+/// The atomic writer, which now lives in its own crate so that crates writing no images need
+/// not pull in the codecs; re-exported so that `ibl_image::atomic::…` keeps working.
+pub use ibl_atomic as atomic;
 pub use attributes::{AttrValue, Attributes};
 pub use buffer::{Image, MAX_PIXELS, MAX_SIDE, check_size};
 pub use codes::{CodeData, Codes, read_codes};

@@ -95,7 +95,7 @@ pub fn digest(scene: &Scene, opts: &RenderOptions) -> Result<[u8; 32]> {
 
 /// Writes `acc` as the checkpoint of `id` to `path`, atomically.
 pub fn write(path: &Path, id: &Identity, acc: &Accumulators) -> Result<()> {
-    ibl_image::atomic::write_atomically(path, |w| {
+    ibl_atomic::write_atomically(path, |w| {
         let mut out = Hashing {
             inner: w,
             hash: blake3::Hasher::new(),

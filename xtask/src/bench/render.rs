@@ -8,9 +8,11 @@
 //! - Peak RSS of a 1M-triangle scene under a 4096×2048 map (from `render`'s summary line).
 
 use super::{BenchArgs, median};
-use crate::gen_scenes::{glb_container, repo_root, write_sky};
+use crate::gen_scenes::repo_root;
+use ibl_assets::glb::glb_container;
+use ibl_assets::sky::write_sky;
 use anyhow::{Context, Result, bail};
-use ibl_image::atomic::write_bytes_atomically;
+use ibl_atomic::write_bytes_atomically;
 use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
@@ -61,7 +63,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let dir = tmp.path();
     write_sky(&dir.join("sky512.hdr"), 512)?;
     let scene = dir.join("sphere.toml");
-    std::fs::write(&scene, SPHERE_SCENE)?;
+    write_bytes_atomically(&scene, SPHERE_SCENE.as_bytes())?;
     let out = dir.join("out.exr");
     let (scene_s, out_s) = (scene.to_str().unwrap(), out.to_str().unwrap());
     let reps = if args.quick { 1 } else { args.reps.max(1) };
@@ -160,9 +162,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         write_bytes_atomically(&dir.join("blob.glb"), &glb_container(&json, &bin_data))?;
         write_sky(&dir.join("sky4k.hdr"), 4096)?;
         let big = dir.join("big.toml");
-        std::fs::write(
+        write_bytes_atomically(
             &big,
-            "[camera]\nwidth = 256\nheight = 256\n[render]\nmode = \"direct\"\nspp = 4\n[environment]\nfile = \"sky4k.hdr\"\n[[object]]\nmesh = \"blob.glb\"\n",
+            b"[camera]\nwidth = 256\nheight = 256\n[render]\nmode = \"direct\"\nspp = 4\n[environment]\nfile = \"sky4k.hdr\"\n[[object]]\nmesh = \"blob.glb\"\n",
         )?;
         let (s, err) = run_render(&bin, &[big.to_str().unwrap(), "-o", out_s])?;
         let rss = err
@@ -178,9 +180,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         // caches, traced one at a time as the integrator does (docs/accel.md: batching a
         // pixel's rays measured slower).
         let ao = dir.join("big-ao.toml");
-        std::fs::write(
+        write_bytes_atomically(
             &ao,
-            "[camera]\nwidth = 256\nheight = 256\n[render]\nmode = \"ao\"\nspp = 64\n[[object]]\nmesh = \"blob.glb\"\n",
+            b"[camera]\nwidth = 256\nheight = 256\n[render]\nmode = \"ao\"\nspp = 64\n[[object]]\nmesh = \"blob.glb\"\n",
         )?;
         let mut times = Vec::new();
         for _ in 0..reps {
