@@ -254,7 +254,7 @@ fn save(out: &Path, t: &Target, kind: &str, bytes: &[u8]) -> Result<PathBuf> {
         (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
     });
     let p = dir.join(format!("{kind}-{hash:016x}.{}", t.ext));
-    std::fs::write(&p, bytes).with_context(|| format!("cannot write {}", p.display()))?;
+    ibl_atomic::write_bytes_atomically(&p, bytes)?;
     Ok(p)
 }
 
@@ -307,7 +307,8 @@ pub fn worker(args: &WorkerArgs) -> Result<()> {
                 m
             }
         };
-        std::fs::write(&input, &data)?;
+        // Rewritten for every execution: atomic, but not flushed to disk each time.
+        ibl_atomic::write_scratch_atomically(&input, &data)?;
         let start = Instant::now();
         let result = catch_unwind(AssertUnwindSafe(|| (t.load)(&input)));
         let took = start.elapsed();

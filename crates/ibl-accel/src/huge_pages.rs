@@ -99,6 +99,8 @@ impl<T: Copy> Drop for HugeSlice<T> {
 #[cfg(target_os = "linux")]
 fn advise_huge(ptr: *mut u8, size: usize) {
     const MADV_HUGEPAGE: i32 = 14;
+    // SAFETY: the declaration is madvise(2)'s from <sys/mman.h>, `int madvise(void *addr,
+    // size_t length, int advice)`, with C types of the same size on Linux (x86-64, aarch64).
     unsafe extern "C" {
         fn madvise(addr: *mut u8, len: usize, advice: i32) -> i32;
     }

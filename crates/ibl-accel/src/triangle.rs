@@ -331,18 +331,23 @@ mod tests {
                     // SAFETY: AVX2 and FMA were detected above.
                     unsafe { closest_in_block_sse::<0>(&q, &blk, lanes, tmax) },
                     any_in_block_scalar::<0>(&q, &blk, lanes),
+                    // SAFETY: AVX2 and FMA were detected at the top of the test.
                     unsafe { any_in_block_sse::<0>(&q, &blk, lanes) },
                 ),
                 1 => (
                     closest_in_block_scalar::<1>(&q, &blk, lanes, tmax),
+                    // SAFETY: AVX2 and FMA were detected at the top of the test.
                     unsafe { closest_in_block_sse::<1>(&q, &blk, lanes, tmax) },
                     any_in_block_scalar::<1>(&q, &blk, lanes),
+                    // SAFETY: AVX2 and FMA were detected at the top of the test.
                     unsafe { any_in_block_sse::<1>(&q, &blk, lanes) },
                 ),
                 _ => (
                     closest_in_block_scalar::<2>(&q, &blk, lanes, tmax),
+                    // SAFETY: AVX2 and FMA were detected at the top of the test.
                     unsafe { closest_in_block_sse::<2>(&q, &blk, lanes, tmax) },
                     any_in_block_scalar::<2>(&q, &blk, lanes),
+                    // SAFETY: AVX2 and FMA were detected at the top of the test.
                     unsafe { any_in_block_sse::<2>(&q, &blk, lanes) },
                 ),
             };

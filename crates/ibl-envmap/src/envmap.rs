@@ -85,18 +85,15 @@ pub struct EnvMap {
     bad_texels: usize,
 }
 
-/// Sanitizes a grid, warning once with the count of bad texels.
+/// Sanitizes a grid; returns the count of bad texels.
 fn sanitize(g: &mut Grid, what: &str) -> usize {
     warn_bad(g.sanitize(), what)
 }
 
-/// Warns once with the count of bad texels.
-fn warn_bad(bad: usize, what: &str) -> usize {
-    if bad > 0 {
-        eprintln!(
-            "warning: {what}: {bad} texel(s) with NaN, infinite or negative values; treated as 0"
-        );
-    }
+/// The count of bad texels, passed through: the library prints nothing, the count reaches
+/// the user as [`EnvMap::bad_texels`], which the tools report (`what` names the part of the
+/// map, for the load report that replaces this).
+fn warn_bad(bad: usize, _what: &str) -> usize {
     bad
 }
 

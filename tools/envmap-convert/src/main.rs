@@ -271,6 +271,18 @@ fn same_file(a: &Path, b: &Path) -> bool {
 /// Loads the input: a ball photo through [`ibl_envmap::ball`] when the ball options or
 /// `--from mirrorball` say so, any other map by its recorded or inferred kind.
 fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
+    let env = load_map(input, from, ball, t)?;
+    if env.bad_texels() > 0 {
+        eprintln!(
+            "warning: {}: {} texel(s) with NaN, infinite or negative values; treated as 0",
+            input.display(),
+            env.bad_texels()
+        );
+    }
+    Ok(env)
+}
+
+fn load_map(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
     let opts = ball.options();
     match from {
         None | Some(Mapping::MirrorBall | Mapping::Angular)
@@ -452,7 +464,7 @@ fn run_extract(args: ExtractArgs) -> Result<()> {
         },
     )?;
     let toml = ibl_envmap::lights::lights_toml(&ex.lights);
-    ibl_image::atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
+    ibl_atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
         .with_context(|| format!("cannot write {}", args.lights.display()))?;
     eprintln!(
         "{}: threshold {:.4e}, {} light(s) → {}, cleaned map → {}",

@@ -58,7 +58,7 @@ fn make_bracket(dir: &Path, side: usize) -> Result<Bracket> {
                 Some((64.0 * x, 8.0, 100)),
             )?;
             let p = dir.join(format!("bracket{j}.jpg"));
-            std::fs::write(&p, bytes)?;
+            ibl_atomic::write_bytes_atomically(&p, &bytes)?;
             Ok(p)
         })
         .collect::<Result<Vec<_>>>()?;
@@ -192,7 +192,7 @@ fn opencv(b: &Bracket, dir: &Path, reps: usize) -> Result<()> {
         return Ok(());
     };
     let script = dir.join("opencv_merge.py");
-    std::fs::write(&script, OPENCV_SCRIPT)?;
+    ibl_atomic::write_bytes_atomically(&script, OPENCV_SCRIPT.as_bytes())?;
     let out = dir.join("opencv.pfm");
     let times: Vec<String> = b.exposures.iter().map(|x| format!("{x:e}")).collect();
     let mut runs: Vec<[f64; 3]> = Vec::new();

@@ -3,6 +3,7 @@
 
 use anyhow::{Result, bail};
 use glam::Vec4;
+use ibl_atomic::write_bytes_atomically;
 use std::path::Path;
 
 /// A target's seeds (valid files) and dictionary.
@@ -286,13 +287,13 @@ fn gradient(w: usize, h: usize) -> Result<ibl_image::Image> {
 /// The files seeds refer to: a textured OBJ with its MTL, a glTF with its buffer, a texture,
 /// a sky and a measured-material pack.
 fn write_siblings(dir: &Path) -> Result<()> {
-    std::fs::write(dir.join("m.mtl"), MTL)?;
-    std::fs::write(dir.join("tri.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")?;
-    std::fs::write(dir.join("tri.bin"), tri_bin())?;
-    std::fs::write(dir.join("tri.gltf"), tri_gltf(Some("tri.bin"), false))?;
-    std::fs::write(dir.join("tex.png"), png_bytes())?;
+    write_bytes_atomically(&dir.join("m.mtl"), MTL.as_bytes())?;
+    write_bytes_atomically(&dir.join("tri.obj"), b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")?;
+    write_bytes_atomically(&dir.join("tri.bin"), &tri_bin())?;
+    write_bytes_atomically(&dir.join("tri.gltf"), tri_gltf(Some("tri.bin"), false).as_bytes())?;
+    write_bytes_atomically(&dir.join("tex.png"), &png_bytes())?;
     ibl_image::write(&dir.join("sky.hdr"), &gradient(8, 4)?, &Default::default())?;
-    std::fs::write(dir.join("pack.ibrdf"), &pack_seeds()?[0])?;
+    write_bytes_atomically(&dir.join("pack.ibrdf"), &pack_seeds()?[0])?;
     Ok(())
 }
 
