@@ -4,6 +4,7 @@
 
 mod budget;
 mod checkpoint;
+mod default_scene;
 mod interrupt;
 mod progress;
 
@@ -76,16 +77,6 @@ struct Args {
     quiet: bool,
 }
 
-/// The shipped default scene: `scenes/default.toml` under the current directory (a checkout)
-/// or under the workspace this binary was built from.
-fn default_scene() -> PathBuf {
-    let local = PathBuf::from("scenes/default.toml");
-    if local.is_file() {
-        return local;
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.toml")
-}
-
 const OUTPUT_EXTENSIONS: [&str; 4] = ["exr", "png", "hdr", "pfm"];
 
 /// How a render ended.
@@ -97,7 +88,15 @@ enum Outcome {
 }
 
 fn run(args: Args, started: Instant) -> Result<Outcome> {
-    let scene_path = args.scene.clone().unwrap_or_else(default_scene);
+    // Without a scene, the built-in default, unpacked for as long as the render runs.
+    let builtin;
+    let scene_path = match &args.scene {
+        Some(p) => p.clone(),
+        None => {
+            builtin = default_scene::Unpacked::new()?;
+            builtin.scene_path()
+        }
+    };
     let output = args.output.clone().unwrap_or_else(|| {
         let stem = scene_path
             .file_stem()
