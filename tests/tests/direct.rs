@@ -72,6 +72,76 @@ fn estimate(scene: &Scene, o: &RenderOptions, ray: &Ray, n: u32) -> (Rgb, Rgb) {
     (mean, (var / n as f32).map(f32::sqrt))
 }
 
+/// The outward normal where `ray` first meets the unit sphere at the origin.
+fn unit_sphere_normal(ray: &Ray) -> Vec3 {
+    let (o, d) = (ray.o.as_dvec3(), ray.d.as_dvec3());
+    let b = o.dot(d);
+    let t = -b - (b * b - (o.length_squared() - 1.0)).sqrt();
+    (o + d * t).normalize().as_vec3()
+}
+
+/// The directional albedo ∫ fr cos θi dωi of the modified Phong BRDF kd/π + ks(n+2)/(2π)cosⁿα
+/// (α from the mirror direction R) at cos θo. The diffuse part gives kd. In coordinates (α, φ)
+/// about R, which makes θr = θo with the normal, cos θi = cos α cos θr + sin α sin θr cos φ, so
+/// the φ-integral of max(cos θi, 0) is 2π cos α cos θr while the lobe's cone stays above the
+/// horizon (α ≤ π/2 − θr), which integrates in closed form to cos θr (1 − sin^(n+2) θr), and
+/// 2(a φ₀ + b sin φ₀) with φ₀ = acos(−a/b) beyond it, integrated by Simpson's rule (a smooth
+/// integrand: error far below the tests' tolerances).
+fn phong_albedo(kd: f64, ks: f64, n: f64, cos_o: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (cr, sr) = (cos_o, (1.0 - cos_o * cos_o).max(0.0).sqrt());
+    let inside = cr * (1.0 - sr.powf(n + 2.0));
+    if sr == 0.0 {
+        return kd + ks * inside;
+    }
+    let clipped = |alpha: f64| {
+        let (a, b) = (alpha.cos() * cr, alpha.sin() * sr);
+        let phi0 = (-a / b).clamp(-1.0, 1.0).acos();
+        alpha.cos().powf(n) * alpha.sin() * 2.0 * (a * phi0 + b * phi0.sin())
+    };
+    let (lo, hi) = (FRAC_PI_2 - cr.acos(), FRAC_PI_2);
+    let steps = 20_000;
+    let h = (hi - lo) / steps as f64;
+    let simpson: f64 = (0..=steps)
+        .map(|k| {
+            let w = if k == 0 || k == steps {
+                1.0
+            } else if k % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            w * clipped(lo + k as f64 * h)
+        })
+        .sum::<f64>()
+        * h
+        / 3.0;
+    kd + ks * (inside + (n + 2.0) / (2.0 * PI) * simpson)
+}
+
+#[test]
+fn phong_albedo_closed_form_is_right() {
+    // Normal incidence: exactly kd + ks. Against a brute-force 2D midpoint sum over the
+    // hemisphere of the normal at an oblique angle.
+    assert!((phong_albedo(0.3, 0.7, 20.0, 1.0) - 1.0).abs() < 1e-12);
+    let (n, cos_o) = (20.0f64, 0.35f64);
+    let r = glam::DVec3::new(-(1.0 - cos_o * cos_o).sqrt(), 0.0, cos_o);
+    let (nu, nphi) = (1000, 1000);
+    let mut sum = 0.0;
+    for i in 0..nu {
+        let u = (i as f64 + 0.5) / nu as f64;
+        for j in 0..nphi {
+            let phi = (j as f64 + 0.5) / nphi as f64 * std::f64::consts::TAU;
+            let s = (1.0 - u * u).sqrt();
+            let w = glam::DVec3::new(s * phi.cos(), s * phi.sin(), u);
+            sum += (n + 2.0) / std::f64::consts::TAU * w.dot(r).max(0.0).powf(n) * u;
+        }
+    }
+    let brute = sum * std::f64::consts::TAU / (nu * nphi) as f64;
+    let exact = phong_albedo(0.0, 1.0, n, cos_o);
+    assert!((brute - exact).abs() < 2e-3, "{brute} vs {exact}");
+}
+
 #[test]
 fn white_furnace() {
     let dir = tempfile::tempdir().unwrap();
@@ -122,7 +192,15 @@ fn white_furnace() {
             };
             let (m, se) = estimate(&s, &opts(&s, st), &ray, 1 << 14);
             assert!(m.x <= 1.0 + 4.0 * se.x + 1e-4, "{st:?}: {m} ± {se}");
-            assert!(m.x > 0.5, "{st:?}: {m}");
+            // Under a constant sky of 1 a convex object sees all of its hemisphere, so Lo is
+            // the directional albedo: kd + ks·S(θr), exactly 1 at normal incidence.
+            let cos_o = -ray.d.dot(unit_sphere_normal(&ray)) as f64;
+            let exact = phong_albedo(0.3, 0.7, 20.0, cos_o);
+            let tol = 4.0 * se.x as f64 + 1e-4;
+            assert!(
+                (m.x as f64 - exact).abs() < tol,
+                "{st:?}: {m} ± {se} vs the albedo {exact} (cos θo {cos_o})"
+            );
         }
     }
 }

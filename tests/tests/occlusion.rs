@@ -137,6 +137,46 @@ fn max_distance_ignores_far_occluders() {
     assert_eq!(m, 1.0);
 }
 
+/// RO at a point of the ground (normal +Y) seen from `wo`, with a wall x = `dist` (relative to
+/// the point) facing it, a square of half-size `half` centred level with the point:
+/// ∫ V cosⁿ(R·ω) dω / ∫ cosⁿ(R·ω) dω over the upper hemisphere (cos clamped at 0), V = 0 where
+/// the ray meets the wall. A midpoint sum over equal-area cells (cos θ, φ), 1536 × 3072: the
+/// integrand is smooth but for the wall's edge, and the cells the edge crosses weigh less than
+/// 10⁻³ of the whole.
+fn ro_beside_a_wall(n: f64, wo: glam::DVec3, dist: f64, half: f64) -> f64 {
+    let r = glam::DVec3::new(-wo.x, wo.y, -wo.z);
+    let (nu, nphi) = (1536, 3072);
+    let (mut open, mut all) = (0.0, 0.0);
+    for i in 0..nu {
+        let u = (i as f64 + 0.5) / nu as f64;
+        let s = (1.0 - u * u).sqrt();
+        for j in 0..nphi {
+            let phi = (j as f64 + 0.5) / nphi as f64 * std::f64::consts::TAU;
+            let w = glam::DVec3::new(s * phi.cos(), u, s * phi.sin());
+            let lobe = w.dot(r).max(0.0).powf(n);
+            let t = dist / w.x;
+            let blocked = w.x > 0.0 && (t * w.y).abs() <= half && (t * w.z).abs() <= half;
+            all += lobe;
+            if !blocked {
+                open += lobe;
+            }
+        }
+    }
+    open / all
+}
+
+#[test]
+fn ro_beside_a_wall_has_the_limits_it_must() {
+    // No wall: open. A wall all around the +X side, with the lobe straight up: the lobe
+    // cos(θ) is symmetric in x, so exactly half of it is blocked.
+    let up = glam::DVec3::Y;
+    assert!((ro_beside_a_wall(1.0, up, 7.0, 0.0) - 1.0).abs() < 1e-12);
+    assert!((ro_beside_a_wall(1.0, up, 1e-9, 1e12) - 0.5).abs() < 1e-6);
+    // Facing the wall at 45° with a sharp lobe: all blocked.
+    let wo = glam::DVec3::new(-1.0, 1.0, 0.0).normalize();
+    assert!(ro_beside_a_wall(1000.0, wo, 7.0, 500.0) < 1e-6);
+}
+
 #[test]
 fn reflection_occlusion_open_and_facing_a_wall() {
     let (_d, s) = scene(&format!(
@@ -152,7 +192,7 @@ fn reflection_occlusion_open_and_facing_a_wall() {
     for n in [1.0f32, 50.0, 10000.0] {
         let mut s2 = Scene::load(&s.source).unwrap();
         s2.settings.ro_exponent = n;
-        let (m, _) = estimate(
+        let (m, se) = estimate(
             &s2,
             Mode::Ro,
             Vec3::new(-5.0, 0.0, 0.0),
@@ -165,7 +205,14 @@ fn reflection_occlusion_open_and_facing_a_wall() {
         if n >= 50.0 {
             assert_eq!(m, 1.0, "n = {n}");
         } else {
-            assert!(m > 0.8, "n = {n}: {m}");
+            // Each sample is V of one lobe direction, so the mean is RO itself and its
+            // standard error comes from the sample variance; the quadrature's own error is
+            // below 1e-3 (see `ro_beside_a_wall`).
+            let exact = ro_beside_a_wall(n as f64, wo.as_dvec3(), 7.0, 500.0);
+            assert!(
+                (m - exact).abs() < 4.0 * se + 1e-3,
+                "n = {n}: RO {m} (se {se}) vs {exact}"
+            );
         }
     }
 }

@@ -621,6 +621,10 @@ mod tests {
             if crate::Kernel::Avx2.is_supported() {
                 // SAFETY: AVX2 and FMA were detected.
                 assert_eq!(unsafe { intersect_avx2(&node, &q, &nr, q.tmax) }.0, 1);
+            } else {
+                eprintln!(
+                    "NOTICE: no AVX2 + FMA on this CPU: only the scalar slab test is checked"
+                );
             }
         }
     }

@@ -724,6 +724,10 @@ mod tests {
                 if crate::Kernel::Avx2.is_supported() {
                     // SAFETY: AVX2 was detected.
                     assert_eq!(unsafe { hit_lanes_avx2(node, leaves) }, lanes);
+                } else if checked == 0 {
+                    eprintln!(
+                        "NOTICE: no AVX2 + FMA on this CPU: only the scalar leaf lanes are checked"
+                    );
                 }
                 checked += 1;
             }
@@ -736,6 +740,11 @@ mod tests {
         for set in 0..256u32 {
             for kernel_avx2 in [false, true] {
                 if kernel_avx2 && !crate::Kernel::Avx2.is_supported() {
+                    if set == 0 {
+                        eprintln!(
+                            "NOTICE: no AVX2 + FMA on this CPU: only the scalar push is checked"
+                        );
+                    }
                     continue;
                 }
                 let mut w = Walk::new(1.0);

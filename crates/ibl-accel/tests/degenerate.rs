@@ -109,6 +109,7 @@ fn check(accel: &mut Accel, tris: &[[Vec3; 3]], rays: &[Ray], rel: f64) -> usize
     let mut hits = 0;
     for k in [Kernel::Scalar, Kernel::Avx2] {
         if !accel.set_kernel(k) {
+            eprintln!("NOTICE: no {k:?} kernel on this CPU (AVX2 + FMA); checked the others only");
             continue;
         }
         hits = 0;
@@ -204,6 +205,7 @@ fn rays_through_a_fans_shared_vertex_and_along_its_edges_hit() {
     let normal = tilt * Vec3::Z;
     for k in [Kernel::Scalar, Kernel::Avx2] {
         if !accel.set_kernel(k) {
+            eprintln!("NOTICE: no {k:?} kernel on this CPU (AVX2 + FMA); checked the others only");
             continue;
         }
         for i in (0..n).step_by(97) {

@@ -36,6 +36,8 @@ fn each_kernel(accel: &mut Accel, mut f: impl FnMut(&Accel)) {
     for k in [Kernel::Scalar, Kernel::Avx2] {
         if accel.set_kernel(k) {
             f(accel);
+        } else {
+            eprintln!("NOTICE: no {k:?} kernel on this CPU (AVX2 + FMA); checked the others only");
         }
     }
 }

@@ -118,6 +118,8 @@ fn each_kernel(accel: &mut Accel, mut f: impl FnMut(&Accel)) {
         if accel.set_kernel(k) {
             assert_eq!(accel.kernel(), k);
             f(accel);
+        } else {
+            eprintln!("NOTICE: no {k:?} kernel on this CPU (AVX2 + FMA); checked the others only");
         }
     }
     accel.set_kernel(Kernel::best());

@@ -89,27 +89,93 @@ fn openexr_cube_pixel(d: Vec3, n: usize) -> (f32, f32) {
     (x + 0.5, y + 0.5)
 }
 
-/// The OpenGL face and (s, t) of d, from the table of the issue.
-fn gl_face(d: Vec3) -> (usize, f32, f32) {
-    let a = d.abs();
-    let (f, ma, sc, tc) = if a.x >= a.y && a.x >= a.z {
-        if d.x > 0.0 {
-            (0, a.x, -d.z, -d.y)
-        } else {
-            (1, a.x, d.z, -d.y)
-        }
-    } else if a.y >= a.z {
-        if d.y > 0.0 {
-            (2, a.y, d.x, d.z)
-        } else {
-            (3, a.y, d.x, -d.z)
-        }
-    } else if d.z > 0.0 {
-        (4, a.z, d.x, -d.y)
-    } else {
-        (5, a.z, -d.x, -d.y)
+/// The OpenGL specification's cube-map face selection (OpenGL 4.6 core profile, §8.13, table
+/// 8.19 "Selection of cube map images based on major axis direction of texture coordinates"),
+/// copied row by row as the specification prints it: major axis direction, target, sc, tc, ma.
+/// Read as data, not as the library's branches, so the oracle cannot share its mistakes.
+const GL_TABLE_8_19: [[&str; 5]; 6] = [
+    ["+rx", "TEXTURE_CUBE_MAP_POSITIVE_X", "-rz", "-ry", "rx"],
+    ["-rx", "TEXTURE_CUBE_MAP_NEGATIVE_X", "rz", "-ry", "rx"],
+    ["+ry", "TEXTURE_CUBE_MAP_POSITIVE_Y", "rx", "rz", "ry"],
+    ["-ry", "TEXTURE_CUBE_MAP_NEGATIVE_Y", "rx", "-rz", "ry"],
+    ["+rz", "TEXTURE_CUBE_MAP_POSITIVE_Z", "rx", "-ry", "rz"],
+    ["-rz", "TEXTURE_CUBE_MAP_NEGATIVE_Z", "-rx", "-ry", "rz"],
+];
+
+/// A signed coordinate of the table ("-rz", "+rx", "ry") evaluated at d.
+fn gl_coord(term: &str, d: Vec3) -> f32 {
+    let (sign, axis) = match term.as_bytes()[0] {
+        b'-' => (-1.0, &term[1..]),
+        b'+' => (1.0, &term[1..]),
+        _ => (1.0, term),
     };
-    (f, (sc / ma + 1.0) / 2.0, (tc / ma + 1.0) / 2.0)
+    let c = match axis {
+        "rx" => d.x,
+        "ry" => d.y,
+        "rz" => d.z,
+        _ => panic!("not a coordinate of table 8.19: {term}"),
+    };
+    sign * c
+}
+
+/// The OpenGL face index (the order of [`GL_TABLE_8_19`], which is OpenGL's target order and
+/// the px, nx, py, ny, pz, nz of the files) and (s, t) of d: the row whose major axis direction
+/// is d's largest-magnitude coordinate with its sign, then s = ½(sc/|ma| + 1),
+/// t = ½(tc/|ma| + 1) (equations 8.11). Directions with a tie are not asked (the specification
+/// leaves the choice to the implementation).
+fn gl_face(d: Vec3) -> (usize, f32, f32) {
+    let major = [d.x, d.y, d.z]
+        .iter()
+        .zip(["rx", "ry", "rz"])
+        .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
+        .map(|(&v, axis)| format!("{}{axis}", if v > 0.0 { '+' } else { '-' }))
+        .unwrap();
+    let f = GL_TABLE_8_19
+        .iter()
+        .position(|row| row[0] == major)
+        .unwrap();
+    let [_, _, sc, tc, ma] = GL_TABLE_8_19[f];
+    let ma = gl_coord(ma, d).abs();
+    let (sc, tc) = (gl_coord(sc, d), gl_coord(tc, d));
+    (f, 0.5 * (sc / ma + 1.0), 0.5 * (tc / ma + 1.0))
+}
+
+#[test]
+fn cube_faces_follow_the_opengl_table() {
+    // Directions all over the sphere (a Fibonacci lattice, no ties between axes).
+    let n = 4000;
+    for k in 0..n {
+        let z = 1.0 - (2 * k + 1) as f32 / n as f32;
+        let phi = k as f32 * 2.399_963_1;
+        let r = (1.0 - z * z).sqrt();
+        let d = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+        let (f, s, t) = gl_face(d);
+        let (face, st) = ibl_envmap::cube::dir_to_face(d);
+        assert_eq!(face, f, "face of {d}");
+        assert!(
+            (st - Vec2::new(s, t)).abs().max_element() < 1e-6,
+            "{d}: {st} vs ({s}, {t})"
+        );
+        let back = ibl_envmap::cube::face_to_dir(f, Vec2::new(s, t));
+        assert!(
+            (back - d).length() < 1e-5,
+            "{d} → face {f} ({s}, {t}) → {back}"
+        );
+    }
+    // The targets, in the table's order, are the files' suffixes px, nx, py, ny, pz, nz.
+    for (row, suffix) in GL_TABLE_8_19.iter().zip(ibl_envmap::cube::FACE_NAMES) {
+        let (sign, axis) = (&row[0][..1], &row[0][2..]);
+        let (word, letter) = if sign == "+" {
+            ("POSITIVE", 'p')
+        } else {
+            ("NEGATIVE", 'n')
+        };
+        assert_eq!(
+            row[1],
+            format!("TEXTURE_CUBE_MAP_{word}_{}", axis.to_uppercase())
+        );
+        assert_eq!(suffix, format!("{letter}{axis}"));
+    }
 }
 
 #[test]

@@ -344,6 +344,76 @@ fn shared_asset(rel: &str) -> Option<std::path::PathBuf> {
     }
 }
 
+/// Every (ωi, ωo) node of an in-out table of resolution `res`, in the order of its values.
+fn in_out_nodes(res: [usize; 4]) -> Vec<(Vec3, Vec3)> {
+    use ibl_brdf::InOutTable as T;
+    use ibl_brdf::tabulated::direction;
+    let mut nodes = Vec::new();
+    for ti in 0..res[0] {
+        for pi in 0..res[1] {
+            let wi = direction(T::theta_node(ti, res[0]), T::phi_node(pi, res[1]));
+            for to in 0..res[2] {
+                for po in 0..res[3] {
+                    nodes.push((
+                        wi,
+                        direction(T::theta_node(to, res[2]), T::phi_o_node(po, res[3])),
+                    ));
+                }
+            }
+        }
+    }
+    nodes
+}
+
+/// Packs a Cornell file as an in-out table of `res` ("a,b,c,d") at `precision`; returns the
+/// table's values and nodes.
+fn pack_cornell(
+    src: &Path,
+    out: &Path,
+    res: [usize; 4],
+    precision: &str,
+) -> (Vec<Rgb>, Vec<(Vec3, Vec3)>) {
+    let r = res.map(|x| x.to_string()).join(",");
+    let (src, out_s) = (src.to_str().unwrap(), out.to_str().unwrap());
+    ok(&[
+        "pack",
+        src,
+        out_s,
+        "--from",
+        "cornell",
+        "--res",
+        &r,
+        "--precision",
+        precision,
+    ]);
+    let t = ibl_brdf::load_pack(out).unwrap();
+    let ibl_brdf::Table::InOut(table) = t.table() else {
+        panic!("a Cornell pack is an in-out table");
+    };
+    assert_eq!(table.res(), res);
+    (table.values().to_vec(), in_out_nodes(res))
+}
+
+#[test]
+fn a_constant_spectrum_packs_to_its_grey_everywhere() {
+    // Scattered samples of one constant spectrum: the interpolant is that spectrum everywhere,
+    // and a constant spectrum is grey of its own value (the conversion's white balance).
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("# synthetic\n4\n400 500 600 700\n");
+    for k in 0..400 {
+        let (ti, pi) = ((k % 20) as f64 * 0.078, (k / 20) as f64 * 0.31);
+        let (to, po) = ((k % 7) as f64 * 0.22, (k % 11) as f64 * 0.57);
+        text.push_str(&format!("{ti} {pi} {to} {po} 0.25 0.25 0.25 0.25\n"));
+    }
+    let src = dir.path().join("grey.brdf");
+    std::fs::write(&src, text).unwrap();
+    let (values, _) = pack_cornell(&src, &dir.path().join("grey.ibrdf"), [6, 8, 6, 1], "f32");
+    assert_eq!(values.len(), 6 * 8 * 6);
+    for v in values {
+        assert!((v - Rgb::splat(0.25)).abs().max_element() < 1e-6, "{v}");
+    }
+}
+
 #[test]
 fn cornell_measurements_pack_to_plausible_tables() {
     let Some(src) = shared_asset("brdfs/cornell-pcg-spectral/cayman.brdf") else {
@@ -351,15 +421,18 @@ fn cornell_measurements_pack_to_plausible_tables() {
     };
     let dir = tempfile::tempdir().unwrap();
     let pack = dir.path().join("cayman.ibrdf");
-    ok(&[
-        "pack",
-        src.to_str().unwrap(),
-        pack.to_str().unwrap(),
-        "--from",
-        "cornell",
-        "--res",
-        "12,24,12,1",
-    ]);
+    let (values, nodes) = pack_cornell(&src, &pack, [12, 24, 12, 1], "f16");
+    // The pack holds pbrt-v2's interpolant of the measurements at every node, to f16's
+    // rounding: half an ulp, 2⁻¹¹ relative (2⁻²⁵ absolute below f16's normal range).
+    let source = ibl_brdf::cornell::CornellBrdf::read(&src).unwrap();
+    for ((wi, wo), v) in nodes.iter().zip(&values) {
+        let exact = source.eval(*wi, *wo);
+        let bound = exact.abs() * 2f32.powi(-11) + Rgb::splat(2f32.powi(-25));
+        assert!(
+            (*v - exact).abs().cmple(bound).all(),
+            "node ({wi}, {wo}): packed {v}, measured interpolant {exact}"
+        );
+    }
     let info = ok(&["info", pack.to_str().unwrap()]);
     assert!(info.contains("source: Cornell"), "{info}");
     // A blue metallic paint: blue dominates, and it reflects less than it receives.
