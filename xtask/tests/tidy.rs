@@ -122,7 +122,10 @@ fn blank(out: &mut [u8], from: usize, to: usize) {
 }
 
 fn line_end(b: &[u8], i: usize) -> usize {
-    b[i..].iter().position(|&c| c == b'\n').map_or(b.len(), |n| i + n)
+    b[i..]
+        .iter()
+        .position(|&c| c == b'\n')
+        .map_or(b.len(), |n| i + n)
 }
 
 /// The end of a (nested) block comment starting at `i`.
@@ -185,7 +188,9 @@ fn raw_string_end(b: &[u8], open: usize, hashes: Option<usize>) -> usize {
 fn char_end(text: &str, i: usize) -> Option<usize> {
     let b = text.as_bytes();
     if b.get(i + 1) == Some(&b'\\') {
-        return (i + 2..b.len().min(i + 12)).find(|&k| b[k] == b'\'').map(|k| k + 1);
+        return (i + 2..b.len().min(i + 12))
+            .find(|&k| b[k] == b'\'')
+            .map(|k| k + 1);
     }
     let len = text.get(i + 1..)?.chars().next()?.len_utf8();
     (b.get(i + 1 + len) == Some(&b'\'')).then_some(i + 2 + len)
@@ -223,7 +228,10 @@ fn item_end(b: &[u8], mut i: usize) -> usize {
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset].iter().filter(|&&c| c == b'\n').count()
+    text.as_bytes()[..offset]
+        .iter()
+        .filter(|&&c| c == b'\n')
+        .count()
 }
 
 /// Is `path` test code as a whole (an integration test, an example, the ibl-tests package)?
@@ -254,9 +262,9 @@ fn non_test_code(path: &Path, text: &str) -> Vec<(usize, String)> {
 fn find_word(line: &str, word: &str) -> Option<usize> {
     let b = line.as_bytes();
     let ident = |c: u8| c.is_ascii_alphanumeric() || c == b'_';
-    line.match_indices(word).map(|(k, _)| k).find(|&k| {
-        (k == 0 || !ident(b[k - 1])) && b.get(k + word.len()).is_none_or(|&c| !ident(c))
-    })
+    line.match_indices(word)
+        .map(|(k, _)| k)
+        .find(|&k| (k == 0 || !ident(b[k - 1])) && b.get(k + word.len()).is_none_or(|&c| !ident(c)))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -287,8 +295,14 @@ fn library_crates_do_not_print() {
                   #[cfg(test)]\nmod tests {\n    fn g() { eprintln!(\"a notice {{\"); }\n}\n";
     let v = prints_in_library(Path::new("crates/x/src/lib.rs"), sample);
     assert_eq!(v.len(), 1, "{v:?}");
-    assert!(v[0].starts_with("crates/x/src/lib.rs:2: `println!`"), "{v:?}");
-    assert!(prints_in_library(Path::new("crates/x/src/a.rs"), "fn f() { dbg!(1); }")[0].contains("dbg!"));
+    assert!(
+        v[0].starts_with("crates/x/src/lib.rs:2: `println!`"),
+        "{v:?}"
+    );
+    assert!(
+        prints_in_library(Path::new("crates/x/src/a.rs"), "fn f() { dbg!(1); }")[0]
+            .contains("dbg!")
+    );
     assert!(prints_in_library(Path::new("crates/x/tests/t.rs"), sample).is_empty());
     check_all(&sources(&["crates"]), prints_in_library);
 }
@@ -329,9 +343,15 @@ fn opens_for_writing(lines: &[(usize, String)]) -> bool {
         }
     }
     let stmt: String = stmt.split_whitespace().collect();
-    [".write(true)", ".append(true)", ".create(true)", ".create_new(true)", ".truncate(true)"]
-        .iter()
-        .any(|w| stmt.contains(w))
+    [
+        ".write(true)",
+        ".append(true)",
+        ".create(true)",
+        ".create_new(true)",
+        ".truncate(true)",
+    ]
+    .iter()
+    .any(|w| stmt.contains(w))
 }
 
 #[test]
@@ -342,9 +362,18 @@ fn files_are_written_atomically() {
                   #[cfg(test)]\nmod tests {\n    fn g() { std::fs::write(\"fixture\", \"}\").unwrap(); }\n}\n";
     let v = direct_writes(Path::new("xtask/src/a.rs"), sample);
     assert_eq!(v.len(), 2, "{v:?}");
-    assert!(v[0].starts_with("xtask/src/a.rs:2: `std::fs::write`"), "{v:?}");
-    assert!(v[1].starts_with("xtask/src/a.rs:4: `OpenOptions for writing`"), "{v:?}");
-    let create = direct_writes(Path::new("tools/t/src/main.rs"), "let f = File::create(p)?;");
+    assert!(
+        v[0].starts_with("xtask/src/a.rs:2: `std::fs::write`"),
+        "{v:?}"
+    );
+    assert!(
+        v[1].starts_with("xtask/src/a.rs:4: `OpenOptions for writing`"),
+        "{v:?}"
+    );
+    let create = direct_writes(
+        Path::new("tools/t/src/main.rs"),
+        "let f = File::create(p)?;",
+    );
     assert_eq!(create.len(), 1, "{create:?}");
     check_all(&sources(&["crates", "tools", "xtask/src"]), direct_writes);
 }
@@ -379,7 +408,8 @@ fn unsafe_without_safety(path: &Path, text: &str) -> Violations {
 /// Do the comment and attribute lines right above line `n` (or line `n` itself, before the
 /// `unsafe`) hold a `SAFETY:` comment (or, for an `unsafe fn`, a `# Safety` doc section)?
 fn justified(src: &[&str], n: usize, is_fn: bool) -> bool {
-    let ok = |l: &str| l.contains("SAFETY:") || (is_fn && l.trim_start().starts_with("/// # Safety"));
+    let ok =
+        |l: &str| l.contains("SAFETY:") || (is_fn && l.trim_start().starts_with("/// # Safety"));
     if src[n].split("unsafe").next().is_some_and(ok) {
         return true;
     }
@@ -402,10 +432,17 @@ fn unsafe_has_a_safety_comment() {
     let lines: Vec<&str> = v.iter().map(|m| m.split(": ").next().unwrap()).collect();
     assert_eq!(
         lines,
-        ["crates/x/src/k.rs:4", "crates/x/src/k.rs:14", "crates/x/src/k.rs:17"],
+        [
+            "crates/x/src/k.rs:4",
+            "crates/x/src/k.rs:14",
+            "crates/x/src/k.rs:17"
+        ],
         "{v:?}"
     );
-    check_all(&sources(&["crates", "tools", "xtask", "tests"]), unsafe_without_safety);
+    check_all(
+        &sources(&["crates", "tools", "xtask", "tests"]),
+        unsafe_without_safety,
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -510,7 +547,11 @@ fn docs_name_no_path_outside_the_repository() {
               And [out](../../x.md); samples/s and https://example.com/a/b are not paths.\n";
     let v = paths_outside(Path::new("docs/a.md"), md);
     let lines: Vec<&str> = v.iter().map(|m| m.split(": ").next().unwrap()).collect();
-    assert_eq!(lines, ["docs/a.md:2", "docs/a.md:3", "docs/a.md:3", "docs/a.md:4"], "{v:?}");
+    assert_eq!(
+        lines,
+        ["docs/a.md:2", "docs/a.md:3", "docs/a.md:3", "docs/a.md:4"],
+        "{v:?}"
+    );
     let rs = "//! Reads `/tmp/x/y.exr`, not `/proc/cpuinfo`.\nfn f() { let p = \"/tmp/x/y\"; }\n";
     assert_eq!(paths_outside(Path::new("crates/x/src/lib.rs"), rs).len(), 1);
     let root = repo_root();
@@ -535,18 +576,36 @@ fn shipped_differs(name: &str, generated: &[u8], shipped: Option<&[u8]>) -> Opti
         Some(s) if s == generated => return None,
         Some(s) => match s.iter().zip(generated).position(|(a, b)| a != b) {
             Some(k) => format!("differs from the generator's output at byte {k}"),
-            None => format!("is {} bytes, the generator makes {}", s.len(), generated.len()),
+            None => format!(
+                "is {} bytes, the generator makes {}",
+                s.len(),
+                generated.len()
+            ),
         },
     };
-    Some(format!("scenes/{name}:1: {msg}: run `cargo xtask gen-scenes` and commit the result"))
+    Some(format!(
+        "scenes/{name}:1: {msg}: run `cargo xtask gen-scenes` and commit the result"
+    ))
 }
 
 #[test]
 fn generated_scene_assets_are_current() {
     assert!(shipped_differs("a", b"abc", Some(b"abc")).is_none());
-    assert!(shipped_differs("a", b"abc", Some(b"abd")).unwrap().contains("at byte 2"));
-    assert!(shipped_differs("a", b"abc", Some(b"ab")).unwrap().contains("is 2 bytes"));
-    assert!(shipped_differs("a", b"abc", None).unwrap().contains("missing"));
+    assert!(
+        shipped_differs("a", b"abc", Some(b"abd"))
+            .unwrap()
+            .contains("at byte 2")
+    );
+    assert!(
+        shipped_differs("a", b"abc", Some(b"ab"))
+            .unwrap()
+            .contains("is 2 bytes")
+    );
+    assert!(
+        shipped_differs("a", b"abc", None)
+            .unwrap()
+            .contains("missing")
+    );
 
     let tmp = tempfile::tempdir().unwrap();
     ibl_assets::write_all(tmp.path()).unwrap();
@@ -560,9 +619,15 @@ fn generated_scene_assets_are_current() {
     // Nothing else in the generated folders: every byte there has a known origin.
     for d in ["probes", "models", "materials"] {
         for p in files(&scenes.join(d), "") {
-            let rel = p.strip_prefix(&scenes).unwrap().to_string_lossy().replace('\\', "/");
+            let rel = p
+                .strip_prefix(&scenes)
+                .unwrap()
+                .to_string_lossy()
+                .replace('\\', "/");
             if !ibl_assets::GENERATED.contains(&rel.as_str()) {
-                v.push(format!("scenes/{rel}:1: not made by `cargo xtask gen-scenes`"));
+                v.push(format!(
+                    "scenes/{rel}:1: not made by `cargo xtask gen-scenes`"
+                ));
             }
         }
     }

@@ -35,6 +35,23 @@
 //! normalised for correctness, but `Hit::t` is in units of the direction's length.
 //!
 //! See `docs/accel.md` for the design and the measured speed against Embree.
+//!
+//! ```
+//! use ibl_accel::{Accel, PrimRef, Sphere};
+//! use ibl_core::{Ray, Vec3};
+//! let tri = [[Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0)]];
+//! let ball = [Sphere { center: Vec3::new(0.0, 0.0, -5.0), radius: 1.0 }];
+//! let accel = Accel::build(&tri, &ball);
+//! // Down −Z from z = 3: the triangle at the origin, 3 away, at barycentrics (¼, ½) of v1, v2.
+//! let hit = accel.intersect(&Ray::new(Vec3::new(0.0, 0.0, 3.0), -Vec3::Z, f32::INFINITY)).unwrap();
+//! assert_eq!(hit.prim, PrimRef::Triangle(0));
+//! assert!((hit.t - 3.0).abs() < 1e-6 && (hit.b1 - 0.25).abs() < 1e-6 && (hit.b2 - 0.5).abs() < 1e-6);
+//! // From behind the triangle the sphere's near side is at z = −4, 3 away: inside a range of
+//! // 3.5 it occludes, inside 2.5 it does not.
+//! let behind = |tmax| Ray::new(Vec3::new(0.0, 0.0, -1.0), -Vec3::Z, tmax);
+//! assert_eq!(accel.intersect(&behind(f32::INFINITY)).unwrap().prim, PrimRef::Sphere(0));
+//! assert!(accel.occluded(&behind(3.5)) && !accel.occluded(&behind(2.5)));
+//! ```
 
 mod batch;
 mod bvh8;

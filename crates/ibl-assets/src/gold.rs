@@ -42,7 +42,7 @@ fn merl_bytes() -> Vec<u8> {
 pub fn gold_pack() -> Result<Vec<u8>> {
     let m = merl::parse(&merl_bytes())?;
     let t = m.table;
-    let table = HalfDiffTable::from_fn(RES, &|wi, wo| t.eval(wi, wo, Lookup::Interpolated))?;
+    let table = HalfDiffTable::from_fn(RES, |wi, wo| t.eval(wi, wo, Lookup::Interpolated))?;
     pack::encode(
         &Table::HalfDiff(table),
         Precision::F16,

@@ -138,7 +138,12 @@ impl Knot {
         let pos = f32s(&mut self.positions.iter().flat_map(|p| p.to_array()));
         let nrm = f32s(&mut self.normals.iter().flat_map(|n| n.to_array()));
         let uv = f32s(&mut self.uvs.iter().flat_map(|t| t.to_array()));
-        let idx: Vec<u8> = self.indices.iter().flatten().flat_map(|i| i.to_le_bytes()).collect();
+        let idx: Vec<u8> = self
+            .indices
+            .iter()
+            .flatten()
+            .flat_map(|i| i.to_le_bytes())
+            .collect();
         let mut bin = Vec::new();
         let mut views = Vec::new();
         for bytes in [pos, nrm, uv, idx, checker_png()?] {

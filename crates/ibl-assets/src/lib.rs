@@ -45,7 +45,8 @@ pub const GENERATED: [&str; 5] = [
 pub fn write_all(scenes_dir: &Path) -> Result<()> {
     for d in ["probes", "models", "materials"] {
         let sub = scenes_dir.join(d);
-        std::fs::create_dir_all(&sub).with_context(|| format!("cannot create {}", sub.display()))?;
+        std::fs::create_dir_all(&sub)
+            .with_context(|| format!("cannot create {}", sub.display()))?;
     }
     sky::write_sky(&scenes_dir.join(GENERATED[0]), SKY_WIDTH)?;
     let knot = knot::Knot::shipped();

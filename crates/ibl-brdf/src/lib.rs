@@ -14,6 +14,26 @@
 //!   with a table-driven importance sampler (`table_sampling`).
 //! - [`merl`] reads and writes the MERL `.binary` format; [`pack`] reads and writes our
 //!   `.ibrdf` pack (`docs/brdf-pack-format.md`).
+//!
+//! ```
+//! use ibl_brdf::Brdf;
+//! use ibl_core::{Rgb, SampleStream, Vec3};
+//! // Modified Phong, kd + ks = 1: at normal incidence it reflects exactly everything.
+//! let b = Brdf::phong(Rgb::splat(0.3), Rgb::splat(0.7), 20.0);
+//! let wo = Vec3::Z;
+//! let (n, mut sum) = (4096, Rgb::ZERO);
+//! for i in 0..n {
+//!     if let Some(s) = b.sample(wo, SampleStream::new(3, 0, 0, i).next_2d()) {
+//!         // sample, eval and pdf agree: the weight is fr·cos θi / pdf.
+//!         assert!((b.pdf(s.wi, wo) / s.pdf - 1.0).abs() < 1e-4);
+//!         let w = b.eval(s.wi, wo) * s.wi.z / s.pdf;
+//!         assert!((w - s.weight).abs().max_element() < 1e-4 * w.max_element());
+//!         sum += s.weight;
+//!     }
+//! }
+//! let albedo = sum / n as f32;
+//! assert!((albedo.x - 1.0).abs() < 1e-2, "{albedo}");
+//! ```
 
 pub mod cornell;
 pub mod diffuse;

@@ -18,8 +18,26 @@
 //! ISO 100 would have recorded — radiance up to the response's own unknown scale, which
 //! recovered responses fix by f(128) = 1 (see [`response`]). Warnings and counts are returned
 //! for the tool to print; nothing here prints.
-
-#![warn(missing_docs)]
+//!
+//! ```
+//! use ibl_capture::{Response, bracket::from_codes, merge};
+//! use ibl_image::{CodeData, Codes};
+//! // Three pixels 7 stops apart, photographed by a linear 8-bit camera at exposures 1/8, 1, 8.
+//! let radiance = [0.02f64, 0.3, 2.5];
+//! let photo = |x: f64| {
+//!     let codes = radiance.iter().flat_map(|v| [(255.0 * (v * x).min(1.0)).round() as u8; 3]);
+//!     (Codes { width: 3, height: 1, data: CodeData::U8(codes.collect()) }, x)
+//! };
+//! let bracket = from_codes(vec![photo(0.125), photo(1.0), photo(8.0)])?;
+//! let merged = merge(&bracket, &Response::linear(), &[])?;
+//! // Each pixel comes back from the photos that saw it unclipped, to within their rounding.
+//! for (x, v) in radiance.iter().enumerate() {
+//!     let e = merged.image.get(x, 0).x as f64;
+//!     assert!((e / v - 1.0).abs() < 0.03, "pixel {x}: {e} vs {v}");
+//! }
+//! assert_eq!((merged.clipped, merged.dark), (0, 0));
+//! # Ok::<(), anyhow::Error>(())
+//! ```
 
 pub mod align;
 pub mod bracket;

@@ -8,6 +8,23 @@
 //! Conventions (see `docs/conventions.md` at the repository root): world space is right-handed
 //! with +Y up, as glTF; local shading frames have z along the normal; directions are unit vectors
 //! pointing *away* from the surface point.
+//!
+//! ```
+//! use ibl_core::{PI, SampleStream, warp};
+//! // ∫ cos θ dω over the hemisphere is π: estimated from 1024 uniform hemisphere directions,
+//! // one low-discrepancy stream per sample of a pixel.
+//! let n = 1024;
+//! let sum: f32 = (0..n)
+//!     .map(|i| {
+//!         let w = warp::square_to_uniform_hemisphere(SampleStream::new(7, 0, 0, i).next_2d());
+//!         w.z / warp::uniform_hemisphere_pdf()
+//!     })
+//!     .sum();
+//! assert!((sum / n as f32 - PI).abs() < 1e-2, "{}", sum / n as f32);
+//! // A sample's numbers depend only on (seed, pixel, index): any thread, any order.
+//! let (a, b) = (SampleStream::new(7, 3, 4, 5).next_2d(), SampleStream::new(7, 3, 4, 5).next_2d());
+//! assert_eq!(a, b);
+//! ```
 
 pub mod alias;
 #[cfg(feature = "chi2")]

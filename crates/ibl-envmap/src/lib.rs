@@ -13,10 +13,34 @@
 //! +Y up; a direction d points from the scene out to the environment; the lat-long image
 //! centre is +Z, u = 1/4 is +X, the top row is +Y.
 //!
-//! Texels that are NaN, infinite or negative are reported once (a warning with the count) and
-//! treated as 0, so they can never reach a render.
-
-#![warn(missing_docs)]
+//! Texels that are NaN, infinite or negative are counted ([`EnvMap::bad_texels`], for the
+//! tools to report) and treated as 0, so they can never reach a render.
+//!
+//! ```
+//! use ibl_core::{PI, SampleStream, Vec3, Vec4, warp};
+//! use ibl_envmap::{EnvMap, Mapping, Transform};
+//! // A 64 × 32 lat-long map: a sky of radiance 2 above the horizon, ground of 0.5 below.
+//! let mut img = ibl_image::Image::new(64, 32)?;
+//! for y in 0..32 {
+//!     for x in 0..64 {
+//!         let v = if y < 16 { 2.0 } else { 0.5 };
+//!         img.set(x, y, Vec4::new(v, v, v, 1.0));
+//!     }
+//! }
+//! let env = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())?;
+//! assert_eq!(env.eval(Vec3::Y).x, 2.0);
+//! // Importance sampling with exact pdfs estimates ∫ L dω = 2·2π + 0.5·2π = 5π ...
+//! let n = 4096;
+//! let stream = |seed, i| SampleStream::new(seed, 0, 0, i).next_2d();
+//! let sum: f32 = (0..n).map(|i| env.sample(stream(1, i))).map(|s| s.radiance.x / s.pdf).sum();
+//! assert!((sum / n as f32 / (5.0 * PI) - 1.0).abs() < 1e-2, "{}", sum / n as f32);
+//! // ... and the pdf is a density: it integrates to 1 over the sphere.
+//! let total: f32 = (0..n)
+//!     .map(|i| env.pdf(warp::square_to_uniform_sphere(stream(2, i))) / warp::uniform_sphere_pdf())
+//!     .sum();
+//! assert!((total / n as f32 - 1.0).abs() < 2e-2, "{}", total / n as f32);
+//! # Ok::<(), anyhow::Error>(())
+//! ```
 
 pub mod angular;
 pub mod ball;

@@ -19,8 +19,19 @@
 //!
 //! Untrusted header dimensions are checked against [`MAX_SIDE`] and [`MAX_PIXELS`] before any
 //! pixel memory is allocated. See `docs/images.md`.
-
-#![warn(missing_docs)]
+//!
+//! ```
+//! use ibl_image::{Image, read, write};
+//! let dir = tempfile::tempdir()?;
+//! let mut img = Image::new(4, 2)?;
+//! img.set(3, 1, glam::Vec4::new(0.5, 2.0, 1.0e4, 0.25));
+//! // EXR keeps linear float RGBA exactly; the file appears whole or not at all.
+//! let path = dir.path().join("x.exr");
+//! write(&path, &img, &Default::default())?;
+//! let back = read(&path)?;
+//! assert_eq!(back.image, img);
+//! # Ok::<(), anyhow::Error>(())
+//! ```
 
 mod attributes;
 mod buffer;
@@ -31,13 +42,13 @@ mod ldr;
 mod pfm;
 mod radiance;
 
-/// The atomic writer, which now lives in its own crate so that crates writing no images need
-/// not pull in the codecs; re-exported so that `ibl_image::atomic::…` keeps working.
-pub use ibl_atomic as atomic;
 pub use attributes::{AttrValue, Attributes};
 pub use buffer::{Image, MAX_PIXELS, MAX_SIDE, check_size};
 pub use codes::{CodeData, Codes, read_codes};
 pub use format::Format;
+/// The atomic writer, which now lives in its own crate so that crates writing no images need
+/// not pull in the codecs; re-exported so that `ibl_image::atomic::…` keeps working.
+pub use ibl_atomic as atomic;
 
 use anyhow::{Context, Result};
 use std::path::Path;

@@ -9,9 +9,9 @@
 
 use super::{BenchArgs, median};
 use crate::gen_scenes::repo_root;
+use anyhow::{Context, Result, bail};
 use ibl_assets::glb::glb_container;
 use ibl_assets::sky::write_sky;
-use anyhow::{Context, Result, bail};
 use ibl_atomic::write_bytes_atomically;
 use std::path::Path;
 use std::process::Command;

@@ -288,9 +288,15 @@ fn gradient(w: usize, h: usize) -> Result<ibl_image::Image> {
 /// a sky and a measured-material pack.
 fn write_siblings(dir: &Path) -> Result<()> {
     write_bytes_atomically(&dir.join("m.mtl"), MTL.as_bytes())?;
-    write_bytes_atomically(&dir.join("tri.obj"), b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")?;
+    write_bytes_atomically(
+        &dir.join("tri.obj"),
+        b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    )?;
     write_bytes_atomically(&dir.join("tri.bin"), &tri_bin())?;
-    write_bytes_atomically(&dir.join("tri.gltf"), tri_gltf(Some("tri.bin"), false).as_bytes())?;
+    write_bytes_atomically(
+        &dir.join("tri.gltf"),
+        tri_gltf(Some("tri.bin"), false).as_bytes(),
+    )?;
     write_bytes_atomically(&dir.join("tex.png"), &png_bytes())?;
     ibl_image::write(&dir.join("sky.hdr"), &gradient(8, 4)?, &Default::default())?;
     write_bytes_atomically(&dir.join("pack.ibrdf"), &pack_seeds()?[0])?;
