@@ -85,21 +85,6 @@ pub struct EnvMap {
     bad_texels: usize,
 }
 
-/// Sanitizes a grid, warning once with the count of bad texels.
-fn sanitize(g: &mut Grid, what: &str) -> usize {
-    warn_bad(g.sanitize(), what)
-}
-
-/// Warns once with the count of bad texels.
-fn warn_bad(bad: usize, what: &str) -> usize {
-    if bad > 0 {
-        eprintln!(
-            "warning: {what}: {bad} texel(s) with NaN, infinite or negative values; treated as 0"
-        );
-    }
-    bad
-}
-
 /// How far (as a fraction of the radius, plus one pixel) a disc may reach beyond the image: a
 /// ball touching the frame is usable, one mostly outside it is a wrong crop.
 const DISC_OVERHANG: f32 = 0.02;
@@ -251,7 +236,6 @@ impl EnvMap {
                     );
                 }
                 let (grid, bad) = Grid::from_image_sanitized(img);
-                let bad = warn_bad(bad, "lat-long map");
                 let placement = if attr == Some(EnvmapAttr::LatLong) {
                     Placement::Endpoints
                 } else {
@@ -266,7 +250,6 @@ impl EnvMap {
                     );
                 }
                 let (grid, bad) = Grid::from_image_sanitized(img);
-                let bad = warn_bad(bad, "cube map");
                 let placement = if attr == Some(EnvmapAttr::Cube) {
                     Placement::Endpoints
                 } else {
@@ -276,7 +259,7 @@ impl EnvMap {
             }
             Mapping::Cross => {
                 let mut faces = cross::split(&img)?;
-                let bad = faces.iter_mut().map(|f| sanitize(f, "cube cross")).sum();
+                let bad = faces.iter_mut().map(Grid::sanitize).sum();
                 (Chart::Cube(Cube::new(faces, Placement::Centred)), bad)
             }
             Mapping::Faces => {
@@ -312,7 +295,7 @@ impl EnvMap {
                 );
             }
             let mut g = Grid::from_image_rect(img, 0, 0, n, n);
-            bad += sanitize(&mut g, "cube face");
+            bad += g.sanitize();
             faces.push(g);
         }
         Ok(EnvMap::from_chart(
@@ -354,12 +337,11 @@ impl EnvMap {
             }
             (Mapping::Angular, None) => Radial::Angular,
             (Mapping::Angular, Some(_)) => {
-                bail!("--ball-fov applies to mirror balls, not angular maps")
+                bail!("a ball field of view applies to mirror balls, not angular maps")
             }
             _ => bail!("{mapping} is not a disc mapping"),
         };
         let (grid, bad) = Grid::from_image_sanitized(img);
-        let bad = warn_bad(bad, "disc image");
         let disc = Disc {
             grid,
             centre: view.centre,
@@ -465,7 +447,8 @@ impl EnvMap {
         self.mapping
     }
 
-    /// Number of texels that were NaN, infinite or negative (and are treated as 0).
+    /// Number of texels that were NaN, infinite or negative (and are treated as 0): the
+    /// library's warning as a value, for the caller to report.
     pub fn bad_texels(&self) -> usize {
         self.bad_texels
     }

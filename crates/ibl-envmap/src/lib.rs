@@ -13,8 +13,8 @@
 //! +Y up; a direction d points from the scene out to the environment; the lat-long image
 //! centre is +Z, u = 1/4 is +X, the top row is +Y.
 //!
-//! Texels that are NaN, infinite or negative are reported once (a warning with the count) and
-//! treated as 0, so they can never reach a render.
+//! Texels that are NaN, infinite or negative are treated as 0, so they can never reach a render,
+//! and counted ([`EnvMap::bad_texels`]): the crate prints nothing, the tools report the count.
 
 #![warn(missing_docs)]
 

@@ -272,7 +272,7 @@ fn same_file(a: &Path, b: &Path) -> bool {
 /// `--from mirrorball` say so, any other map by its recorded or inferred kind.
 fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
     let opts = ball.options();
-    match from {
+    let env = match from {
         None | Some(Mapping::MirrorBall | Mapping::Angular)
             if opts.any() || from == Some(Mapping::MirrorBall) =>
         {
@@ -296,6 +296,20 @@ fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> 
             "--crop, --detect, --ball-fov and --ball-reflectance apply to mirror-ball or angular inputs, not {m}"
         ),
         _ => EnvMap::load(input, from, t),
+    }?;
+    warn_bad_texels(input, &env);
+    Ok(env)
+}
+
+/// The loader's count of NaN, infinite or negative texels as a warning (the library does not
+/// print).
+fn warn_bad_texels(input: &Path, env: &EnvMap) {
+    if env.bad_texels() > 0 {
+        eprintln!(
+            "warning: {}: {} texel(s) with NaN, infinite or negative values; treated as 0",
+            input.display(),
+            env.bad_texels()
+        );
     }
 }
 
@@ -524,6 +538,7 @@ fn merge_view_files(args: MergeViewsArgs) -> Result<()> {
             .map(|p| {
                 EnvMap::load(p, Some(Mapping::LatLong), &Transform::default())
                     .with_context(|| format!("mask {}", p.display()))
+                    .inspect(|m| warn_bad_texels(p, m))
             })
             .transpose()
     };
