@@ -21,7 +21,7 @@ fn load(dir: &Path, text: &str) -> Scene {
 }
 
 fn opts(scene: &Scene, (strategy, compensated): (Strategy, bool)) -> RenderOptions {
-    let mut o = RenderOptions::from_scene(scene);
+    let mut o = scene.settings.clone();
     o.mode = Mode::Direct;
     o.strategy = strategy;
     o.compensated = compensated;

@@ -11,7 +11,7 @@
 //! each covered pixel's RGB equals its coverage A bit for bit (RGB is premultiplied: a pixel
 //! averages 1 over its hits and 0 over its misses, exactly as A counts them).
 
-use ibl_integrator::{RenderOptions, render};
+use ibl_integrator::render;
 use ibl_scene::{Scene, Strategy};
 use ibl_tests::write_file;
 use std::fmt::Write as _;
@@ -145,7 +145,7 @@ fn a_lone_convex_sphere_has_ao_exactly_one_from_any_distance() {
     for case in cases() {
         let (shape, radius, dist, shift) = case;
         let s = scene(dir.path(), case, "[render]\nspp = 4\nmode = \"ao\"", "");
-        let o = RenderOptions::from_scene(&s);
+        let o = s.settings.clone();
         let (film, stats) = render(&s, &o).unwrap();
         let covered = film.pixels.iter().filter(|p| p.w > 0.0).count();
         assert!(
@@ -175,7 +175,7 @@ fn a_diffuse_sphere_under_a_uniform_sky_reflects_albedo_times_sky() {
         let (shape, radius, dist, shift) = case;
         let s = scene(dir.path(), case, &extra, &material);
         for st in ibl_tests::ESTIMATORS {
-            let mut o = RenderOptions::from_scene(&s);
+            let mut o = s.settings.clone();
             o.strategy = st.0;
             o.compensated = st.1;
             let (film, _) = render(&s, &o).unwrap();

@@ -1,7 +1,7 @@
 //! Ambient and reflection occlusion against closed forms.
 
 use ibl_core::{Ray, SampleStream, Vec3};
-use ibl_integrator::{Estimator, RenderOptions, render};
+use ibl_integrator::{Estimator, render};
 use ibl_scene::{Mode, Scene, SurfacePoint};
 use ibl_tests::write_file;
 
@@ -14,7 +14,7 @@ fn scene(text: &str) -> (tempfile::TempDir, Scene) {
 
 /// Mean of `n` single-sample estimates at a surface point, and its standard error.
 fn estimate(scene: &Scene, mode: Mode, p: Vec3, n_: Vec3, wo: Vec3, n: u32) -> (f64, f64) {
-    let mut opts = RenderOptions::from_scene(scene);
+    let mut opts = scene.settings.clone();
     opts.mode = mode;
     let est = Estimator::new(scene, &opts).unwrap();
     // The error bound a camera ray's hit at p carries (p itself is exact), from a ray that
@@ -66,7 +66,7 @@ plane = { point = [10000.0, 10000.0, 10000.0], normal = [0.0, 1.0, 0.0], size = 
 "#,
     );
     for mode in [Mode::Ao, Mode::Ro] {
-        let mut opts = RenderOptions::from_scene(&s);
+        let mut opts = s.settings.clone();
         opts.mode = mode;
         let (film, stats) = render(&s, &opts).unwrap();
         let below_horizon = film.pixels.iter().filter(|p| p.w > 0.0).count();
@@ -176,7 +176,7 @@ fn images_are_identical_for_any_thread_count() {
         "[camera]\nfrom = [0.0, 1.5, 3.0]\nto = [0.0, 0.3, 0.0]\nwidth = 40\nheight = 24\n[render]\nspp = 5\n{GROUND}\n[[object]]\nsphere = {{ center = [0.0, 0.5, 0.0], radius = 0.5 }}\n"
     ));
     for mode in [Mode::Ao, Mode::Ro] {
-        let mut opts = RenderOptions::from_scene(&s);
+        let mut opts = s.settings.clone();
         opts.mode = mode;
         opts.threads = Some(1);
         let (a, _) = render(&s, &opts).unwrap();
@@ -207,7 +207,7 @@ fn tiled_occlusion_render_is_the_plain_sample_loop_bit_for_bit() {
     ));
     for mode in [Mode::Ao, Mode::Ro] {
         for spp in [1, 3, 4, 7] {
-            let mut o = RenderOptions::from_scene(&s);
+            let mut o = s.settings.clone();
             o.mode = mode;
             o.spp = spp;
             o.threads = Some(2);

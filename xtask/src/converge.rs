@@ -324,7 +324,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| anyhow!("the embedded DejaVu Sans font does not parse"))?;
 
-    let mut base = RenderOptions::from_scene(&scene);
+    let mut base = scene.settings.clone();
     base.mode = Mode::Direct;
     base.ris = ris;
     base.threads = args.threads;

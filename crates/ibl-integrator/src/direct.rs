@@ -17,48 +17,7 @@ use ibl_brdf::Brdf;
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
 use ibl_envmap::EnvSample;
-use ibl_scene::{Scene, Strategy, SurfacePoint};
-
-/// Candidates per product (RIS) sample.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RisCandidates {
-    /// Drawn from the environment sampler.
-    pub env: u32,
-    /// Drawn from the BRDF sampler (at least one, so the mixture covers the BRDF's support).
-    pub brdf: u32,
-}
-
-impl Default for RisCandidates {
-    fn default() -> Self {
-        // Measured on the default scene (docs/converge.md): 3 + 1 candidates are more
-        // efficient than 8 + 2 over the whole image and on all materials but one (n = 20,
-        // −13 %); more candidates sharpen the choice less than they cost.
-        RisCandidates { env: 3, brdf: 1 }
-    }
-}
-
-/// The most candidates one product sample may use.
-pub const MAX_RIS_CANDIDATES: u32 = 64;
-
-impl std::str::FromStr for RisCandidates {
-    type Err = anyhow::Error;
-
-    /// `ENV,BRDF` candidate counts (as `render --ris` takes them): at least one BRDF candidate,
-    /// so that the mixture covers the BRDF's support, and at most [`MAX_RIS_CANDIDATES`].
-    fn from_str(s: &str) -> anyhow::Result<RisCandidates> {
-        let parts: Vec<&str> = s.split(',').collect();
-        let [e, b] = parts.as_slice() else {
-            anyhow::bail!("expected ENV,BRDF candidate counts, got `{s}`")
-        };
-        let (env, brdf): (u32, u32) = (e.trim().parse()?, b.trim().parse()?);
-        if brdf == 0 || env.saturating_add(brdf) > MAX_RIS_CANDIDATES {
-            anyhow::bail!(
-                "`{s}`: need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all"
-            );
-        }
-        Ok(RisCandidates { env, brdf })
-    }
-}
+use ibl_scene::{RisCandidates, Scene, Strategy, SurfacePoint};
 
 /// The direct-illumination estimator's state for one render.
 pub(crate) struct Direct<'a> {
@@ -403,20 +362,5 @@ impl Direct<'_> {
             Strategy::Env | Strategy::Product => 1.0,
         };
         sun.radiance * fr * (wi.z * w / p)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ris_candidates_parse_and_are_bounded() {
-        let ok = |s: &str| s.parse::<RisCandidates>().unwrap();
-        assert_eq!(ok("3,1"), RisCandidates { env: 3, brdf: 1 });
-        assert_eq!(ok(" 0 , 64 "), RisCandidates { env: 0, brdf: 64 });
-        for bad in ["4,0", "60,5", "3", "3,1,2", "a,b", "-1,2", "4294967295,2"] {
-            assert!(bad.parse::<RisCandidates>().is_err(), "`{bad}` accepted");
-        }
     }
 }

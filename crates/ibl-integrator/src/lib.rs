@@ -23,52 +23,10 @@ mod materials;
 mod tiles;
 
 pub use accumulator::{PixelSum, QUANTUM, QUANTUM_BITS, SAMPLE_LIMIT, mean, quantize};
-pub use direct::{MAX_RIS_CANDIDATES, RisCandidates};
 pub use estimators::Estimator;
 pub use film::{Accumulators, Film};
+/// The render options are the scene's settings type (one type, one validation): re-exported
+/// so that a program using the integrator needs no second import.
+pub use ibl_scene::{InvalidOption, MAX_RIS_CANDIDATES, RenderOptions, RisCandidates};
 pub use lighting::{AnalyticLight, Lighting, Sun};
 pub use tiles::{Control, Progress, RenderStats, render, render_passes};
-
-use ibl_scene::{Mode, Scene, Strategy};
-
-/// Everything that decides a render's result, after command-line overrides.
-#[derive(Clone, Debug)]
-pub struct RenderOptions {
-    /// What to compute.
-    pub mode: Mode,
-    /// Camera samples per pixel.
-    pub spp: u32,
-    /// Seed of the sample streams.
-    pub seed: u64,
-    /// Occlusion rays ignore hits beyond this distance.
-    pub max_distance: f32,
-    /// Reflection-occlusion exponent for materials without a Phong exponent.
-    pub ro_exponent: f32,
-    /// Direct-illumination strategy for the environment.
-    pub strategy: Strategy,
-    /// Candidates per product (RIS) sample.
-    pub ris: RisCandidates,
-    /// Sample the environment with the MIS-compensated density (Karlík et al. 2019) in `mis`
-    /// and `product`, whose BRDF samples cover what it leaves out; `brdf` and `env` ignore it.
-    pub compensated: bool,
-    /// Worker threads (`None` = all cores). Does not change the result.
-    pub threads: Option<usize>,
-}
-
-impl RenderOptions {
-    /// The options a scene file asks for.
-    pub fn from_scene(scene: &Scene) -> RenderOptions {
-        let s = &scene.settings;
-        RenderOptions {
-            mode: s.mode,
-            spp: s.spp,
-            seed: s.seed,
-            max_distance: s.max_distance,
-            ro_exponent: s.ro_exponent,
-            strategy: s.strategy,
-            ris: RisCandidates::default(),
-            compensated: s.compensated,
-            threads: None,
-        }
-    }
-}

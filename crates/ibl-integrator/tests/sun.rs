@@ -39,7 +39,7 @@ fn sun_case(alpha_deg: f32, axis: ibl_core::Vec3) {
     ] {
         let opts = RenderOptions {
             strategy,
-            ..RenderOptions::from_scene(&scene)
+            ..scene.settings.clone()
         };
         let (film, _) = render(&scene, &opts).unwrap();
         // Pixels are independent estimates (their own sample streams): a t-test on their mean.
@@ -112,7 +112,7 @@ fn an_extracted_sun_with_the_cleaned_map_renders_as_the_original() {
     let film = |name: &str| {
         let scene = Scene::load(&d.join(name)).unwrap();
         let opts = RenderOptions {
-            ..RenderOptions::from_scene(&scene)
+            ..scene.settings.clone()
         };
         render(&scene, &opts).unwrap().0
     };

@@ -7,7 +7,7 @@
 use crate::camera::Camera;
 use crate::material::{Material, MaterialId};
 use crate::mesh::Mesh;
-use crate::settings::{Mode, RenderSettings, Strategy};
+use crate::settings::{Mode, RenderOptions, Strategy};
 use crate::shapes::{Plane, SphereShape};
 use crate::texture::{Texture, TextureId};
 use crate::{Scene, gltf_import, obj_import};
@@ -289,7 +289,7 @@ pub(crate) struct SceneBuilder {
     texture_cache: HashMap<PathBuf, TextureId>,
     pub model_camera: Option<ModelCamera>,
     camera: CameraSpec,
-    settings: RenderSettings,
+    settings: RenderOptions,
     environment: EnvironmentDesc,
     lights: Vec<LightDesc>,
     dropped_triangles: usize,
@@ -309,7 +309,7 @@ impl SceneBuilder {
             texture_cache: HashMap::new(),
             model_camera: None,
             camera: CameraSpec::default(),
-            settings: RenderSettings::default(),
+            settings: RenderOptions::default(),
             environment: EnvironmentDesc::default(),
             lights: Vec::new(),
             dropped_triangles: 0,
@@ -395,20 +395,6 @@ impl SceneBuilder {
                 self.dropped_triangles
             ));
         }
-        let s = &self.settings;
-        if s.spp == 0 {
-            bail!("render.spp must be at least 1");
-        }
-        if s.max_distance.is_nan() || s.max_distance <= 0.0 {
-            bail!("render.max_distance = {} must be positive", s.max_distance);
-        }
-        if !(s.ro_exponent.is_finite() && s.ro_exponent >= 0.0) {
-            bail!(
-                "render.ro_exponent = {} must be finite and ≥ 0",
-                s.ro_exponent
-            );
-        }
-
         let mut triangles = Vec::new();
         let mut tri_owner = Vec::new();
         let mut lo = Vec3::splat(f32::INFINITY);
@@ -574,6 +560,8 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
         s.ro_exponent = r.ro_exponent.unwrap_or(s.ro_exponent);
         s.strategy = r.strategy.unwrap_or(s.strategy);
         s.compensated = r.compensated.unwrap_or(s.compensated);
+        s.validate()
+            .map_err(|e| anyhow::anyhow!(ctx(format!("render.{e}"))))?;
     }
     if let Some(e) = file.environment {
         let ball = ball_desc(&e).map_err(|m| anyhow::anyhow!(ctx(format!("[environment] {m}"))))?;

@@ -29,7 +29,9 @@ pub use file::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use gltf_import::MAX_NODE_DEPTH;
 pub use material::{Material, MaterialId};
 pub use mesh::Mesh;
-pub use settings::{Mode, RenderSettings, Strategy};
+pub use settings::{
+    InvalidOption, MAX_RIS_CANDIDATES, Mode, RenderOptions, RisCandidates, Strategy,
+};
 pub use shapes::{Plane, SphereShape};
 pub use texture::{Texture, TextureId};
 
@@ -43,8 +45,9 @@ use std::path::{Path, PathBuf};
 pub struct Scene {
     /// The camera rays start from.
     pub camera: Camera,
-    /// Render settings from the scene file (command-line flags override them later).
-    pub settings: RenderSettings,
+    /// Render options from the scene file (a tool's flags or a program may override them;
+    /// [`RenderOptions::validate`] after changing them).
+    pub settings: RenderOptions,
     /// Triangle meshes, in world space.
     pub meshes: Vec<Mesh>,
     /// Analytic spheres, in world space.

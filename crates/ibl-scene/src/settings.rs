@@ -1,4 +1,5 @@
-//! Render settings as a scene file states them (the `[render]` table).
+//! The render options: what decides a render's result, one type for every source of them
+//! (the scene file's `[render]` table, a tool's command line, code), with one validation.
 
 use serde::Deserialize;
 use std::str::FromStr;
@@ -64,9 +65,63 @@ impl FromStr for Strategy {
     }
 }
 
-/// The `[render]` table with defaults filled in.
+/// Candidates per product (RIS) sample.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RisCandidates {
+    /// Drawn from the environment sampler.
+    pub env: u32,
+    /// Drawn from the BRDF sampler (at least one, so the mixture covers the BRDF's support).
+    pub brdf: u32,
+}
+
+impl Default for RisCandidates {
+    fn default() -> Self {
+        // Measured on the default scene (docs/converge.md): 3 + 1 candidates are more
+        // efficient than 8 + 2 over the whole image and on all materials but one (n = 20,
+        // −13 %); more candidates sharpen the choice less than they cost.
+        RisCandidates { env: 3, brdf: 1 }
+    }
+}
+
+/// The most candidates one product sample may use.
+pub const MAX_RIS_CANDIDATES: u32 = 64;
+
+impl RisCandidates {
+    /// Why these counts are unusable, if they are: at least one BRDF candidate (so that the
+    /// mixture covers the BRDF's support) and at most [`MAX_RIS_CANDIDATES`] in all.
+    fn problem(&self) -> Option<String> {
+        (self.brdf == 0 || self.env.saturating_add(self.brdf) > MAX_RIS_CANDIDATES).then(|| {
+            format!("need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all")
+        })
+    }
+}
+
+impl FromStr for RisCandidates {
+    type Err = anyhow::Error;
+
+    /// `ENV,BRDF` candidate counts (as `render --ris` takes them), checked as
+    /// [`RenderOptions::validate`] checks them.
+    fn from_str(s: &str) -> anyhow::Result<RisCandidates> {
+        let parts: Vec<&str> = s.split(',').collect();
+        let [e, b] = parts.as_slice() else {
+            anyhow::bail!("expected ENV,BRDF candidate counts, got `{s}`")
+        };
+        let ris = RisCandidates {
+            env: e.trim().parse()?,
+            brdf: b.trim().parse()?,
+        };
+        if let Some(p) = ris.problem() {
+            anyhow::bail!("`{s}`: {p}");
+        }
+        Ok(ris)
+    }
+}
+
+/// Everything that decides a render's result: a scene file's `[render]` table with defaults
+/// filled in, which a tool's flags or a program may then override. Check it with
+/// [`RenderOptions::validate`] after changing it.
 #[derive(Clone, Debug, PartialEq)]
-pub struct RenderSettings {
+pub struct RenderOptions {
     /// What to compute.
     pub mode: Mode,
     /// Camera samples per pixel.
@@ -75,21 +130,26 @@ pub struct RenderSettings {
     pub seed: u64,
     /// Occlusion rays ignore hits beyond this distance.
     pub max_distance: f32,
-    /// Phong exponent of the reflection-occlusion lobe for materials without one.
+    /// Phong exponent of the reflection-occlusion lobe for materials without one (diffuse
+    /// materials, measured tables without a lobe).
     pub ro_exponent: f32,
     /// Direct-illumination strategy.
     pub strategy: Strategy,
+    /// Candidates per product (RIS) sample.
+    pub ris: RisCandidates,
     /// Whether `mis` and `product` draw environment samples from the MIS-compensated density
     /// (Karlík et al. 2019), which leaves what the BRDF samples cover to them; `brdf` and
     /// `env` ignore it (alone, the compensated density would be biased). Measured on the
     /// default scene: 1.3–12× the efficiency of plain `mis` on the ground and the spheres up to
     /// n = 200, within run-to-run noise on the n = 10 000 one (docs/converge.md).
     pub compensated: bool,
+    /// Worker threads (`None` = all cores). Does not change the result.
+    pub threads: Option<usize>,
 }
 
-impl Default for RenderSettings {
+impl Default for RenderOptions {
     fn default() -> Self {
-        RenderSettings {
+        RenderOptions {
             mode: Mode::Ao,
             spp: 64,
             seed: 0,
@@ -98,7 +158,104 @@ impl Default for RenderSettings {
             // Both chosen by measurement: the most efficient on the default scene
             // (docs/converge.md).
             strategy: Strategy::Mis,
+            ris: RisCandidates::default(),
             compensated: true,
+            threads: None,
+        }
+    }
+}
+
+/// An option [`RenderOptions::validate`] refused: which one (its scene-file key, e.g.
+/// `max_distance`) and why. Each caller names it in its own terms (a scene file as
+/// `[render] max_distance`, a tool as its flag).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct InvalidOption {
+    /// The option's key, as the scene file's `[render]` table spells it.
+    pub key: &'static str,
+    /// What is wrong, with the value.
+    pub message: String,
+}
+
+impl std::fmt::Display for InvalidOption {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}", self.key, self.message)
+    }
+}
+
+impl std::error::Error for InvalidOption {}
+
+impl RenderOptions {
+    /// Checks every option: spp ≥ 1, `max_distance` > 0, `ro_exponent` finite and ≥ 0, the
+    /// RIS candidate counts usable, `threads` ≥ 1 when given. The one validation, whichever way
+    /// the options were set.
+    pub fn validate(&self) -> Result<(), InvalidOption> {
+        let bad = |key, message: String| Err(InvalidOption { key, message });
+        if self.spp == 0 {
+            return bad("spp", "= 0 must be at least 1".into());
+        }
+        if self.max_distance.is_nan() || self.max_distance <= 0.0 {
+            return bad(
+                "max_distance",
+                format!("= {} must be positive", self.max_distance),
+            );
+        }
+        if !(self.ro_exponent.is_finite() && self.ro_exponent >= 0.0) {
+            return bad(
+                "ro_exponent",
+                format!("= {} must be finite and ≥ 0", self.ro_exponent),
+            );
+        }
+        if let Some(p) = self.ris.problem() {
+            let r = self.ris;
+            return bad("ris", format!("= {},{}: {p}", r.env, r.brdf));
+        }
+        if self.threads == Some(0) {
+            return bad("threads", "= 0 must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each rule refuses its bad value and names its key; the defaults pass.
+    #[test]
+    fn validate_names_the_bad_key() {
+        assert_eq!(RenderOptions::default().validate(), Ok(()));
+        type Spoil = fn(&mut RenderOptions);
+        let cases: [(&str, Spoil); 7] = [
+            ("spp", |o| o.spp = 0),
+            ("max_distance", |o| o.max_distance = 0.0),
+            ("max_distance", |o| o.max_distance = f32::NAN),
+            ("ro_exponent", |o| o.ro_exponent = -1.0),
+            ("ro_exponent", |o| o.ro_exponent = f32::INFINITY),
+            ("ris", |o| o.ris.brdf = 0),
+            ("threads", |o| o.threads = Some(0)),
+        ];
+        for (key, spoil) in cases {
+            let mut o = RenderOptions::default();
+            spoil(&mut o);
+            assert_eq!(o.validate().map_err(|e| e.key), Err(key), "{o:?}");
+        }
+        let many = RenderOptions {
+            ris: RisCandidates {
+                env: MAX_RIS_CANDIDATES,
+                brdf: 1,
+            },
+            ..Default::default()
+        };
+        assert_eq!(many.validate().map_err(|e| e.key), Err("ris"));
+    }
+
+    #[test]
+    fn ris_candidates_parse_and_are_bounded() {
+        let ok = |s: &str| s.parse::<RisCandidates>().unwrap();
+        assert_eq!(ok("3,1"), RisCandidates { env: 3, brdf: 1 });
+        assert_eq!(ok(" 0 , 64 "), RisCandidates { env: 0, brdf: 64 });
+        for bad in ["4,0", "60,5", "3", "3,1,2", "a,b", "-1,2", "4294967295,2"] {
+            assert!(bad.parse::<RisCandidates>().is_err(), "`{bad}` accepted");
         }
     }
 }

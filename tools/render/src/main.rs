@@ -202,12 +202,11 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     if let Some(t) = args.threads {
         budget::check_threads(t)?;
     }
-    if args.spp == Some(0) {
-        bail!("--spp must be at least 1");
-    }
     if args.time_limit.is_some_and(|t| !(t > 0.0 && t < 1e9)) {
         bail!("--time-limit must be a positive number of seconds");
     }
+    // The flags' values, by the options' own validation (the scene's are checked at load).
+    apply_flags(args, &mut RenderOptions::default())?;
     // The output's folder also holds the checkpoint, so one check covers both.
     budget::check_folder_writable(output)?;
     if let Some(r) = &args.resume {
@@ -235,9 +234,18 @@ fn refuse_overwriting_inputs(scene: &Scene, outputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
-/// The render options: the scene file's, overridden by the flags.
+/// The render options: the scene file's, overridden by the flags, checked by the options' own
+/// validation (whose key is named as the flag that set it).
 fn options(args: &Args, scene: &Scene) -> Result<RenderOptions> {
-    let mut opts = RenderOptions::from_scene(scene);
+    let mut opts = scene.settings.clone();
+    apply_flags(args, &mut opts)?;
+    Ok(opts)
+}
+
+/// Sets the options the flags give, then validates them: a bad value is reported as its flag
+/// (`--max-distance`), since the scene file's own values were checked when it was loaded.
+/// On [`RenderOptions::default`] this checks the flags before anything is loaded.
+fn apply_flags(args: &Args, opts: &mut RenderOptions) -> Result<()> {
     if let Some(m) = &args.mode {
         opts.mode = m.parse::<Mode>()?;
     }
@@ -255,20 +263,12 @@ fn options(args: &Args, scene: &Scene) -> Result<RenderOptions> {
         }
         opts.compensated = c;
     }
-    if let Some(spp) = args.spp {
-        opts.spp = spp;
-    }
-    if let Some(seed) = args.seed {
-        opts.seed = seed;
-    }
-    if let Some(d) = args.max_distance {
-        if d.is_nan() || d <= 0.0 {
-            bail!("--max-distance must be positive");
-        }
-        opts.max_distance = d;
-    }
+    opts.spp = args.spp.unwrap_or(opts.spp);
+    opts.seed = args.seed.unwrap_or(opts.seed);
+    opts.max_distance = args.max_distance.unwrap_or(opts.max_distance);
     opts.threads = args.threads;
-    Ok(opts)
+    opts.validate()
+        .map_err(|e| anyhow::anyhow!("--{} {}", e.key.replace('_', "-"), e.message))
 }
 
 /// Refuses a render that would not fit in the memory the process can have.
