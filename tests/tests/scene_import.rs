@@ -89,7 +89,7 @@ fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
 }
 
 fn all_triangles(s: &Scene) -> Vec<[Vec3; 3]> {
-    s.meshes
+    s.meshes()
         .iter()
         .flat_map(|m| (0..m.indices.len()).map(move |t| m.triangle(t)))
         .collect()
@@ -111,7 +111,12 @@ fn gltf_node_transforms_and_camera() {
     let n = (tris[0][1] - tris[0][0])
         .cross(tris[0][2] - tris[0][0])
         .normalize();
-    assert!(s.meshes[0].normals.iter().all(|m| (*m - n).length() < 1e-5));
+    assert!(
+        s.meshes()[0]
+            .normals
+            .iter()
+            .all(|m| (*m - n).length() < 1e-5)
+    );
     // The camera: position, looking along its node's −Z, fov and aspect from the file.
     let c = &s.camera;
     assert!((c.from - g.camera_world.transform_point3(Vec3::ZERO)).length() < 1e-5);
@@ -168,10 +173,13 @@ fn shared_gltf_models_load() {
     }
     if let Some(p) = shared_asset("models/gltf/BoxTextured/glTF-Binary/BoxTextured.glb") {
         let s = Scene::load(&p).unwrap();
-        assert_eq!(s.textures.len(), 1);
-        assert_eq!((s.textures[0].width(), s.textures[0].height()), (211, 211));
+        assert_eq!(s.textures().len(), 1);
+        assert_eq!(
+            (s.textures()[0].width(), s.textures()[0].height()),
+            (211, 211)
+        );
         assert!(matches!(
-            s.materials[s.meshes[0].material as usize],
+            s.materials()[s.meshes()[0].material as usize],
             Material::Diffuse {
                 texture: Some(0),
                 ..
@@ -182,7 +190,7 @@ fn shared_gltf_models_load() {
         let s = Scene::load(&p).unwrap();
         assert!(s.triangle_count() > 4000);
         assert!((s.camera.fov_y_deg - 0.660_592_6f32.to_degrees()).abs() < 1e-3);
-        assert_eq!(s.textures.len(), 1);
+        assert_eq!(s.textures().len(), 1);
     }
 }
 
@@ -210,9 +218,9 @@ fn obj_with_mtl() {
     let s = Scene::load(&obj_scene(dir.path())).unwrap();
     assert_eq!(s.triangle_count(), 3); // a quad (triangulated) and a triangle with negative indices
     let kinds: Vec<&Material> = s
-        .meshes
+        .meshes()
         .iter()
-        .map(|m| &s.materials[m.material as usize])
+        .map(|m| &s.materials()[m.material as usize])
         .collect();
     assert!(matches!(
         kinds[0],
@@ -234,12 +242,12 @@ fn obj_with_mtl() {
     }
     // Smooth normals of a flat quad point up; texture decoded from sRGB.
     assert!(
-        s.meshes[0]
+        s.meshes()[0]
             .normals
             .iter()
             .all(|n| (*n - Vec3::Y).length() < 1e-6)
     );
-    let c = s.materials[0].diffuse_at(&s.textures, glam::Vec2::new(0.3, 0.3));
+    let c = s.materials()[0].diffuse_at(s.textures(), glam::Vec2::new(0.3, 0.3));
     assert!(
         (c - Vec3::new(0.5 * 0.5, 0.6 * 0.25, 0.7))
             .abs()
@@ -248,7 +256,7 @@ fn obj_with_mtl() {
         "{c}"
     );
     // OBJ texture v is flipped to the top-left origin.
-    assert!((s.meshes[0].uvs[0] - glam::Vec2::new(0.0, 1.0)).length() < 1e-6);
+    assert!((s.meshes()[0].uvs[0] - glam::Vec2::new(0.0, 1.0)).length() < 1e-6);
 }
 
 #[test]
@@ -256,7 +264,7 @@ fn shared_obj_models_load() {
     if let Some(p) = shared_asset("models/obj/CornellBox-Original/CornellBox-Original.obj") {
         let s = Scene::load(&p).unwrap();
         assert_eq!(s.triangle_count(), 36);
-        assert!(s.materials.len() >= 8);
+        assert!(s.materials().len() >= 8);
     }
     if let Some(p) = shared_asset("models/obj/bunny/bunny.obj") {
         let s = Scene::load(&p).unwrap();
@@ -403,7 +411,7 @@ fn gltf_sparse_positions_and_normalized_uvs_read_exactly() {
         all_triangles(&s),
         vec![[Vec3::ZERO, Vec3::X, Vec3::new(0.0, 5.0, 0.0)]]
     );
-    let uvs = &s.meshes[0].uvs;
+    let uvs = &s.meshes()[0].uvs;
     assert_eq!(uvs[0], glam::Vec2::ZERO);
     assert_eq!(uvs[1], glam::Vec2::X);
     assert_eq!(uvs[2], glam::Vec2::Y);

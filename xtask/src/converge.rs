@@ -201,7 +201,7 @@ fn regions_for(scene: &Scene, labels: &Labels) -> Vec<Region> {
         members: vec![true; n],
     }];
     let target: Vec<bool> = (0..n)
-        .map(|i| match scene.materials.get(i) {
+        .map(|i| match scene.materials().get(i) {
             Some(Material::Diffuse { .. }) => true,
             Some(m) => m.phong_exponent().is_some_and(|e| e <= 20.0),
             None => false,
@@ -219,7 +219,7 @@ fn regions_for(scene: &Scene, labels: &Labels) -> Vec<Region> {
         }
         let mut members = vec![false; n];
         members[i] = true;
-        let name = match scene.materials.get(i) {
+        let name = match scene.materials().get(i) {
             Some(m) => material_name(i, m),
             None => "background".into(),
         };
@@ -243,7 +243,7 @@ fn material_name(i: usize, m: &Material) -> String {
 
 fn primary_labels(scene: &Scene) -> Labels {
     let cam = &scene.camera;
-    let background = scene.materials.len() as u32;
+    let background = scene.materials().len() as u32;
     let mut per_pixel = Vec::with_capacity(cam.width as usize * cam.height as usize);
     for y in 0..cam.height {
         for x in 0..cam.width {
@@ -257,7 +257,7 @@ fn primary_labels(scene: &Scene) -> Labels {
     }
     Labels {
         per_pixel,
-        count: scene.materials.len() + 1,
+        count: scene.materials().len() + 1,
     }
 }
 

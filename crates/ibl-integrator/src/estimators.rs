@@ -118,7 +118,7 @@ impl<'a> Estimator<'a> {
     /// RO(x) = ∫ V cosⁿ(R·ω) dω / ∫ cosⁿ(R·ω) dω over the upper hemisphere: drawing from the
     /// lobe restricted to the hemisphere (rejection) makes the estimate just V.
     fn reflection_occlusion_dir(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Vec3 {
-        let n = self.scene.materials[sp.material as usize]
+        let n = self.scene.materials()[sp.material as usize]
             .phong_exponent()
             .unwrap_or(self.ro_exponent);
         let r = (2.0 * sp.ns.dot(wo) * sp.ns - wo).normalize();

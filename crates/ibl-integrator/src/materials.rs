@@ -17,8 +17,8 @@ pub struct Materials {
 impl Materials {
     /// Loads the measured tables the scene's materials name.
     pub fn load(scene: &Scene) -> Result<Materials> {
-        let mut brdfs = Vec::with_capacity(scene.materials.len());
-        for m in &scene.materials {
+        let mut brdfs = Vec::with_capacity(scene.materials().len());
+        for m in scene.materials() {
             let brdf = match m {
                 Material::Diffuse { albedo, .. } => Brdf::diffuse(*albedo),
                 Material::Phong {
@@ -42,15 +42,15 @@ impl Materials {
     #[inline]
     pub fn brdf<'a>(&'a self, scene: &Scene, id: u32, uv: Vec2) -> Cow<'a, Brdf> {
         let i = id as usize;
-        let m = &scene.materials[i];
+        let m = &scene.materials()[i];
         if !m.is_textured() {
             return Cow::Borrowed(&self.brdfs[i]);
         }
         Cow::Owned(match m {
             Material::Phong { ks, exponent, .. } => {
-                Brdf::phong(m.diffuse_at(&scene.textures, uv), *ks, *exponent)
+                Brdf::phong(m.diffuse_at(scene.textures(), uv), *ks, *exponent)
             }
-            _ => Brdf::diffuse(m.diffuse_at(&scene.textures, uv)),
+            _ => Brdf::diffuse(m.diffuse_at(scene.textures(), uv)),
         })
     }
 }

@@ -14,7 +14,7 @@
 //! with two parents — glTF requires disjoint trees) and hierarchies deeper than
 //! [`MAX_NODE_DEPTH`] are errors.
 
-use crate::file::{ModelCamera, SceneBuilder};
+use crate::builder::{ModelCamera, SceneBuilder};
 use crate::gltf_accessor::{Want, read_floats, read_indices};
 use crate::gltf_material::Materials;
 use crate::material::MaterialId;
@@ -25,7 +25,7 @@ use anyhow::{Context, Result, bail, ensure};
 use gltf::Semantic;
 use gltf::accessor::Dimensions;
 use gltf::mesh::Mode;
-use ibl_core::{Mat3, Mat4, Vec2, Vec3};
+use ibl_core::{Mat4, Vec2, Vec3};
 use std::path::Path;
 
 /// The deepest node hierarchy accepted. Real models nest a few dozen levels; the limit only
@@ -59,7 +59,7 @@ pub(crate) fn import(
     };
     imp.walk(&doc, xform, b)?;
     if let Some(w) = imp.materials.ignored.warning(path, &doc) {
-        b.warnings.push(w);
+        b.warn(w);
     }
     Ok(())
 }
@@ -189,7 +189,7 @@ fn load_buffers(
                             p.display(),
                             d.len()
                         );
-                        b.inputs.push(p);
+                        b.input(&p);
                         d
                     }
                 }
@@ -335,12 +335,6 @@ impl Importer<'_> {
             }
         };
         let indices = triangulate(mode, &flat);
-        let nmat = Mat3::from_mat4(world).inverse().transpose();
-        let positions = positions
-            .into_iter()
-            .map(|p| world.transform_point3(p))
-            .collect();
-        let normals = normals.into_iter().map(|n| nmat * n).collect();
         let material = self.materials.of(
             prim,
             &Source {
@@ -350,7 +344,7 @@ impl Importer<'_> {
             },
             b,
         )?;
-        b.add_mesh(
+        b.mesh(
             Mesh {
                 name,
                 positions,
@@ -359,6 +353,7 @@ impl Importer<'_> {
                 indices,
                 material,
             },
+            world,
             false,
         )
     }

@@ -3,7 +3,7 @@
 //! occlusion and emissive maps, transparency, extensions) is collected and reported as one
 //! warning per file, never silently dropped.
 
-use crate::file::SceneBuilder;
+use crate::builder::SceneBuilder;
 use crate::gltf_import::Source;
 use crate::material::{Material, MaterialId};
 use crate::texture::{Texture, TextureId};
@@ -69,7 +69,7 @@ impl Materials {
             }
             None => None,
         };
-        let id = b.add_material(Material::Diffuse {
+        let id = b.material(Material::Diffuse {
             albedo: Rgb::new(r, g, bl),
             texture,
         });
@@ -90,7 +90,7 @@ impl Materials {
         let id = match src.image(image).with_context(what)? {
             UriSource::Data(bytes) => {
                 let tex = Texture::decode(&bytes).with_context(what)?;
-                b.add_texture(tex)
+                b.texture(tex)
             }
             UriSource::File(p) => b.texture_file(&p).with_context(what)?,
         };

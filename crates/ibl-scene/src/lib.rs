@@ -8,13 +8,43 @@
 //!
 //! Inputs are untrusted: every loader reports malformed files, NaNs, bad indices and unknown
 //! keys as errors that name the file, never as panics.
+//!
+//! Scenes come from a file ([`Scene::load`]), from scene-file text ([`Scene::from_toml_str`])
+//! or from code, through the [`SceneBuilder`] that the loaders use too:
+//!
+//! ```
+//! use ibl_core::{Mat4, Ray, Vec3};
+//! use ibl_scene::{Material, Plane, SceneBuilder};
+//!
+//! let mut b = SceneBuilder::new();
+//! let grey = b.material(Material::default_diffuse());
+//! b.sphere(Vec3::new(0.0, 1.0, 0.0), 1.0, grey)?;
+//! let ground = Plane { point: Vec3::ZERO, normal: Vec3::Y, size: 10.0 };
+//! b.plane(&ground, Mat4::IDENTITY, grey, "ground")?;
+//! let scene = b.build()?;
+//!
+//! // A ray straight down onto the sphere's top hits it at y = 2, facing the ray.
+//! let hit = scene
+//!     .intersect(&Ray::new(Vec3::new(0.0, 5.0, 0.0), -Vec3::Y, f32::INFINITY))
+//!     .expect("the sphere is below");
+//! assert!((hit.p - Vec3::new(0.0, 2.0, 0.0)).length() < 1e-5);
+//! assert_eq!(hit.ng, Vec3::Y);
+//!
+//! // The same scene as scene-file text (paths would resolve against the given folder).
+//! let text = "[[object]]\nsphere = { center = [0.0, 1.0, 0.0], radius = 1.0 }\n";
+//! let same = ibl_scene::Scene::from_toml_str(text, std::path::Path::new("."))?;
+//! assert_eq!(same.spheres()[0].center, scene.spheres()[0].center);
+//! # anyhow::Ok(())
+//! ```
 
+mod builder;
 mod camera;
 mod file;
 mod gltf_accessor;
 mod gltf_import;
 mod gltf_material;
 mod input_file;
+mod light;
 mod material;
 mod mesh;
 mod obj_import;
@@ -24,9 +54,10 @@ mod shapes;
 mod texture;
 mod uri;
 
+pub use builder::{CameraDesc, SceneBuilder};
 pub use camera::Camera;
-pub use file::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use gltf_import::MAX_NODE_DEPTH;
+pub use light::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use material::{Material, MaterialId};
 pub use mesh::Mesh;
 pub use settings::{
@@ -41,21 +72,19 @@ use ibl_core::{Ray, Vec2, Vec3};
 use std::path::{Path, PathBuf};
 
 /// A loaded scene: geometry in world space, camera, materials, settings and light
-/// descriptions, plus the acceleration structure over the geometry.
+/// descriptions, plus the acceleration structure over the geometry. Built by
+/// [`Scene::load`], [`Scene::from_toml_str`] or a [`SceneBuilder`]; the geometry and the
+/// materials it refers to are read through accessors, since the accel is built from them once.
 pub struct Scene {
     /// The camera rays start from.
     pub camera: Camera,
     /// Render options from the scene file (a tool's flags or a program may override them;
     /// [`RenderOptions::validate`] after changing them).
     pub settings: RenderOptions,
-    /// Triangle meshes, in world space.
-    pub meshes: Vec<Mesh>,
-    /// Analytic spheres, in world space.
-    pub spheres: Vec<SphereShape>,
-    /// Materials; meshes and spheres refer to them by index.
-    pub materials: Vec<Material>,
-    /// Textures referred to by materials.
-    pub textures: Vec<Texture>,
+    meshes: Vec<Mesh>,
+    spheres: Vec<SphereShape>,
+    materials: Vec<Material>,
+    textures: Vec<Texture>,
     /// The environment light (a uniform white sky unless the file says otherwise).
     pub environment: EnvironmentDesc,
     /// Analytic point and directional lights.
@@ -108,16 +137,52 @@ impl Scene {
             .map(str::to_ascii_lowercase)
             .unwrap_or_default();
         let builder = match ext.as_str() {
-            "toml" => file::load_scene_file(path)?,
-            "gltf" | "glb" | "obj" => file::SceneBuilder::from_model(path)?,
+            "toml" => file::load(path)?,
+            "gltf" | "glb" | "obj" => {
+                let mut b = SceneBuilder::new();
+                b.source(path);
+                b.model(path, ibl_core::Mat4::IDENTITY, None)?;
+                b
+            }
             _ => anyhow::bail!(
                 "{}: unknown scene type (expected a .toml scene file or a .gltf, .glb or .obj model)",
                 path.display()
             ),
         };
         builder
-            .finish(path)
+            .build()
             .with_context(|| format!("{}: cannot build the scene", path.display()))
+    }
+
+    /// A scene from the text of a scene file, its relative paths resolved against
+    /// `base_dir`; messages name it `(scene text)`.
+    pub fn from_toml_str(text: &str, base_dir: &Path) -> Result<Scene> {
+        let name = "(scene text)";
+        let mut b = SceneBuilder::new();
+        b.source(name);
+        file::parse(text, base_dir, b)?
+            .build()
+            .with_context(|| format!("{name}: cannot build the scene"))
+    }
+
+    /// Triangle meshes, in world space.
+    pub fn meshes(&self) -> &[Mesh] {
+        &self.meshes
+    }
+
+    /// Analytic spheres, in world space.
+    pub fn spheres(&self) -> &[SphereShape] {
+        &self.spheres
+    }
+
+    /// Materials; meshes and spheres refer to them by index ([`MaterialId`]).
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+
+    /// Textures referred to by materials.
+    pub fn textures(&self) -> &[Texture] {
+        &self.textures
     }
 
     /// The acceleration structure (for statistics and benchmarks).

@@ -67,6 +67,15 @@ impl Material {
         )
     }
 
+    /// The texture modulating the diffuse colour, if any.
+    pub fn texture(&self) -> Option<TextureId> {
+        match self {
+            Material::Diffuse { texture, .. } => *texture,
+            Material::Phong { kd_texture, .. } => *kd_texture,
+            Material::Measured { .. } => None,
+        }
+    }
+
     /// The diffuse colour at texture coordinates `uv` (the texture times the factor).
     pub fn diffuse_at(&self, textures: &[Texture], uv: Vec2) -> Rgb {
         let (base, tex) = match self {

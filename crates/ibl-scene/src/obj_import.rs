@@ -10,12 +10,12 @@
 //! that change the look but are not rendered (`map_Bump`, `bump`, `map_d`, `d`, `Ke`, …)
 //! become one warning per OBJ.
 
-use crate::file::SceneBuilder;
+use crate::builder::SceneBuilder;
 use crate::material::{Material, MaterialId};
 use crate::mesh::Mesh;
 use crate::{input_file, obj_scan};
 use anyhow::{Context, Result, anyhow, bail};
-use ibl_core::{Mat3, Mat4, Rgb, Vec2, Vec3};
+use ibl_core::{Mat4, Rgb, Vec2, Vec3};
 use std::cell::RefCell;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -65,7 +65,9 @@ pub(crate) fn import(
     });
     let (models, mtl) = loaded.map_err(|e| anyhow!("{name}: malformed OBJ: {e}"))?;
     let mtl_files = mtl_files.into_inner();
-    b.inputs.extend(mtl_files.iter().map(|(p, _)| p.clone()));
+    for (p, _) in &mtl_files {
+        b.input(p);
+    }
     let file_materials: Vec<MaterialId> = match (material, mtl) {
         (Some(_), _) => Vec::new(),
         (None, Ok(mats)) => materials(path, &mtl_files, &mats, b)?,
@@ -144,11 +146,11 @@ fn materials(
                 texture,
             }
         };
-        ids.push(b.add_material(mat));
+        ids.push(b.material(mat));
     }
     if !ignored.is_empty() {
         let list: Vec<String> = ignored.into_iter().collect();
-        b.warnings.push(format!(
+        b.warn(format!(
             "{}: ignored MTL statements the renderer does not support (the image may look different): {}",
             path.display(),
             list.join(", ")
@@ -204,7 +206,6 @@ fn add_meshes(
     models: Vec<tobj::Model>,
     b: &mut SceneBuilder,
 ) -> Result<()> {
-    let nmat = Mat3::from_mat4(xform).inverse().transpose();
     let mut fallback = None;
     for model in models {
         let m = &model.mesh;
@@ -212,12 +213,12 @@ fn add_meshes(
         let positions: Vec<Vec3> = m
             .positions
             .chunks_exact(3)
-            .map(|p| xform.transform_point3(Vec3::new(p[0], p[1], p[2])))
+            .map(|p| Vec3::new(p[0], p[1], p[2]))
             .collect();
         let normals: Vec<Vec3> = m
             .normals
             .chunks_exact(3)
-            .map(|n| nmat * Vec3::new(n[0], n[1], n[2]))
+            .map(|n| Vec3::new(n[0], n[1], n[2]))
             .collect();
         let uvs: Vec<Vec2> = m
             .texcoords
@@ -232,9 +233,9 @@ fn add_meshes(
         let mat = match (material, m.material_id) {
             (Some(id), _) => id,
             (None, Some(i)) if i < file_materials.len() => file_materials[i],
-            _ => *fallback.get_or_insert_with(|| b.add_material(Material::default_diffuse())),
+            _ => *fallback.get_or_insert_with(|| b.material(Material::default_diffuse())),
         };
-        b.add_mesh(
+        b.mesh(
             Mesh {
                 name,
                 positions,
@@ -243,6 +244,7 @@ fn add_meshes(
                 indices,
                 material: mat,
             },
+            xform,
             true,
         )?;
     }

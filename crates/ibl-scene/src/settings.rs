@@ -167,7 +167,7 @@ impl Default for RenderOptions {
 
 /// An option [`RenderOptions::validate`] refused: which one (its scene-file key, e.g.
 /// `max_distance`) and why. Each caller names it in its own terms (a scene file as
-/// `[render] max_distance`, a tool as its flag).
+/// `render.max_distance`, a tool as its flag).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct InvalidOption {
     /// The option's key, as the scene file's `[render]` table spells it.
