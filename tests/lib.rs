@@ -62,10 +62,11 @@ pub fn write_file(dir: &Path, name: &str, text: impl AsRef<[u8]>) -> PathBuf {
 /// groups this work for the CPU and splits it into passes; tests compare its film with this
 /// bit for bit (the sums are exact integers, so any order of the additions gives the same).
 pub fn plain_sample_loop(
-    scene: &ibl_scene::Scene,
+    world: &ibl_integrator::World,
     opts: &ibl_integrator::RenderOptions,
 ) -> Vec<glam::Vec4> {
-    let est = ibl_integrator::Estimator::new(scene, opts).expect("estimator");
+    let est = ibl_integrator::Estimator::new(world, opts).expect("estimator");
+    let scene = world.scene();
     let cam = &scene.camera;
     let mut out = Vec::with_capacity((cam.width * cam.height) as usize);
     for y in 0..cam.height {
@@ -89,11 +90,11 @@ pub fn plain_sample_loop(
 /// names the case in the failure message.
 pub fn assert_is_plain_sample_loop(
     pixels: &[glam::Vec4],
-    scene: &ibl_scene::Scene,
+    world: &ibl_integrator::World,
     opts: &ibl_integrator::RenderOptions,
     what: &str,
 ) {
-    let want = plain_sample_loop(scene, opts);
+    let want = plain_sample_loop(world, opts);
     assert_eq!(pixels.len(), want.len(), "{what}");
     for (i, (got, want)) in pixels.iter().zip(&want).enumerate() {
         assert_eq!(
@@ -102,4 +103,17 @@ pub fn assert_is_plain_sample_loop(
             "{what}, pixel {i}: {got} vs {want}"
         );
     }
+}
+
+/// The world of `scene` (its environment and BRDF packs loaded), for tests whose scenes load.
+pub fn world(scene: ibl_scene::Scene) -> ibl_integrator::World {
+    ibl_integrator::World::from_scene(scene)
+        .expect("the scene resolves")
+        .0
+}
+
+/// The world of scene-file `text` (paths relative to `dir`), built without writing the text
+/// to a file.
+pub fn world_from_toml(text: &str, dir: &std::path::Path) -> ibl_integrator::World {
+    world(ibl_scene::Scene::from_toml_str(text, dir).expect("the scene parses"))
 }

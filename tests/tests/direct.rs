@@ -3,9 +3,9 @@
 
 use glam::{Vec2, Vec3, Vec4};
 use ibl_core::{Ray, Rgb, SampleStream};
-use ibl_integrator::{Estimator, RenderOptions, render};
-use ibl_scene::{Mode, Scene, Strategy};
-use ibl_tests::{ESTIMATORS, write_file};
+use ibl_integrator::{Estimator, RenderOptions, World, render};
+use ibl_scene::{Mode, Strategy};
+use ibl_tests::ESTIMATORS;
 use std::path::Path;
 
 /// Every estimator (see [`ESTIMATORS`]).
@@ -16,12 +16,14 @@ fn env_sampling() -> impl Iterator<Item = (Strategy, bool)> {
     STRATEGIES.into_iter().filter(|s| s.0 != Strategy::Brdf)
 }
 
-fn load(dir: &Path, text: &str) -> Scene {
-    Scene::load(&write_file(dir, "scene.toml", text)).unwrap()
+/// The world of scene-file text whose files (the sky) are in `dir`; the text itself is not
+/// written anywhere.
+fn load(dir: &Path, text: &str) -> World {
+    ibl_tests::world_from_toml(text, dir)
 }
 
-fn opts(scene: &Scene, (strategy, compensated): (Strategy, bool)) -> RenderOptions {
-    let mut o = scene.settings.clone();
+fn opts(world: &World, (strategy, compensated): (Strategy, bool)) -> RenderOptions {
+    let mut o = world.scene().settings.clone();
     o.mode = Mode::Direct;
     o.strategy = strategy;
     o.compensated = compensated;
@@ -56,9 +58,9 @@ fn write_sky(dir: &Path, w: usize, sun: bool) -> std::path::PathBuf {
 }
 
 /// Mean and standard error of `n` single-sample estimates at the surface point a ray finds.
-fn estimate(scene: &Scene, o: &RenderOptions, ray: &Ray, n: u32) -> (Rgb, Rgb) {
-    let est = Estimator::new(scene, o).unwrap();
-    let sp = scene.intersect(ray).expect("the probe ray hits");
+fn estimate(world: &World, o: &RenderOptions, ray: &Ray, n: u32) -> (Rgb, Rgb) {
+    let est = Estimator::new(world, o).unwrap();
+    let sp = world.scene().intersect(ray).expect("the probe ray hits");
     let (mut s1, mut s2) = (Rgb::ZERO, Rgb::ZERO);
     for i in 0..n {
         let mut s = SampleStream::new(o.seed, 7, 9, i);
@@ -169,7 +171,7 @@ fn all_strategies_agree_on_a_measured_material() {
 
 /// Every estimator's mean at the hit of each probe ray agrees with every other's within five
 /// standard errors of their difference.
-fn assert_strategies_agree(s: &Scene, eye: Vec3, probes: &[Vec3]) {
+fn assert_strategies_agree(s: &World, eye: Vec3, probes: &[Vec3]) {
     for &target in probes {
         let ray = Ray::new(eye, (target - eye).normalize(), f32::INFINITY);
         let results: Vec<((Strategy, bool), Rgb, Rgb)> = STRATEGIES
@@ -298,7 +300,7 @@ fn shadows_from_analytic_lights() {
 }
 
 /// A Phong sphere of exponent `n` on a large plane under the sunny sky, seen from above.
-fn glossy_sphere_on_plane(dir: &Path, width: u32, height: u32, spp: u32, n: f32) -> Scene {
+fn glossy_sphere_on_plane(dir: &Path, width: u32, height: u32, spp: u32, n: f32) -> World {
     write_sky(dir, 64, true);
     load(
         dir,

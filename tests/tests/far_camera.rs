@@ -11,8 +11,9 @@
 //! each covered pixel's RGB equals its coverage A bit for bit (RGB is premultiplied: a pixel
 //! averages 1 over its hits and 0 over its misses, exactly as A counts them).
 
+use ibl_integrator::World;
 use ibl_integrator::render;
-use ibl_scene::{Scene, Strategy};
+use ibl_scene::Strategy;
 use ibl_tests::write_file;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -86,7 +87,7 @@ enum Shape {
 
 /// The scene: one sphere of `radius` at `shift`, the camera `dist` radii away along +Z with
 /// the field of view fitted to the sphere (plus a margin, so that edge pixels exist too).
-fn scene(dir: &Path, case: Case, extra: &str, material: &str) -> Scene {
+fn scene(dir: &Path, case: Case, extra: &str, material: &str) -> World {
     let (shape, radius, dist, shift) = case;
     let [x, y, z] = shift;
     let fov = 2.4 * (1.0 / dist).asin().to_degrees();
@@ -114,7 +115,8 @@ fn scene(dir: &Path, case: Case, extra: &str, material: &str) -> Scene {
         "[camera]\nfrom = [{x:?}, {y:?}, {cz:?}]\nto = [{x:?}, {y:?}, {z:?}]\nfov_y = {fov:?}\n\
          width = 20\nheight = 20\n{extra}\n[[object]]\n{object}\n{material}\n"
     );
-    Scene::load(&write_file(dir, "scene.toml", text)).unwrap()
+    // The scene text is parsed in memory; only the mesh sphere is a file (OBJ import).
+    ibl_tests::world_from_toml(&text, dir)
 }
 
 /// The mesh sphere's radius at `shift`. Far out, f32 rounds vertex coordinates near 1.7·10⁴ to
@@ -145,7 +147,7 @@ fn a_lone_convex_sphere_has_ao_exactly_one_from_any_distance() {
     for case in cases() {
         let (shape, radius, dist, shift) = case;
         let s = scene(dir.path(), case, "[render]\nspp = 4\nmode = \"ao\"", "");
-        let o = s.settings.clone();
+        let o = s.scene().settings.clone();
         let (film, stats) = render(&s, &o).unwrap();
         let covered = film.pixels.iter().filter(|p| p.w > 0.0).count();
         assert!(
@@ -175,7 +177,7 @@ fn a_diffuse_sphere_under_a_uniform_sky_reflects_albedo_times_sky() {
         let (shape, radius, dist, shift) = case;
         let s = scene(dir.path(), case, &extra, &material);
         for st in ibl_tests::ESTIMATORS {
-            let mut o = s.settings.clone();
+            let mut o = s.scene().settings.clone();
             o.strategy = st.0;
             o.compensated = st.1;
             let (film, _) = render(&s, &o).unwrap();

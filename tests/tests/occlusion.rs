@@ -1,22 +1,38 @@
 //! Ambient and reflection occlusion against closed forms.
 
 use ibl_core::{Ray, SampleStream, Vec3};
-use ibl_integrator::{Estimator, render};
-use ibl_scene::{Mode, Scene, SurfacePoint};
-use ibl_tests::write_file;
+use ibl_integrator::{Estimator, RenderOptions, World, render};
+use ibl_scene::{Mode, SurfacePoint};
 
-fn scene(text: &str) -> (tempfile::TempDir, Scene) {
-    let dir = tempfile::tempdir().unwrap();
-    let p = write_file(dir.path(), "scene.toml", text);
-    let s = Scene::load(&p).unwrap();
-    (dir, s)
+/// The world of a scene file's text (built in memory: no file is written).
+fn scene(text: &str) -> World {
+    ibl_tests::world_from_toml(text, std::path::Path::new("."))
+}
+
+/// The world's options in `mode`.
+fn opts(w: &World, mode: Mode) -> RenderOptions {
+    RenderOptions {
+        mode,
+        ..w.scene().settings.clone()
+    }
 }
 
 /// Mean of `n` single-sample estimates at a surface point, and its standard error.
-fn estimate(scene: &Scene, mode: Mode, p: Vec3, n_: Vec3, wo: Vec3, n: u32) -> (f64, f64) {
-    let mut opts = scene.settings.clone();
-    opts.mode = mode;
-    let est = Estimator::new(scene, &opts).unwrap();
+fn estimate(w: &World, mode: Mode, p: Vec3, n_: Vec3, wo: Vec3, n: u32) -> (f64, f64) {
+    estimate_with(w, &opts(w, mode), p, n_, wo, n)
+}
+
+/// [`estimate`] with the given options.
+fn estimate_with(
+    w: &World,
+    opts: &RenderOptions,
+    p: Vec3,
+    n_: Vec3,
+    wo: Vec3,
+    n: u32,
+) -> (f64, f64) {
+    let est = Estimator::new(w, opts).unwrap();
+    let scene = w.scene();
     // The error bound a camera ray's hit at p carries (p itself is exact), from a ray that
     // meets nothing before the surface at p (from below the ground).
     let hit = scene.intersect(&Ray::new(p - n_, n_, 2.0)).unwrap();
@@ -52,7 +68,7 @@ plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 1000.0 }
 #[test]
 fn open_plane_is_fully_unoccluded_in_every_pixel() {
     // Far from the origin and seen at a grazing angle, to exercise the ray offsets.
-    let (_d, s) = scene(
+    let s = scene(
         r#"
 [camera]
 from = [10000.0, 10000.5, 10000.0]
@@ -66,8 +82,7 @@ plane = { point = [10000.0, 10000.0, 10000.0], normal = [0.0, 1.0, 0.0], size = 
 "#,
     );
     for mode in [Mode::Ao, Mode::Ro] {
-        let mut opts = s.settings.clone();
-        opts.mode = mode;
+        let opts = opts(&s, mode);
         let (film, stats) = render(&s, &opts).unwrap();
         let below_horizon = film.pixels.iter().filter(|p| p.w > 0.0).count();
         assert!(below_horizon > 0);
@@ -86,7 +101,7 @@ fn sphere_on_plane_matches_the_closed_form() {
     // from the normal, wholly above the horizon, so its projected solid angle is
     // π sin²α cos β and AO = 1 − r³/L³ (L² = D² + r² for distance D to the contact point).
     let r = 0.5f32;
-    let (_d, s) = scene(&format!(
+    let s = scene(&format!(
         "{GROUND}\n[[object]]\nsphere = {{ center = [0.0, {r}, 0.0], radius = {r} }}\n"
     ));
     for dist in [0.3f32, 0.7, 1.5, 4.0] {
@@ -104,7 +119,7 @@ fn sphere_on_plane_matches_the_closed_form() {
 
 #[test]
 fn base_of_a_tall_wall_is_half_occluded() {
-    let (_d, s) = scene(&format!(
+    let s = scene(&format!(
         "{GROUND}\n[[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0], size = 100000.0 }}\n"
     ));
     let (m, se) = estimate(
@@ -122,24 +137,20 @@ fn base_of_a_tall_wall_is_half_occluded() {
 fn max_distance_ignores_far_occluders() {
     // The same wall, but only hits within 1e-4 count: nothing is that close along the
     // directions that matter, so the point is (almost) open.
-    let (_d, mut s) = scene(&format!(
+    let s = scene(&format!(
         "{GROUND}\n[[object]]\nplane = {{ point = [0.0, 0.0, 0.0], normal = [1.0, 0.0, 0.0], size = 100000.0 }}\n"
     ));
-    s.settings.max_distance = 1e-2;
-    let (m, _) = estimate(
-        &s,
-        Mode::Ao,
-        Vec3::new(1.0, 0.0, 0.0),
-        Vec3::Y,
-        Vec3::Y,
-        1 << 12,
-    );
+    let o = RenderOptions {
+        max_distance: 1e-2,
+        ..opts(&s, Mode::Ao)
+    };
+    let (m, _) = estimate_with(&s, &o, Vec3::new(1.0, 0.0, 0.0), Vec3::Y, Vec3::Y, 1 << 12);
     assert_eq!(m, 1.0);
 }
 
 #[test]
 fn reflection_occlusion_open_and_facing_a_wall() {
-    let (_d, s) = scene(&format!(
+    let s = scene(&format!(
         "{GROUND}\n[render]\nro_exponent = 10000\n[[object]]\nplane = {{ point = [2.0, 0.0, 0.0], normal = [-1.0, 0.0, 0.0], size = 1000.0 }}\n"
     ));
     // Looking at the ground from the −X side at 45°: the mirror direction heads toward +X
@@ -150,16 +161,11 @@ fn reflection_occlusion_open_and_facing_a_wall() {
     // Looking the other way, the mirror lobe sees open sky for any exponent.
     let wo = Vec3::new(1.0, 1.0, 0.0).normalize();
     for n in [1.0f32, 50.0, 10000.0] {
-        let mut s2 = Scene::load(&s.source).unwrap();
-        s2.settings.ro_exponent = n;
-        let (m, _) = estimate(
-            &s2,
-            Mode::Ro,
-            Vec3::new(-5.0, 0.0, 0.0),
-            Vec3::Y,
-            wo,
-            1 << 12,
-        );
+        let o = RenderOptions {
+            ro_exponent: n,
+            ..opts(&s, Mode::Ro)
+        };
+        let (m, _) = estimate_with(&s, &o, Vec3::new(-5.0, 0.0, 0.0), Vec3::Y, wo, 1 << 12);
         // Low exponents reach the wall 7 units away at low angles; only the sharp lobes are
         // fully open.
         if n >= 50.0 {
@@ -172,12 +178,11 @@ fn reflection_occlusion_open_and_facing_a_wall() {
 
 #[test]
 fn images_are_identical_for_any_thread_count() {
-    let (_d, s) = scene(&format!(
+    let s = scene(&format!(
         "[camera]\nfrom = [0.0, 1.5, 3.0]\nto = [0.0, 0.3, 0.0]\nwidth = 40\nheight = 24\n[render]\nspp = 5\n{GROUND}\n[[object]]\nsphere = {{ center = [0.0, 0.5, 0.0], radius = 0.5 }}\n"
     ));
     for mode in [Mode::Ao, Mode::Ro] {
-        let mut opts = s.settings.clone();
-        opts.mode = mode;
+        let mut opts = opts(&s, mode);
         opts.threads = Some(1);
         let (a, _) = render(&s, &opts).unwrap();
         opts.threads = Some(2);
@@ -202,13 +207,12 @@ fn tiled_occlusion_render_is_the_plain_sample_loop_bit_for_bit() {
     // the shipped knot over a ground quad, no spheres); every pixel must still be the plain
     // mean of its samples shaded one by one, for sample counts below, at and past a group.
     let knot = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/models/knot.obj");
-    let (_d, s) = scene(&format!(
+    let s = scene(&format!(
         "[camera]\nfrom = [0.0, 1.0, 3.5]\nto = [0.0, 0.3, 0.0]\nwidth = 24\nheight = 16\n[render]\nspp = 1\n{GROUND}\n[[object]]\nmesh = \"{knot}\"\nscale = 0.5\ntranslate = [0.0, 0.5, 0.0]\n"
     ));
     for mode in [Mode::Ao, Mode::Ro] {
         for spp in [1, 3, 4, 7] {
-            let mut o = s.settings.clone();
-            o.mode = mode;
+            let mut o = opts(&s, mode);
             o.spp = spp;
             o.threads = Some(2);
             let (film, _) = render(&s, &o).unwrap();

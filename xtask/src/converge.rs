@@ -16,7 +16,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use ibl_core::{Vec2, Vec4, color::linear_to_srgb8};
-use ibl_integrator::{RenderOptions, RisCandidates, render};
+use ibl_integrator::{RenderOptions, RisCandidates, World, render};
 use ibl_scene::{Material, Mode, Scene, Strategy};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -311,6 +311,12 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         .camera
         .with_resolution(w, h)
         .with_context(|| format!("{}: --width/--height", args.scene.display()))?;
+    // Resolved once: every render below reads the same loaded map and BRDF tables.
+    let (world, report) = World::from_scene(scene)?;
+    for w in &report.warnings {
+        eprintln!("converge: warning: {w}");
+    }
+    let scene = world.scene();
     let stem = args
         .scene
         .file_stem()
@@ -349,7 +355,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             "converge: reference half {}/2: {ref_strategy:?} {half} spp at {w}x{h}",
             k + 1
         );
-        let (film, _) = render(&scene, &opts).context("reference render failed")?;
+        let (film, _) = render(&world, &opts).context("reference render failed")?;
         halves.push(film.pixels);
     }
     let ref_seconds = t_ref.elapsed().as_secs_f64();
@@ -359,8 +365,8 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         .map(|(a, b)| 0.5 * (*a + *b))
         .collect();
 
-    let labels = primary_labels(&scene);
-    let regions = regions_for(&scene, &labels);
+    let labels = primary_labels(scene);
+    let regions = regions_for(scene, &labels);
     let errors_of = |img: &[Vec4]| {
         region_mse(
             &label_errors(img, &reference, &labels.per_pixel, labels.count),
@@ -391,7 +397,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             };
             let t = Instant::now();
             let (film, _) =
-                render(&scene, &opts).with_context(|| format!("{} at {spp} spp failed", v.name))?;
+                render(&world, &opts).with_context(|| format!("{} at {spp} spp failed", v.name))?;
             let seconds = t.elapsed().as_secs_f64();
             let mse = errors_of(&film.pixels);
             eprintln!(
@@ -446,7 +452,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
                     ..base.clone()
                 };
                 let t = Instant::now();
-                let (film, _) = render(&scene, &opts)?;
+                let (film, _) = render(&world, &opts)?;
                 (t.elapsed().as_secs_f64(), film.pixels, "render()")
             }
         };
@@ -714,8 +720,10 @@ fn report_markdown(
     let _ = writeln!(
         o,
         "{}×{} pixels, {} threads. Reference: `{}` at {} spp (two halves with their own seeds, {:.1} s). \
-         RIS candidates: {} env + {} brdf. Ladder times are whole `render()` calls (estimator setup \
-         included: environment map, sampling tables), one run each on a shared machine. \
+         RIS candidates: {} env + {} brdf. Ladder times are whole `render()` calls on a world resolved \
+         once before them (environment map and BRDF tables loaded untimed; the environment's sampler, \
+         built once per density and kept by the world, is in the first call that uses it), one run \
+         each on a shared machine. \
          Efficiency = 1/(MSE·time); MSE is over RGB against the reference.\n",
         ctx.width,
         ctx.height,

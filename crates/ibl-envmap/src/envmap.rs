@@ -16,7 +16,7 @@ use glam::{Mat3, Vec2, Vec3};
 use ibl_core::{INV_4PI, Rgb, warp};
 use ibl_image::{AttrValue, Attributes, EnvmapAttr, Image, Loaded};
 use std::path::Path;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 /// A direction drawn by [`EnvMap::sample`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,14 +60,20 @@ struct SamplingChoice {
     filtered: bool,
 }
 
+/// The radiance: a constant, or a chart whose texels clones of the map share (a renderer keeps
+/// one map with several samplers without copying its texels).
+#[derive(Clone)]
 enum Source {
     Constant(Rgb),
-    Chart(Chart),
+    Chart(Arc<Chart>),
 }
 
 /// An environment map: radiance arriving from every world direction, placed by a
 /// [`Transform`], with an exact importance sampler. `Send + Sync`; read-only after
-/// construction. Conventions: `docs/envmap.md`.
+/// construction. Conventions: `docs/envmap.md`. A clone shares the texels (and copies a built
+/// sampler): cloning, then [`EnvMap::with_sampling`], gives the same radiance with another
+/// sampler at the cost of the sampler alone.
+#[derive(Clone)]
 pub struct EnvMap {
     source: Source,
     mapping: Option<Mapping>,
@@ -369,7 +375,7 @@ impl EnvMap {
     fn from_chart(chart: Chart, mapping: Option<Mapping>, t: &Transform, bad: usize) -> EnvMap {
         let world_from_map = t.world_from_map();
         EnvMap {
-            source: Source::Chart(chart),
+            source: Source::Chart(Arc::new(chart)),
             mapping,
             world_from_map,
             map_from_world: world_from_map.inverse(),
@@ -456,7 +462,7 @@ impl EnvMap {
     /// The stored chart (crate-internal access for conversion and statistics).
     pub(crate) fn chart(&self) -> Option<&Chart> {
         match &self.source {
-            Source::Chart(c) => Some(c),
+            Source::Chart(c) => Some(c.as_ref()),
             Source::Constant(_) => None,
         }
     }
@@ -556,7 +562,9 @@ impl EnvMap {
     #[inline]
     pub fn eval_pdf(&self, dir: Vec3) -> (Rgb, f32) {
         match (&self.source, self.sampler()) {
-            (Source::Chart(chart @ (Chart::LatLong(_) | Chart::Cube(_))), Some(s)) => {
+            (Source::Chart(chart), Some(s))
+                if matches!(**chart, Chart::LatLong(_) | Chart::Cube(_)) =>
+            {
                 let d = self.map_dir(dir);
                 let (sheet, st, jac) = chart
                     .dir_to_st_jacobian(d)

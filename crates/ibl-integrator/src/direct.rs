@@ -16,14 +16,16 @@ use crate::materials::Materials;
 use ibl_brdf::Brdf;
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
-use ibl_envmap::EnvSample;
+use ibl_envmap::{EnvMap, EnvSample};
 use ibl_scene::{RisCandidates, Scene, Strategy, SurfacePoint};
 
 /// The direct-illumination estimator's state for one render.
 pub(crate) struct Direct<'a> {
     pub scene: &'a Scene,
-    pub lighting: Lighting,
-    pub materials: Materials,
+    pub lighting: &'a Lighting,
+    /// The environment with the sampler this render uses (plain or compensated).
+    pub env: &'a EnvMap,
+    pub materials: &'a Materials,
     pub strategy: Strategy,
     pub ris: RisCandidates,
 }
@@ -73,7 +75,7 @@ impl Direct<'_> {
         if self.lighting.hide_env {
             Rgb::ZERO
         } else {
-            self.lighting.env.eval(ray.d)
+            self.env.eval(ray.d)
         }
     }
 
@@ -94,7 +96,7 @@ impl Direct<'_> {
                 self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
             }
             Strategy::Env => {
-                let e = self.lighting.env.sample(s.next_2d());
+                let e = self.env.sample(s.next_2d());
                 self.sample_env(from, &frame, brdf, wo_l, e, false, &mut rays)
             }
             Strategy::Mis => {
@@ -102,7 +104,7 @@ impl Direct<'_> {
                 // The environment draw first: it is a chain of dependent table and texel
                 // loads, which the CPU then overlaps with the BRDF technique's independent
                 // work instead of waiting for it at the end (measured: docs/speed.md).
-                let e = self.lighting.env.sample(ue);
+                let e = self.env.sample(ue);
                 self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays)
                     + self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays)
             }
@@ -144,10 +146,10 @@ impl Direct<'_> {
         // cone sampling, in `analytic`).
         let suns = self.lighting.suns_hit(wi, bs.pdf) * bs.weight;
         if mis {
-            let (le, pe) = self.lighting.env.eval_pdf(wi);
+            let (le, pe) = self.env.eval_pdf(wi);
             le * bs.weight * power(bs.pdf, pe) + suns
         } else {
-            self.lighting.env.eval(wi) * bs.weight + suns
+            self.env.eval(wi) * bs.weight + suns
         }
     }
 
@@ -193,7 +195,7 @@ impl Direct<'_> {
         s: &mut SampleStream,
         rays: &mut u32,
     ) -> Rgb {
-        let env = &self.lighting.env;
+        let env = &self.env;
         let (me, mb) = (self.ris.env, self.ris.brdf.max(1));
         let m = (me + mb) as f32;
         // q(x) = (M_e p_e(x) + M_b p_b(x)) / M: the candidate mixture's density.

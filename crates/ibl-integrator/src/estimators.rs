@@ -3,10 +3,8 @@
 //! Each takes the surface point a camera ray found and the sample stream of that camera
 //! sample, and returns an unbiased single-sample estimate plus the number of rays it traced.
 
-use crate::RenderOptions;
 use crate::direct::Direct;
-use crate::lighting::Lighting;
-use crate::materials::Materials;
+use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
 use ibl_scene::{Mode, Scene, SurfacePoint};
@@ -17,7 +15,7 @@ use ibl_scene::{Mode, Scene, SurfacePoint};
 /// direction itself.
 const MAX_LOBE_ATTEMPTS: u32 = 64;
 
-/// The estimator of one render mode, with what it needs precomputed.
+/// The estimator of one render mode over a [`World`], with what it needs precomputed.
 pub struct Estimator<'a> {
     scene: &'a Scene,
     mode: Mode,
@@ -27,23 +25,23 @@ pub struct Estimator<'a> {
 }
 
 impl<'a> Estimator<'a> {
-    /// The estimator for `opts.mode` over `scene`; for direct illumination this loads the
-    /// environment map and the measured BRDFs (errors name the files).
-    pub fn new(scene: &'a Scene, opts: &RenderOptions) -> anyhow::Result<Self> {
-        let direct = if opts.mode == Mode::Direct {
-            let lighting =
-                Lighting::from_scene(scene, opts.compensated && opts.strategy.can_compensate())?;
-            let materials = Materials::load(scene)?;
-            Some(Direct {
+    /// The estimator for `opts.mode` over `world`, after checking `opts`
+    /// ([`RenderOptions::validate`]); for direct illumination this builds the environment's
+    /// sampler for the strategy if the world has not yet. No file is read.
+    pub fn new(world: &'a World, opts: &RenderOptions) -> anyhow::Result<Self> {
+        opts.validate()?;
+        let scene = world.scene();
+        let direct = (opts.mode == Mode::Direct).then(|| {
+            let lighting = world.lighting();
+            Direct {
                 scene,
                 lighting,
-                materials,
+                env: lighting.sampled_env(opts.compensated && opts.strategy.can_compensate()),
+                materials: world.materials(),
                 strategy: opts.strategy,
                 ris: opts.ris,
-            })
-        } else {
-            None
-        };
+            }
+        });
         Ok(Estimator {
             scene,
             mode: opts.mode,
@@ -51,6 +49,12 @@ impl<'a> Estimator<'a> {
             ro_exponent: opts.ro_exponent,
             direct,
         })
+    }
+
+    /// The scene the estimator shades.
+    #[inline]
+    pub fn scene(&self) -> &'a Scene {
+        self.scene
     }
 
     /// The value a camera ray that hits nothing contributes (the visible environment in

@@ -1,11 +1,12 @@
-//! The light a scene is lit by: the environment map and the analytic lights, built from the
-//! scene's descriptions.
+//! The light a scene is lit by: the environment map and the analytic lights, loaded from the
+//! scene's descriptions or given as values, with the environment's samplers built once.
 
 use anyhow::{Context, Result};
 use ibl_core::{Rgb, Vec3};
 use ibl_envmap::ball::BallOptions;
 use ibl_envmap::{EnvMap, Mapping, SamplerKind, Transform};
-use ibl_scene::{BallDesc, EnvironmentSource, LightDesc, Scene};
+use ibl_scene::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc, Scene};
+use std::sync::OnceLock;
 
 /// An analytic light, sampled explicitly with one shadow ray.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -135,15 +136,44 @@ fn load_file(
 
 /// Everything that emits light in a render.
 pub struct Lighting {
-    /// The environment (a uniform white sky unless the scene says otherwise).
+    /// The environment's radiance (a uniform white sky unless the scene says otherwise).
     pub env: EnvMap,
     /// Camera rays that miss show black instead of the environment.
     pub hide_env: bool,
     /// Point, directional and sun lights.
     pub lights: Vec<AnalyticLight>,
+    /// The environment with the renderer's sampler, plain (0) and MIS-compensated (1), each
+    /// built on first use; they share `env`'s texels.
+    sampled: [OnceLock<EnvMap>; 2],
 }
 
 impl Lighting {
+    /// Lighting from values: `env` (its own sampling choices are replaced by the renderer's,
+    /// see [`Self::sampled_env`]), whether camera rays show it, the analytic lights.
+    pub fn new(env: EnvMap, hide_env: bool, lights: Vec<AnalyticLight>) -> Lighting {
+        Lighting {
+            env,
+            hide_env,
+            lights,
+            sampled: [OnceLock::new(), OnceLock::new()],
+        }
+    }
+
+    /// Loads the scene's environment map (a file, or its constant) and converts its light
+    /// descriptions. Errors name the scene and the file.
+    pub fn from_scene(scene: &Scene) -> Result<Lighting> {
+        let e = &scene.environment;
+        let env = load_environment(e).with_context(|| match &e.source {
+            EnvironmentSource::File { path, .. } => format!(
+                "{}: cannot load the environment {}",
+                scene.source.display(),
+                path.display()
+            ),
+            EnvironmentSource::Constant(_) => format!("{}: [environment]", scene.source.display()),
+        })?;
+        Ok(Lighting::new(env, e.hide, analytic_lights(scene)))
+    }
+
     /// The radiance the suns send along world direction `d` (unit), each weighted by the power
     /// heuristic of a BRDF sample of density `pdf_brdf` against that sun's cone sampling: what
     /// a BRDF-sampled direction adds for the suns it lands in.
@@ -160,79 +190,75 @@ impl Lighting {
         }
         acc
     }
+
+    /// The environment with the sampler renders use, built now if not yet (in the set-up, not
+    /// in the first render thread to sample). The sampler inverts CDFs rather than using alias
+    /// tables (CDF inversion keeps the sampler's stratification), and weights cells by the
+    /// *filtered* map, because radiance is looked up bilinearly: with texel weights, the `env`
+    /// strategy would never sample the rim that filtering spreads around a bright texel (44 %
+    /// of a one-texel sun's light). With `compensated`, samples follow the MIS-compensated
+    /// density (for the strategies that pair them with BRDF samples).
+    pub fn sampled_env(&self, compensated: bool) -> &EnvMap {
+        self.sampled[usize::from(compensated)].get_or_init(|| {
+            let env = self
+                .env
+                .clone()
+                .with_sampling(SamplerKind::Cdf, compensated, true);
+            env.prepare();
+            env
+        })
+    }
 }
 
-impl Lighting {
-    /// Loads the scene's environment map and converts its light descriptions. The environment
-    /// sampler inverts CDFs rather than using alias tables (CDF inversion keeps the sampler's
-    /// stratification), and weights cells by the *filtered* map, because radiance is looked up
-    /// bilinearly: with texel weights, the `env` strategy would never sample the rim that
-    /// filtering spreads around a bright texel (44 % of a one-texel sun's light).
-    /// With `compensated`, environment samples follow the MIS-compensated density (for the
-    /// strategies that pair them with BRDF samples). The sampler is built once, with all of it.
-    pub fn from_scene(scene: &Scene, compensated: bool) -> Result<Lighting> {
-        let e = &scene.environment;
-        let t = Transform {
-            rotate_y_deg: e.rotate_y,
-            rotate_deg: e.rotate.into(),
-            scale: e.scale,
-            mirror: e.mirror,
-        };
-        let env = match &e.source {
-            EnvironmentSource::Constant(c) => EnvMap::constant(*c * e.scale),
-            EnvironmentSource::File { path, mapping } => {
-                let mapping = mapping
-                    .as_deref()
-                    .map(str::parse::<Mapping>)
-                    .transpose()
-                    .with_context(|| {
-                        format!("{}: [environment] mapping", scene.source.display())
-                    })?;
-                load_file(path, mapping, &e.ball, &t)
-                    .with_context(|| {
-                        format!(
-                            "{}: cannot load the environment {}",
-                            scene.source.display(),
-                            path.display()
-                        )
-                    })?
-                    .with_sampling(SamplerKind::Cdf, compensated, true)
-            }
-        };
-        let lights = scene
-            .lights
-            .iter()
-            .map(|l| match *l {
-                LightDesc::Point {
-                    position,
-                    intensity,
-                } => AnalyticLight::Point {
-                    position: position.into(),
-                    intensity: intensity.into(),
-                },
-                LightDesc::Directional {
-                    direction,
-                    irradiance,
-                } => AnalyticLight::Directional {
-                    direction: Vec3::from(direction).normalize(),
-                    irradiance: irradiance.into(),
-                },
-                LightDesc::Sun {
-                    direction,
-                    angular_radius,
-                    radiance,
-                } => {
-                    AnalyticLight::Sun(Sun::new(direction.into(), angular_radius, radiance.into()))
-                }
-            })
-            .collect();
-        // Build the sampler here, in the set-up, not in the first render thread to sample.
-        env.prepare();
-        Ok(Lighting {
-            env,
-            hide_env: e.hide,
-            lights,
-        })
+/// The environment a description names: its constant times the scale, or its file loaded
+/// with the description's transform.
+fn load_environment(e: &EnvironmentDesc) -> Result<EnvMap> {
+    let t = Transform {
+        rotate_y_deg: e.rotate_y,
+        rotate_deg: e.rotate.into(),
+        scale: e.scale,
+        mirror: e.mirror,
+    };
+    Ok(match &e.source {
+        EnvironmentSource::Constant(c) => EnvMap::constant(*c * e.scale),
+        EnvironmentSource::File { path, mapping } => {
+            let mapping = mapping
+                .as_deref()
+                .map(str::parse::<Mapping>)
+                .transpose()
+                .context("[environment] mapping")?;
+            load_file(path, mapping, &e.ball, &t)?
+        }
+    })
+}
+
+/// The scene's analytic lights.
+pub(crate) fn analytic_lights(scene: &Scene) -> Vec<AnalyticLight> {
+    scene.lights.iter().map(analytic).collect()
+}
+
+/// A light description as the light it describes.
+fn analytic(l: &LightDesc) -> AnalyticLight {
+    match *l {
+        LightDesc::Point {
+            position,
+            intensity,
+        } => AnalyticLight::Point {
+            position: position.into(),
+            intensity: intensity.into(),
+        },
+        LightDesc::Directional {
+            direction,
+            irradiance,
+        } => AnalyticLight::Directional {
+            direction: Vec3::from(direction).normalize(),
+            irradiance: irradiance.into(),
+        },
+        LightDesc::Sun {
+            direction,
+            angular_radius,
+            radiance,
+        } => AnalyticLight::Sun(Sun::new(direction.into(), angular_radius, radiance.into())),
     }
 }
 
@@ -306,7 +332,7 @@ mod tests {
                     [[object]]\nsphere = { center = [0.0, 0.0, 0.0], radius = 1.0 }\n";
         std::fs::write(dir.join("scene.toml"), toml).unwrap();
         let scene = Scene::load(&dir.join("scene.toml")).unwrap();
-        let lighting = Lighting::from_scene(&scene, false).unwrap();
+        let lighting = Lighting::from_scene(&scene).unwrap();
         let t = Transform {
             rotate_y_deg: 30.0,
             rotate_deg: Vec3::new(24.0, -10.0, 1.0),

@@ -5,10 +5,10 @@
 //! can change the image, so passes are sized by the clock (about a second each) and a caller
 //! may stop between any two of them and keep an image equal to a render of that many spp.
 
-use crate::RenderOptions;
 use crate::accumulator::PixelSum;
 use crate::estimators::{Estimator, occlusion_value};
 use crate::film::{Accumulators, Film, TILE};
+use crate::{RenderOptions, World};
 use anyhow::{Context, Result, bail};
 use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream};
 use ibl_scene::{Scene, SurfacePoint};
@@ -100,11 +100,12 @@ impl Default for Control<'static> {
     }
 }
 
-/// Renders the scene's camera view at `opts.spp`.
-pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)> {
-    let est = Estimator::new(scene, opts)?;
-    let acc = Accumulators::new(scene.camera.width, scene.camera.height)?;
-    let (acc, stats) = render_passes(&est, scene, opts, acc, &Control::default())?;
+/// Renders the world's camera view at `opts.spp`. Reads no file and prints nothing.
+pub fn render(world: &World, opts: &RenderOptions) -> Result<(Film, RenderStats)> {
+    let est = Estimator::new(world, opts)?;
+    let cam = &world.scene().camera;
+    let acc = Accumulators::new(cam.width, cam.height)?;
+    let (acc, stats) = render_passes(&est, opts, acc, &Control::default())?;
     Ok((acc.to_film(), stats))
 }
 
@@ -114,11 +115,11 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)
 /// result equals a render of its spp bit for bit.
 pub fn render_passes(
     est: &Estimator,
-    scene: &Scene,
     opts: &RenderOptions,
     mut acc: Accumulators,
     control: &Control,
 ) -> Result<(Accumulators, RenderStats)> {
+    let scene = est.scene();
     let cam = &scene.camera;
     if (acc.width(), acc.height()) != (cam.width, cam.height) {
         bail!(

@@ -3,7 +3,7 @@
 //! Lo = ρ · L · sin²α · cos γ. Under `brdf` and `mis` the BRDF samples that land in the cone
 //! count the sun (MIS against its cone sampling); a wrong weight would show as a bias here.
 
-use ibl_integrator::{RenderOptions, render};
+use ibl_integrator::{RenderOptions, World, render};
 use ibl_scene::{Scene, Strategy};
 
 #[test]
@@ -15,7 +15,6 @@ fn a_sun_lights_a_plane_as_the_closed_form_under_every_strategy() {
 }
 
 fn sun_case(alpha_deg: f32, axis: ibl_core::Vec3) {
-    let dir = tempfile::tempdir().unwrap();
     let (albedo, radiance) = (0.5f32, 400.0f32);
     let axis = axis.normalize();
     let toml = format!(
@@ -27,9 +26,10 @@ fn sun_case(alpha_deg: f32, axis: ibl_core::Vec3) {
          material = {{ type = \"diffuse\", albedo = [{albedo}, {albedo}, {albedo}] }}\n",
         axis.x, axis.y, axis.z
     );
-    let path = dir.path().join("sun.toml");
-    std::fs::write(&path, toml).unwrap();
-    let scene = Scene::load(&path).unwrap();
+    // Built in memory: the scene names no file.
+    let scene = Scene::from_toml_str(&toml, std::path::Path::new(".")).unwrap();
+    let (world, _) = World::from_scene(scene).unwrap();
+    let scene = world.scene();
     let expected = albedo * radiance * alpha_deg.to_radians().sin().powi(2) * axis.y;
     for strategy in [
         Strategy::Brdf,
@@ -41,7 +41,7 @@ fn sun_case(alpha_deg: f32, axis: ibl_core::Vec3) {
             strategy,
             ..scene.settings.clone()
         };
-        let (film, _) = render(&scene, &opts).unwrap();
+        let (film, _) = render(&world, &opts).unwrap();
         // Pixels are independent estimates (their own sample streams): a t-test on their mean.
         let v: Vec<f64> = film.pixels.iter().map(|p| p.x as f64).collect();
         let n = v.len() as f64;
@@ -111,10 +111,9 @@ fn an_extracted_sun_with_the_cleaned_map_renders_as_the_original() {
     .unwrap();
     let film = |name: &str| {
         let scene = Scene::load(&d.join(name)).unwrap();
-        let opts = RenderOptions {
-            ..scene.settings.clone()
-        };
-        render(&scene, &opts).unwrap().0
+        let opts = scene.settings.clone();
+        let (world, _) = World::from_scene(scene).unwrap();
+        render(&world, &opts).unwrap().0
     };
     let (a, b) = (film("orig.toml"), film("clean.toml"));
     let mut worst = 0.0f64;

@@ -9,7 +9,9 @@ mod progress;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use ibl_integrator::{Accumulators, Control, Estimator, RenderOptions, RenderStats, render_passes};
+use ibl_integrator::{
+    Accumulators, Control, Estimator, LoadReport, RenderOptions, RenderStats, World, render_passes,
+};
 use ibl_scene::{Mode, Scene, Strategy};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -108,7 +110,6 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     check_flags(&args, &output)?;
 
     let mut scene = Scene::load(&scene_path)?;
-    print_warnings(&scene, args.quiet);
     let ckpt_path = checkpoint::path_for(&output);
     refuse_overwriting_inputs(&scene, &[&output, &ckpt_path])?;
     if args.width.is_some() || args.height.is_some() {
@@ -124,12 +125,15 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     let opts = options(&args, &scene)?;
     let what = scene_path.display().to_string();
     // The memory check twice: at once for what the resolution alone asks, then with the
-    // environment map and BRDF tables the estimator has loaded.
+    // environment map and BRDF tables loaded and the sampler built.
     check_memory(&what, &scene, &opts, args.max_memory)?;
-    let est = Estimator::new(&scene, &opts)
+    let (world, report) = World::from_scene(scene)?;
+    print_warnings(&report, args.quiet);
+    let est = Estimator::new(&world, &opts)
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
-    check_memory(&what, &scene, &opts, args.max_memory)?;
-    let id = checkpoint::Identity::of(&scene, &opts)?;
+    let scene = world.scene();
+    check_memory(&what, scene, &opts, args.max_memory)?;
+    let id = checkpoint::Identity::of(scene, &opts)?;
     let acc = match &args.resume {
         Some(p) => resumed(p, &id, opts.spp)?,
         None => Accumulators::new(scene.camera.width, scene.camera.height)?,
@@ -146,7 +150,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         stop: &stop,
         progress: &report,
     };
-    let (acc, stats) = render_passes(&est, &scene, &opts, acc, &control)
+    let (acc, stats) = render_passes(&est, &opts, acc, &control)
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
     reporter.finish();
 
@@ -333,11 +337,11 @@ fn print_summary(what: &str, output: &Path, acc: &Accumulators, stats: &RenderSt
     );
 }
 
-/// The loaders' warnings (unsupported material features, dropped triangles), on stderr
-/// unless `--quiet`: the scene library collects them and never prints.
-fn print_warnings(scene: &Scene, quiet: bool) {
+/// The loaders' warnings (unsupported material features, dropped triangles, bad texels), on
+/// stderr unless `--quiet`: the libraries collect them and never print.
+fn print_warnings(report: &LoadReport, quiet: bool) {
     if !quiet {
-        for w in &scene.warnings {
+        for w in &report.warnings {
             eprintln!("render: warning: {w}");
         }
     }
