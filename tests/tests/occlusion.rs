@@ -229,3 +229,83 @@ fn tiled_occlusion_render_is_the_plain_sample_loop_bit_for_bit() {
         }
     }
 }
+
+/// The ground of `ground`'s material before a wall of default material at x = 2 (its top at
+/// y = 1), seen from −X looking down at the ground: the ground's RO depends on how far its
+/// lobe spreads up past the wall's top.
+fn ground_before_a_wall(ground: ibl_scene::Material) -> ibl_scene::Scene {
+    use ibl_core::Mat4;
+    use ibl_scene::{CameraDesc, Material, Plane, SceneBuilder};
+    let mut b = SceneBuilder::new();
+    let g = b.material(ground);
+    let floor = Plane {
+        point: Vec3::ZERO,
+        normal: Vec3::Y,
+        size: 20.0,
+    };
+    b.plane(&floor, Mat4::IDENTITY, g, "ground").unwrap();
+    let w = b.material(Material::default_diffuse());
+    let wall = Plane {
+        point: Vec3::new(2.0, 0.0, 0.0),
+        normal: -Vec3::X,
+        size: 2.0,
+    };
+    b.plane(&wall, Mat4::IDENTITY, w, "wall").unwrap();
+    b.camera(CameraDesc {
+        from: Some([-2.0, 1.2, 0.0]),
+        to: Some([1.0, 0.0, 0.0]),
+        width: Some(24),
+        height: Some(16),
+        ..Default::default()
+    });
+    b.build().unwrap()
+}
+
+#[test]
+fn reflection_occlusion_of_a_measured_material_uses_its_equivalent_phong_exponent() {
+    // The shipped gold pack, given in memory as the ground's BRDF (a measured material whose
+    // file is never read): its RO must be, bit for bit, that of a Phong ground of the pack's
+    // equivalent exponent (docs/brdf.md), and not that of the fallback `ro_exponent`.
+    let gold = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenes/materials/gold.ibrdf"
+    );
+    let table = ibl_brdf::load_pack(std::path::Path::new(gold)).unwrap();
+    let brdf = ibl_brdf::Brdf::measured(std::sync::Arc::new(table));
+    let n = brdf.phong_exponent().expect("the gold pack has a lobe");
+    let measured = ibl_scene::Material::Measured {
+        file: "gold (in memory)".into(),
+    };
+    let (measured, _) = World::builder(ground_before_a_wall(measured))
+        .brdf(0, brdf)
+        .build()
+        .unwrap();
+    let phong = |exponent: f32| {
+        ibl_tests::world(ground_before_a_wall(ibl_scene::Material::Phong {
+            kd: ibl_core::Rgb::ZERO,
+            ks: ibl_core::Rgb::ONE,
+            exponent,
+            kd_texture: None,
+        }))
+    };
+    let o = RenderOptions {
+        mode: Mode::Ro,
+        spp: 8,
+        ..Default::default()
+    };
+    assert!((n - o.ro_exponent).abs() > 1.0, "gold's n = {n}");
+    let bits = |w: &World| {
+        let (film, _) = render(w, &o).unwrap();
+        film.pixels
+            .iter()
+            .map(|p| p.to_array().map(f32::to_bits))
+            .collect::<Vec<_>>()
+    };
+    let got = bits(&measured);
+    assert_eq!(got, bits(&phong(n)), "n = {n}");
+    assert_ne!(got, bits(&phong(o.ro_exponent)), "n = {n}");
+    // The wall occludes part of the lobe in some pixels and none in others.
+    let (film, _) = render(&measured, &o).unwrap();
+    assert!(film.pixels.iter().any(|p| p.w == 1.0 && p.x < 0.9));
+    assert!(film.pixels.iter().any(|p| p.w == 1.0 && p.x == 1.0));
+}

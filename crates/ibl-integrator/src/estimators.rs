@@ -7,7 +7,7 @@ use crate::direct::Direct;
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
-use ibl_scene::{Mode, Scene, SurfacePoint};
+use ibl_scene::{Material, MaterialId, Mode, Scene, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
 /// attempts (a practically impossible event: at least ~half of any lobe around a mirror
@@ -20,7 +20,8 @@ pub struct Estimator<'a> {
     scene: &'a Scene,
     mode: Mode,
     max_distance: f32,
-    ro_exponent: f32,
+    /// The reflection-occlusion lobe's exponent per material (RO mode only, else empty).
+    ro_exponents: Vec<f32>,
     direct: Option<Direct<'a>>,
 }
 
@@ -46,7 +47,11 @@ impl<'a> Estimator<'a> {
             scene,
             mode: opts.mode,
             max_distance: opts.max_distance,
-            ro_exponent: opts.ro_exponent,
+            ro_exponents: if opts.mode == Mode::Ro {
+                ro_exponents(world, opts.ro_exponent)
+            } else {
+                Vec::new()
+            },
             direct,
         })
     }
@@ -122,9 +127,7 @@ impl<'a> Estimator<'a> {
     /// RO(x) = ∫ V cosⁿ(R·ω) dω / ∫ cosⁿ(R·ω) dω over the upper hemisphere: drawing from the
     /// lobe restricted to the hemisphere (rejection) makes the estimate just V.
     fn reflection_occlusion_dir(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Vec3 {
-        let n = self.scene.materials()[sp.material as usize]
-            .phong_exponent()
-            .unwrap_or(self.ro_exponent);
+        let n = self.ro_exponents[sp.material as usize];
         let r = (2.0 * sp.ns.dot(wo) * sp.ns - wo).normalize();
         let f = Frame::from_normal(r);
         for _ in 0..MAX_LOBE_ATTEMPTS {
@@ -135,6 +138,21 @@ impl<'a> Estimator<'a> {
         }
         r
     }
+}
+
+/// The exponent of each material's reflection-occlusion lobe: a Phong material's own, a
+/// measured material's equivalent Phong exponent (the lobe of the same spread,
+/// [`ibl_brdf::Brdf::phong_exponent`]: what a user expects a glossy table's RO to follow, as
+/// a Phong material's does), `fallback` for diffuse materials and tables without a lobe.
+fn ro_exponents(world: &World, fallback: f32) -> Vec<f32> {
+    let materials = world.scene().materials();
+    (0..materials.len() as MaterialId)
+        .map(|id| match &materials[id as usize] {
+            Material::Phong { exponent, .. } => *exponent,
+            Material::Measured { .. } => world.brdf(id).phong_exponent().unwrap_or(fallback),
+            Material::Diffuse { .. } => fallback,
+        })
+        .collect()
 }
 
 /// An AO or RO sample's estimate from what its occlusion ray found (`None`: the sample had no
