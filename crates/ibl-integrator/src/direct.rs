@@ -16,55 +16,16 @@ use crate::materials::Materials;
 use ibl_brdf::Brdf;
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
-use ibl_envmap::EnvSample;
-use ibl_scene::{Scene, Strategy, SurfacePoint};
-
-/// Candidates per product (RIS) sample.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RisCandidates {
-    /// Drawn from the environment sampler.
-    pub env: u32,
-    /// Drawn from the BRDF sampler (at least one, so the mixture covers the BRDF's support).
-    pub brdf: u32,
-}
-
-impl Default for RisCandidates {
-    fn default() -> Self {
-        // Measured on the default scene (docs/converge.md): 3 + 1 candidates are more
-        // efficient than 8 + 2 over the whole image and on all materials but one (n = 20,
-        // −13 %); more candidates sharpen the choice less than they cost.
-        RisCandidates { env: 3, brdf: 1 }
-    }
-}
-
-/// The most candidates one product sample may use.
-pub const MAX_RIS_CANDIDATES: u32 = 64;
-
-impl std::str::FromStr for RisCandidates {
-    type Err = anyhow::Error;
-
-    /// `ENV,BRDF` candidate counts (as `render --ris` takes them): at least one BRDF candidate,
-    /// so that the mixture covers the BRDF's support, and at most [`MAX_RIS_CANDIDATES`].
-    fn from_str(s: &str) -> anyhow::Result<RisCandidates> {
-        let parts: Vec<&str> = s.split(',').collect();
-        let [e, b] = parts.as_slice() else {
-            anyhow::bail!("expected ENV,BRDF candidate counts, got `{s}`")
-        };
-        let (env, brdf): (u32, u32) = (e.trim().parse()?, b.trim().parse()?);
-        if brdf == 0 || env.saturating_add(brdf) > MAX_RIS_CANDIDATES {
-            anyhow::bail!(
-                "`{s}`: need at least one BRDF candidate and at most {MAX_RIS_CANDIDATES} in all"
-            );
-        }
-        Ok(RisCandidates { env, brdf })
-    }
-}
+use ibl_envmap::{EnvMap, EnvSample};
+use ibl_scene::{RisCandidates, Scene, Strategy, SurfacePoint};
 
 /// The direct-illumination estimator's state for one render.
 pub(crate) struct Direct<'a> {
     pub scene: &'a Scene,
-    pub lighting: Lighting,
-    pub materials: Materials,
+    pub lighting: &'a Lighting,
+    /// The environment with the sampler this render uses (plain or compensated).
+    pub env: &'a EnvMap,
+    pub materials: &'a Materials,
     pub strategy: Strategy,
     pub ris: RisCandidates,
 }
@@ -114,7 +75,7 @@ impl Direct<'_> {
         if self.lighting.hide_env {
             Rgb::ZERO
         } else {
-            self.lighting.env.eval(ray.d)
+            self.env.eval(ray.d)
         }
     }
 
@@ -135,7 +96,7 @@ impl Direct<'_> {
                 self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
             }
             Strategy::Env => {
-                let e = self.lighting.env.sample(s.next_2d());
+                let e = self.env.sample(s.next_2d());
                 self.sample_env(from, &frame, brdf, wo_l, e, false, &mut rays)
             }
             Strategy::Mis => {
@@ -143,7 +104,7 @@ impl Direct<'_> {
                 // The environment draw first: it is a chain of dependent table and texel
                 // loads, which the CPU then overlaps with the BRDF technique's independent
                 // work instead of waiting for it at the end (measured: docs/speed.md).
-                let e = self.lighting.env.sample(ue);
+                let e = self.env.sample(ue);
                 self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays)
                     + self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays)
             }
@@ -185,10 +146,10 @@ impl Direct<'_> {
         // cone sampling, in `analytic`).
         let suns = self.lighting.suns_hit(wi, bs.pdf) * bs.weight;
         if mis {
-            let (le, pe) = self.lighting.env.eval_pdf(wi);
+            let (le, pe) = self.env.eval_pdf(wi);
             le * bs.weight * power(bs.pdf, pe) + suns
         } else {
-            self.lighting.env.eval(wi) * bs.weight + suns
+            self.env.eval(wi) * bs.weight + suns
         }
     }
 
@@ -234,7 +195,7 @@ impl Direct<'_> {
         s: &mut SampleStream,
         rays: &mut u32,
     ) -> Rgb {
-        let env = &self.lighting.env;
+        let env = &self.env;
         let (me, mb) = (self.ris.env, self.ris.brdf.max(1));
         let m = (me + mb) as f32;
         // q(x) = (M_e p_e(x) + M_b p_b(x)) / M: the candidate mixture's density.
@@ -403,20 +364,5 @@ impl Direct<'_> {
             Strategy::Env | Strategy::Product => 1.0,
         };
         sun.radiance * fr * (wi.z * w / p)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn ris_candidates_parse_and_are_bounded() {
-        let ok = |s: &str| s.parse::<RisCandidates>().unwrap();
-        assert_eq!(ok("3,1"), RisCandidates { env: 3, brdf: 1 });
-        assert_eq!(ok(" 0 , 64 "), RisCandidates { env: 0, brdf: 64 });
-        for bad in ["4,0", "60,5", "3", "3,1,2", "a,b", "-1,2", "4294967295,2"] {
-            assert!(bad.parse::<RisCandidates>().is_err(), "`{bad}` accepted");
-        }
     }
 }

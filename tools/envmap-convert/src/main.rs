@@ -284,7 +284,7 @@ fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> 
 
 fn load_map(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
     let opts = ball.options();
-    match from {
+    let env = match from {
         None | Some(Mapping::MirrorBall | Mapping::Angular)
             if opts.any() || from == Some(Mapping::MirrorBall) =>
         {
@@ -308,6 +308,20 @@ fn load_map(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform)
             "--crop, --detect, --ball-fov and --ball-reflectance apply to mirror-ball or angular inputs, not {m}"
         ),
         _ => EnvMap::load(input, from, t),
+    }?;
+    warn_bad_texels(input, &env);
+    Ok(env)
+}
+
+/// The loader's count of NaN, infinite or negative texels as a warning (the library does not
+/// print).
+fn warn_bad_texels(input: &Path, env: &EnvMap) {
+    if env.bad_texels() > 0 {
+        eprintln!(
+            "warning: {}: {} texel(s) with NaN, infinite or negative values; treated as 0",
+            input.display(),
+            env.bad_texels()
+        );
     }
 }
 
@@ -536,6 +550,7 @@ fn merge_view_files(args: MergeViewsArgs) -> Result<()> {
             .map(|p| {
                 EnvMap::load(p, Some(Mapping::LatLong), &Transform::default())
                     .with_context(|| format!("mask {}", p.display()))
+                    .inspect(|m| warn_bad_texels(p, m))
             })
             .transpose()
     };

@@ -10,7 +10,9 @@ mod progress;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use ibl_integrator::{Accumulators, Control, Estimator, RenderOptions, RenderStats, render_passes};
+use ibl_integrator::{
+    Accumulators, Control, Estimator, LoadReport, RenderOptions, RenderStats, World, render_passes,
+};
 use ibl_scene::{Mode, Scene, Strategy};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -107,7 +109,6 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     check_flags(&args, &output)?;
 
     let mut scene = Scene::load(&scene_path)?;
-    print_warnings(&scene, args.quiet);
     let ckpt_path = checkpoint::path_for(&output);
     refuse_overwriting_inputs(&scene, &[&output, &ckpt_path])?;
     if args.width.is_some() || args.height.is_some() {
@@ -123,12 +124,15 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     let opts = options(&args, &scene)?;
     let what = scene_path.display().to_string();
     // The memory check twice: at once for what the resolution alone asks, then with the
-    // environment map and BRDF tables the estimator has loaded.
+    // environment map and BRDF tables loaded and the sampler built.
     check_memory(&what, &scene, &opts, args.max_memory)?;
-    let est = Estimator::new(&scene, &opts)
+    let (world, report) = World::from_scene(scene)?;
+    print_warnings(&report, args.quiet);
+    let est = Estimator::new(&world, &opts)
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
-    check_memory(&what, &scene, &opts, args.max_memory)?;
-    let id = checkpoint::Identity::of(&scene, &opts)?;
+    let scene = world.scene();
+    check_memory(&what, scene, &opts, args.max_memory)?;
+    let id = checkpoint::Identity::of(scene, &opts)?;
     let acc = match &args.resume {
         Some(p) => resumed(p, &id, opts.spp)?,
         None => Accumulators::new(scene.camera.width, scene.camera.height)?,
@@ -145,7 +149,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         stop: &stop,
         progress: &report,
     };
-    let (acc, stats) = render_passes(&est, &scene, &opts, acc, &control)
+    let (acc, stats) = render_passes(&est, &opts, acc, &control)
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
     reporter.finish();
 
@@ -201,12 +205,11 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     if let Some(t) = args.threads {
         budget::check_threads(t)?;
     }
-    if args.spp == Some(0) {
-        bail!("--spp must be at least 1");
-    }
     if args.time_limit.is_some_and(|t| !(t > 0.0 && t < 1e9)) {
         bail!("--time-limit must be a positive number of seconds");
     }
+    // The flags' values, by the options' own validation (the scene's are checked at load).
+    apply_flags(args, &mut RenderOptions::default())?;
     // The output's folder also holds the checkpoint, so one check covers both.
     budget::check_folder_writable(output)?;
     if let Some(r) = &args.resume {
@@ -234,9 +237,18 @@ fn refuse_overwriting_inputs(scene: &Scene, outputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
-/// The render options: the scene file's, overridden by the flags.
+/// The render options: the scene file's, overridden by the flags, checked by the options' own
+/// validation (whose key is named as the flag that set it).
 fn options(args: &Args, scene: &Scene) -> Result<RenderOptions> {
-    let mut opts = RenderOptions::from_scene(scene);
+    let mut opts = scene.settings.clone();
+    apply_flags(args, &mut opts)?;
+    Ok(opts)
+}
+
+/// Sets the options the flags give, then validates them: a bad value is reported as its flag
+/// (`--max-distance`), since the scene file's own values were checked when it was loaded.
+/// On [`RenderOptions::default`] this checks the flags before anything is loaded.
+fn apply_flags(args: &Args, opts: &mut RenderOptions) -> Result<()> {
     if let Some(m) = &args.mode {
         opts.mode = m.parse::<Mode>()?;
     }
@@ -254,20 +266,12 @@ fn options(args: &Args, scene: &Scene) -> Result<RenderOptions> {
         }
         opts.compensated = c;
     }
-    if let Some(spp) = args.spp {
-        opts.spp = spp;
-    }
-    if let Some(seed) = args.seed {
-        opts.seed = seed;
-    }
-    if let Some(d) = args.max_distance {
-        if d.is_nan() || d <= 0.0 {
-            bail!("--max-distance must be positive");
-        }
-        opts.max_distance = d;
-    }
+    opts.spp = args.spp.unwrap_or(opts.spp);
+    opts.seed = args.seed.unwrap_or(opts.seed);
+    opts.max_distance = args.max_distance.unwrap_or(opts.max_distance);
     opts.threads = args.threads;
-    Ok(opts)
+    opts.validate()
+        .map_err(|e| anyhow::anyhow!("--{} {}", e.key.replace('_', "-"), e.message))
 }
 
 /// Refuses a render that would not fit in the memory the process can have.
@@ -332,11 +336,11 @@ fn print_summary(what: &str, output: &Path, acc: &Accumulators, stats: &RenderSt
     );
 }
 
-/// The loaders' warnings (unsupported material features, dropped triangles), on stderr
-/// unless `--quiet`: the scene library collects them and never prints.
-fn print_warnings(scene: &Scene, quiet: bool) {
+/// The loaders' warnings (unsupported material features, dropped triangles, bad texels), on
+/// stderr unless `--quiet`: the libraries collect them and never print.
+fn print_warnings(report: &LoadReport, quiet: bool) {
     if !quiet {
-        for w in &scene.warnings {
+        for w in &report.warnings {
             eprintln!("render: warning: {w}");
         }
     }
