@@ -41,15 +41,76 @@ impl Film {
     }
 }
 
-/// A render in progress: every pixel's exact sample sums ([`PixelSum`]) over the first `spp`
-/// samples of each pixel. Stored tile by tile (each tile's pixels contiguous, so that tiles
-/// are rendered in place in parallel); read and written by pixel coordinates.
+/// A pixel window of a frame: columns `x0..x1`, rows `y0..y1` (x from the left, y from the
+/// top, ends exclusive), in the frame's pixel coordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Crop {
+    /// First column.
+    pub x0: u32,
+    /// First row.
+    pub y0: u32,
+    /// One past the last column.
+    pub x1: u32,
+    /// One past the last row.
+    pub y1: u32,
+}
+
+impl Crop {
+    /// The whole of a `width`×`height` frame.
+    pub fn full(width: u32, height: u32) -> Crop {
+        Crop {
+            x0: 0,
+            y0: 0,
+            x1: width,
+            y1: height,
+        }
+    }
+
+    /// Columns in the window.
+    pub fn width(&self) -> u32 {
+        self.x1.saturating_sub(self.x0)
+    }
+
+    /// Rows in the window.
+    pub fn height(&self) -> u32 {
+        self.y1.saturating_sub(self.y0)
+    }
+
+    /// Fails unless the window holds pixels and lies inside a `width`×`height` frame.
+    pub fn check_inside(&self, width: u32, height: u32) -> Result<()> {
+        if self.x0 >= self.x1 || self.y0 >= self.y1 {
+            bail!("crop {self} holds no pixels (it needs X0 < X1 and Y0 < Y1)");
+        }
+        if self.x1 > width || self.y1 > height {
+            bail!("crop {self} lies outside the {width}x{height} frame");
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for Crop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{},{},{}", self.x0, self.y0, self.x1, self.y1)
+    }
+}
+
+/// A render in progress: every pixel's exact sample sums ([`PixelSum`]) over samples
+/// `first..first + spp` of each pixel, for the pixels of a window ([`Crop`]) of a frame (the
+/// whole frame unless made by [`Accumulators::window`]). Stored tile by tile (each tile's
+/// pixels contiguous, so that tiles are rendered in place in parallel); read and written by
+/// pixel coordinates relative to the window.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Accumulators {
     width: u32,
     height: u32,
     spp: u32,
     sums: Vec<PixelSum>,
+    /// Where the window lies in the frame, and the frame's size: a window's pixel (x, y) is
+    /// the frame's (crop.x0 + x, crop.y0 + y), with that pixel's sample streams.
+    crop: Crop,
+    frame: (u32, u32),
+    /// The first sample index the sums hold (a shard of samples `first..first + spp`).
+    first: u32,
 }
 
 impl Accumulators {
@@ -73,15 +134,50 @@ impl Accumulators {
             height,
             spp: 0,
             sums,
+            crop: Crop::full(width, height),
+            frame: (width, height),
+            first: 0,
         })
     }
 
-    /// Width in pixels.
+    /// Empty sums for the pixels of `crop` of a `width`×`height` frame that will hold samples
+    /// `first..` of each pixel (a crop, a shard of a sample range, or both). Fails for a crop
+    /// that holds no pixels or leaves the frame.
+    pub fn window(width: u32, height: u32, crop: Crop, first: u32) -> Result<Accumulators> {
+        crop.check_inside(width, height)?;
+        let mut acc = Accumulators::new(crop.width(), crop.height())?;
+        acc.crop = crop;
+        acc.frame = (width, height);
+        acc.first = first;
+        Ok(acc)
+    }
+
+    /// The window of the frame these sums cover.
+    pub fn crop(&self) -> Crop {
+        self.crop
+    }
+
+    /// The size of the frame the window belongs to.
+    pub fn frame_size(&self) -> (u32, u32) {
+        self.frame
+    }
+
+    /// The first sample index the sums hold.
+    pub fn first_sample(&self) -> u32 {
+        self.first
+    }
+
+    /// The sample indices the sums hold: `first..first + spp`.
+    pub fn samples(&self) -> std::ops::Range<u32> {
+        self.first..self.first + self.spp
+    }
+
+    /// Width in pixels (of the window).
     pub fn width(&self) -> u32 {
         self.width
     }
 
-    /// Height in pixels.
+    /// Height in pixels (of the window).
     pub fn height(&self) -> u32 {
         self.height
     }
@@ -112,8 +208,10 @@ impl Accumulators {
         self.sums[i] = sum;
     }
 
-    /// Adds another set of sums of the same image over a disjoint range of samples (another
-    /// pass or shard): exact, so the order of merges does not matter.
+    /// Adds another set of sums of the same image (same window of the same frame) over a
+    /// disjoint range of samples (another pass or shard): exact, so the order of merges does
+    /// not matter. The first sample becomes the lower of the two; the caller keeps the ranges
+    /// disjoint and together contiguous.
     pub fn merge(&mut self, other: &Accumulators) -> Result<()> {
         if (self.width, self.height) != (other.width, other.height) {
             bail!(
@@ -124,6 +222,18 @@ impl Accumulators {
                 self.height
             );
         }
+        if (self.crop, self.frame) != (other.crop, other.frame) {
+            bail!(
+                "cannot merge the sums of crop {} of a {}x{} frame into crop {} of a {}x{} frame",
+                other.crop,
+                other.frame.0,
+                other.frame.1,
+                self.crop,
+                self.frame.0,
+                self.frame.1
+            );
+        }
+        self.first = self.first.min(other.first);
         let Some(spp) = self.spp.checked_add(other.spp) else {
             bail!("merged sums would exceed {} spp", u32::MAX);
         };
@@ -168,7 +278,7 @@ impl Accumulators {
             .collect()
     }
 
-    /// Records that a pass added `n` more samples to every pixel.
+    /// Records that a pass added `n` more samples to every pixel (samples `first + spp..`).
     pub(crate) fn advance_spp(&mut self, n: u32) {
         self.spp += n;
     }

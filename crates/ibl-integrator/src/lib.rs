@@ -25,7 +25,7 @@ mod tiles;
 pub use accumulator::{PixelSum, QUANTUM, QUANTUM_BITS, SAMPLE_LIMIT, mean, quantize};
 pub use direct::{MAX_RIS_CANDIDATES, RisCandidates};
 pub use estimators::Estimator;
-pub use film::{Accumulators, Film};
+pub use film::{Accumulators, Crop, Film};
 pub use lighting::{AnalyticLight, Lighting, Sun};
 pub use tiles::{Control, Progress, RenderStats, render, render_passes};
 

@@ -8,7 +8,7 @@
 use crate::RenderOptions;
 use crate::accumulator::PixelSum;
 use crate::estimators::{Estimator, occlusion_value};
-use crate::film::{Accumulators, Film, TILE};
+use crate::film::{Accumulators, Crop, Film, TILE};
 use anyhow::{Context, Result, bail};
 use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream};
 use ibl_scene::{Scene, SurfacePoint};
@@ -108,10 +108,13 @@ pub fn render(scene: &Scene, opts: &RenderOptions) -> Result<(Film, RenderStats)
     Ok((acc.to_film(), stats))
 }
 
-/// Continues `acc` (fresh, or read back from a checkpoint) in passes until it holds
-/// `opts.spp` samples per pixel or `control.stop` asks to stop; returns the sums with the spp
-/// reached. Samples `acc.spp()..` are drawn exactly as a straight render draws them, so the
-/// result equals a render of its spp bit for bit.
+/// Continues `acc` (fresh, or read back from a checkpoint) in passes until its samples reach
+/// index `opts.spp` (all of `0..spp` for sums that start at sample 0; `A..spp` for a shard
+/// made by [`Accumulators::window`] with first sample A) or `control.stop` asks to stop;
+/// returns the sums with the spp reached. Only the pixels of `acc`'s window are rendered,
+/// each as the frame's pixel. Samples `acc.samples().end..` are drawn exactly as a straight
+/// render draws them, so the result equals a render of its spp bit for bit, and a window's
+/// pixels equal the full frame's.
 pub fn render_passes(
     est: &Estimator,
     scene: &Scene,
@@ -120,19 +123,19 @@ pub fn render_passes(
     control: &Control,
 ) -> Result<(Accumulators, RenderStats)> {
     let cam = &scene.camera;
-    if (acc.width(), acc.height()) != (cam.width, cam.height) {
+    if acc.frame_size() != (cam.width, cam.height) {
         bail!(
             "the sums are of a {}x{} image, the camera renders {}x{}",
-            acc.width(),
-            acc.height(),
+            acc.frame_size().0,
+            acc.frame_size().1,
             cam.width,
             cam.height
         );
     }
-    if acc.spp() > opts.spp {
+    if acc.samples().end > opts.spp {
         bail!(
-            "the sums already hold {} spp, more than the {} asked",
-            acc.spp(),
+            "the sums already hold samples {:?}, beyond the {} asked",
+            acc.samples(),
             opts.spp
         );
     }
@@ -148,8 +151,11 @@ pub fn render_passes(
     };
     let start = Instant::now();
     let mut size = GROUP;
-    while acc.spp() < opts.spp {
-        let range = acc.spp()..acc.spp() + size.min(opts.spp - acc.spp());
+    let crop = acc.crop();
+    let window_pixels = u64::from(crop.width()) * u64::from(crop.height());
+    while acc.samples().end < opts.spp {
+        let done = acc.samples().end;
+        let range = done..done + size.min(opts.spp - done);
         let n = range.len() as u32;
         let t = Instant::now();
         let mut views = acc.tile_sums_mut();
@@ -158,7 +164,8 @@ pub fn render_passes(
                 .par_iter_mut()
                 .zip(&tiles)
                 .map(|(sums, &(tx, ty))| {
-                    let rays = render_tile(est, scene, opts.seed, range.clone(), tx, ty, sums);
+                    let tile = TileRef { crop, tx, ty };
+                    let rays = render_tile(est, scene, opts.seed, range.clone(), tile, sums);
                     (control.progress)(Progress::Samples(sums.len() as u64 * u64::from(n)));
                     rays
                 })
@@ -166,7 +173,7 @@ pub fn render_passes(
         });
         acc.advance_spp(n);
         let seconds = t.elapsed().as_secs_f64();
-        stats.camera_rays += u64::from(cam.width) * u64::from(cam.height) * u64::from(n);
+        stats.camera_rays += window_pixels * u64::from(n);
         stats.shadow_rays += shadow_rays;
         stats.passes += 1;
         (control.progress)(Progress::Pass {
@@ -193,20 +200,29 @@ fn next_pass_size(last: u32, seconds: f64) -> u32 {
     (fits / GROUP).max(1) * GROUP
 }
 
-/// Adds samples `range` of every pixel of tile (`tx`, `ty`) to its sums (the tile's pixels,
-/// row by row); returns the occlusion rays traced.
+/// Tile (`tx`, `ty`) of the window `crop` of the frame (tiles count from the window's corner).
+#[derive(Clone, Copy)]
+struct TileRef {
+    crop: Crop,
+    tx: u32,
+    ty: u32,
+}
+
+/// Adds samples `range` of every pixel of a tile to its sums (the tile's pixels, row by row);
+/// returns the occlusion rays traced. Pixels are addressed in the frame: a window's pixel
+/// draws the frame pixel's seeds and camera ray.
 fn render_tile(
     est: &Estimator,
     scene: &Scene,
     seed: u64,
     range: Range<u32>,
-    tx: u32,
-    ty: u32,
+    tile: TileRef,
     sums: &mut [PixelSum],
 ) -> u64 {
     let cam = &scene.camera;
-    let (x0, y0) = (tx * TILE, ty * TILE);
-    let (x1, y1) = ((x0 + TILE).min(cam.width), (y0 + TILE).min(cam.height));
+    let c = tile.crop;
+    let (x0, y0) = (c.x0 + tile.tx * TILE, c.y0 + tile.ty * TILE);
+    let (x1, y1) = ((x0 + TILE).min(c.x1), (y0 + TILE).min(c.y1));
     let mut shadow_rays = 0u64;
     let pixels = (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y)));
     for ((x, y), sum) in pixels.zip(sums.iter_mut()) {
