@@ -28,6 +28,7 @@ struct SceneFile {
     object: Vec<ObjectSpec>,
     #[serde(default)]
     light: Vec<LightDesc>,
+    animation: Option<crate::animation::AnimationSpec>,
 }
 
 #[derive(Deserialize, Default)]
@@ -552,14 +553,75 @@ fn material_from_spec(spec: MaterialSpec, dir: &Path, b: &mut SceneBuilder) -> R
     })
 }
 
-/// Parses and loads a `.toml` scene file.
-pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
+/// Replaces the values `file`'s animation keys at `frame` (frame 0 when `None`); a frame
+/// asked of a file without `[animation]` is an error.
+fn apply_animation(file: &mut SceneFile, frame: Option<u32>) -> Result<()> {
+    use crate::animation::{Animation, KeyValue, Target};
+    let Some(spec) = file.animation.take() else {
+        if let Some(k) = frame {
+            bail!("frame {k} asked, but the scene has no [animation]");
+        }
+        return Ok(());
+    };
+    let anim = Animation::from_spec(spec)?;
+    let objects = file.object.len();
+    for (target, value) in anim.at(frame.unwrap_or(0))? {
+        let v = value.as_vector();
+        let s = match value {
+            KeyValue::Scalar(s) => s,
+            KeyValue::Vector(_) => f32::NAN, // a vector target never reads it
+        };
+        let object = |n: usize| -> Result<usize> {
+            if n > objects {
+                bail!("[animation] animates object {n}, the file has {objects} objects");
+            }
+            Ok(n - 1)
+        };
+        let camera = &mut file.camera;
+        match target {
+            Target::CameraFrom => camera.get_or_insert_default().from = Some(v),
+            Target::CameraTo => camera.get_or_insert_default().to = Some(v),
+            Target::CameraFovY => camera.get_or_insert_default().fov_y = Some(s),
+            Target::EnvironmentRotateY | Target::EnvironmentRotate | Target::EnvironmentScale => {
+                let Some(e) = file.environment.as_mut() else {
+                    bail!("[animation] animates the environment, the file has no [environment]");
+                };
+                match target {
+                    Target::EnvironmentRotateY => e.rotate_y = s,
+                    Target::EnvironmentRotate => e.rotate = v,
+                    _ => e.scale = s,
+                }
+            }
+            Target::ObjectTranslate(n) => {
+                let i = object(n)?;
+                file.object[i].translate = Some(v);
+            }
+            Target::ObjectRotate(n) => {
+                let i = object(n)?;
+                file.object[i].rotate = Some(v);
+            }
+            Target::ObjectScale(n) => {
+                let i = object(n)?;
+                file.object[i].scale = Some(match value {
+                    KeyValue::Scalar(x) => ScaleSpec::Uniform(x),
+                    KeyValue::Vector(x) => ScaleSpec::PerAxis(x),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parses and loads a `.toml` scene file; an animated file at `frame` (frame 0 when `None`),
+/// whose keyed values replace the file's own before anything is built.
+pub(crate) fn load_scene_file(path: &Path, frame: Option<u32>) -> Result<SceneBuilder> {
     // Size-checked like every input: a scene path could name a huge or endless file.
     let bytes = crate::input_file::read(path).context("cannot read scene file")?;
     let text = String::from_utf8(bytes)
         .map_err(|_| anyhow::anyhow!("{}: a scene file must be UTF-8 text", path.display()))?;
-    let file: SceneFile = toml::from_str(&text)
+    let mut file: SceneFile = toml::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {}", path.display(), e.to_string().trim_end()))?;
+    apply_animation(&mut file, frame).with_context(|| path.display().to_string())?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut b = SceneBuilder::new();
     b.inputs.push(path.to_path_buf());

@@ -9,6 +9,7 @@
 //! Inputs are untrusted: every loader reports malformed files, NaNs, bad indices and unknown
 //! keys as errors that name the file, never as panics.
 
+mod animation;
 mod camera;
 mod file;
 mod gltf_accessor;
@@ -24,6 +25,7 @@ mod shapes;
 mod texture;
 mod uri;
 
+pub use animation::{Animation, KeyValue, Target, Track};
 pub use camera::Camera;
 pub use file::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use gltf_import::MAX_NODE_DEPTH;
@@ -99,13 +101,25 @@ impl Scene {
     /// Loads a scene: a `.toml` scene file, or a `.gltf`/`.glb`/`.obj` model rendered with
     /// default settings (its first camera if it has one, else the automatic camera).
     pub fn load(path: &Path) -> Result<Scene> {
+        Self::load_frame(path, None)
+    }
+
+    /// Loads frame `frame` of an animated `.toml` scene file (its `[animation]` keys
+    /// evaluated at that frame, [`Animation`]); `None` is frame 0 of an animated file and the
+    /// file itself otherwise. A frame asked of a still scene, or outside the animation's
+    /// frames, is an error.
+    pub fn load_frame(path: &Path, frame: Option<u32>) -> Result<Scene> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase)
             .unwrap_or_default();
         let builder = match ext.as_str() {
-            "toml" => file::load_scene_file(path)?,
+            "toml" => file::load_scene_file(path, frame)?,
+            "gltf" | "glb" | "obj" if frame.is_some() => anyhow::bail!(
+                "{}: a model file has no animation; frames need a .toml scene with [animation]",
+                path.display()
+            ),
             "gltf" | "glb" | "obj" => file::SceneBuilder::from_model(path)?,
             _ => anyhow::bail!(
                 "{}: unknown scene type (expected a .toml scene file or a .gltf, .glb or .obj model)",

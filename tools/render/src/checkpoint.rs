@@ -7,7 +7,7 @@
 //! of it catches corruption.
 
 use anyhow::{Context, Result, bail};
-use ibl_integrator::{Accumulators, PixelSum, RenderOptions};
+use ibl_integrator::{Accumulators, Crop, PixelSum, RenderOptions};
 use ibl_scene::Scene;
 use std::fs::File;
 use std::io::{BufReader, Read, Write};
@@ -15,10 +15,14 @@ use std::path::{Path, PathBuf};
 
 /// The first bytes of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"IBLCKPT\0";
-/// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
-/// Magic, version, width, height, spp, seed, digest.
-const HEADER_LEN: u64 = 8 + 4 + 4 + 4 + 4 + 8 + 32;
+/// The format version this build writes: 2 adds the sample range, the crop and the frame
+/// (partials of `render --samples`, `--crop`, `--frame`). Version 1 is still read.
+pub const VERSION: u32 = 2;
+/// Version 1: magic, version, width, height, spp, seed, digest.
+const HEADER_V1_LEN: u64 = 8 + 4 + 4 + 4 + 4 + 8 + 32;
+/// Version 2: version 1's fields, then the first sample, the crop (x0, y0, x1, y1), whether
+/// the scene is animated and its frame.
+const HEADER_LEN: u64 = HEADER_V1_LEN + 4 + 16 + 4 + 4;
 /// Per pixel: R, G, B sums (i128 each), hits (u32), little-endian.
 const RECORD_LEN: u64 = 3 * 16 + 4;
 /// BLAKE3 of everything before it.
@@ -27,26 +31,39 @@ const CHECKSUM_LEN: u64 = 32;
 /// What a checkpoint belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Identity {
-    /// Image width.
+    /// Image (frame) width.
     pub width: u32,
-    /// Image height.
+    /// Image (frame) height.
     pub height: u32,
     /// Seed of the sample streams.
     pub seed: u64,
     /// [`digest`] of the scene's files and the image-changing options.
     pub digest: [u8; 32],
+    /// The animation frame rendered (`None` for a still scene).
+    pub frame: Option<u32>,
 }
 
 impl Identity {
-    /// The identity of rendering `scene` with `opts`; reads every input file of the scene.
-    pub fn of(scene: &Scene, opts: &RenderOptions) -> Result<Identity> {
+    /// The identity of rendering `frame` of `scene` with `opts`; reads every input file of
+    /// the scene.
+    pub fn of(scene: &Scene, opts: &RenderOptions, frame: Option<u32>) -> Result<Identity> {
         Ok(Identity {
             width: scene.camera.width,
             height: scene.camera.height,
             seed: opts.seed,
             digest: digest(scene, opts)?,
+            frame,
         })
     }
+}
+
+/// A checkpoint's content: whose it is, and the sums (with their crop and sample range).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Partial {
+    /// What it belongs to.
+    pub id: Identity,
+    /// The sums.
+    pub acc: Accumulators,
 }
 
 /// The checkpoint written beside `output`: its name with `.ckpt` appended.
@@ -93,14 +110,17 @@ pub fn digest(scene: &Scene, opts: &RenderOptions) -> Result<[u8; 32]> {
     Ok(*h.finalize().as_bytes())
 }
 
-/// Writes `acc` as the checkpoint of `id` to `path`, atomically.
+/// Writes `acc` (any crop and sample range) as the checkpoint of `id` to `path`, atomically.
 pub fn write(path: &Path, id: &Identity, acc: &Accumulators) -> Result<()> {
+    if acc.frame_size() != (id.width, id.height) {
+        bail!("internal: sums of another frame size than the checkpoint's");
+    }
     ibl_image::atomic::write_atomically(path, |w| {
         let mut out = Hashing {
             inner: w,
             hash: blake3::Hasher::new(),
         };
-        out.write_all(&header(id, acc.spp()))?;
+        out.write_all(&header(id, acc))?;
         for y in 0..acc.height() {
             for x in 0..acc.width() {
                 out.write_all(&record(acc.get(x, y)))?;
@@ -115,21 +135,48 @@ pub fn write(path: &Path, id: &Identity, acc: &Accumulators) -> Result<()> {
 
 /// Reads the checkpoint at `path`, refusing one that is not of `want`, corrupt or truncated.
 pub fn read(path: &Path, want: &Identity) -> Result<Accumulators> {
-    read_checked(path, want).with_context(|| format!("checkpoint {}", path.display()))
+    let found = read_any(path)?;
+    check_identity(&found.id, want).with_context(|| format!("checkpoint {}", path.display()))?;
+    Ok(found.acc)
 }
 
-fn read_checked(path: &Path, want: &Identity) -> Result<Accumulators> {
-    let file = File::open(path).context("cannot open it")?;
-    let len = file.metadata().context("cannot read it")?.len();
-    let mut r = BufReader::new(file);
-    let mut hash = blake3::Hasher::new();
-    let mut head = [0u8; HEADER_LEN as usize];
-    if len < HEADER_LEN + CHECKSUM_LEN {
-        bail!("truncated: {len} bytes, shorter than any checkpoint");
-    }
-    r.read_exact(&mut head).context("cannot read its header")?;
-    hash.update(&head);
-    let (found, spp) = parse_header(&head)?;
+/// Reads the checkpoint at `path` whatever it belongs to (for `render merge`, which compares
+/// the parts with each other), refusing a corrupt or truncated one.
+pub fn read_any(path: &Path) -> Result<Partial> {
+    read_checked(path).with_context(|| format!("checkpoint {}", path.display()))
+}
+
+/// What a checkpoint's header says about its sums: identity, crop and sample range. Read
+/// without the sums (for `render merge` to check how parts tile before adding any).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PartInfo {
+    /// What it belongs to.
+    pub id: Identity,
+    /// The window of the frame.
+    pub crop: Crop,
+    /// The samples of each pixel.
+    pub samples: std::ops::Range<u32>,
+}
+
+/// The header of the checkpoint at `path`, with its length checked against it (the sums'
+/// checksum is checked when they are read).
+pub fn read_header(path: &Path) -> Result<PartInfo> {
+    let check = || -> Result<PartInfo> {
+        let file = File::open(path).context("cannot open it")?;
+        let len = file.metadata().context("cannot read it")?.len();
+        let (head, h) = read_head(&mut BufReader::new(file), len)?;
+        check_length(&head, &h, len)?;
+        Ok(PartInfo {
+            id: h.id,
+            crop: h.crop,
+            samples: h.first..h.first + h.spp,
+        })
+    };
+    check().with_context(|| format!("checkpoint {}", path.display()))
+}
+
+/// Fails, saying what differs, unless `found` is `want`.
+pub fn check_identity(found: &Identity, want: &Identity) -> Result<()> {
     if (found.width, found.height) != (want.width, want.height) {
         bail!(
             "it is of a {}x{} image, this render is {}x{}",
@@ -139,19 +186,92 @@ fn read_checked(path: &Path, want: &Identity) -> Result<Accumulators> {
             want.height
         );
     }
-    let expected = HEADER_LEN + u64::from(want.width) * u64::from(want.height) * RECORD_LEN;
+    if found.seed != want.seed {
+        bail!(
+            "it was rendered with seed {}, this render uses seed {}",
+            found.seed,
+            want.seed
+        );
+    }
+    if found.frame != want.frame {
+        bail!(
+            "it is of {}, this render is of {}",
+            frame_name(found.frame),
+            frame_name(want.frame)
+        );
+    }
+    if found.digest != want.digest {
+        bail!(
+            "it was rendered from other scene files or with other options (mode, strategy, --ris, --compensated, --max-distance, RO exponent)"
+        );
+    }
+    Ok(())
+}
+
+/// "frame K" or "a still scene".
+pub fn frame_name(frame: Option<u32>) -> String {
+    frame.map_or("a still scene".into(), |k| format!("frame {k}"))
+}
+
+/// What a header states besides the sums.
+struct Header {
+    id: Identity,
+    spp: u32,
+    first: u32,
+    crop: Crop,
+}
+
+/// Reads and parses the header (either version) of a file of `len` bytes; returns its bytes.
+fn read_head(r: &mut impl Read, len: u64) -> Result<(Vec<u8>, Header)> {
+    if len < HEADER_V1_LEN + CHECKSUM_LEN {
+        bail!("truncated: {len} bytes, shorter than any checkpoint");
+    }
+    let mut head = vec![0u8; HEADER_V1_LEN as usize];
+    r.read_exact(&mut head).context("cannot read its header")?;
+    let version = parse_version(&head)?;
+    if version == 2 {
+        if len < HEADER_LEN + CHECKSUM_LEN {
+            bail!("truncated: {len} bytes, shorter than any version-2 checkpoint");
+        }
+        head.resize(HEADER_LEN as usize, 0);
+        r.read_exact(&mut head[HEADER_V1_LEN as usize..])
+            .context("cannot read its header")?;
+    }
+    let h = parse_header(&head, version)?;
+    Ok((head, h))
+}
+
+/// Fails unless the file's `len` is what its header says.
+fn check_length(head: &[u8], h: &Header, len: u64) -> Result<()> {
+    // The length is checked against the header before anything is allocated: a damaged
+    // header cannot ask for more memory than the file's own size.
+    let (w, h_px) = (h.crop.width(), h.crop.height());
+    let expected = head.len() as u64 + u64::from(w) * u64::from(h_px) * RECORD_LEN;
     if len != expected + CHECKSUM_LEN {
         bail!(
-            "truncated or damaged: {len} bytes, a {}x{} checkpoint has {}",
-            want.width,
-            want.height,
+            "truncated or damaged: {len} bytes, a checkpoint of {w}x{h_px} pixels (crop {} of a {}x{} frame) has {}",
+            h.crop,
+            h.id.width,
+            h.id.height,
             expected + CHECKSUM_LEN
         );
     }
-    let mut acc = Accumulators::new(want.width, want.height)?;
+    Ok(())
+}
+
+fn read_checked(path: &Path) -> Result<Partial> {
+    let file = File::open(path).context("cannot open it")?;
+    let len = file.metadata().context("cannot read it")?.len();
+    let mut r = BufReader::new(file);
+    let (head, h) = read_head(&mut r, len)?;
+    check_length(&head, &h, len)?;
+    let mut hash = blake3::Hasher::new();
+    hash.update(&head);
+    let (w, h_px) = (h.crop.width(), h.crop.height());
+    let mut acc = Accumulators::window(h.id.width, h.id.height, h.crop, h.first)?;
     let mut rec = [0u8; RECORD_LEN as usize];
-    for y in 0..want.height {
-        for x in 0..want.width {
+    for y in 0..h_px {
+        for x in 0..w {
             r.read_exact(&mut rec).context("cannot read its sums")?;
             hash.update(&rec);
             acc.set(x, y, parse_record(&rec));
@@ -162,51 +282,84 @@ fn read_checked(path: &Path, want: &Identity) -> Result<Accumulators> {
     if sum != *hash.finalize().as_bytes() {
         bail!("corrupt: its checksum does not match its content");
     }
-    if found.seed != want.seed {
-        bail!(
-            "it was rendered with seed {}, this render uses seed {}",
-            found.seed,
-            want.seed
-        );
-    }
-    if found.digest != want.digest {
-        bail!(
-            "it was rendered from other scene files or with other options (mode, strategy, --ris, --compensated, --max-distance, RO exponent)"
-        );
-    }
-    acc.set_spp(spp).context("corrupt")?;
-    Ok(acc)
+    acc.set_spp(h.spp).context("corrupt")?;
+    Ok(Partial { id: h.id, acc })
 }
 
-fn header(id: &Identity, spp: u32) -> Vec<u8> {
+fn header(id: &Identity, acc: &Accumulators) -> Vec<u8> {
     let mut h = Vec::with_capacity(HEADER_LEN as usize);
     h.extend_from_slice(&MAGIC);
     h.extend_from_slice(&VERSION.to_le_bytes());
     h.extend_from_slice(&id.width.to_le_bytes());
     h.extend_from_slice(&id.height.to_le_bytes());
-    h.extend_from_slice(&spp.to_le_bytes());
+    h.extend_from_slice(&acc.spp().to_le_bytes());
     h.extend_from_slice(&id.seed.to_le_bytes());
     h.extend_from_slice(&id.digest);
+    h.extend_from_slice(&acc.first_sample().to_le_bytes());
+    let c = acc.crop();
+    for v in [c.x0, c.y0, c.x1, c.y1] {
+        h.extend_from_slice(&v.to_le_bytes());
+    }
+    h.extend_from_slice(&u32::from(id.frame.is_some()).to_le_bytes());
+    h.extend_from_slice(&id.frame.unwrap_or(0).to_le_bytes());
     h
 }
 
-/// The identity and spp a header states; fails on a wrong magic or version.
-fn parse_header(h: &[u8; HEADER_LEN as usize]) -> Result<(Identity, u32)> {
+/// The format version of a header; fails on a wrong magic or an unknown version.
+fn parse_version(h: &[u8]) -> Result<u32> {
     if h[..8] != MAGIC {
         bail!("not an ibl checkpoint (wrong magic bytes)");
     }
+    let version = u32::from_le_bytes(h[8..12].try_into().expect("4 bytes"));
+    if version != 1 && version != VERSION {
+        bail!("format version {version}; this render reads versions 1 and {VERSION}");
+    }
+    Ok(version)
+}
+
+/// What a header states; a version-1 header is a whole frame from sample 0 of a still scene.
+/// Fails on a crop outside the frame, a sample range past `u32`, or an unknown frame flag.
+fn parse_header(h: &[u8], version: u32) -> Result<Header> {
     let u32_at = |i: usize| u32::from_le_bytes(h[i..i + 4].try_into().expect("4 bytes"));
-    let version = u32_at(8);
-    if version != VERSION {
-        bail!("format version {version}; this render reads version {VERSION}");
+    let (width, height, spp) = (u32_at(12), u32_at(16), u32_at(20));
+    let seed = u64::from_le_bytes(h[24..32].try_into().expect("8 bytes"));
+    let digest = h[32..64].try_into().expect("32 bytes");
+    let (first, crop, frame) = if version == 1 {
+        (0, Crop::full(width, height), None)
+    } else {
+        let crop = Crop {
+            x0: u32_at(68),
+            y0: u32_at(72),
+            x1: u32_at(76),
+            y1: u32_at(80),
+        };
+        let frame = match u32_at(84) {
+            0 => None,
+            1 => Some(u32_at(88)),
+            f => bail!("damaged header: frame flag {f}"),
+        };
+        (u32_at(64), crop, frame)
+    };
+    crop.check_inside(width, height).context("damaged header")?;
+    if first.checked_add(spp).is_none() {
+        bail!(
+            "damaged header: samples {first} + {spp} exceed {}",
+            u32::MAX
+        );
     }
     let id = Identity {
-        width: u32_at(12),
-        height: u32_at(16),
-        seed: u64::from_le_bytes(h[24..32].try_into().expect("8 bytes")),
-        digest: h[32..64].try_into().expect("32 bytes"),
+        width,
+        height,
+        seed,
+        digest,
+        frame,
     };
-    Ok((id, u32_at(20)))
+    Ok(Header {
+        id,
+        spp,
+        first,
+        crop,
+    })
 }
 
 fn record(p: &PixelSum) -> [u8; RECORD_LEN as usize] {
@@ -249,10 +402,9 @@ impl<W: Write> Write for Hashing<W> {
 mod tests {
     use super::*;
 
-    fn sample_sums() -> Accumulators {
-        let mut acc = Accumulators::new(19, 5).unwrap();
-        for y in 0..5 {
-            for x in 0..19 {
+    fn fill(acc: &mut Accumulators, spp: u32) {
+        for y in 0..acc.height() {
+            for x in 0..acc.width() {
                 let v = i128::from(x) - 7;
                 acc.set(
                     x,
@@ -264,7 +416,12 @@ mod tests {
                 );
             }
         }
-        acc.set_spp(3).unwrap();
+        acc.set_spp(spp).unwrap();
+    }
+
+    fn sample_sums() -> Accumulators {
+        let mut acc = Accumulators::new(19, 5).unwrap();
+        fill(&mut acc, 3);
         acc
     }
 
@@ -273,6 +430,7 @@ mod tests {
         height: 5,
         seed: 42,
         digest: [7; 32],
+        frame: None,
     };
 
     #[test]
@@ -286,6 +444,59 @@ mod tests {
             HEADER_LEN + 19 * 5 * RECORD_LEN + CHECKSUM_LEN
         );
         assert_eq!(read(&p, &ID).unwrap(), acc);
+    }
+
+    #[test]
+    fn a_partial_keeps_its_crop_sample_range_and_frame() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("part.ckpt");
+        let crop = Crop {
+            x0: 3,
+            y0: 1,
+            x1: 11,
+            y1: 4,
+        };
+        let mut acc = Accumulators::window(19, 5, crop, 8).unwrap();
+        fill(&mut acc, 5);
+        let id = Identity {
+            frame: Some(17),
+            ..ID
+        };
+        write(&p, &id, &acc).unwrap();
+        let back = read_any(&p).unwrap();
+        assert_eq!(back.id, id);
+        assert_eq!(back.acc, acc);
+        assert_eq!(back.acc.samples(), 8..13);
+        assert_eq!(back.acc.crop(), crop);
+        // Another frame (or a still scene) is refused, naming both.
+        let e = format!("{:#}", read(&p, &ID).unwrap_err());
+        assert!(e.contains("frame 17") && e.contains("a still scene"), "{e}");
+    }
+
+    #[test]
+    fn version_1_checkpoints_are_still_read() {
+        // The version-1 layout: the v2 header without its last 28 bytes, whole frame, from
+        // sample 0, still scene.
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("old.ckpt");
+        let acc = sample_sums();
+        let mut bytes = header(&ID, &acc);
+        bytes.truncate(HEADER_V1_LEN as usize);
+        bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
+        for y in 0..5 {
+            for x in 0..19 {
+                bytes.extend_from_slice(&record(acc.get(x, y)));
+            }
+        }
+        let sum = *blake3::hash(&bytes).as_bytes();
+        bytes.extend_from_slice(&sum);
+        std::fs::write(&p, &bytes).unwrap();
+        assert_eq!(read(&p, &ID).unwrap(), acc);
+        // An unknown version is refused by name.
+        bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
+        std::fs::write(&p, &bytes).unwrap();
+        let e = format!("{:#}", read(&p, &ID).unwrap_err());
+        assert!(e.contains("format version 3"), "{e}");
     }
 
     #[test]
@@ -305,23 +516,29 @@ mod tests {
         assert!(e.contains("19x5"), "{e}");
         let good = std::fs::read(&p).unwrap();
         // Every single flipped bit is caught (checksum, or the header checks before it).
-        for i in [0, 9, 13, 21, 30, 40, 64, 100, good.len() - 1] {
+        for i in [0, 9, 13, 21, 30, 40, 64, 70, 85, 100, good.len() - 1] {
             let mut bad = good.clone();
             bad[i] ^= 0x10;
             std::fs::write(&p, &bad).unwrap();
             assert!(read(&p, &ID).is_err(), "flip at byte {i} went unnoticed");
         }
-        for cut in [0, 10, 63, 64, 200, good.len() - 1] {
+        for cut in [0, 10, 63, 64, 91, 200, good.len() - 1] {
             std::fs::write(&p, &good[..cut]).unwrap();
             let e = err(&ID);
             assert!(e.contains("truncated"), "cut at {cut}: {e}");
         }
-        // A header claiming a huge image is refused by the resolution check, before any
+        // A header claiming a huge image is refused by the length check, before any
         // allocation (this one would need 2^32·52 bytes).
         let mut huge = good.clone();
         huge[12..20].copy_from_slice(&[0, 0, 1, 0, 0, 0, 1, 0]);
+        huge[76..84].copy_from_slice(&[0, 0, 1, 0, 0, 0, 1, 0]);
         std::fs::write(&p, &huge).unwrap();
-        assert!(err(&ID).contains("65536x65536"));
+        assert!(err(&ID).contains("65536x65536"), "{}", err(&ID));
+        // A crop outside the frame is a damaged header.
+        let mut outside = good.clone();
+        outside[76..80].copy_from_slice(&20u32.to_le_bytes());
+        std::fs::write(&p, &outside).unwrap();
+        assert!(err(&ID).contains("outside the 19x5 frame"), "{}", err(&ID));
         std::fs::write(&p, b"P6\n").unwrap();
         assert!(err(&ID).contains("truncated"));
         std::fs::write(&p, [b'x'; 200]).unwrap();

@@ -4,8 +4,11 @@
 
 mod budget;
 mod checkpoint;
+mod crop;
 mod interrupt;
+mod merge;
 mod progress;
+mod shard;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
@@ -16,7 +19,10 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 /// Renders a scene (a .toml scene file, or a .gltf/.glb/.obj model with default settings).
-#[derive(Parser, Debug)]
+///
+/// `render merge PART… -o OUT` adds partials (`--samples A..B -o PART.ckpt`) into one image
+/// (`render merge --help`).
+#[derive(Parser, Debug, Clone)]
 #[command(name = "render", version, about)]
 struct Args {
     /// Scene to render; without one, the shipped default scene.
@@ -74,6 +80,9 @@ struct Args {
     /// No progress bar and no summary line.
     #[arg(short, long)]
     quiet: bool,
+    /// Crops, sample shards and frames.
+    #[command(flatten)]
+    shard: shard::ShardArgs,
 }
 
 /// The shipped default scene: `scenes/default.toml` under the current directory (a checkout)
@@ -86,7 +95,8 @@ fn default_scene() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.toml")
 }
 
-const OUTPUT_EXTENSIONS: [&str; 4] = ["exr", "png", "hdr", "pfm"];
+/// Image formats, and `.ckpt` for a partial (the exact sums, for `render merge`).
+const OUTPUT_EXTENSIONS: [&str; 5] = ["exr", "png", "hdr", "pfm", "ckpt"];
 
 /// How a render ended.
 enum Outcome {
@@ -96,18 +106,47 @@ enum Outcome {
     Interrupted(u8),
 }
 
-fn run(args: Args, started: Instant) -> Result<Outcome> {
-    let scene_path = args.scene.clone().unwrap_or_else(default_scene);
-    let output = args.output.clone().unwrap_or_else(|| {
+/// The output asked for, else the scene's name with .png in the current directory.
+fn output_of(args: &Args, scene_path: &Path) -> PathBuf {
+    args.output.clone().unwrap_or_else(|| {
         let stem = scene_path
             .file_stem()
             .map_or("render".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{stem}.png"))
-    });
+    })
+}
+
+/// `--frames A..B`: each frame rendered as `--frame K` to its numbered output, in order; a
+/// stop ends the sequence with the frame in flight.
+fn run_frames(args: Args, started: Instant) -> Result<Outcome> {
+    let Some(frames) = args.shard.frames.clone() else {
+        return run(args, started);
+    };
+    let scene_path = args.scene.clone().unwrap_or_else(default_scene);
+    let pattern = output_of(&args, &scene_path);
+    args.shard.check_frames(&scene_path)?;
+    for k in frames {
+        let mut one = args.clone();
+        one.shard.frames = None;
+        one.shard.frame = Some(k);
+        one.output = Some(shard::frame_output(&pattern, k));
+        if let Outcome::Interrupted(status) = run(one, started)? {
+            return Ok(Outcome::Interrupted(status));
+        }
+    }
+    Ok(Outcome::Complete)
+}
+
+fn run(args: Args, started: Instant) -> Result<Outcome> {
+    let scene_path = args.scene.clone().unwrap_or_else(default_scene);
+    let mut output = output_of(&args, &scene_path);
+    if let Some(k) = args.shard.frame {
+        output = shard::frame_output_if_pattern(&output, k);
+    }
     // Fail before the (possibly long) loading and render, never after them.
     check_flags(&args, &output)?;
 
-    let mut scene = Scene::load(&scene_path)?;
+    let (mut scene, frame) = args.shard.load(&scene_path)?;
     print_warnings(&scene, args.quiet);
     let ckpt_path = checkpoint::path_for(&output);
     refuse_overwriting_inputs(&scene, &[&output, &ckpt_path])?;
@@ -121,7 +160,8 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
             .with_resolution(w, h)
             .with_context(|| format!("{}: --width/--height", scene_path.display()))?;
     }
-    let opts = options(&args, &scene)?;
+    let mut opts = options(&args, &scene)?;
+    opts.spp = args.shard.end_sample(opts.spp);
     let what = scene_path.display().to_string();
     // The memory check twice: at once for what the resolution alone asks, then with the
     // environment map and BRDF tables the estimator has loaded.
@@ -129,18 +169,20 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     let est = Estimator::new(&scene, &opts)
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
     check_memory(&what, &scene, &opts, args.max_memory)?;
-    let id = checkpoint::Identity::of(&scene, &opts)?;
+    let id = checkpoint::Identity::of(&scene, &opts, frame)?;
     let acc = match &args.resume {
-        Some(p) => resumed(p, &id, opts.spp)?,
-        None => Accumulators::new(scene.camera.width, scene.camera.height)?,
+        Some(p) => args.shard.resumed(p, &id, opts.spp)?,
+        None => args.shard.accumulators(&scene)?,
     };
+    // Progress counts the samples of this render (B - A for a shard A..B).
+    let target = opts.spp - acc.first_sample();
 
     let interrupt = interrupt::Interrupt::install(!args.quiet)?;
     let limit = args.time_limit.map(Duration::from_secs_f64);
     let out_of_time = || limit.is_some_and(|l| started.elapsed() >= l);
     let stop = || interrupt.requested() || out_of_time();
-    let pixels = u64::from(scene.camera.width) * u64::from(scene.camera.height);
-    let reporter = progress::Reporter::new(args.quiet, pixels, acc.spp(), opts.spp);
+    let pixels = u64::from(acc.width()) * u64::from(acc.height());
+    let reporter = progress::Reporter::new(args.quiet, pixels, acc.spp(), target);
     let report = |p| reporter.report(p);
     let control = Control {
         stop: &stop,
@@ -150,19 +192,30 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
     reporter.finish();
 
-    let stopped = acc.spp() < opts.spp;
-    write_image(&output, &acc, args.exposure)?;
-    if stopped {
+    let stopped = acc.samples().end < opts.spp;
+    let is_partial = output.extension().is_some_and(|e| e == "ckpt");
+    if is_partial {
+        // A partial is its own checkpoint: a stopped shard resumes from it.
+        checkpoint::write(&output, &id, &acc)?;
+    } else {
+        write_image(&output, &acc, args.exposure)?;
+    }
+    let ckpt_path = if is_partial {
+        output.clone()
+    } else {
+        ckpt_path
+    };
+    if stopped && !is_partial {
         checkpoint::write(&ckpt_path, &id, &acc)?;
     }
     if stopped && interrupt.requested() {
         eprintln!(
-            "render: interrupted after {} spp; wrote {} and {} (continue with --resume {} --spp {})",
+            "render: interrupted after {} spp; wrote {} and {} (continue with --resume {} {})",
             acc.spp(),
             output.display(),
             ckpt_path.display(),
             ckpt_path.display(),
-            opts.spp
+            args.shard.continue_flags(opts.spp)
         );
         return Ok(Outcome::Interrupted(interrupt.exit_status()));
     }
@@ -192,7 +245,7 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
         .unwrap_or_default();
     if !OUTPUT_EXTENSIONS.contains(&ext.as_str()) {
         bail!(
-            "{}: unknown output format `.{ext}` (expected one of .exr, .png, .hdr, .pfm)",
+            "{}: unknown output format `.{ext}` (expected one of .exr, .png, .hdr, .pfm, or .ckpt for a partial)",
             output.display()
         );
     }
@@ -205,6 +258,7 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     if args.spp == Some(0) {
         bail!("--spp must be at least 1");
     }
+    args.shard.check(output)?;
     if args.time_limit.is_some_and(|t| !(t > 0.0 && t < 1e9)) {
         bail!("--time-limit must be a positive number of seconds");
     }
@@ -290,20 +344,6 @@ fn check_memory(
     budget::check_memory(what, &estimate, budget::limit(max_memory).as_ref())
 }
 
-/// The sums of the checkpoint at `path`, which must belong to this render and hold at most
-/// `spp` samples.
-fn resumed(path: &Path, id: &checkpoint::Identity, spp: u32) -> Result<Accumulators> {
-    let acc = checkpoint::read(path, id).with_context(|| format!("--resume {}", path.display()))?;
-    if acc.spp() > spp {
-        bail!(
-            "--resume {}: the checkpoint already holds {} spp, more than --spp {spp}",
-            path.display(),
-            acc.spp()
-        );
-    }
-    Ok(acc)
-}
-
 /// Writes the image of `acc`, recording its spp (`ibl:spp`) where the format can hold it.
 fn write_image(output: &Path, acc: &Accumulators, exposure: f32) -> Result<()> {
     let image = acc.to_film().into_image()?;
@@ -353,7 +393,19 @@ fn peak_rss_mib() -> Option<f64> {
 
 fn main() -> ExitCode {
     let started = Instant::now();
-    match run(Args::parse(), started) {
+    let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    // `render merge …` is a subcommand; any other first argument is a scene (a scene file
+    // named `merge` is `./merge`).
+    if argv.get(1).is_some_and(|a| a == "merge") {
+        return match merge::main(&argv[2..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("render merge: error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    match run_frames(Args::parse_from(argv), started) {
         Ok(Outcome::Complete) => ExitCode::SUCCESS,
         Ok(Outcome::Interrupted(status)) => ExitCode::from(status),
         Err(e) => {
