@@ -127,6 +127,7 @@ def run(args):
     with tempfile.TemporaryDirectory(prefix="ibl-farm-ship-") as tmp:
         staging = stage(args, Path(tmp)) if args.ship else None
         ray = start_ray(args, staging)
+        ray_started = time.monotonic()
         from .tasks import Tracker, render_shard
 
         job = job_description(args, staging)
@@ -136,7 +137,9 @@ def run(args):
         log(f"{len(todo)} tasks: frames {args.frames.start}..{args.frames.stop} x {args.shards} shards "
             f"of {args.spp} spp on {int(ray.cluster_resources().get('CPU', 0))} CPUs")
         drive(args, ray, tracker, pending, parts_dir, len(todo))
-    log(f"done: {len(args.frames)} frames in {time.monotonic() - started:.1f} s -> {args.output}")
+        finished = time.monotonic()
+    log(f"done: {len(args.frames)} frames in {finished - started:.2f} s (Ray start {ray_started - started:.2f} s, "
+        f"tasks and merges {finished - ray_started:.2f} s) -> {args.output}")
 
 
 def drive(args, ray, tracker, pending, parts_dir, total):

@@ -25,7 +25,7 @@ pub struct ShardArgs {
     pub frame: Option<u32>,
     /// Render frames A (inclusive) to B (exclusive) of an animated scene, each to OUT with
     /// `_####` (the frame number) before its extension, or in place of a run of `#` in it.
-    #[arg(long, value_name = "A..B", value_parser = parse_range)]
+    #[arg(long, value_name = "A..B", value_parser = parse_range, conflicts_with = "resume")]
     pub frames: Option<Range<u32>>,
 }
 

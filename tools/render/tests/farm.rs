@@ -50,7 +50,10 @@ fn farm_python() -> Option<PathBuf> {
     if installed && has_ray(&python) {
         return Some(python);
     }
-    eprintln!("NOTICE: skipping the Ray farm test: cannot install ray into {}", venv.display());
+    eprintln!(
+        "NOTICE: skipping the Ray farm test: cannot install ray into {}",
+        venv.display()
+    );
     None
 }
 
@@ -74,7 +77,10 @@ fn bits(path: &Path) -> Vec<[u32; 4]> {
     let img = ibl_image::read(path)
         .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
         .image;
-    img.pixels.iter().map(|p| p.to_array().map(f32::to_bits)).collect()
+    img.pixels
+        .iter()
+        .map(|p| p.to_array().map(f32::to_bits))
+        .collect()
 }
 
 /// Frames 0..4 of `out` against single renders at `spp`.
@@ -103,7 +109,10 @@ fn assert_frames_equal_single_renders(out: &Path, refs: &Path, spp: u32) {
             assert!(o.status.success(), "{}", stderr(&o));
         }
         let f = out.join(format!("turntable_{k:04}.exr"));
-        assert!(bits(&f) == bits(&r), "frame {k} differs from the single render");
+        assert!(
+            bits(&f) == bits(&r),
+            "frame {k} differs from the single render"
+        );
     }
 }
 
@@ -122,7 +131,10 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_di
     assert!(o.status.success(), "{log}\n{}", stderr(&o));
     assert_eq!(log.matches(" merged -> ").count(), 4, "{log}");
     assert_frames_equal_single_renders(&out, d, 6);
-    eprintln!("farm, 4 frames x 3 shards: {:.1} s", t.elapsed().as_secs_f64());
+    eprintln!(
+        "farm, 4 frames x 3 shards: {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
 
     // Again, killing the worker of the first task as soon as it reports that it runs. Its
     // shards are long enough (32 spp of 40x25 in a debug build) to be still in flight.
@@ -157,12 +169,19 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_di
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
     assert!(status.success(), "{log}\n{err}");
     let (pid, line) = killed.expect("a task was reported running");
-    let shard = line.split(": running").next().unwrap().trim_start_matches("ibl-farm: ");
+    let shard = line
+        .split(": running")
+        .next()
+        .unwrap()
+        .trim_start_matches("ibl-farm: ");
     assert!(
         log.contains(&format!("{shard}: retry (attempt 2)")),
         "no retry of {shard} (worker {pid} killed) in the log:\n{log}"
     );
     assert_eq!(log.matches(" merged -> ").count(), 4, "{log}");
     assert_frames_equal_single_renders(&out, d, 96);
-    eprintln!("farm with a killed worker: {:.1} s", t.elapsed().as_secs_f64());
+    eprintln!(
+        "farm with a killed worker: {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
 }

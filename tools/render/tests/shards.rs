@@ -45,6 +45,9 @@ fn fails(args: &[&str], dir: &Path) -> String {
     stderr(&o)
 }
 
+/// Shards as `(samples A..B, optional crop X0,Y0,X1,Y1)`.
+type Shards<'a> = Vec<(&'a str, Option<&'a str>)>;
+
 /// Renders the shards `(samples, crop)` of s.toml and merges them in the order given.
 fn shards_merged(dir: &Path, name: &str, shards: &[(&str, Option<&str>)]) -> String {
     let mut parts = vec![];
@@ -73,7 +76,7 @@ fn merged_shards_equal_the_single_render_whatever_the_split_and_order() {
     let full = bits(&d.join("full.exr"));
     // Not a blank frame: the identities below would hold vacuously on one.
     assert!(full.2.iter().filter(|p| f32::from_bits(p[0]) > 0.1).count() > 200);
-    let splits: [(&str, Vec<(&str, Option<&str>)>); 5] = [
+    let splits: [(&str, Shards); 5] = [
         ("one", vec![("0..12", None)]),
         ("two", vec![("5..12", None), ("0..5", None)]),
         (

@@ -5,6 +5,7 @@ pub mod brdf;
 pub mod capture;
 pub mod capture_convert;
 pub mod envmap;
+pub mod farm;
 pub mod render;
 
 use clap::Args;
@@ -13,7 +14,7 @@ use clap::Args;
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
     /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render,
-    /// capture).
+    /// capture); `farm` runs only when named (it needs Ray).
     pub filter: Vec<String>,
     /// Fewer repetitions and smaller inputs, for a quick look.
     #[arg(long)]
@@ -74,6 +75,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if args.wants("capture") {
         capture::run(args)?;
         capture_convert::run(args)?;
+    }
+    // Not in the default set: it needs Ray (target/farm-venv) and starts Ray instances.
+    if args.filter.iter().any(|f| f == "farm") {
+        farm::run(args)?;
     }
     Ok(())
 }
