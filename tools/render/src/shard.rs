@@ -168,9 +168,10 @@ impl ShardArgs {
         }
         if acc.samples().end > end {
             bail!(
-                "{}: the checkpoint already holds samples {:?}, beyond the {end} asked",
+                "{}: the checkpoint already holds {} spp, more than {}",
                 what(),
-                acc.samples()
+                acc.samples().end,
+                self.continue_flags(end)
             );
         }
         Ok(acc)
