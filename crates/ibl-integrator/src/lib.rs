@@ -76,7 +76,7 @@ mod world;
 
 pub use accumulator::{PixelSum, QUANTUM, QUANTUM_BITS, SAMPLE_LIMIT, mean, quantize};
 pub use estimators::Estimator;
-pub use film::{Accumulators, Film};
+pub use film::{Accumulators, Crop, Film};
 /// The render options are the scene's settings type (one type, one validation): re-exported
 /// so that a program using the integrator needs no second import.
 pub use ibl_scene::{InvalidOption, MAX_RIS_CANDIDATES, RenderOptions, RisCandidates};

@@ -37,6 +37,7 @@
 //! # anyhow::Ok(())
 //! ```
 
+mod animation;
 mod builder;
 mod camera;
 mod file;
@@ -54,6 +55,7 @@ mod shapes;
 mod texture;
 mod uri;
 
+pub use animation::{Animation, KeyValue, Target, Track};
 pub use builder::{CameraDesc, SceneBuilder};
 pub use camera::Camera;
 pub use gltf_import::MAX_NODE_DEPTH;
@@ -131,13 +133,25 @@ impl Scene {
     /// Loads a scene: a `.toml` scene file, or a `.gltf`/`.glb`/`.obj` model rendered with
     /// default settings (its first camera if it has one, else the automatic camera).
     pub fn load(path: &Path) -> Result<Scene> {
+        Self::load_frame(path, None)
+    }
+
+    /// Loads frame `frame` of an animated `.toml` scene file (its `[animation]` keys
+    /// evaluated at that frame, [`Animation`]); `None` is frame 0 of an animated file and the
+    /// file itself otherwise. A frame asked of a still scene, or outside the animation's
+    /// frames, is an error.
+    pub fn load_frame(path: &Path, frame: Option<u32>) -> Result<Scene> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .map(str::to_ascii_lowercase)
             .unwrap_or_default();
         let builder = match ext.as_str() {
-            "toml" => file::load(path)?,
+            "toml" => file::load(path, frame)?,
+            "gltf" | "glb" | "obj" if frame.is_some() => anyhow::bail!(
+                "{}: a model file has no animation; frames need a .toml scene with [animation]",
+                path.display()
+            ),
             "gltf" | "glb" | "obj" => {
                 let mut b = SceneBuilder::new();
                 b.source(path);
@@ -160,7 +174,7 @@ impl Scene {
         let name = "(scene text)";
         let mut b = SceneBuilder::new();
         b.source(name);
-        file::parse(text, base_dir, b)?
+        file::parse(text, base_dir, b, None)?
             .build()
             .with_context(|| format!("{name}: cannot build the scene"))
     }
