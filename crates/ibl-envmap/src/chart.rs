@@ -6,7 +6,7 @@ use crate::cube::{self, Cube};
 use crate::disc::Disc;
 use crate::grid::Placement;
 use crate::latlong::{self, LatLong};
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 use ibl_core::luminance;
 
 /// A stored map in one of the three geometric families.
@@ -28,6 +28,16 @@ impl Chart {
             Chart::LatLong(m) => m.lookup(d),
             Chart::Cube(m) => m.lookup(d),
             Chart::Disc(m) => m.lookup(d),
+        }
+    }
+
+    /// [`Self::lookup`] of four map directions in lanes (lane l = (dx[l], dy[l], dz[l])), bit
+    /// for bit; a mirror ball projects the four at once ([`Disc::lookup_x4`]).
+    #[inline]
+    pub fn lookup_x4(&self, dx: Vec4, dy: Vec4, dz: Vec4) -> [Vec3; 4] {
+        match self {
+            Chart::Disc(m) => m.lookup_x4(dx, dy, dz),
+            _ => std::array::from_fn(|l| self.lookup(Vec3::new(dx[l], dy[l], dz[l]))),
         }
     }
 

@@ -130,9 +130,60 @@ fn axis_table(p: Placement, n: usize, off: &[f32], angle: impl Fn(f32) -> f32) -
         .collect()
 }
 
+/// Rows per parallel task and columns per tile of [`render_tiles`].
+const BAND_ROWS: usize = 16;
+const TILE_COLS: usize = 128;
+
+/// Builds an image in parallel from a per-pixel function, in bands of [`BAND_ROWS`] rows
+/// traversed tile by tile ([`TILE_COLS`] columns × the band): neighbouring output texels read
+/// neighbouring source texels, so a tile's reads stay in the cache, where a whole lat-long row
+/// sweeps across the entire source (a mirror ball's row runs from its centre round its rim).
+/// Each pixel depends only on its coordinates, so the order changes no value.
+fn render_tiles(
+    w: usize,
+    h: usize,
+    ticker: &Ticker,
+    f: impl Fn(usize, usize) -> Vec4 + Sync,
+) -> Result<Image> {
+    let mut img = Image::new(w, h)?;
+    img.pixels
+        .par_chunks_mut(w * BAND_ROWS)
+        .enumerate()
+        .for_each(|(band, px)| {
+            let rows = px.len() / w;
+            for c0 in (0..w).step_by(TILE_COLS) {
+                for r in 0..rows {
+                    let j = band * BAND_ROWS + r;
+                    for i in c0..(c0 + TILE_COLS).min(w) {
+                        px[r * w + i] = f(i, j);
+                    }
+                }
+            }
+            (0..rows).for_each(|_| ticker.tick());
+        });
+    Ok(img)
+}
+
+/// [`render_tiles`] reporting finished rows to `progress` (for resamplings outside
+/// [`convert`]: the two-view merge).
+pub(crate) fn tiled_image(
+    w: usize,
+    h: usize,
+    progress: Progress,
+    f: impl Fn(usize, usize) -> Vec4 + Sync,
+) -> Result<Image> {
+    let ticker = Ticker {
+        done: AtomicUsize::new(0),
+        total: h,
+        report: progress,
+    };
+    render_tiles(w, h, &ticker, f)
+}
+
 /// The lat-long resampling: [`texel`] with the sub-sample directions built from per-axis
 /// tables of (sin, cos) — the same directions as [`crate::latlong::uv_to_dir`], bit for bit, without
-/// four polynomial evaluations per lookup.
+/// four polynomial evaluations per lookup — looked up four at a time when K is a multiple of 4
+/// ([`EnvMap::eval_unit_x4`]; the sums run in the same order, so the result is the same).
 fn latlong_image(
     env: &EnvMap,
     (w, h): (usize, usize),
@@ -141,19 +192,29 @@ fn latlong_image(
     ticker: &Ticker,
 ) -> Result<Image> {
     let k = off.len();
-    let cols = axis_table(p, w, off, |u| 1.0 - 2.0 * u);
+    let (col_sin, col_cos): (Vec<f32>, Vec<f32>) =
+        axis_table(p, w, off, |u| 1.0 - 2.0 * u).into_iter().unzip();
     let rows = axis_table(p, h, off, |v| v);
     let norm = 1.0 / (k * k) as f32;
-    render_rows(w, h, ticker, |j, out| {
-        for (i, px) in out.iter_mut().enumerate() {
-            let mut acc = Vec3::ZERO;
-            for &(st, ct) in &rows[j * k..(j + 1) * k] {
-                for &(sp, cp) in &cols[i * k..(i + 1) * k] {
+    render_tiles(w, h, ticker, |i, j| {
+        let (sp, cp) = (&col_sin[i * k..(i + 1) * k], &col_cos[i * k..(i + 1) * k]);
+        let mut acc = Vec3::ZERO;
+        for &(st, ct) in &rows[j * k..(j + 1) * k] {
+            if k.is_multiple_of(4) {
+                for (sp, cp) in sp.chunks_exact(4).zip(cp.chunks_exact(4)) {
+                    let (sp, cp) = (Vec4::from_slice(sp), Vec4::from_slice(cp));
+                    let v = env.eval_unit_x4(sp * st, Vec4::splat(ct), cp * st);
+                    for c in v {
+                        acc += c;
+                    }
+                }
+            } else {
+                for (&sp, &cp) in sp.iter().zip(cp) {
                     acc += env.eval_unit(Vec3::new(st * sp, ct, st * cp));
                 }
             }
-            *px = (acc * norm).extend(1.0);
         }
+        (acc * norm).extend(1.0)
     })
 }
 

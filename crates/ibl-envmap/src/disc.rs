@@ -4,7 +4,11 @@
 
 use crate::grid::Grid;
 use crate::{angular, mirror_ball};
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
+
+/// Below this x² + y² of a direction (within ~1e-6 of ±Z) the orthographic ball's projection
+/// takes the general path: the closed form divides by it.
+const ORTHO_MIN_L2: f32 = 1e-12;
 
 /// How the image radius r ∈ [0, 1] of the disc maps to the angle θ from +Z.
 #[derive(Clone, Debug)]
@@ -159,7 +163,7 @@ impl Disc {
             // trigonometry (the conversion's inner loop). Both factors are well conditioned
             // near −Z, where 1 + cos θ (and acos) would cancel.
             let l2 = d.x * d.x + d.y * d.y;
-            if l2 > 1e-12 {
+            if l2 > ORTHO_MIN_L2 {
                 let xy = Vec2::new(d.x, d.y) * ((1.0 - d.z) / (2.0 * l2)).sqrt();
                 let r2 = xy.length_squared();
                 return Some(if r2 > 1.0 { xy / r2.sqrt() } else { xy });
@@ -241,7 +245,7 @@ impl Disc {
     pub fn lookup_xy(&self, xy: Vec2) -> Vec3 {
         // Well inside the disc all four texels are valid (their centres lie within √2 texels
         // of the point): the plain bilinear blend, without the per-texel disc tests.
-        if xy.length_squared() * self.radius * self.radius <= (self.radius - 1.5).max(0.0).powi(2) {
+        if xy.length_squared() * self.radius * self.radius <= self.interior_r2() {
             let x = self.centre.x + xy.x * self.radius - 0.5;
             let y = self.centre.y - xy.y * self.radius - 0.5;
             if let Some(v) = self.grid.bilinear_interior(x, y) {
@@ -283,6 +287,51 @@ impl Disc {
         self.grid.at(i, j)
     }
 
+    /// [`Self::lookup`] of four directions given by their coordinates (lane l is direction
+    /// (dx[l], dy[l], dz[l])), bit for bit: the orthographic ball's projection ([`Self::dir_to_xy`])
+    /// runs on all four lanes at once (one vector square root and division instead of four), then
+    /// each lane takes [`Self::lookup_xy`]'s interior bilinear blend, or the scalar path where
+    /// that does not apply. What a conversion's supersampling loop calls.
+    #[inline]
+    pub fn lookup_x4(&self, dx: Vec4, dy: Vec4, dz: Vec4) -> [Vec3; 4] {
+        let l2 = dx * dx + dy * dy;
+        if !matches!(self.radial, Radial::MirrorBall) || !l2.cmpgt(Vec4::splat(ORTHO_MIN_L2)).all()
+        {
+            return std::array::from_fn(|l| self.lookup(Vec3::new(dx[l], dy[l], dz[l])));
+        }
+        // The same operations as `dir_to_xy` and `lookup_xy`, in the same order, lane-wise
+        // (IEEE division and square root round the same in a vector register).
+        let f = ((Vec4::ONE - dz) / (Vec4::splat(2.0) * l2)).sqrt();
+        let (mut x, mut y) = (dx * f, dy * f);
+        let mut r2 = x * x + y * y;
+        let over = r2.cmpgt(Vec4::ONE);
+        if over.any() {
+            let s = r2.sqrt();
+            x = Vec4::select(over, x / s, x);
+            y = Vec4::select(over, y / s, y);
+            r2 = Vec4::select(over, x * x + y * y, r2);
+        }
+        let r = self.radius;
+        let inner = (r2 * r * r).cmple(Vec4::splat(self.interior_r2()));
+        let px = (Vec4::splat(self.centre.x) + x * r) - Vec4::splat(0.5);
+        let py = (Vec4::splat(self.centre.y) - y * r) - Vec4::splat(0.5);
+        std::array::from_fn(|l| {
+            if inner.test(l)
+                && let Some(v) = self.grid.bilinear_interior(px[l], py[l])
+            {
+                return v;
+            }
+            self.lookup_xy(Vec2::new(x[l], y[l]))
+        })
+    }
+
+    /// The bound on |xy|²·radius² within which all four texels of a bilinear lookup lie
+    /// inside the disc (their centres are within √2 texels of the point).
+    #[inline]
+    fn interior_r2(&self) -> f32 {
+        (self.radius - 1.5).max(0.0).powi(2)
+    }
+
     /// Filtered radiance from direction `d`; the blind cone (perspective balls) takes the
     /// nearest data, the rim.
     pub fn lookup(&self, d: Vec3) -> Vec3 {
@@ -311,6 +360,49 @@ mod tests {
         // A strip x ∈ [0.5, 1]: ∫ 2√(1−x²) dx.
         let h = |a: f64| a * (1.0 - a * a).sqrt() + a.asin();
         assert!((rect_disc_area(0.5, 1.0, -1.0, 1.0) - (h(1.0) - h(0.5))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn four_lane_lookups_are_the_scalar_lookups_bit_for_bit() {
+        // A small noisy disc off-centre in its image, so that lanes hit the interior, the rim
+        // band, the renormalized rim, ±Z and the blind spot behind the ball.
+        let mut grid = Grid::new(37, 29);
+        for (k, t) in grid.data.iter_mut().enumerate() {
+            let x = ibl_core::hash::hash_u32(k as u32) as f32 / u32::MAX as f32;
+            *t = glam::Vec4::new(x, 1.0 - x, 3.0 * x * x, 1.0);
+        }
+        for radial in [Radial::MirrorBall, Radial::Angular] {
+            let disc = Disc {
+                grid: grid.clone(),
+                centre: Vec2::new(18.3, 14.1),
+                radius: 13.7,
+                radial,
+            };
+            let mut dirs: Vec<Vec3> = (0..4000u32)
+                .map(|k| {
+                    let u = |s: u32| ibl_core::hash::hash_u32(4 * k + s) as f32 / u32::MAX as f32;
+                    let z = 1.0 - 2.0 * u(0).powf(if k % 2 == 0 { 1.0 } else { 8.0 });
+                    let phi = std::f32::consts::TAU * u(1);
+                    let s = (1.0 - z * z).max(0.0).sqrt();
+                    Vec3::new(s * phi.cos(), s * phi.sin(), z)
+                })
+                .collect();
+            dirs.extend([Vec3::Z, -Vec3::Z, Vec3::new(1e-7, 0.0, 1.0), Vec3::X]);
+            for q in dirs.chunks_exact(4) {
+                let lane = |f: fn(&Vec3) -> f32| {
+                    Vec4::from_array([f(&q[0]), f(&q[1]), f(&q[2]), f(&q[3])])
+                };
+                let got = disc.lookup_x4(lane(|d| d.x), lane(|d| d.y), lane(|d| d.z));
+                for (g, d) in got.iter().zip(q) {
+                    let want = disc.lookup(*d);
+                    assert_eq!(
+                        g.to_array().map(f32::to_bits),
+                        want.to_array().map(f32::to_bits),
+                        "{d}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

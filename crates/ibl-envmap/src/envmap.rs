@@ -12,7 +12,7 @@ use crate::mirror_ball;
 use crate::sampling::{Sampler, SamplerKind};
 use crate::transform::Transform;
 use anyhow::{Context, Result, bail};
-use glam::{Mat3, Vec2, Vec3};
+use glam::{Mat3, Vec2, Vec3, Vec4};
 use ibl_core::{INV_4PI, Rgb, warp};
 use ibl_image::{AttrValue, Attributes, EnvmapAttr, Image, Loaded};
 use std::path::Path;
@@ -530,6 +530,26 @@ impl EnvMap {
                 chart.lookup(d) * self.scale
             }
         }
+    }
+
+    /// [`Self::eval_unit`] of four unit world directions in lanes (lane l = (dx[l], dy[l],
+    /// dz[l])), bit for bit: the conversion's supersampling loop, four sub-samples a call.
+    #[inline]
+    pub(crate) fn eval_unit_x4(&self, dx: Vec4, dy: Vec4, dz: Vec4) -> [Rgb; 4] {
+        let chart = match &self.source {
+            Source::Constant(c) => return [*c; 4],
+            Source::Chart(chart) => chart,
+        };
+        let v = if self.unrotated {
+            chart.lookup_x4(dx, dy, dz)
+        } else {
+            // Rotated lane by lane with the scalar path's own product, then projected together.
+            let d: [Vec3; 4] =
+                std::array::from_fn(|l| self.map_from_world * Vec3::new(dx[l], dy[l], dz[l]));
+            let lane = |f: fn(&Vec3) -> f32| Vec4::from_array(d.each_ref().map(f));
+            chart.lookup_x4(lane(|d| d.x), lane(|d| d.y), lane(|d| d.z))
+        };
+        v.map(|c| c * self.scale)
     }
 
     /// Draws a world direction with density ∝ luminance × solid angle; `pdf` is exactly
