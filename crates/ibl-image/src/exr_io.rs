@@ -6,13 +6,9 @@ use crate::attributes::{AttrValue, Attributes};
 use crate::buffer::{Image, check_size};
 use crate::{EnvmapAttr, Loaded};
 use anyhow::{Context, Result, bail};
-use exr::meta::attribute::{AttributeValue, EnvironmentMap, Text};
-use exr::prelude::{
-    AnyChannels, Encoding, FlatSamples, Layer, LayerAttributes, ReadChannels, ReadLayers,
-    SpecificChannels, WritableImage,
-};
+use exr::meta::attribute::{AttributeValue, EnvironmentMap};
+use exr::prelude::{AnyChannels, FlatSamples, ReadChannels, ReadLayers};
 use glam::Vec4;
-use std::io::{Seek, Write};
 use std::path::Path;
 
 fn to_f32(s: &FlatSamples) -> Vec<f32> {
@@ -119,52 +115,4 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
         envmap,
         attributes,
     })
-}
-
-/// Writes linear f32 R, G, B, A (ZIP scanlines, or RLE tiles), with the `envmap` attribute when given and
-/// `attrs` as header attributes.
-pub(crate) fn write(
-    out: &mut (impl Write + Seek),
-    img: &Image,
-    envmap: Option<EnvmapAttr>,
-    attrs: &Attributes,
-    compression: crate::ExrCompression,
-) -> Result<()> {
-    let w = img.width;
-    let channels = SpecificChannels::rgba(|pos: exr::math::Vec2<usize>| {
-        let p = img.pixels[pos.1 * w + pos.0];
-        (p.x, p.y, p.z, p.w)
-    });
-    let mut attributes = LayerAttributes {
-        environment_map: envmap.map(|e| match e {
-            EnvmapAttr::LatLong => EnvironmentMap::LatitudeLongitude,
-            EnvmapAttr::Cube => EnvironmentMap::Cube,
-        }),
-        ..LayerAttributes::default()
-    };
-    for (name, value) in attrs.iter() {
-        let value = match value {
-            AttrValue::Int(i) => AttributeValue::I32(*i),
-            AttrValue::Float(f) => AttributeValue::F32(*f),
-            AttrValue::Text(t) => AttributeValue::Text(
-                Text::new_or_none(t).with_context(|| format!("attribute {name}: not ASCII"))?,
-            ),
-        };
-        let name = Text::new_or_none(name).with_context(|| format!("attribute {name}"))?;
-        attributes.other.insert(name, value);
-    }
-    let layer = Layer::new(
-        (img.width, img.height),
-        attributes,
-        match compression {
-            crate::ExrCompression::Zip => Encoding::SMALL_LOSSLESS,
-            crate::ExrCompression::Rle => Encoding::FAST_LOSSLESS,
-        },
-        channels,
-    );
-    exr::prelude::Image::from_layer(layer)
-        .write()
-        .to_buffered(out)
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .context("EXR encoder failed")
 }

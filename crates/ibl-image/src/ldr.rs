@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use glam::Vec4;
 use ibl_core::color::{linear_to_srgb8, srgb_to_linear, srgb8_to_linear_table};
 use image::{DynamicImage, ImageFormat, ImageReader, Limits};
+use rayon::prelude::*;
 use std::io::Write;
 use std::path::Path;
 
@@ -49,16 +50,31 @@ pub(crate) fn read(path: &Path, fmt: Format) -> Result<Image> {
             })
             .collect()
     } else {
-        let table = srgb8_to_linear_table();
-        let rgba = img.into_rgba8();
-        rgba.pixels()
-            .map(|p| {
-                let c = |v: u8| table[v as usize];
-                Vec4::new(c(p.0[0]), c(p.0[1]), c(p.0[2]), p.0[3] as f32 / 255.0)
-            })
-            .collect()
+        match img {
+            // A photo: decoded straight from the decoder's RGB buffer (no RGBA copy).
+            DynamicImage::ImageRgb8(b) => decode8(b.as_raw(), 3),
+            DynamicImage::ImageRgba8(b) => decode8(b.as_raw(), 4),
+            other => decode8(other.into_rgba8().as_raw(), 4),
+        }
     };
     Image::from_pixels(w, h, pixels)
+}
+
+/// Linear RGBA of interleaved 8-bit sRGB samples, `n` (3 or 4, alpha last) per pixel, in
+/// parallel (a 4096² photo is 16 M pixels).
+fn decode8(raw: &[u8], n: usize) -> Vec<Vec4> {
+    let table = srgb8_to_linear_table();
+    raw.par_chunks_exact(n)
+        .map(|p| {
+            let a = if n == 4 { p[3] as f32 / 255.0 } else { 1.0 };
+            Vec4::new(
+                table[p[0] as usize],
+                table[p[1] as usize],
+                table[p[2] as usize],
+                a,
+            )
+        })
+        .collect()
 }
 
 /// Writes an 8-bit sRGB RGB PNG of `img · 2^exposure` (alpha dropped: PNG output is a preview).

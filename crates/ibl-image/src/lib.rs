@@ -27,6 +27,7 @@ mod attributes;
 mod buffer;
 mod codes;
 mod exr_io;
+mod exr_write;
 mod format;
 mod ldr;
 mod pfm;
@@ -75,6 +76,17 @@ pub enum ExrCompression {
     Rle,
 }
 
+/// Which channels EXR output carries.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ExrChannels {
+    /// R, G, B and A (the default; a render's A is its coverage).
+    #[default]
+    Rgba,
+    /// R, G and B only, a quarter less to write, for images whose A is 1 everywhere (a reader,
+    /// ours included, takes a missing A as 1, so they read back identically).
+    Rgb,
+}
+
 /// Options for [`write`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct WriteOptions {
@@ -88,6 +100,8 @@ pub struct WriteOptions {
     pub attributes: Attributes,
     /// EXR compression (EXR output only).
     pub exr_compression: ExrCompression,
+    /// EXR channels (EXR output only).
+    pub exr_channels: ExrChannels,
 }
 
 impl Default for WriteOptions {
@@ -97,6 +111,7 @@ impl Default for WriteOptions {
             envmap: None,
             attributes: Attributes::new(),
             exr_compression: ExrCompression::Zip,
+            exr_channels: ExrChannels::Rgba,
         }
     }
 }
@@ -137,12 +152,13 @@ pub fn write(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
     let fmt = Format::from_extension(path)
         .with_context(|| format!("cannot write image {}", path.display()))?;
     let result = atomic::write_atomically(path, |file| match fmt {
-        Format::Exr => exr_io::write(
+        Format::Exr => exr_write::write(
             file,
             img,
             opts.envmap,
             &opts.attributes,
             opts.exr_compression,
+            opts.exr_channels,
         ),
         Format::Hdr => radiance::write(file, img, &opts.attributes),
         Format::Pfm => pfm::write(file, img),
@@ -180,6 +196,26 @@ mod tests {
             let back = read(&p).unwrap();
             assert_eq!(back.image, img, "{c:?}");
             assert_eq!(back.attributes, attributes, "{c:?}");
+        }
+        // Without alpha: R, G, B exact, A read back as 1; a third smaller on noise.
+        for c in [ExrCompression::Zip, ExrCompression::Rle] {
+            let (rgba, rgb) = (dir.path().join("rgba.exr"), dir.path().join("rgb.exr"));
+            let opts = WriteOptions {
+                exr_compression: c,
+                ..Default::default()
+            };
+            write(&rgba, &img, &opts).unwrap();
+            let rgb_opts = WriteOptions {
+                exr_channels: ExrChannels::Rgb,
+                ..opts
+            };
+            write(&rgb, &img, &rgb_opts).unwrap();
+            let back = read(&rgb).unwrap().image;
+            for (b, p) in back.pixels.iter().zip(&img.pixels) {
+                assert_eq!(*b, p.truncate().extend(1.0), "{c:?}");
+            }
+            let size = |p: &Path| std::fs::metadata(p).unwrap().len();
+            assert!(size(&rgb) < size(&rgba), "{c:?}");
         }
     }
 }
