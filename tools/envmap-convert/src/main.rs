@@ -13,7 +13,7 @@ use ibl_envmap::ball::BallOptions;
 use ibl_envmap::convert::{ConvertOptions, Progress, convert_with_progress};
 use ibl_envmap::two_view::{TwoViewOptions, View, merge_views};
 use ibl_envmap::{EnvMap, Mapping, Transform, faces, kind_attributes};
-use ibl_image::WriteOptions;
+use ibl_image::{Attributes, WriteOptions};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -366,8 +366,7 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
             &WriteOptions {
                 exposure: args.exposure,
                 envmap: o.envmap,
-                attributes: kind_attributes(to),
-                ..Default::default()
+                ..map_write_options(&o.image, kind_attributes(to))
             },
         )?;
     }
@@ -387,6 +386,25 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
         args.supersample
     );
     Ok(())
+}
+
+/// The write options of a float map: envmap-convert writes EXR as run-length tiles (ZIP's
+/// deflate of float noise was most of a conversion's time for 8 % of the file size, measured in
+/// docs/capture.md), without the alpha channel when it is 1 everywhere (a lat-long or cube map:
+/// readers take a missing A as 1).
+pub(crate) fn map_write_options(img: &ibl_image::Image, attributes: Attributes) -> WriteOptions {
+    use rayon::prelude::*;
+    let opaque = img.pixels.par_iter().all(|p| p.w == 1.0);
+    WriteOptions {
+        attributes,
+        exr_compression: ibl_image::ExrCompression::Rle,
+        exr_channels: if opaque {
+            ibl_image::ExrChannels::Rgb
+        } else {
+            ibl_image::ExrChannels::Rgba
+        },
+        ..Default::default()
+    }
 }
 
 /// Runs `work` with a progress callback that draws a bar on stderr when it is a terminal
@@ -446,10 +464,7 @@ fn run_extract(args: ExtractArgs) -> Result<()> {
     ibl_image::write(
         &args.output,
         &ex.cleaned,
-        &WriteOptions {
-            attributes: kind_attributes(Mapping::LatLong),
-            ..Default::default()
-        },
+        &map_write_options(&ex.cleaned, kind_attributes(Mapping::LatLong)),
     )?;
     let toml = ibl_envmap::lights::lights_toml(&ex.lights);
     ibl_image::atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
@@ -567,8 +582,7 @@ fn merge_view_files(args: MergeViewsArgs) -> Result<()> {
         &WriteOptions {
             exposure: args.exposure,
             envmap: openexr.then_some(ibl_image::EnvmapAttr::LatLong),
-            attributes: kind_attributes(Mapping::LatLong),
-            ..Default::default()
+            ..map_write_options(&merged.image, kind_attributes(Mapping::LatLong))
         },
     )?;
     eprintln!(

@@ -7,7 +7,6 @@ use clap::{Parser, ValueEnum};
 use ibl_capture::record::Record;
 use ibl_capture::white::{Rect, white_balance};
 use ibl_capture::{Calibration, Response, Shift};
-use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -145,13 +144,9 @@ fn run(args: MergeArgs) -> Result<()> {
     ibl_image::write(
         &args.output,
         &merged.image,
-        &WriteOptions {
-            attributes,
-            // Deflate of 4096² float noise took most of a merge's time (33 of 43 s on the
-            // shared, loaded machine, measured); run-length tiles write at close to raw speed.
-            exr_compression: ibl_image::ExrCompression::Rle,
-            ..Default::default()
-        },
+        // Run-length tiles, no alpha (it is 1): deflate of 4096² float noise took most of a
+        // merge's time (33 of 43 s on the shared, loaded machine, measured).
+        &crate::map_write_options(&merged.image, attributes),
     )?;
     if let Some(p) = &args.save_response {
         response.save(p)?;
