@@ -26,13 +26,10 @@
 use crate::convert::Progress;
 use crate::envmap::EnvMap;
 use crate::grid::Placement;
-use crate::latlong;
 use anyhow::{Result, bail};
-use glam::{Mat3, Vec2, Vec3, Vec4};
+use glam::{Mat3, Vec3, Vec4};
 use ibl_core::PI;
 use ibl_image::Image;
-use rayon::prelude::*;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// One view: its ball map in its own frame (camera at +Z), the half-angle of the cone around
 /// −Z it cannot see at all, and an optional mask.
@@ -101,6 +98,29 @@ pub fn view_weight(theta: f32, front: f32, back: f32, blend: f32) -> f32 {
     (0.5 * theta).cos().max(0.0)
         * smoothstep((theta - front) / blend)
         * smoothstep((PI - back - theta) / blend)
+}
+
+/// [`view_weight`] at the angle whose cosine is `z`, computed without libm: θ from the
+/// polynomial acos ([`ibl_core::trig::acos`], within 2·10⁻⁸), cos(θ/2) = √((1 + z)/2).
+#[inline]
+fn view_weight_cos(z: f32, front: f32, back: f32, blend: f32) -> f32 {
+    let z = z.clamp(-1.0, 1.0);
+    let theta = ibl_core::trig::acos(z);
+    let rise = smoothstep((theta - front) / blend) * smoothstep((PI - back - theta) / blend);
+    if rise == 0.0 {
+        return 0.0;
+    }
+    (0.5 * (1.0 + z)).sqrt() * rise
+}
+
+/// (sin, cos) of π·`angle(s)` at the sub-sample coordinates s = coord_to_s(i + offset, n) of
+/// every texel i and offset (texel-major): the factors of [`crate::latlong::uv_to_dir`], bit for bit,
+/// computed once per axis instead of twice per sub-sample.
+fn axis_table(p: Placement, n: usize, off: &[f32], angle: impl Fn(f32) -> f32) -> Vec<(f32, f32)> {
+    (0..n)
+        .flat_map(|i| off.iter().map(move |&o| (i, o)))
+        .map(|(i, o)| ibl_core::trig::sin_cos_pi(angle(p.coord_to_s(i as f32 + o, n))))
+        .collect()
 }
 
 /// The angles in radians of one view's zero cones: (front, back).
@@ -174,9 +194,8 @@ pub fn merge_views(a: &View, b: &View, o: &TwoViewOptions, progress: Progress) -
     // One sub-sample: the weighted mean of the views, or None where neither sees d.
     let merged = |d: Vec3| -> Option<Vec3> {
         let db = b_from_a * d;
-        let angle = |z: f32| z.clamp(-1.0, 1.0).acos();
-        let wa = view_weight(angle(d.z), fa, ba, blend) * mask(a, d);
-        let wb = view_weight(angle(db.z), fb, bb, blend) * mask(b, d);
+        let wa = view_weight_cos(d.z, fa, ba, blend) * mask(a, d);
+        let wb = view_weight_cos(db.z, fb, bb, blend) * mask(b, d);
         let mut acc = Vec3::ZERO;
         if wa > 0.0 {
             acc += wa * a.map.eval(d);
@@ -186,37 +205,27 @@ pub fn merge_views(a: &View, b: &View, o: &TwoViewOptions, progress: Progress) -
         }
         (wa + wb > 0.0).then(|| acc / (wa + wb))
     };
-    let done = AtomicUsize::new(0);
-    let mut img = Image::new(w, h)?;
-    let mut known = vec![true; w * h];
-    img.pixels
-        .par_chunks_mut(w)
-        .zip(known.par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(j, (row, known))| {
-            for (i, px) in row.iter_mut().enumerate() {
-                let (mut acc, mut n) = (Vec3::ZERO, 0usize);
-                for &bo in &off {
-                    for &ao in &off {
-                        let uv = Vec2::new(
-                            p.coord_to_s(i as f32 + ao, w),
-                            p.coord_to_s(j as f32 + bo, h),
-                        );
-                        if let Some(v) = merged(latlong::uv_to_dir(uv)) {
-                            acc += v;
-                            n += 1;
-                        }
-                    }
+    // uv_to_dir's factors: sin/cos of π·v and of π·(1 − 2u).
+    let rows = axis_table(p, h, &off, |v| v);
+    let cols = axis_table(p, w, &off, |u| 1.0 - 2.0 * u);
+    // Texels no view sees get alpha 0 (counted and filled below), the others 1.
+    let mut img = crate::convert::tiled_image(w, h, progress, |i, j| {
+        let (mut acc, mut n) = (Vec3::ZERO, 0usize);
+        for &(st, ct) in &rows[j * k..(j + 1) * k] {
+            for &(sp, cp) in &cols[i * k..(i + 1) * k] {
+                if let Some(v) = merged(Vec3::new(st * sp, ct, st * cp)) {
+                    acc += v;
+                    n += 1;
                 }
-                known[i] = n > 0;
-                *px = if n > 0 {
-                    (acc / n as f32).extend(1.0)
-                } else {
-                    Vec4::ZERO
-                };
             }
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, h);
-        });
+        }
+        if n > 0 {
+            (acc / n as f32).extend(1.0)
+        } else {
+            Vec4::ZERO
+        }
+    })?;
+    let known: Vec<bool> = img.pixels.iter().map(|p| p.w > 0.0).collect();
     let holes = known.iter().filter(|&&k| !k).count();
     if holes > 0 {
         let mut rgb: Vec<Vec3> = img.pixels.iter().map(|p| p.truncate()).collect();
