@@ -359,6 +359,7 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
     let images = with_progress(|p| convert_with_progress(&env, &opts, p))?;
     let t_conv = t1.elapsed().as_secs_f64();
     let texels: usize = images.iter().map(|o| o.image.width * o.image.height).sum();
+    let t2 = Instant::now();
     for (o, path) in images.iter().zip(&outputs) {
         ibl_image::write(
             path,
@@ -370,9 +371,11 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
             },
         )?;
     }
+    let t_write = t2.elapsed().as_secs_f64();
     let first = &images[0].image;
+    let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
     eprintln!(
-        "{} ({}) → {} ({to}, {}×{}{}): load {:.2} s, convert {:.2} s ({:.1} Mtexel/s at {}×{} supersampling)",
+        "{} ({}) → {} ({to}, {}×{}{}): load {:.2} s, convert {:.2} s ({:.1} Mtexel/s at {}×{} supersampling), write {t_write:.2} s{rss}",
         args.input.display(),
         env.mapping().map_or("?".into(), |m| m.to_string()),
         outputs[0].display(),
@@ -386,6 +389,14 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
         args.supersample
     );
     Ok(())
+}
+
+/// This process's peak resident memory in MiB (VmHWM), for the timing summaries.
+pub(crate) fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
 }
 
 /// The write options of a float map: envmap-convert writes EXR as run-length tiles (ZIP's

@@ -69,13 +69,6 @@ fn same_file(a: &Path, b: &Path) -> bool {
     matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
 }
 
-fn peak_rss_mib() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib / 1024.0)
-}
-
 /// Runs `envmap-convert merge` with the process's arguments (`args[1]` is `merge`).
 pub fn main(args: &[String]) -> Result<()> {
     let mut rest = vec![format!("{} merge", args[0])];
@@ -160,7 +153,7 @@ fn run(args: MergeArgs) -> Result<()> {
         shifts.as_deref(),
         white_gains,
     );
-    let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
+    let rss = crate::peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
     eprintln!(
         "time: load {t_load:.2} s, response {t_cal:.2} s, align {t_align:.2} s, merge {t_merge:.2} s, write {t_write:.2} s{rss}"
     );

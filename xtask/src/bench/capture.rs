@@ -26,7 +26,8 @@ struct Bracket {
     measured: Vec<bool>,
 }
 
-fn cpu_model() -> String {
+/// The CPU model, as /proc/cpuinfo names it.
+pub(super) fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -36,6 +37,13 @@ fn cpu_model() -> String {
                 .map(|m| m.trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into())
+}
+
+/// The 1-, 5- and 15-minute load averages (the machine is shared: they say how loaded it was).
+pub(super) fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".into())
 }
 
 /// Seven JPEGs of the generated scene, 2 stops apart, EXIF at f/8, ISO 100.
@@ -105,7 +113,7 @@ fn accuracy(b: &Bracket, merged: &Image) -> f64 {
 fn ours(b: &Bracket, dir: &Path, reps: usize) -> Result<()> {
     let bin = crate::render_bin::tool_binary("envmap-convert")?;
     let out = dir.join("merged.exr");
-    let mut times = Vec::new();
+    let (mut times, mut rss) = (Vec::new(), Vec::new());
     let mut last = String::new();
     for _ in 0..reps.max(3) {
         let t = Instant::now();
@@ -120,19 +128,16 @@ fn ours(b: &Bracket, dir: &Path, reps: usize) -> Result<()> {
         if !o.status.success() {
             bail!("envmap-convert merge failed: {last}");
         }
+        rss.extend(super::capture_convert::summary_figure(&last, "peak RSS "));
     }
-    let rss = last
-        .split("peak RSS ")
-        .nth(1)
-        .and_then(|r| r.split_whitespace().next())
-        .unwrap_or("?");
     let phases = last.lines().find(|l| l.starts_with("time:")).unwrap_or("");
     let merged = ibl_image::read(&out)?.image;
     println!(
-        "ours (envmap-convert merge, whole process, {} threads): {:.2} s median of {}, peak RSS {rss} MiB, median relative error {:.2} %",
+        "ours (envmap-convert merge, whole process, {} threads): {:.2} s median of {}, peak RSS {:.0} MiB (issue #14's target: ≤ 6 s, ≤ 2 GB), median relative error {:.2} %",
         rayon::current_num_threads(),
         median(times),
         reps.max(3),
+        median(rss),
         100.0 * accuracy(b, &merged)
     );
     println!("  last run's {phases}");
@@ -242,8 +247,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let side = if args.quick { 1024 } else { 4096 };
     let reps = if args.quick { 3 } else { args.reps.max(3) };
     println!(
-        "capture: 7 JPEGs of {side}×{side}, 2 stops apart, on {}",
-        cpu_model()
+        "capture: 7 JPEGs of {side}×{side}, 2 stops apart, on {} (load average {})",
+        cpu_model(),
+        load_average()
     );
     let dir = tempfile::tempdir()?;
     let t = Instant::now();
