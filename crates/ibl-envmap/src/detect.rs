@@ -52,19 +52,24 @@ impl Edges {
     fn new(g: &[f32], w: usize, h: usize) -> Edges {
         let mut gx = vec![0.0f32; w * h];
         let mut gy = vec![0.0f32; w * h];
-        for y in 1..h - 1 {
-            for x in 1..w - 1 {
-                let p = |dx: isize, dy: isize| {
-                    g[(y as isize + dy) as usize * w + (x as isize + dx) as usize]
-                };
-                gx[y * w + x] =
-                    (p(1, -1) + 2.0 * p(1, 0) + p(1, 1)) - (p(-1, -1) + 2.0 * p(-1, 0) + p(-1, 1));
-                gy[y * w + x] =
-                    (p(-1, 1) + 2.0 * p(0, 1) + p(1, 1)) - (p(-1, -1) + 2.0 * p(0, -1) + p(1, -1));
-            }
-        }
+        // Sobel, rows in parallel (the 1536-pixel level has 2.4 M pixels).
+        gx.par_chunks_mut(w)
+            .zip(gy.par_chunks_mut(w))
+            .enumerate()
+            .filter(|(y, _)| (1..h - 1).contains(y))
+            .for_each(|(y, (gx, gy))| {
+                for x in 1..w - 1 {
+                    let p = |dx: isize, dy: isize| {
+                        g[(y as isize + dy) as usize * w + (x as isize + dx) as usize]
+                    };
+                    gx[x] = (p(1, -1) + 2.0 * p(1, 0) + p(1, 1))
+                        - (p(-1, -1) + 2.0 * p(-1, 0) + p(-1, 1));
+                    gy[x] = (p(-1, 1) + 2.0 * p(0, 1) + p(1, 1))
+                        - (p(-1, -1) + 2.0 * p(0, -1) + p(1, -1));
+                }
+            });
         let mut mags: Vec<f32> = gx
-            .iter()
+            .par_iter()
             .zip(&gy)
             .map(|(a, b)| (a * a + b * b).sqrt())
             .collect();
@@ -79,15 +84,13 @@ impl Edges {
         }
     }
 
-    /// Mean clipped radial gradient around the circle (centre `c`, radius `r`, pixels).
-    fn score(&self, c: Vec2, r: f32) -> f32 {
-        // About one probe per two pixels of circumference.
-        let n = ((r * std::f32::consts::PI) as usize).clamp(32, 512);
+    /// Mean clipped radial gradient around the circle (centre `c`, radius `r`, pixels), probed
+    /// along `dirs` ([`probe_dirs`] of `r`).
+    fn score(&self, c: Vec2, r: f32, dirs: &[Vec2]) -> f32 {
+        let n = dirs.len();
         let mut acc = 0.0;
         let mut used = 0;
-        for k in 0..n {
-            let a = k as f32 / n as f32 * std::f32::consts::TAU;
-            let dir = Vec2::new(a.cos(), a.sin());
+        for &dir in dirs {
             let p = c + dir * r;
             let (x, y) = (p.x as isize, p.y as isize);
             if x < 1 || y < 1 || x >= self.w as isize - 1 || y >= self.h as isize - 1 {
@@ -101,26 +104,43 @@ impl Edges {
         if used < n / 2 { 0.0 } else { acc / n as f32 }
     }
 
-    /// The best circle with centre within `c ± dc` and radius in `r0..=r1`, on a `step` grid.
+    /// The best circle with centre within `c ± dc` and radius in `r0..=r1`, on a `step` grid
+    /// (the first in (x, y, radius) order among equal scores).
     fn search(&self, c: Vec2, dc: f32, r0: f32, r1: f32, step: f32) -> (Vec2, f32, f32) {
         let nc = (dc / step).ceil() as i32;
         let nr = ((r1 - r0) / step).ceil().max(0.0) as i32;
-        let cands: Vec<(Vec2, f32)> = (-nc..=nc)
+        // The probe directions depend on the radius only: once per radius, not per candidate
+        // (their sines and cosines were most of a detection's time).
+        let dirs: Vec<Vec<Vec2>> = (0..=nr).map(|k| probe_dirs(r0 + k as f32 * step)).collect();
+        let cands: Vec<(Vec2, f32, usize)> = (-nc..=nc)
             .flat_map(|a| (-nc..=nc).map(move |b| (a, b)))
             .flat_map(|(a, b)| {
                 (0..=nr).map(move |k| {
                     (
                         c + Vec2::new(a as f32, b as f32) * step,
                         r0 + k as f32 * step,
+                        k as usize,
                     )
                 })
             })
             .collect();
         cands
             .par_iter()
-            .map(|&(c, r)| (c, r, self.score(c, r)))
+            .map(|&(c, r, k)| (c, r, self.score(c, r, &dirs[k])))
             .reduce(|| (c, r0, -1.0), |a, b| if b.2 > a.2 { b } else { a })
     }
+}
+
+/// The unit directions at which [`Edges::score`] probes a circle of radius `r`: about one
+/// per two pixels of circumference.
+fn probe_dirs(r: f32) -> Vec<Vec2> {
+    let n = ((r * std::f32::consts::PI) as usize).clamp(32, 512);
+    (0..n)
+        .map(|k| {
+            let a = k as f32 / n as f32 * std::f32::consts::TAU;
+            Vec2::new(a.cos(), a.sin())
+        })
+        .collect()
 }
 
 /// A circle fitted to a photographed ball, with how well the image supports it.
