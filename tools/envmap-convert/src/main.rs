@@ -13,7 +13,7 @@ use ibl_envmap::ball::BallOptions;
 use ibl_envmap::convert::{ConvertOptions, Progress, convert_with_progress};
 use ibl_envmap::two_view::{TwoViewOptions, View, merge_views};
 use ibl_envmap::{EnvMap, Mapping, Transform, faces, kind_attributes};
-use ibl_image::WriteOptions;
+use ibl_image::{Attributes, WriteOptions};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -385,6 +385,7 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
     let images = with_progress(|p| convert_with_progress(&env, &opts, p))?;
     let t_conv = t1.elapsed().as_secs_f64();
     let texels: usize = images.iter().map(|o| o.image.width * o.image.height).sum();
+    let t2 = Instant::now();
     for (o, path) in images.iter().zip(&outputs) {
         ibl_image::write(
             path,
@@ -392,14 +393,15 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
             &WriteOptions {
                 exposure: args.exposure,
                 envmap: o.envmap,
-                attributes: kind_attributes(to),
-                ..Default::default()
+                ..map_write_options(&o.image, kind_attributes(to))
             },
         )?;
     }
+    let t_write = t2.elapsed().as_secs_f64();
     let first = &images[0].image;
+    let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
     eprintln!(
-        "{} ({}) → {} ({to}, {}×{}{}): load {:.2} s, convert {:.2} s ({:.1} Mtexel/s at {}×{} supersampling)",
+        "{} ({}) → {} ({to}, {}×{}{}): load {:.2} s, convert {:.2} s ({:.1} Mtexel/s at {}×{} supersampling), write {t_write:.2} s{rss}",
         args.input.display(),
         env.mapping().map_or("?".into(), |m| m.to_string()),
         outputs[0].display(),
@@ -413,6 +415,33 @@ fn convert_files(args: ConvertArgs) -> Result<()> {
         args.supersample
     );
     Ok(())
+}
+
+/// This process's peak resident memory in MiB (VmHWM), for the timing summaries.
+pub(crate) fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// The write options of a float map: envmap-convert writes EXR as run-length tiles (ZIP's
+/// deflate of float noise was most of a conversion's time for 8 % of the file size, measured in
+/// docs/capture.md), without the alpha channel when it is 1 everywhere (a lat-long or cube map:
+/// readers take a missing A as 1).
+pub(crate) fn map_write_options(img: &ibl_image::Image, attributes: Attributes) -> WriteOptions {
+    use rayon::prelude::*;
+    let opaque = img.pixels.par_iter().all(|p| p.w == 1.0);
+    WriteOptions {
+        attributes,
+        exr_compression: ibl_image::ExrCompression::Rle,
+        exr_channels: if opaque {
+            ibl_image::ExrChannels::Rgb
+        } else {
+            ibl_image::ExrChannels::Rgba
+        },
+        ..Default::default()
+    }
 }
 
 /// Runs `work` with a progress callback that draws a bar on stderr when it is a terminal
@@ -472,10 +501,7 @@ fn run_extract(args: ExtractArgs) -> Result<()> {
     ibl_image::write(
         &args.output,
         &ex.cleaned,
-        &WriteOptions {
-            attributes: kind_attributes(Mapping::LatLong),
-            ..Default::default()
-        },
+        &map_write_options(&ex.cleaned, kind_attributes(Mapping::LatLong)),
     )?;
     let toml = ibl_envmap::lights::lights_toml(&ex.lights);
     ibl_atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
@@ -594,8 +620,7 @@ fn merge_view_files(args: MergeViewsArgs) -> Result<()> {
         &WriteOptions {
             exposure: args.exposure,
             envmap: openexr.then_some(ibl_image::EnvmapAttr::LatLong),
-            attributes: kind_attributes(Mapping::LatLong),
-            ..Default::default()
+            ..map_write_options(&merged.image, kind_attributes(Mapping::LatLong))
         },
     )?;
     eprintln!(

@@ -7,7 +7,6 @@ use clap::{Parser, ValueEnum};
 use ibl_capture::record::Record;
 use ibl_capture::white::{Rect, white_balance};
 use ibl_capture::{Calibration, Response, Shift};
-use ibl_image::WriteOptions;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -68,13 +67,6 @@ fn parse_rect(s: &str) -> Result<Rect, String> {
 
 fn same_file(a: &Path, b: &Path) -> bool {
     matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
-}
-
-fn peak_rss_mib() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib / 1024.0)
 }
 
 /// Runs `envmap-convert merge` with the process's arguments (`args[1]` is `merge`).
@@ -145,13 +137,9 @@ fn run(args: MergeArgs) -> Result<()> {
     ibl_image::write(
         &args.output,
         &merged.image,
-        &WriteOptions {
-            attributes,
-            // Deflate of 4096² float noise took most of a merge's time (33 of 43 s on the
-            // shared, loaded machine, measured); run-length tiles write at close to raw speed.
-            exr_compression: ibl_image::ExrCompression::Rle,
-            ..Default::default()
-        },
+        // Run-length tiles, no alpha (it is 1): deflate of 4096² float noise took most of a
+        // merge's time (33 of 43 s on the shared, loaded machine, measured).
+        &crate::map_write_options(&merged.image, attributes),
     )?;
     if let Some(p) = &args.save_response {
         response.save(p)?;
@@ -165,7 +153,7 @@ fn run(args: MergeArgs) -> Result<()> {
         shifts.as_deref(),
         white_gains,
     );
-    let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
+    let rss = crate::peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
     eprintln!(
         "time: load {t_load:.2} s, response {t_cal:.2} s, align {t_align:.2} s, merge {t_merge:.2} s, write {t_write:.2} s{rss}"
     );
