@@ -42,6 +42,7 @@ mod hit_point;
 mod huge_pages;
 mod query_ray;
 mod sah;
+mod spatial_split;
 mod sphere;
 mod traversal;
 mod triangle;
@@ -167,7 +168,7 @@ fn blas_from_parts<P: Copy>(
 
 /// The triangle BVH: flat for a few triangles, else obvhs' tree whose leaves share
 /// [`Tri4`] blocks ([`pack_leaves`]).
-fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
+fn triangle_blas(tris: &[Triangle], input_ids: &[u32], split_budget: f32) -> Blas<Tri4> {
     let verts = |i: usize| [tris[i].v0, tris[i].v1, tris[i].v2];
     if tris.len() <= FLAT {
         return Blas {
@@ -179,24 +180,23 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32]) -> Blas<Tri4> {
         };
     }
     let boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
-    let (bvh, stats) = cwbvh(&boxes);
+    let (bvh, refs, stats) = cwbvh(&boxes, Some(tris), split_budget);
     let mut blocks = Vec::new();
     let (nodes, _, shape) = bvh8::build_tree(
         bvh,
-        |j| {
-            let t = &tris[j];
-            (t.v0.min(t.v1).min(t.v2), t.v0.max(t.v1).max(t.v2))
-        },
+        |j| ref_box(&refs[j]),
         MAX_LEAF,
         |leaves, order| pack_leaves(leaves, order, &mut blocks),
     );
+    // Blocks hold references; their lanes test the referenced triangles.
+    let tri_of = |r: u32| refs[r as usize].prim as usize;
     let prims = blocks.iter().map(|&(m, n)| {
-        let v = m.map(|i| verts(i as usize));
+        let v = m.map(|r| verts(tri_of(r)));
         Tri4::new(&v[..n as usize])
     });
     let ids = blocks
         .iter()
-        .flat_map(|(m, _)| m.map(|i| input_ids[i as usize]))
+        .flat_map(|(m, _)| m.map(|r| input_ids[tri_of(r)]))
         .collect();
     Blas {
         nodes,
@@ -270,13 +270,10 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
         let (spheres, ids) = (spheres.to_vec(), input_ids.to_vec());
         return blas_from_parts(empty, spheres, ids, BuildStats::default());
     }
-    let (bvh, stats) = cwbvh(boxes);
+    let (bvh, refs, stats) = cwbvh(boxes, None, 0.0);
     let (nodes, order, shape) = bvh8::build_tree(
         bvh,
-        |j| {
-            let s = &spheres[j];
-            (s.center - s.radius, s.center + s.radius)
-        },
+        |j| ref_box(&refs[j]),
         4,
         |leaves, _| {
             let refs = leaves
@@ -285,8 +282,10 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
             (refs.enumerate().collect(), 0)
         },
     );
-    let prims = order.iter().map(|&i| spheres[i as usize]).collect();
-    let ids = order.iter().map(|&i| input_ids[i as usize]).collect();
+    // One reference per sphere (no spatial splits): `order` maps to them.
+    let sphere_of = |r: u32| refs[r as usize].prim as usize;
+    let prims = order.iter().map(|&r| spheres[sphere_of(r)]).collect();
+    let ids = order.iter().map(|&r| input_ids[sphere_of(r)]).collect();
     blas_from_parts(nodes, prims, ids, BuildStats::new(stats, shape))
 }
 
@@ -312,15 +311,30 @@ pub struct Accel {
 /// merges bottom nodes into leaves of up to [`MAX_LEAF`].
 const CWBVH_LEAF: u32 = 3;
 
+/// A reference's box, as `bvh8::build_tree` takes boxes.
+fn ref_box(r: &sah::Ref) -> (Vec3A, Vec3A) {
+    (r.lo.into(), r.hi.into())
+}
+
 /// obvhs' 8-wide tree over `boxes` (finite): our binned-SAH binary tree ([`sah`]:
-/// near-linear on any input, where obvhs' PLOC is quadratic on fans and piles), collapsed by
-/// obvhs' SAH-optimal conversion. No reinsertion pass: on this tree it changed nothing the
+/// near-linear on any input, where obvhs' PLOC is quadratic on fans and piles; with
+/// spatial splits when `tris` are given), collapsed by obvhs' SAH-optimal conversion. Its
+/// "primitives" are the returned references (index into them; each names its input
+/// primitive and holds its box, the part of a clipped triangle it stands for). No reinsertion pass: on this tree it changed nothing the
 /// traversal feels (80 489 vs 80 490 nodes on the bench mesh, the same instruction count on
 /// its rays), and its search is itself superlinear on overlapping boxes (2 s for 200 000
 /// random coplanar triangles).
-fn cwbvh(boxes: &[Aabb]) -> (CwBvh, sah::Stats) {
-    let (bvh2, stats) = sah::build(boxes);
-    (bvh2_to_cwbvh(&bvh2, CWBVH_LEAF, true, false), stats)
+fn cwbvh(
+    boxes: &[Aabb],
+    tris: Option<&[Triangle]>,
+    split_budget: f32,
+) -> (CwBvh, Vec<sah::Ref>, sah::Stats) {
+    let b = sah::build(boxes, tris, split_budget);
+    (
+        bvh2_to_cwbvh(&b.bvh, CWBVH_LEAF, true, false),
+        b.refs,
+        b.stats,
+    )
 }
 
 /// What building the BVHs did and made ([`Accel::build_stats`]): the work of the binary
@@ -335,6 +349,13 @@ pub struct BuildStats {
     pub binary_depth: u32,
     /// Binary nodes split by count instead of by SAH (coinciding centroids, or too deep).
     pub count_splits: u64,
+    /// Binary nodes split by a plane, the triangles crossing it clipped into two
+    /// references (spatial splits, SBVH).
+    pub spatial_splits: u64,
+    /// Primitive references in the leaves: the (valid) primitive count plus one per
+    /// clipped reference; at most `1 + SPLIT_BUDGET` (2) times the triangle count, plus the
+    /// sphere count.
+    pub references: u64,
     /// 8-wide nodes.
     pub nodes: usize,
     /// Levels of the 8-wide tree (the root alone: 1).
@@ -349,6 +370,8 @@ impl BuildStats {
             visits: s.visits,
             binary_depth: s.depth,
             count_splits: s.count_splits,
+            spatial_splits: s.spatial_splits,
+            references: s.references,
             nodes: shape.nodes,
             depth: shape.depth,
             balanced_fallback: shape.balanced_fallback,
@@ -360,6 +383,8 @@ impl BuildStats {
             visits: self.visits + o.visits,
             binary_depth: self.binary_depth.max(o.binary_depth),
             count_splits: self.count_splits + o.count_splits,
+            spatial_splits: self.spatial_splits + o.spatial_splits,
+            references: self.references + o.references,
             nodes: self.nodes + o.nodes,
             depth: self.depth.max(o.depth),
             balanced_fallback: self.balanced_fallback || o.balanced_fallback,
@@ -367,11 +392,35 @@ impl BuildStats {
     }
 }
 
+/// How [`Accel::build_with`] builds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BuildOptions {
+    /// Spatial splits may add at most this many triangle references per triangle
+    /// (clamped to 0..=4; 0 turns spatial splits off). Default 0.5: at most 1.5 references
+    /// per triangle.
+    pub split_budget: f32,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            split_budget: sah::SPLIT_BUDGET,
+        }
+    }
+}
+
 impl Accel {
-    /// Builds the acceleration structure. Empty scenes are allowed (every ray misses);
-    /// degenerate triangles and spheres with a non-positive or non-finite radius are never hit.
-    /// The build runs on the current rayon pool.
+    /// Builds the acceleration structure with the default [`BuildOptions`]. Empty scenes are
+    /// allowed (every ray misses); degenerate triangles and spheres with a non-positive or
+    /// non-finite radius are never hit. The build runs on the current rayon pool.
     pub fn build(triangles: &[[Vec3; 3]], spheres: &[Sphere]) -> Accel {
+        Accel::build_with(triangles, spheres, &BuildOptions::default())
+    }
+
+    /// [`Accel::build`] with explicit options (for benchmarks and tests: every option gives
+    /// the same query answers).
+    pub fn build_with(triangles: &[[Vec3; 3]], spheres: &[Sphere], opts: &BuildOptions) -> Accel {
+        let split_budget = opts.split_budget.clamp(0.0, 4.0);
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
 
@@ -391,7 +440,7 @@ impl Accel {
                 }
             }
         }
-        let tris = (!tri_in.is_empty()).then(|| triangle_blas(&tri_in, &tri_ids));
+        let tris = (!tri_in.is_empty()).then(|| triangle_blas(&tri_in, &tri_ids, split_budget));
 
         let mut sph_in = Vec::new();
         let mut sph_boxes = Vec::new();
@@ -622,17 +671,24 @@ mod tests {
 
     #[test]
     fn piles_of_identical_triangles_get_a_shallow_tree() {
-        // Identical centroids: the binary build cuts by count, so the tree is balanced
-        // without the 8-wide fallback, and keeps every triangle exactly once.
+        // Identical centroids: the binary build cuts by count or by plane (SAH prefers
+        // cutting the triangle in two pieces to halving the pile), so the tree is balanced
+        // without the 8-wide fallback, and keeps every triangle, within the budget.
         let n = 2000;
         let ids: Vec<u32> = (0..n).collect();
-        let b = triangle_blas(&pile(n as usize), &ids);
+        let b = triangle_blas(&pile(n as usize), &ids, sah::SPLIT_BUDGET);
         let stats = b.stats;
         let d = depth(&b.nodes);
         assert!(d <= 8 && !stats.balanced_fallback, "depth {d}, {stats:?}");
         assert_eq!(d, stats.depth);
         assert_eq!(b.nodes.len(), stats.nodes);
-        assert!(leaf_counts(&b, n as usize).iter().all(|&c| c == 1));
+        let counts = leaf_counts(&b, n as usize);
+        assert!(counts.iter().all(|&c| c >= 1));
+        assert_eq!(
+            counts.iter().map(|&c| u64::from(c)).sum::<u64>(),
+            stats.references
+        );
+        assert!(stats.references as f64 <= f64::from(n) * (1.0 + f64::from(sah::SPLIT_BUDGET)));
     }
 
     #[test]

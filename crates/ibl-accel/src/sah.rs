@@ -16,9 +16,11 @@
 //! So the tree is at most `SAH_DEPTH + log₂ n` levels deep and the build does O(n) work per
 //! level — [`Stats::visits`] counts it.
 
+use crate::spatial_split;
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node};
+use obvhs::triangle::Triangle;
 
 /// Centroid slots per axis (pbrt-v4 takes 12, Embree 32). With 16 the bench mesh's tree
 /// costs 6 % fewer traversal instructions than obvhs' PLOC tree did (docs/accel.md).
@@ -30,17 +32,31 @@ const SAH_DEPTH: u32 = 48;
 /// Ranges at least this large build their two halves on separate rayon tasks.
 const PARALLEL_MIN: usize = 4096;
 
+/// Spatial splits may add at most this many references per triangle by default (the
+/// reference budget: at most `1 + SPLIT_BUDGET` times the triangle count in all). Each
+/// subtree gets a share of what is left in proportion to its size, as in Embree.
+pub(crate) const SPLIT_BUDGET: f32 = 0.5;
+
+/// Nodes of fewer references are not split spatially: bottom nodes of up to 8 triangles
+/// become single leaves (`bvh8::collapse`), so a plane through a small node mostly puts
+/// two pieces of a triangle into one leaf. (Clipping there was also most of the cost.)
+const SPATIAL_MIN: usize = 16;
+
 /// What a build did: the bound its work is proven against.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stats {
-    /// Primitives passed over by the split passes: the sum, over inner nodes, of their
-    /// primitive counts (binning or median selection, then partitioning).
+    /// References passed over by the split passes: the sum, over inner nodes, of their
+    /// reference counts (binning or median selection, then partitioning).
     pub visits: u64,
     /// Levels of the binary tree (a single leaf: 1).
     pub depth: u32,
     /// Nodes split by count because all their centroids coincide or they lie below
     /// [`SAH_DEPTH`].
     pub count_splits: u64,
+    /// Nodes split by a plane, their straddling references clipped ([`spatial_split`]).
+    pub spatial_splits: u64,
+    /// References in the leaves: the primitive count plus one per clipped reference.
+    pub references: u64,
 }
 
 impl Stats {
@@ -49,26 +65,43 @@ impl Stats {
             visits: self.visits + o.visits,
             depth: self.depth.max(o.depth),
             count_splits: self.count_splits + o.count_splits,
+            spatial_splits: self.spatial_splits + o.spatial_splits,
+            references: self.references + o.references,
         }
     }
 }
 
-/// A primitive as the build moves it: its box and its input index, 32 bytes. The build
-/// partitions these in place, so every pass over a node's primitives reads memory in order
+/// A primitive reference as the build moves it: a box (all of the primitive's, or the part
+/// of a triangle a spatial split left it) and the input index, 32 bytes. The build
+/// partitions these in place, so every pass over a node's references reads memory in order
 /// (an index array into the boxes would make each pass a random gather).
 #[derive(Clone, Copy)]
 #[repr(C, align(16))]
-struct Ref {
-    lo: [f32; 3],
-    prim: u32,
-    hi: [f32; 3],
+pub(crate) struct Ref {
+    pub(crate) lo: Vec3,
+    pub(crate) prim: u32,
+    pub(crate) hi: Vec3,
     _pad: u32,
 }
 
+/// Three floats, packed (`Vec3A` would pad `Ref` to 48 bytes).
+type Vec3 = [f32; 3];
+
 impl Ref {
+    /// The reference's box.
     #[inline(always)]
-    fn bounds(&self) -> Aabb {
+    pub(crate) fn bounds(&self) -> Aabb {
         Aabb::new(self.lo.into(), self.hi.into())
+    }
+
+    /// The same primitive with box `b`.
+    #[inline(always)]
+    pub(crate) fn with_bounds(&self, b: &Aabb) -> Ref {
+        Ref {
+            lo: b.min.into(),
+            hi: b.max.into(),
+            ..*self
+        }
     }
 
     /// The box centre (as `Aabb::center`).
@@ -78,83 +111,143 @@ impl Ref {
     }
 }
 
-/// A range of primitives about to become a node: its box and its centroids' box.
+/// A range of references about to become a node: its box and its centroids' box.
 #[derive(Clone, Copy)]
-struct Bounds {
-    bounds: Aabb,
+pub(crate) struct Bounds {
+    pub(crate) bounds: Aabb,
     centroids: Aabb,
 }
 
-/// Builds a binary BVH over `boxes` (all finite), one primitive per leaf, nodes in
-/// breadth-first order (root first, siblings adjacent), as obvhs' reinsertion and
-/// conversion to CWBVH expect of a PLOC tree. Deterministic: the same tree on any number of
-/// threads.
-pub(crate) fn build(boxes: &[Aabb]) -> (Bvh2, Stats) {
+/// The tree and the references its leaves stand for.
+pub(crate) struct Built {
+    /// The binary tree: one reference per leaf, `primitive_indices` the identity (a leaf's
+    /// "primitive" is its reference, an index into `refs`).
+    pub(crate) bvh: Bvh2,
+    /// The leaves' references in leaf order: input index and box.
+    pub(crate) refs: Vec<Ref>,
+    /// What the build did.
+    pub(crate) stats: Stats,
+}
+
+/// What every node of one build shares.
+struct Ctx<'a> {
+    /// The triangles, when spatial splits are allowed (`boxes[i]` is `tris[i]`'s box).
+    tris: Option<&'a [Triangle]>,
+    /// Spatial splits are tried where the object split's children overlap by more than
+    /// this half area ([`spatial_split::ALPHA`] of the root's).
+    min_overlap: f32,
+}
+
+/// Builds a binary BVH over `boxes` (all finite), one reference per leaf, nodes in
+/// breadth-first order (root first, siblings adjacent), as obvhs' conversion to CWBVH
+/// expects. With `tris` (the primitives are these triangles), nodes may be split spatially
+/// within the reference budget, so a triangle may have several
+/// references: at most `split_budget` more than there are triangles per triangle (0: no
+/// spatial splits). Deterministic: the same tree on any number of threads.
+pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32) -> Built {
     let n = boxes.len();
     if n == 0 {
-        return (Bvh2::default(), Stats::default());
+        let refs = Vec::new();
+        return Built {
+            bvh: Bvh2::default(),
+            refs,
+            stats: Stats::default(),
+        };
     }
-    let mut refs: Vec<Ref> = (0u32..)
-        .zip(boxes)
-        .map(|(prim, b)| Ref {
-            lo: b.min.into(),
-            prim,
-            hi: b.max.into(),
-            _pad: 0,
-        })
-        .collect();
+    let cap = match tris {
+        Some(_) => n + (n as f64 * f64::from(split_budget.max(0.0))) as usize,
+        None => n,
+    };
+    let mut refs: Vec<Ref> = Vec::with_capacity(cap);
+    refs.extend((0u32..).zip(boxes).map(|(prim, b)| Ref {
+        lo: b.min.into(),
+        prim,
+        hi: b.max.into(),
+        _pad: 0,
+    }));
     let all = bounds_of(&refs);
-    let mut nodes = vec![Bvh2Node::default(); 2 * n - 1];
+    refs.resize(cap, refs[0]);
+    let ctx = Ctx {
+        tris,
+        min_overlap: spatial_split::ALPHA * all.bounds.half_area(),
+    };
+    let mut nodes = vec![Bvh2Node::default(); 2 * cap - 1];
     let (root, desc) = nodes.split_first_mut().expect("n ≥ 1");
-    let stats = build_node(&mut refs, 0, all, 1, root, desc, 1);
+    let at = Place {
+        first: 0,
+        desc_at: 1,
+        depth: 1,
+    };
+    let stats = build_node(&ctx, &mut refs, n, all, at, root, desc);
+    let (nodes, refs) = breadth_first(&nodes, &refs);
     let bvh = Bvh2 {
-        nodes: breadth_first(&nodes),
-        primitive_indices: refs.iter().map(|r| r.prim).collect(),
+        nodes,
+        primitive_indices: (0..refs.len() as u32).collect(),
         children_are_ordered_after_parents: true,
         max_depth: DEFAULT_MAX_STACK_DEPTH.max(stats.depth as usize + 1),
         ..Bvh2::default()
     };
-    (bvh, stats)
+    Built { bvh, refs, stats }
 }
 
-/// Builds the subtree over `refs` (positions `first..` of the leaf order) at depth `depth`:
-/// its root into `me`, its other nodes into `desc` (2n − 2 of them, the first at index
-/// `desc_at` of the whole array). Children are adjacent: `me`'s are `desc[0]` and `desc[1]`,
-/// then come the left child's descendants, then the right child's.
-fn build_node(
-    refs: &mut [Ref],
+/// Where a subtree goes: the position of its first reference slot in the whole reference
+/// array, the index of its first descendant in the whole node array, and its root's depth.
+#[derive(Clone, Copy)]
+struct Place {
     first: u32,
-    b: Bounds,
+    desc_at: u32,
     depth: u32,
+}
+
+/// Builds the subtree over the `n` references at the front of `refs` (the rest of `refs`
+/// is room for clipped references' second pieces): its root into `me`, its other nodes
+/// into `desc` (2·refs.len() − 2 slots, enough for one leaf per slot of `refs`). Children
+/// are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left child's
+/// descendants, then the right child's. Each child gets the room left in proportion to its
+/// size; unused slots stay unreachable and [`breadth_first`] drops them.
+fn build_node(
+    ctx: &Ctx,
+    refs: &mut [Ref],
+    n: usize,
+    b: Bounds,
+    at: Place,
     me: &mut Bvh2Node,
     desc: &mut [Bvh2Node],
-    desc_at: u32,
 ) -> Stats {
-    let n = refs.len();
     if n == 1 {
-        *me = Bvh2Node::new(b.bounds, 1, first);
+        *me = Bvh2Node::new(b.bounds, 1, at.first);
         return Stats {
-            visits: 0,
-            depth,
-            count_splits: 0,
+            depth: at.depth,
+            references: 1,
+            ..Stats::default()
         };
     }
-    *me = Bvh2Node::new(b.bounds, 0, desc_at);
-    let by_sah = if depth < SAH_DEPTH {
-        sah_split(refs, &b)
-    } else {
-        None
-    };
-    let counted = by_sah.is_none();
-    let (nl, lb, rb) = by_sah.unwrap_or_else(|| count_split(refs, &b));
+    *me = Bvh2Node::new(b.bounds, 0, at.desc_at);
+    let (nl, nr, lb, rb, kind) = split(ctx, refs, n, &b, at.depth);
+    // The left child's room goes between the two parts.
+    let cap = refs.len();
+    let room = cap - nl - nr;
+    let cap_l = nl + (room as u64 * nl as u64 / (nl + nr) as u64) as usize;
+    if cap_l > nl {
+        refs.copy_within(nl..nl + nr, cap_l);
+    }
     let (kids, rest) = desc.split_at_mut(2);
     let (kl, kr) = kids.split_at_mut(1);
-    let (dl, dr) = rest.split_at_mut(2 * nl - 2);
-    let (rl, rr) = refs.split_at_mut(nl);
-    let (fl, fr) = (first, first + nl as u32);
-    let (al, ar) = (desc_at + 2, desc_at + 2 * nl as u32);
-    let mut left = || build_node(rl, fl, lb, depth + 1, &mut kl[0], dl, al);
-    let mut right = || build_node(rr, fr, rb, depth + 1, &mut kr[0], dr, ar);
+    let (dl, dr) = rest.split_at_mut(2 * cap_l - 2);
+    let (rl, rr) = refs.split_at_mut(cap_l);
+    let depth = at.depth + 1;
+    let pl = Place {
+        first: at.first,
+        desc_at: at.desc_at + 2,
+        depth,
+    };
+    let pr = Place {
+        first: at.first + cap_l as u32,
+        desc_at: at.desc_at + 2 * cap_l as u32,
+        depth,
+    };
+    let mut left = || build_node(ctx, rl, nl, lb, pl, &mut kl[0], dl);
+    let mut right = || build_node(ctx, rr, nr, rb, pr, &mut kr[0], dr);
     let (sl, sr) = if n >= PARALLEL_MIN {
         rayon::join(left, right)
     } else {
@@ -162,10 +255,76 @@ fn build_node(
     };
     let own = Stats {
         visits: n as u64,
-        depth,
-        count_splits: u64::from(counted),
+        depth: at.depth,
+        count_splits: u64::from(kind == Kind::Count),
+        spatial_splits: u64::from(kind == Kind::Spatial),
+        references: 0,
     };
     own.join(sl).join(sr)
+}
+
+/// How a node was split.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Object,
+    Count,
+    Spatial,
+}
+
+/// Splits the node's `n` references (the front of `refs`; the rest is room) into a left
+/// part at the front and a right part right after it, by the cheapest of the binned object
+/// split and, where that one's children overlap and the room allows, a spatial split.
+/// Returns both parts' sizes and bounds, and the kind of split.
+fn split(
+    ctx: &Ctx,
+    refs: &mut [Ref],
+    n: usize,
+    b: &Bounds,
+    depth: u32,
+) -> (usize, usize, Bounds, Bounds, Kind) {
+    if depth >= SAH_DEPTH {
+        let (nl, lb, rb) = count_split(&mut refs[..n], b);
+        return (nl, n - nl, lb, rb, Kind::Count);
+    }
+    let object = object_plan(&refs[..n], b);
+    // Without an object split (all centroids equal), the count split's halves both have
+    // about the node's box.
+    let (cost, overlap) = match &object {
+        Some(p) => (p.cost, p.lb.intersection(&p.rb)),
+        None => (b.bounds.half_area() * n as f32, b.bounds),
+    };
+    let overlap = if overlap.valid() {
+        overlap.half_area()
+    } else {
+        0.0
+    };
+    let room = refs.len() - n;
+    let spatial = match ctx.tris {
+        Some(tris) if n >= SPATIAL_MIN && room > 0 && overlap > ctx.min_overlap => {
+            spatial_split::plan(tris, &refs[..n], b, room).filter(|s| s.cost < cost)
+        }
+        _ => None,
+    };
+    if let (Some(s), Some(tris)) = (spatial, ctx.tris) {
+        let (nl, nr, lb, rb) = spatial_split::apply(tris, refs, n, &s);
+        if nl > 0 && nr > 0 {
+            return (nl, nr, lb, rb, Kind::Spatial);
+        }
+        // Every straddling triangle lay on one side after all: split what is there by count.
+        let total = nl + nr;
+        let (nl, lb, rb) = count_split(&mut refs[..total], b);
+        return (nl, total - nl, lb, rb, Kind::Count);
+    }
+    match object {
+        Some(p) => {
+            let (nl, lb, rb) = apply_object(&mut refs[..n], &p);
+            (nl, n - nl, lb, rb, Kind::Object)
+        }
+        None => {
+            let (nl, lb, rb) = count_split(&mut refs[..n], b);
+            (nl, n - nl, lb, rb, Kind::Count)
+        }
+    }
 }
 
 /// One centroid slot of one axis: how many primitives fell in and their boxes' union.
@@ -175,7 +334,7 @@ struct Bin {
     bounds: Aabb,
 }
 
-const EMPTY_BOX: Aabb = Aabb {
+pub(crate) const EMPTY_BOX: Aabb = Aabb {
     min: Vec3A::INFINITY,
     max: Vec3A::NEG_INFINITY,
 };
@@ -210,24 +369,52 @@ impl Slots {
     }
 }
 
-/// The cheapest SAH split of `refs` between centroid slots on any axis, applied: returns
-/// the left part's size and both parts' bounds. `None` when every axis' centroids coincide
-/// (nothing to bin). Small ranges use fewer slots: half the nodes hold 2 primitives and
+/// The cheapest SAH split of a node's references between centroid slots on any axis (not
+/// applied yet): its cost (half area × count, summed over both sides), both sides' boxes,
+/// and how to apply it.
+struct ObjectPlan {
+    cost: f32,
+    lb: Aabb,
+    rb: Aabb,
+    how: ObjectSplit,
+}
+
+/// How an [`ObjectPlan`] divides the references.
+enum ObjectSplit {
+    /// Two references, one each side, as they stand.
+    Pair,
+    /// By centroid slot on `axis`: slots up to `last` go left.
+    Binned {
+        axis: usize,
+        last: usize,
+        slots: Slots,
+    },
+}
+
+/// The cheapest object split of `refs`; `None` when every axis' centroids coincide
+/// (nothing to bin). Small ranges use fewer slots: half the nodes hold 2 references and
 /// most of the rest a few, where clearing and sweeping [`BINS`] slots would cost more
 /// than binning them.
-fn sah_split(refs: &mut [Ref], b: &Bounds) -> Option<(usize, Bounds, Bounds)> {
+fn object_plan(refs: &[Ref], b: &Bounds) -> Option<ObjectPlan> {
     match refs.len() {
         // One split only (1 | 1), unless the two centroids coincide.
-        2 => (b.centroids.diagonal().max_element() > 0.0)
-            .then(|| (1, bounds_of(&refs[..1]), bounds_of(&refs[1..]))),
-        0..=4 => sah_split_in::<4>(refs, b),
-        5..=8 => sah_split_in::<8>(refs, b),
-        _ => sah_split_in::<BINS>(refs, b),
+        2 => (b.centroids.diagonal().max_element() > 0.0).then(|| {
+            let (lb, rb) = (refs[0].bounds(), refs[1].bounds());
+            ObjectPlan {
+                cost: lb.half_area() + rb.half_area(),
+                lb,
+                rb,
+                how: ObjectSplit::Pair,
+            }
+        }),
+        0..=4 => object_plan_in::<4>(refs, b),
+        5..=8 => object_plan_in::<8>(refs, b),
+        _ => object_plan_in::<BINS>(refs, b),
     }
 }
 
-/// [`sah_split`] with `S` slots per axis.
-fn sah_split_in<const S: usize>(refs: &mut [Ref], b: &Bounds) -> Option<(usize, Bounds, Bounds)> {
+/// [`object_plan`] with `S` slots per axis.
+fn object_plan_in<const S: usize>(refs: &[Ref], b: &Bounds) -> Option<ObjectPlan> {
     let ext = b.centroids.diagonal();
     let slots: [Option<Slots>; 3] = std::array::from_fn(|a| {
         (ext[a] > 0.0).then(|| Slots {
@@ -250,16 +437,15 @@ fn sah_split_in<const S: usize>(refs: &mut [Ref], b: &Bounds) -> Option<(usize, 
             }
         }
     }
-    // (cost, axis, last slot of the left part)
-    let mut best: Option<(f32, usize, usize)> = None;
+    let mut best: Option<ObjectPlan> = None;
     for a in (0..3).filter(|&a| slots[a].is_some()) {
         let bins = &bins[a];
-        // right[k]: the SAH term of slots k.. (k ≥ 1).
-        let mut right = [0f32; S];
+        // right[k]: the SAH term and box of slots k.. (k ≥ 1).
+        let mut right = [(0f32, EMPTY_BOX); S];
         let mut acc = EMPTY_BIN;
         for k in (1..S).rev() {
             acc.add(&bins[k]);
-            right[k] = acc.bounds.half_area() * acc.count as f32;
+            right[k] = (acc.bounds.half_area() * acc.count as f32, acc.bounds);
         }
         let mut left = EMPTY_BIN;
         for k in 0..S - 1 {
@@ -267,15 +453,33 @@ fn sah_split_in<const S: usize>(refs: &mut [Ref], b: &Bounds) -> Option<(usize, 
             if left.count == 0 || left.count as usize == refs.len() {
                 continue;
             }
-            let cost = left.bounds.half_area() * left.count as f32 + right[k + 1];
-            if best.is_none_or(|b| cost < b.0) {
-                best = Some((cost, a, k));
+            let cost = left.bounds.half_area() * left.count as f32 + right[k + 1].0;
+            if best.as_ref().is_none_or(|b| cost < b.cost) {
+                best = Some(ObjectPlan {
+                    cost,
+                    lb: left.bounds,
+                    rb: right[k + 1].1,
+                    how: ObjectSplit::Binned {
+                        axis: a,
+                        last: k,
+                        slots: slots[a].expect("binned axis"),
+                    },
+                });
             }
         }
     }
-    let (_, axis, last) = best?;
-    let s = slots[axis].expect("binned axis");
-    Some(partition(refs, |r| s.of(r.centre()[axis]) <= last))
+    best
+}
+
+/// Applies an object split: the left side's references to the front. Returns the left
+/// side's size and both sides' bounds.
+fn apply_object(refs: &mut [Ref], p: &ObjectPlan) -> (usize, Bounds, Bounds) {
+    match p.how {
+        ObjectSplit::Pair => (1, bounds_of(&refs[..1]), bounds_of(&refs[1..])),
+        ObjectSplit::Binned { axis, last, slots } => {
+            partition(refs, |r| slots.of(r.centre()[axis]) <= last)
+        }
+    }
 }
 
 /// Splits `refs` by count: at the object median of the widest centroid axis, or, when all
@@ -294,10 +498,7 @@ fn count_split(refs: &mut [Ref], b: &Bounds) -> (usize, Bounds, Bounds) {
 
 /// The box and centroid box of `refs`.
 fn bounds_of(refs: &[Ref]) -> Bounds {
-    let mut b = Bounds {
-        bounds: EMPTY_BOX,
-        centroids: EMPTY_BOX,
-    };
+    let mut b = Bounds::EMPTY;
     for r in refs {
         b.grow(r);
     }
@@ -305,8 +506,15 @@ fn bounds_of(refs: &[Ref]) -> Bounds {
 }
 
 impl Bounds {
+    /// No references.
+    pub(crate) const EMPTY: Bounds = Bounds {
+        bounds: EMPTY_BOX,
+        centroids: EMPTY_BOX,
+    };
+
+    /// Adds a reference.
     #[inline(always)]
-    fn grow(&mut self, r: &Ref) {
+    pub(crate) fn grow(&mut self, r: &Ref) {
         self.bounds = self.bounds.union(&r.bounds());
         self.centroids.extend(r.centre());
     }
@@ -330,44 +538,63 @@ fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Bounds, B
     (i, l, r)
 }
 
-/// The tree renumbered breadth first (siblings stay adjacent). obvhs' reinsertion takes its
-/// candidates from the front of the node array, expecting the top of the tree there, as
-/// PLOC leaves it.
-fn breadth_first(nodes: &[Bvh2Node]) -> Vec<Bvh2Node> {
-    let mut out = Vec::with_capacity(nodes.len());
-    out.push(nodes[0]);
+/// The reachable tree renumbered breadth first (siblings stay adjacent), and the leaves'
+/// references in that order, each leaf pointing at its own (the node and reference arrays
+/// have unused slots where the reference budget was not spent). obvhs' passes expect the
+/// top of the tree at the front of the node array, as PLOC leaves it.
+fn breadth_first(nodes: &[Bvh2Node], refs: &[Ref]) -> (Vec<Bvh2Node>, Vec<Ref>) {
+    let mut out = vec![nodes[0]];
+    let mut leaves = Vec::new();
     let mut i = 0;
     while i < out.len() {
         let node = out[i];
+        let c = node.first_index as usize;
         if node.prim_count == 0 {
-            let c = node.first_index as usize;
             out[i].first_index = out.len() as u32;
             out.extend_from_slice(&nodes[c..c + 2]);
+        } else {
+            out[i].first_index = leaves.len() as u32;
+            leaves.push(refs[c]);
         }
         i += 1;
     }
-    out
+    (out, leaves)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Checks the tree's structure: every primitive in exactly one leaf, siblings adjacent,
-    /// each node's box the union of its children's, leaves' boxes their primitive's.
-    fn check(bvh: &Bvh2, boxes: &[Aabb]) {
-        let n = boxes.len();
-        assert_eq!(bvh.nodes.len(), 2 * n - 1);
-        let mut seen = vec![0; n];
+    /// Checks the tree's structure: one reference per leaf, all of them used; siblings
+    /// adjacent; each node's box the union of its children's; each leaf's box its
+    /// reference's, inside its primitive's box. Returns each primitive's references.
+    fn check_refs(b: &Built, boxes: &[Aabb]) -> Vec<Vec<Aabb>> {
+        let (bvh, m) = (&b.bvh, b.refs.len());
+        assert_eq!(bvh.nodes.len(), 2 * m - 1);
+        assert_eq!(b.stats.references, m as u64);
+        assert!(
+            bvh.primitive_indices
+                .iter()
+                .enumerate()
+                .all(|(i, &p)| p == i as u32)
+        );
+        let mut seen = vec![Vec::new(); boxes.len()];
+        let mut used = vec![false; m];
         let mut pending = vec![0usize];
         while let Some(k) = pending.pop() {
             let node = &bvh.nodes[k];
             if node.prim_count > 0 {
                 assert_eq!(node.prim_count, 1);
-                let p = bvh.primitive_indices[node.first_index as usize] as usize;
-                seen[p] += 1;
-                assert_eq!(node.aabb().min, boxes[p].min);
-                assert_eq!(node.aabb().max, boxes[p].max);
+                let i = node.first_index as usize;
+                assert!(!used[i], "reference {i} in two leaves");
+                used[i] = true;
+                let r = &b.refs[i];
+                assert_eq!(node.aabb().min, r.bounds().min);
+                assert_eq!(node.aabb().max, r.bounds().max);
+                let whole = &boxes[r.prim as usize];
+                assert!(whole.min.cmple(r.bounds().min).all());
+                assert!(r.bounds().max.cmple(whole.max).all());
+                seen[r.prim as usize].push(r.bounds());
             } else {
                 let c = node.first_index as usize;
                 assert!(c > k && c % 2 == 1, "children after parents, in pairs");
@@ -376,7 +603,18 @@ mod tests {
                 pending.extend([c, c + 1]);
             }
         }
-        assert!(seen.iter().all(|&s| s == 1));
+        assert!(seen.iter().all(|s| !s.is_empty()));
+        seen
+    }
+
+    /// [`check_refs`] for a build without spatial splits: every primitive exactly once,
+    /// with its own box.
+    fn check(b: &Built, boxes: &[Aabb]) {
+        let seen = check_refs(b, boxes);
+        for (s, whole) in seen.iter().zip(boxes) {
+            assert_eq!(s.len(), 1);
+            assert_eq!((s[0].min, s[0].max), (whole.min, whole.max));
+        }
     }
 
     fn unit_box(c: Vec3A) -> Aabb {
@@ -386,8 +624,9 @@ mod tests {
     #[test]
     fn identical_boxes_get_a_balanced_tree() {
         let boxes = vec![unit_box(Vec3A::ONE); 1000];
-        let (bvh, s) = build(&boxes);
-        check(&bvh, &boxes);
+        let b = build(&boxes, None, SPLIT_BUDGET);
+        check(&b, &boxes);
+        let s = b.stats;
         // Cut in the middle every time: ⌈log₂ 1000⌉ + 1 levels, each passing over all 1000.
         assert_eq!(s.depth, 11);
         assert_eq!(s.count_splits, 999);
@@ -404,29 +643,97 @@ mod tests {
                 Aabb::new(c, c + 1e-9)
             })
             .collect();
-        let (bvh, s) = build(&boxes);
-        check(&bvh, &boxes);
+        let b = build(&boxes, None, SPLIT_BUDGET);
+        check(&b, &boxes);
+        let s = b.stats;
         assert!(s.depth <= SAH_DEPTH + 13, "{s:?}");
         assert!(s.visits <= 3000 * (SAH_DEPTH as u64 + 13), "{s:?}");
     }
 
+    /// 20 000 random small triangles in a 100-unit cube and, across them, 200 long ones
+    /// (spatial splits pay there).
+    fn scattered_triangles() -> Vec<Triangle> {
+        let h = |i: u32, s: u32| (ibl_core::hash::hash_u32(i ^ s) >> 8) as f32 / 16_777_216.0;
+        let p = |i: u32, s: u32| Vec3A::new(h(i, s), h(i, s + 1), h(i, s + 2));
+        (0..20_200u32)
+            .map(|i| {
+                let (c, size) = if i < 20_000 {
+                    (p(i, 1) * 100.0, 1.0)
+                } else {
+                    (Vec3A::splat(50.0), 100.0)
+                };
+                Triangle {
+                    v0: c + (p(i, 4) - 0.5) * size,
+                    v1: c + (p(i, 7) - 0.5) * size,
+                    v2: c + (p(i, 10) - 0.5) * size,
+                }
+            })
+            .collect()
+    }
+
+    fn tri_box(t: &Triangle) -> Aabb {
+        Aabb::new(t.v0.min(t.v1).min(t.v2), t.v0.max(t.v1).max(t.v2))
+    }
+
     #[test]
     fn the_tree_does_not_depend_on_the_thread_count() {
-        let boxes: Vec<Aabb> = (0..20_000u32)
-            .map(|i| {
-                let h = |s: u32| (ibl_core::hash::hash_u32(i ^ s) >> 8) as f32 / 16_777_216.0;
-                unit_box(Vec3A::new(h(1), h(2), h(3)) * 100.0)
-            })
-            .collect();
-        let build_on = |t| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build();
-            pool.expect("pool").install(|| build(&boxes))
-        };
-        let ((a, sa), (b, sb)) = (build_on(1), build_on(3));
-        check(&a, &boxes);
-        assert_eq!(sa, sb);
-        assert_eq!(a.primitive_indices, b.primitive_indices);
-        let key = |n: &Bvh2Node| (n.aabb().min, n.aabb().max, n.prim_count, n.first_index);
-        assert!(a.nodes.iter().zip(&b.nodes).all(|(x, y)| key(x) == key(y)));
+        let tris = scattered_triangles();
+        let boxes: Vec<Aabb> = tris.iter().map(tri_box).collect();
+        for spatial in [None, Some(&tris[..])] {
+            let build_on = |t| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build();
+                pool.expect("pool")
+                    .install(|| build(&boxes, spatial, SPLIT_BUDGET))
+            };
+            let (a, b) = (build_on(1), build_on(3));
+            check_refs(&a, &boxes);
+            assert_eq!(a.stats, b.stats);
+            assert_eq!(
+                spatial.is_some(),
+                a.stats.spatial_splits > 0,
+                "{:?}",
+                a.stats
+            );
+            let r = |r: &Ref| (r.prim, r.lo, r.hi);
+            assert!(a.refs.iter().map(r).eq(b.refs.iter().map(r)));
+            let key = |n: &Bvh2Node| (n.aabb().min, n.aabb().max, n.prim_count, n.first_index);
+            assert!(a.bvh.nodes.iter().map(key).eq(b.bvh.nodes.iter().map(key)));
+        }
+    }
+
+    #[test]
+    fn spatial_splits_cover_every_triangle_within_the_budget() {
+        // Every point of a triangle must lie in one of its references' boxes (else a ray
+        // could miss it), and the references stay within the budget.
+        let tris = scattered_triangles();
+        let boxes: Vec<Aabb> = tris.iter().map(tri_box).collect();
+        let b = build(&boxes, Some(&tris), SPLIT_BUDGET);
+        let refs = check_refs(&b, &boxes);
+        let n = tris.len() as f64;
+        assert!(
+            b.stats.references as f64 <= n * (1.0 + f64::from(SPLIT_BUDGET)),
+            "{:?}",
+            b.stats
+        );
+        let split = refs.iter().filter(|r| r.len() > 1).count();
+        assert!(split >= 100, "only {split} triangles were split");
+        for (k, (t, rs)) in tris.iter().zip(&refs).enumerate() {
+            for i in 0..64u32 {
+                let h = |s: u32| ibl_core::hash::hash_u32(i * 7 + s + k as u32 * 1000) >> 8;
+                let (u, w) = (h(1) as f32 / 16_777_216.0, h(2) as f32 / 16_777_216.0);
+                let (u, w) = if u + w > 1.0 {
+                    (1.0 - u, 1.0 - w)
+                } else {
+                    (u, w)
+                };
+                let p = t.v0 + (t.v1 - t.v0) * u + (t.v2 - t.v0) * w;
+                // The f32 point may round off the triangle by an ulp or so: a margin.
+                let near = |r: &Aabb| {
+                    let m = (r.min.abs().max(r.max.abs()) + 1e-30) * 4.0 * f32::EPSILON;
+                    (r.min - m).cmple(p).all() && p.cmple(r.max + m).all()
+                };
+                assert!(rs.iter().any(near), "triangle {k}: {p:?} in none of {rs:?}");
+            }
+        }
     }
 }

@@ -703,7 +703,7 @@ mod tests {
             })
             .collect();
         let ids: Vec<u32> = (0..n as u32).collect();
-        crate::triangle_blas(&tris, &ids)
+        crate::triangle_blas(&tris, &ids, crate::sah::SPLIT_BUDGET)
     }
 
     use glam::Vec3A;
@@ -774,11 +774,11 @@ mod tests {
                 v2: Vec3A::Y,
             };
             let ids: Vec<u32> = (0..2000).collect();
-            crate::triangle_blas(&vec![t; 2000], &ids)
+            crate::triangle_blas(&vec![t; 2000], &ids, crate::sah::SPLIT_BUDGET)
         };
         for (b, n) in [(random_blas(3000), 3000), (pile, 2000)] {
             let mut seen = vec![false; b.nodes.len()];
-            let mut named = vec![false; n];
+            let mut named = vec![0u64; n];
             for node in b.nodes.iter() {
                 let leaf_mask = u32::from(node.leaf_mask);
                 let inner = (0..8)
@@ -790,7 +790,7 @@ mod tests {
                     assert_eq!(node.child[ch], node.first_child + ch as u32);
                     assert!(!std::mem::replace(&mut seen[node.child[ch] as usize], true));
                 }
-                // Leaves: disjoint lane sets naming each triangle once; blocks in range.
+                // Leaves: disjoint lane sets; blocks in range.
                 let mut lanes = 0u32;
                 for ch in (0..8).filter(|ch| leaf_mask >> ch & 1 != 0) {
                     let l = node.child[ch];
@@ -798,14 +798,14 @@ mod tests {
                     lanes |= l;
                     for i in (0..32).filter(|i| l >> i & 1 != 0) {
                         let slot = (node.first_block + i / 4) as usize * 4 + (i % 4) as usize;
-                        assert!(!std::mem::replace(&mut named[b.ids[slot] as usize], true));
+                        named[b.ids[slot] as usize] += 1;
                     }
                 }
             }
-            assert!(
-                named.iter().all(|&n| n),
-                "every triangle in exactly one leaf"
-            );
+            // Every triangle in some leaf; every reference in one (spatial splits may give a
+            // triangle several).
+            assert!(named.iter().all(|&n| n > 0), "a triangle in no leaf");
+            assert_eq!(named.iter().sum::<u64>(), b.stats.references);
             // Every node but the root is some node's child, exactly once.
             assert!(!seen[0] && seen[1..].iter().all(|&s| s));
         }

@@ -4,7 +4,7 @@
 //! bound on counted work, not a timed test).
 
 use glam::Vec3;
-use ibl_accel::{Accel, Kernel, PrimRef};
+use ibl_accel::{Accel, BuildOptions, Kernel, PrimRef};
 use ibl_core::Ray;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -223,16 +223,20 @@ fn rays_through_a_fans_shared_vertex_and_along_its_edges_hit() {
     }
 }
 
-/// The build's bound for n primitives: a binary tree at most 2·log₂ n + 8 levels deep
-/// (these meshes split well or by count, never down to SAH_DEPTH), so each split pass over
-/// at most n·depth primitives; an 8-wide tree with fewer nodes than primitives, not from the
-/// balanced fallback.
+/// The build's bound for n primitives: at most 2n references (the spatial-split budget); a
+/// binary tree at most 2·log₂ n + 8 levels deep (these meshes split well or by count, never
+/// down to SAH_DEPTH), so each split pass over at most references·depth of them; an 8-wide
+/// tree with fewer nodes than primitives, not from the balanced fallback.
 fn assert_bounded(name: &str, n: usize, accel: &Accel) {
     let s = accel.build_stats();
     let levels = 2 * (n as f64).log2().ceil() as u32 + 8;
     assert!(s.binary_depth <= levels, "{name} {n}: {s:?}");
     assert!(
-        s.visits <= n as u64 * u64::from(s.binary_depth),
+        s.references >= n as u64 && s.references <= 2 * n as u64,
+        "{name} {n}: {s:?}"
+    );
+    assert!(
+        s.visits <= s.references * u64::from(s.binary_depth),
         "{name} {n}: {s:?}"
     );
     assert!(
@@ -257,14 +261,18 @@ fn degenerate_builds_do_work_proportional_to_n_log_n() {
             assert_bounded(name, tris.len(), &accel);
         }
     }
-    // Identical triangles are all cut by count: a balanced tree, ⌈log₂ n⌉ + 1 levels.
-    let n = 40_000;
-    let s = Accel::build(&vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; n], &[]).build_stats();
-    assert_eq!(s.binary_depth, 17, "{s:?}");
-    assert_eq!(s.count_splits, n as u64 - 1, "{s:?}");
-    // Each triangle is passed over once per inner ancestor: 15 or 16 of them.
-    let n = n as u64;
-    assert!(s.visits >= 15 * n && s.visits <= 16 * n, "{s:?}");
+    // Identical triangles: every piece of them has the same centroid, so every node is cut
+    // by count or by a plane (which clips all of them alike), and only the budget bounds
+    // the planes: a balanced tree over the references.
+    let n = 40_000u64;
+    let s = Accel::build(&vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; n as usize], &[]).build_stats();
+    let m = s.references;
+    assert!(m >= n && m <= 2 * n, "{s:?}");
+    assert_eq!(s.count_splits + s.spatial_splits, m - 1, "{s:?}");
+    let balanced = 64 - (m - 1).leading_zeros() + 1;
+    assert!(s.binary_depth <= balanced + 1, "{s:?}");
+    // Each reference is passed over once per inner ancestor.
+    assert!(s.visits <= m * u64::from(s.binary_depth - 1), "{s:?}");
 }
 
 #[test]
@@ -284,4 +292,70 @@ fn a_fan_among_ordinary_triangles_answers_as_brute_force() {
     assert_bounded("fan in a scene", tris.len(), &accel);
     let rays = rays_into(&tris, &mut r, 500);
     assert!(check(&mut accel, &tris, &rays, 1e-4) > 100);
+}
+
+/// n/2 small random triangles in the unit cube and n/2 long ones across it: the case spatial
+/// splits are for (long triangles' boxes overlap everything).
+fn long_and_small(r: &mut Pcg64, n: usize) -> Vec<[Vec3; 3]> {
+    let mut p = || Vec3::new(r.random(), r.random(), r.random());
+    (0..n)
+        .map(|i| {
+            let c = p();
+            if i % 2 == 0 {
+                [c, c + (p() - 0.5) * 0.05, c + (p() - 0.5) * 0.05]
+            } else {
+                [c, p(), c + (p() - 0.5) * 0.02]
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn spatial_splits_answer_as_brute_force_within_their_budget() {
+    // Every budget gives the brute-force answers, and exactly the same closest distances
+    // (a triangle referenced from several leaves gives the same t in each; the nearest is
+    // the nearest whatever the tree); the references stay within the budget.
+    let mut r = Pcg64::seed_from_u64(34);
+    let meshes = [
+        ("fan", fan(3000), 1e-4),
+        ("sheet", sheet(&mut r, 1500), 1e-4),
+        ("slivers", slivers(3000), 3e-3),
+        ("long and small", long_and_small(&mut r, 3000), 1e-4),
+    ];
+    for (name, tris, rel) in meshes {
+        let rays = rays_into(&tris, &mut r, 400);
+        let mut first: Option<Vec<Option<f32>>> = None;
+        for split_budget in [0.0, 0.5, 2.0] {
+            let opts = BuildOptions { split_budget };
+            let mut accel = Accel::build_with(&tris, &[], &opts);
+            let s = accel.build_stats();
+            let n = tris.len() as f64;
+            assert!(
+                s.references as f64 <= n * (1.0 + f64::from(split_budget)),
+                "{name}: {s:?}"
+            );
+            if split_budget == 0.0 {
+                assert!(
+                    s.spatial_splits == 0 && s.references == tris.len() as u64,
+                    "{name}: {s:?}"
+                );
+            } else if name == "long and small" {
+                assert!(s.spatial_splits > 0, "{name} {split_budget}: {s:?}");
+            }
+            assert!(check(&mut accel, &tris, &rays, rel) > 40, "{name}");
+            let ts: Vec<Option<f32>> = rays
+                .iter()
+                .map(|ray| accel.intersect(ray).map(|h| h.t))
+                .collect();
+            match &first {
+                None => first = Some(ts),
+                Some(t0) => assert!(
+                    t0.iter()
+                        .zip(&ts)
+                        .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits)),
+                    "{name} {split_budget}: closest distances differ from the unsplit tree's"
+                ),
+            }
+        }
+    }
 }
