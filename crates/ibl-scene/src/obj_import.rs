@@ -1,4 +1,6 @@
-//! Wavefront OBJ/MTL import through `tobj` (triangulated, one index per vertex).
+//! Wavefront OBJ/MTL import through `tobj` (one index per vertex); we triangulate the
+//! polygons ourselves ([`triangulate`]): tobj's fan makes a large polygon a fan of slivers
+//! that all hold its first vertex, which no box hierarchy can trace quickly.
 //!
 //! Materials: `Kd` (diffuse), `Ks` and `Ns` (Phong when Ks is non-zero), `map_Kd` (diffuse
 //! texture, resolved relative to its MTL file). Missing normals get angle-weighted smooth normals;
@@ -33,7 +35,7 @@ pub(crate) fn import(
     let scan = obj_scan::scan_obj(&text).map_err(|e| anyhow!("{name}:{e}"))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let opts = tobj::LoadOptions {
-        triangulate: true,
+        triangulate: false,
         single_index: true,
         ..Default::default()
     };
@@ -224,11 +226,7 @@ fn add_meshes(
             .chunks_exact(2)
             .map(|t| Vec2::new(t[0], 1.0 - t[1]))
             .collect();
-        let indices: Vec<[u32; 3]> = m
-            .indices
-            .chunks_exact(3)
-            .map(|c| [c[0], c[1], c[2]])
-            .collect();
+        let indices = triangles(m);
         let mat = match (material, m.material_id) {
             (Some(id), _) => id,
             (None, Some(i)) if i < file_materials.len() => file_materials[i],
@@ -247,4 +245,153 @@ fn add_meshes(
         )?;
     }
     Ok(())
+}
+
+/// The mesh's faces as triangles: triangles as they are; points, lines and quads as tobj's
+/// own triangulation makes them (degenerate triangles for points and lines, which the
+/// renderer drops; a quad's two triangles from its first vertex); polygons of 5 or more
+/// vertices by [`triangulate`].
+fn triangles(m: &tobj::Mesh) -> Vec<[u32; 3]> {
+    if m.face_arities.is_empty() {
+        return m
+            .indices
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+    }
+    let mut out = Vec::with_capacity(m.indices.len());
+    let mut at = 0;
+    for &k in &m.face_arities {
+        let Some(f) = m.indices.get(at..at + k as usize) else {
+            break; // tobj keeps arities and indices in step; nothing to add past its end
+        };
+        at += k as usize;
+        match *f {
+            [a] => out.push([a, a, a]),
+            [a, b] => out.push([a, b, b]),
+            [a, b, c] => out.push([a, b, c]),
+            [a, b, c, d] => out.extend([[a, b, c], [a, c, d]]),
+            _ => triangulate(f, &mut out),
+        }
+    }
+    out
+}
+
+/// Triangulates the polygon `loop_` (vertex indices in order, assumed convex, as tobj's
+/// fan assumes too) by repeatedly cutting off every other vertex: triangles
+/// `(v₀, v₁, v₂), (v₂, v₃, v₄), …`, then the same on the remaining `v₀, v₂, v₄, …`. Each
+/// vertex is in O(log n) triangles and the triangles of each round are about twice the
+/// size of the last, so they overlap little, where a fan makes n − 2 slivers that all hold
+/// `v₀`. Winding is kept; n − 2 triangles, as a fan.
+fn triangulate(loop_: &[u32], out: &mut Vec<[u32; 3]>) {
+    let mut ring = loop_.to_vec();
+    while ring.len() >= 3 {
+        let m = ring.len();
+        if m == 3 {
+            out.push([ring[0], ring[1], ring[2]]);
+            break;
+        }
+        for j in 0..m / 2 {
+            out.push([ring[2 * j], ring[2 * j + 1], ring[(2 * j + 2) % m]]);
+        }
+        ring = ring.iter().step_by(2).copied().collect();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Signed area of triangle `t` of the regular n-gon's vertices (unit circle, CCW).
+    fn area(t: &[u32; 3], n: usize) -> f64 {
+        let p = |i: u32| {
+            let a = f64::from(i) / n as f64 * std::f64::consts::TAU;
+            (a.cos(), a.sin())
+        };
+        let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+        0.5 * ((b.0 - a.0) * (c.1 - a.1) - (c.0 - a.0) * (b.1 - a.1))
+    }
+
+    fn check_tiling(tris: &[[u32; 3]], n: usize) {
+        let p = |i: u32| {
+            let a = f64::from(i) / n as f64 * std::f64::consts::TAU;
+            (a.cos(), a.sin())
+        };
+        // Edge function of a → b at q (positive on the left, inside for CCW).
+        let edge = |a: (f64, f64), b: (f64, f64), q: (f64, f64)| {
+            (b.0 - a.0) * (q.1 - a.1) - (b.1 - a.1) * (q.0 - a.0)
+        };
+        let inside = |t: &[u32; 3], q, slack: f64| {
+            (0..3).all(|k| edge(p(t[k]), p(t[(k + 1) % 3]), q) > slack)
+        };
+        for i in 0..60 {
+            for j in 0..60 {
+                let q = (f64::from(i) / 29.5 - 1.0, f64::from(j) / 29.5 - 1.0);
+                let strict = tris.iter().filter(|t| inside(t, q, 1e-12)).count();
+                let loose = tris.iter().filter(|t| inside(t, q, -1e-12)).count();
+                let in_poly = (0..n as u32).all(|k| edge(p(k), p((k + 1) % n as u32), q) > 1e-12);
+                assert!(strict <= 1, "{n}: {q:?} inside {strict} triangles");
+                assert!(!in_poly || loose >= 1, "{n}: {q:?} in no triangle");
+            }
+        }
+    }
+
+    #[test]
+    fn polygons_are_tiled_by_n_minus_2_triangles_each_vertex_in_few() {
+        // A regular n-gon: the triangles keep the winding (positive areas), sum to the
+        // polygon's area (a tiling of a convex polygon by its own vertices), and no vertex
+        // is in more than 2·log₂ n + 2 of them (a fan puts v₀ in all n − 2).
+        for n in [5usize, 6, 7, 8, 9, 16, 17, 100, 1000, 200_000] {
+            let poly: Vec<u32> = (0..n as u32).collect();
+            let mut out = Vec::new();
+            triangulate(&poly, &mut out);
+            assert_eq!(out.len(), n - 2, "{n}");
+            let mut total = 0.0;
+            let mut uses = vec![0u32; n];
+            for t in &out {
+                let a = area(t, n);
+                assert!(a > 0.0, "{n}: {t:?} has area {a}");
+                total += a;
+                for &v in t {
+                    uses[v as usize] += 1;
+                }
+            }
+            let want = 0.5 * n as f64 * (std::f64::consts::TAU / n as f64).sin();
+            assert!(
+                (total - want).abs() < 1e-9 * want.max(1.0),
+                "{n}: {total} vs {want}"
+            );
+            let most = *uses.iter().max().expect("n > 0");
+            assert!(
+                f64::from(most) <= 2.0 * (n as f64).log2() + 2.0,
+                "{n}: {most}"
+            );
+            // A tiling, not just the right total: a grid of points, each strictly inside at
+            // most one triangle, and each inside the polygon inside (or on) one.
+            if n <= 100 {
+                check_tiling(&out, n);
+            }
+        }
+    }
+
+    #[test]
+    fn faces_keep_tobj_triangulation_up_to_quads() {
+        // Arities 1..=4 as tobj's own triangulation makes them, then a pentagon.
+        let m = tobj::Mesh {
+            indices: vec![0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14],
+            face_arities: vec![1, 2, 3, 4, 5],
+            ..Default::default()
+        };
+        let want = [
+            [0, 0, 0],
+            [1, 2, 2],
+            [3, 4, 5],
+            [6, 7, 8],
+            [6, 8, 9],
+            [10, 11, 12],
+            [12, 13, 14],
+            [10, 12, 14],
+        ];
+        assert_eq!(triangles(&m), want);
+    }
 }
