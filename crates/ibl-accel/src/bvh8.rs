@@ -105,12 +105,12 @@ pub(crate) const MAX_DEPTH: usize = 32;
 /// The 8-wide tree over primitives `0..n`: obvhs' collapse (`cw`) of our binary tree,
 /// unless that is deeper than [`MAX_DEPTH`] — the binary tree may be ~60 levels deep (see
 /// `sah`) and the SAH-optimal collapse need not cut its depth by three — and then a
-/// balanced one by median splits. `prim_box(j)` gives the
-/// bounds of primitive `j` (an index in `cw.primitive_indices`: for our trees a reference,
-/// whose box may be the clipped part of a triangle, and which may share its triangle with
-/// other references, in other leaves). Bottom nodes of at most `max_leaf` primitives become leaves of
-/// their parents ([`collapse`]). `pack(leaves, order)` stores the leaves of one node (ranges
-/// of `order`, the leaf-order permutation of the primitives) and returns, in the slot order
+/// balanced one by median splits. `prim_box(j)` gives the bounds of primitive `j` (an
+/// index in `cw.primitive_indices`: for our trees a reference, whose box may be the clipped
+/// part of a triangle, and which may share its triangle with references in other leaves).
+/// Bottom nodes of at most `max_leaf` primitives become leaves of their parents
+/// ([`collapse`]). `pack(leaves, order)` stores the leaves of one node (ranges of `order`,
+/// the leaf-order permutation of the primitives) and returns, in the slot order
 /// it wants, each leaf's position in `leaves` and its reference, and the node's
 /// [`Node8::first_block`]. Returns the nodes (root first), `order` and the tree's shape.
 pub(crate) fn build_tree(

@@ -4,8 +4,9 @@
 //! [`Accel::build`] takes world-space triangles and spheres and builds two 8-wide BVHs, one
 //! over the triangles, one over the spheres (scenes have few spheres; a separate tree keeps
 //! the triangle leaves uniform). `sah.rs` builds each binary tree top down by binned SAH
-//! (near-linear on fans, sheets, piles and slivers), `obvhs` refines it (reinsertion) and
-//! collapses it to 8 children (CWBVH); `bvh8.rs` re-stores that with exact float boxes, which is what the
+//! (near-linear on fans, sheets, piles and slivers; with spatial splits of triangle
+//! references, within a budget, where children would overlap), `obvhs` collapses it to 8
+//! children (CWBVH); `bvh8.rs` re-stores that with exact float boxes, which is what the
 //! queries traverse:
 //!
 //! * **Node test**: all 8 children in one AVX2 pass (one FMA per slab), clamped to the ray's
@@ -320,10 +321,10 @@ fn ref_box(r: &sah::Ref) -> (Vec3A, Vec3A) {
 /// near-linear on any input, where obvhs' PLOC is quadratic on fans and piles; with
 /// spatial splits when `tris` are given), collapsed by obvhs' SAH-optimal conversion. Its
 /// "primitives" are the returned references (index into them; each names its input
-/// primitive and holds its box, the part of a clipped triangle it stands for). No reinsertion pass: on this tree it changed nothing the
-/// traversal feels (80 489 vs 80 490 nodes on the bench mesh, the same instruction count on
-/// its rays), and its search is itself superlinear on overlapping boxes (2 s for 200 000
-/// random coplanar triangles).
+/// primitive and holds its box, the part of a clipped triangle it stands for). No
+/// reinsertion pass: on this tree it changed nothing the traversal feels (80 489 vs 80 490
+/// nodes on the bench mesh, the same instruction count on its rays), and its search is
+/// itself superlinear on overlapping boxes (2 s for 200 000 random coplanar triangles).
 fn cwbvh(
     boxes: &[Aabb],
     tris: Option<&[Triangle]>,

@@ -15,6 +15,10 @@
 //! geometric progression: object-median splits from there, halving the count per level).
 //! So the tree is at most `SAH_DEPTH + log₂ n` levels deep and the build does O(n) work per
 //! level — [`Stats::visits`] counts it.
+//!
+//! Over triangles, a node may also be split by a plane, its straddling references clipped
+//! into two ([`spatial_split`], SBVH), within a reference budget ([`SPLIT_BUDGET`]); the
+//! leaves then hold references, several of which may name one triangle.
 
 use crate::spatial_split;
 use glam::Vec3A;
