@@ -16,7 +16,7 @@
 //! both); the ratios are in docs/accel.md.
 
 use super::{BenchArgs, median, time_median};
-use ibl_accel::{Accel, Kernel};
+use ibl_accel::{Accel, BuildOptions, Kernel};
 use ibl_core::{Frame, Ray, Vec2, Vec3, hash::hash_u32, warp};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -260,8 +260,8 @@ fn probe_rays(accel: &Accel, n: usize) -> Vec<Ray> {
 
 /// The degenerate-input table: build time (1 and `threads` threads), the build's shape and
 /// work, and single-ray rates at 1 thread. `rays` per case is small where every ray must
-/// pass over most triangles (boxes that all overlap: inherent to a box hierarchy without
-/// spatial splits, not the build's doing).
+/// pass over most triangles (boxes that all overlap: inherent to axis-aligned boxes, which
+/// spatial splits cannot separate either — docs/accel.md, "Fans and spatial splits").
 fn degenerate(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
     let (n, reps) = if args.quick {
         (100_000, args.reps.min(3))
@@ -270,9 +270,9 @@ fn degenerate(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
     };
     println!("\n### accel: degenerate input, {n} triangles each, single rays (medians of {reps})");
     println!(
-        "\n| mesh | build, 1 thread s | build, {threads} threads s | binary depth | count splits | 8-wide nodes / depth | rays | closest Mrays/s | occluded Mrays/s | hit fraction |"
+        "\n| mesh | build, 1 thread s | build, {threads} threads s | binary depth | count splits | references / spatial splits | 8-wide nodes / depth | rays | closest Mrays/s | occluded Mrays/s | hit fraction |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     type Mesh = fn(usize) -> Vec<[Vec3; 3]>;
     let cases: [(&str, Mesh, usize); 4] = [
         ("fan", fan, 1024),
@@ -306,9 +306,11 @@ fn degenerate(args: &BenchArgs, threads: usize) -> anyhow::Result<()> {
             "{name}: occlusion disagrees with closest hits"
         );
         println!(
-            "| {name} | {b1:.3} | {bn:.3} | {} | {} | {} / {} | {n_rays} | {closest:.4} | {occluded:.3} | {:.3} |",
+            "| {name} | {b1:.3} | {bn:.3} | {} | {} | {} / {} | {} / {} | {n_rays} | {closest:.4} | {occluded:.3} | {:.3} |",
             s.binary_depth,
             s.count_splits,
+            s.references,
+            s.spatial_splits,
             s.nodes,
             s.depth,
             hits as f64 / rays.len() as f64
@@ -406,5 +408,73 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             pairs / single
         );
     }
+    spatial_splits(&tris, [&cam, &inc], reps)?;
     degenerate(args, threads)
+}
+
+/// Spatial splits on and off (`split_budget` default vs 0), interleaved round by round at
+/// 1 thread: build time, references, and single-ray rates per ray set and query (medians).
+/// The answers must agree (same hit counts).
+fn spatial_splits(tris: &[[Vec3; 3]], sets: [&[Ray]; 2], reps: usize) -> anyhow::Result<()> {
+    let pool1 = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let variants = [
+        ("on", BuildOptions::default()),
+        ("off", BuildOptions { split_budget: 0.0 }),
+    ];
+    let queries = [Query::Closest, Query::Occluded];
+    // [variant][build, then 2 sets × 2 queries] → seconds or Mrays/s per round.
+    let mut figures = vec![vec![Vec::new(); 5]; 2];
+    let mut hits = [[0; 4]; 2];
+    let mut stats = [None; 2];
+    for _ in 0..reps.max(1) {
+        for (v, (_, opts)) in variants.iter().enumerate() {
+            let t = Instant::now();
+            let accel = pool1.install(|| Accel::build_with(tris, &[], opts));
+            figures[v][0].push(t.elapsed().as_secs_f64());
+            stats[v] = Some(accel.build_stats());
+            for (k, (rays, q)) in sets
+                .iter()
+                .flat_map(|r| queries.map(|q| (r, q)))
+                .enumerate()
+            {
+                let (r, h) = pool1.install(|| rate(&accel, rays, q, false, 1));
+                figures[v][1 + k].push(r);
+                hits[v][k] = h;
+            }
+        }
+    }
+    anyhow::ensure!(
+        hits[0] == hits[1],
+        "spatial splits changed the answers: {hits:?}"
+    );
+    println!(
+        "
+### accel: spatial splits on / off, 1 thread, interleaved (medians of {reps})
+"
+    );
+    println!(
+        "| splits | build s | references | spatial splits | coherent closest | coherent occluded | incoherent closest | incoherent occluded |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    let med: Vec<Vec<f64>> = figures
+        .into_iter()
+        .map(|f| f.into_iter().map(median).collect())
+        .collect();
+    for (v, (name, _)) in variants.iter().enumerate() {
+        let s = stats[v].expect("built");
+        let m = &med[v];
+        println!(
+            "| {name} | {:.3} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            m[0], s.references, s.spatial_splits, m[1], m[2], m[3], m[4]
+        );
+    }
+    let ratio: Vec<String> = (0..5)
+        .map(|k| format!("{:.3}", med[0][k] / med[1][k]))
+        .collect();
+    println!(
+        "| on / off | {} | | | {} |",
+        ratio[0],
+        ratio[1..].join(" | ")
+    );
+    Ok(())
 }
