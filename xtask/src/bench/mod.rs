@@ -5,6 +5,7 @@ pub mod brdf;
 pub mod capture;
 pub mod capture_convert;
 pub mod envmap;
+pub mod peers;
 pub mod render;
 
 use clap::Args;
@@ -13,7 +14,7 @@ use clap::Args;
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
     /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render,
-    /// capture).
+    /// capture). `peers` (ibl against Mitsuba 3, which it installs) runs only when named.
     pub filter: Vec<String>,
     /// Fewer repetitions and smaller inputs, for a quick look.
     #[arg(long)]
@@ -74,6 +75,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if args.wants("capture") {
         capture::run(args)?;
         capture_convert::run(args)?;
+    }
+    // Not part of a plain `bench`: it installs Mitsuba (PyPI, the system's packages).
+    if args.filter.iter().any(|f| f == "peers") {
+        peers::run(args)?;
     }
     Ok(())
 }
