@@ -17,7 +17,7 @@
 //!   `--reps` (at least 3) rounds, alternating which renderer goes first.
 //! - Render time only (ours from `render`'s summary, the render loop; Mitsuba's render call
 //!   timed by the driver up to `dr.sync_thread()`) and whole processes (both timed from here).
-//! - The images must agree: 16×16-pixel block means within 1 % (else an error).
+//! - The images must agree: 32×32-pixel block means of all runs within 1 % (else an error).
 
 mod install;
 pub mod mitsuba_map;
@@ -41,8 +41,12 @@ use std::time::Instant;
 const DRIVER: &str = "xtask/src/bench/peers/mitsuba_driver.py";
 
 /// Block side (pixels) of the image comparison, and the largest relative difference of a
-/// block's mean allowed between the two renderers.
-const BLOCK: usize = 16;
+/// block's mean allowed between the two renderers. The means are over every run of the scene
+/// (each with its own seed): one 64-spp image's 16×16 blocks carry ~0.8 % of Monte Carlo noise
+/// (measured here, both renderers, signs at random, the whole image 0.03 % apart), so 1 %
+/// needs more samples per block to tell a real difference from noise — 4 runs of 32×32 blocks
+/// bring the noise to ~0.2 %.
+const BLOCK: usize = 32;
 const AGREEMENT: f64 = 0.01;
 
 /// Directions along which Mitsuba's emitter is checked against ours.
@@ -146,7 +150,7 @@ fn write_mitsuba_env(ours: &Path, exr: &Path, probes: &Path) -> Result<()> {
 }
 
 /// One `render` process: (render-loop seconds from its summary, whole-process seconds).
-fn run_ibl(bin: &Path, toml: &Path, out: &Path, threads: usize) -> Result<Timing> {
+fn run_ibl(bin: &Path, toml: &Path, out: &Path, threads: usize, seed: usize) -> Result<Timing> {
     let t = Instant::now();
     let o = Command::new(bin)
         .arg(toml)
@@ -154,6 +158,8 @@ fn run_ibl(bin: &Path, toml: &Path, out: &Path, threads: usize) -> Result<Timing
         .arg(out)
         .args(["--strategy", "mis", "--compensated=false", "--threads"])
         .arg(threads.to_string())
+        .arg("--seed")
+        .arg(seed.to_string())
         .output()
         .context("cannot run render")?;
     let process = t.elapsed().as_secs_f64();
@@ -191,6 +197,7 @@ fn run_mitsuba(
     json: &Path,
     out: &Path,
     threads: usize,
+    seed: usize,
     probes: Option<&Path>,
 ) -> Result<Timing> {
     let mut cmd = Command::new(&mi.python);
@@ -198,6 +205,7 @@ fn run_mitsuba(
         .arg(json)
         .arg(out)
         .args(["--threads", &threads.to_string()])
+        .args(["--seed", &seed.to_string()])
         .env("DRJIT_LIBLLVM_PATH", &mi.libllvm);
     if let Some(p) = probes {
         cmd.arg("--probes").arg(p);
@@ -249,17 +257,26 @@ fn block_means(path: &Path) -> Result<Vec<Vec4>> {
     Ok(out.into_iter().map(|s| s / n).collect())
 }
 
-/// How far apart the two images are: (the largest relative difference of a block mean over
+/// Adds the block means of the image at `path` to `sums`.
+fn add_blocks(sums: &mut Vec<Vec4>, path: &Path) -> Result<()> {
+    let b = block_means(path)?;
+    if sums.is_empty() {
+        sums.resize(b.len(), Vec4::ZERO);
+    }
+    if sums.len() != b.len() {
+        bail!("{}: the image changed size between runs", path.display());
+    }
+    sums.iter_mut().zip(b).for_each(|(s, x)| *s += x);
+    Ok(())
+}
+
+/// How far apart the two images' block means are: (the largest relative difference over
 /// blocks and channels, the mean of those differences, the whole image's relative mean
 /// difference).
-fn agreement(ours: &Path, theirs: &Path) -> Result<(f64, f64, f64)> {
-    let (a, b) = (block_means(ours)?, block_means(theirs)?);
-    if a.len() != b.len() {
-        bail!("{} and {} differ in size", ours.display(), theirs.display());
-    }
+fn agreement(a: &[Vec4], b: &[Vec4]) -> (f64, f64, f64) {
     let (mut worst, mut sum, mut n) = (0.0f64, 0.0f64, 0usize);
     let (mut ta, mut tb) = (0.0f64, 0.0f64);
-    for (p, q) in a.iter().zip(&b) {
+    for (p, q) in a.iter().zip(b) {
         for c in 0..3 {
             let (x, y) = (f64::from(p[c]), f64::from(q[c]));
             let d = (x - y).abs() / y.abs().max(1e-6);
@@ -270,7 +287,7 @@ fn agreement(ours: &Path, theirs: &Path) -> Result<(f64, f64, f64)> {
             tb += y;
         }
     }
-    Ok((worst, sum / n as f64, (ta - tb).abs() / tb.max(1e-12)))
+    (worst, sum / n as f64, (ta - tb).abs() / tb.max(1e-12))
 }
 
 /// The figures of one scene, for the summary.
@@ -317,8 +334,11 @@ fn bench_scene(
     println!("\n## peers: {}\n", scene.title);
     let load0 = load();
     // Warm-up: Mitsuba's JIT compiles (and caches) its kernels, ours fills the page cache.
-    let w = run_mitsuba(mi, &json, &theirs, threads, Some(&probes))?;
-    let o = run_ibl(bin, &toml, &ours, threads)?;
+    let w = run_mitsuba(mi, &json, &theirs, threads, 0, Some(&probes))?;
+    let o = run_ibl(bin, &toml, &ours, threads, 0)?;
+    let (mut blocks_ours, mut blocks_theirs) = (Vec::new(), Vec::new());
+    add_blocks(&mut blocks_ours, &ours)?;
+    add_blocks(&mut blocks_theirs, &theirs)?;
     println!(
         "warm-up: ibl {:.3} s render / {:.3} s process; Mitsuba {:.3} s render (JIT compile) / {:.3} s process\n",
         o.render, o.process, w.render, w.process
@@ -329,14 +349,17 @@ fn bench_scene(
     println!("|---|---|---:|---:|---:|---:|");
     let (mut ibl, mut mitsuba) = (Vec::new(), Vec::new());
     for r in 0..rounds {
+        let seed = r + 1;
         // Alternating which goes first, so that a drift in the machine's load hits both.
         let (a, b) = if r % 2 == 0 {
-            let a = run_ibl(bin, &toml, &ours, threads)?;
-            (a, run_mitsuba(mi, &json, &theirs, threads, None)?)
+            let a = run_ibl(bin, &toml, &ours, threads, seed)?;
+            (a, run_mitsuba(mi, &json, &theirs, threads, seed, None)?)
         } else {
-            let b = run_mitsuba(mi, &json, &theirs, threads, None)?;
-            (run_ibl(bin, &toml, &ours, threads)?, b)
+            let b = run_mitsuba(mi, &json, &theirs, threads, seed, None)?;
+            (run_ibl(bin, &toml, &ours, threads, seed)?, b)
         };
+        add_blocks(&mut blocks_ours, &ours)?;
+        add_blocks(&mut blocks_theirs, &theirs)?;
         println!(
             "| {} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
             r + 1,
@@ -349,7 +372,7 @@ fn bench_scene(
         ibl.push(a);
         mitsuba.push(b);
     }
-    let agreement = agreement(&ours, &theirs)?;
+    let agreement = agreement(&blocks_ours, &blocks_theirs);
     for (exr, png) in [(&ours, "ibl"), (&theirs, "mitsuba")] {
         let img = ibl_image::read(exr)?.image;
         let png = dir.join(format!("{}-{png}.png", scene.name));
@@ -357,9 +380,10 @@ fn bench_scene(
     }
     let (worst, mean, whole) = agreement;
     println!(
-        "\nimages ({}, {}): {BLOCK}x{BLOCK} block means differ by {:.2} % at most, {:.2} % on average; whole image {:.2} %",
+        "\nimages (the last: {}, {}; means of {} runs each): {BLOCK}x{BLOCK} block means differ by {:.2} % at most, {:.2} % on average; whole image {:.2} %",
         ours.display(),
         theirs.display(),
+        rounds + 1,
         100.0 * worst,
         100.0 * mean,
         100.0 * whole
