@@ -6,6 +6,7 @@ pub mod capture;
 pub mod capture_convert;
 pub mod envmap;
 pub mod farm;
+pub mod peers;
 pub mod render;
 
 use clap::Args;
@@ -14,7 +15,8 @@ use clap::Args;
 #[derive(Args, Clone, Debug)]
 pub struct BenchArgs {
     /// Only run the groups whose name contains one of these words (accel, envmap, brdf, render,
-    /// capture); `farm` runs only when named (it needs Ray).
+    /// capture); `farm` (it needs Ray) and `peers` (ibl against Mitsuba 3, which it installs)
+    /// run only when named.
     pub filter: Vec<String>,
     /// Fewer repetitions and smaller inputs, for a quick look.
     #[arg(long)]
@@ -79,6 +81,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     // Not in the default set: it needs Ray (target/farm-venv) and starts Ray instances.
     if args.filter.iter().any(|f| f == "farm") {
         farm::run(args)?;
+    }
+    // Not part of a plain `bench`: it installs Mitsuba (PyPI, the system's packages).
+    if args.filter.iter().any(|f| f == "peers") {
+        peers::run(args)?;
     }
     Ok(())
 }
