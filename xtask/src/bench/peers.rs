@@ -24,9 +24,10 @@ pub mod mitsuba_map;
 mod scenes;
 
 use super::{BenchArgs, median};
-use crate::gen_scenes::{repo_root, write_sky};
+use crate::gen_scenes::repo_root;
 use anyhow::{Context, Result, bail};
 use glam::{Vec2, Vec4};
+use ibl_assets::sky::write_sky;
 use ibl_core::hash::hash_u32;
 use ibl_envmap::grid::{Grid, Placement};
 use ibl_envmap::latlong::{LatLong, uv_to_dir};

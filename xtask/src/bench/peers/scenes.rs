@@ -2,9 +2,9 @@
 //! (TOML, the mesh as glTF) and a JSON description the Mitsuba driver turns into a
 //! `mi.load_dict` dictionary (the mesh as PLY, the map in Mitsuba's texel placement).
 
-use crate::gen_scenes::glb_container;
 use anyhow::Result;
 use glam::Vec3;
+use ibl_assets::glb::glb_container;
 use ibl_image::atomic::write_bytes_atomically;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
