@@ -15,7 +15,7 @@ use glam::Vec4;
 use std::io::{Seek, Write};
 use std::path::Path;
 
-fn to_f32(s: &FlatSamples) -> Vec<f32> {
+pub(crate) fn to_f32(s: &FlatSamples) -> Vec<f32> {
     match s {
         FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),
         FlatSamples::F32(v) => v.clone(),
@@ -23,18 +23,30 @@ fn to_f32(s: &FlatSamples) -> Vec<f32> {
     }
 }
 
-/// Reads the first layer of an EXR file (its largest resolution level).
-pub(crate) fn read(path: &Path) -> Result<Loaded> {
-    // Headers first: check the sizes before any pixel memory is allocated.
+/// Reads the headers and refuses what we cannot decode or should not allocate: called before
+/// any pixel memory is allocated. Returns the first layer's header.
+pub(crate) fn check_header(path: &Path) -> Result<exr::meta::header::Header> {
     let meta = exr::meta::MetaData::read_from_file(path, false)
         .map_err(|e| anyhow::anyhow!("{e}"))
         .context("cannot parse the EXR header")?;
-    let header = meta.headers.first().context("the EXR file has no layers")?;
+    let header = meta
+        .headers
+        .into_iter()
+        .next()
+        .context("the EXR file has no layers")?;
     let size = header.layer_size;
     check_size(size.0, size.1).context("bad EXR data window")?;
     if header.deep {
         bail!("deep EXR images are not supported");
     }
+    Ok(header)
+}
+
+/// Reads the first layer of an EXR file (its largest resolution level).
+pub(crate) fn read(path: &Path) -> Result<Loaded> {
+    // Headers first: check the sizes before any pixel memory is allocated.
+    let header = check_header(path)?;
+    let size = header.layer_size;
     let compression = header.compression;
     let exr_image = exr::prelude::read()
         .no_deep_data()
@@ -77,13 +89,20 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
         EnvironmentMap::Cube => EnvmapAttr::Cube,
     });
     let channels: &AnyChannels<FlatSamples> = &layer.channel_data;
-    // Channel names may carry a layer prefix ("diffuse.R"); match on the last component.
+    // Channel names may carry a layer prefix ("diffuse.R"); match on the last component,
+    // preferring an unprefixed channel (the beauty of a multi-layer file, whose passes are
+    // `albedo.R`, `diffuse.R`, …) over a prefixed one.
     let find = |names: &[&str]| {
-        channels.list.iter().find(|c| {
+        let base_matches = |c: &&exr::prelude::AnyChannel<FlatSamples>| {
             let n = c.name.to_string();
             let base = n.rsplit('.').next().unwrap_or("").to_string();
             names.contains(&base.as_str())
-        })
+        };
+        let bare = channels
+            .list
+            .iter()
+            .find(|c| names.contains(&c.name.to_string().as_str()));
+        bare.or_else(|| channels.list.iter().find(base_matches))
     };
     let (r, g, b) = match (find(&["R", "r"]), find(&["G", "g"]), find(&["B", "b"])) {
         (Some(r), Some(g), Some(b)) => (
@@ -121,20 +140,19 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
     })
 }
 
-/// Writes linear f32 R, G, B, A (ZIP scanlines, or RLE tiles), with the `envmap` attribute when given and
-/// `attrs` as header attributes.
-pub(crate) fn write(
-    out: &mut (impl Write + Seek),
-    img: &Image,
+/// The `exr` crate's encoding for our compression choice.
+pub(crate) fn encoding(compression: crate::ExrCompression) -> Encoding {
+    match compression {
+        crate::ExrCompression::Zip => Encoding::SMALL_LOSSLESS,
+        crate::ExrCompression::Rle => Encoding::FAST_LOSSLESS,
+    }
+}
+
+/// The header attributes of a layer we write: the `envmap` attribute when given, and `attrs`.
+pub(crate) fn layer_attributes(
     envmap: Option<EnvmapAttr>,
     attrs: &Attributes,
-    compression: crate::ExrCompression,
-) -> Result<()> {
-    let w = img.width;
-    let channels = SpecificChannels::rgba(|pos: exr::math::Vec2<usize>| {
-        let p = img.pixels[pos.1 * w + pos.0];
-        (p.x, p.y, p.z, p.w)
-    });
+) -> Result<LayerAttributes> {
     let mut attributes = LayerAttributes {
         environment_map: envmap.map(|e| match e {
             EnvmapAttr::LatLong => EnvironmentMap::LatitudeLongitude,
@@ -153,13 +171,28 @@ pub(crate) fn write(
         let name = Text::new_or_none(name).with_context(|| format!("attribute {name}"))?;
         attributes.other.insert(name, value);
     }
+    Ok(attributes)
+}
+
+/// Writes linear f32 R, G, B, A (ZIP scanlines, or RLE tiles), with the `envmap` attribute when given and
+/// `attrs` as header attributes.
+pub(crate) fn write(
+    out: &mut (impl Write + Seek),
+    img: &Image,
+    envmap: Option<EnvmapAttr>,
+    attrs: &Attributes,
+    compression: crate::ExrCompression,
+) -> Result<()> {
+    let w = img.width;
+    let channels = SpecificChannels::rgba(|pos: exr::math::Vec2<usize>| {
+        let p = img.pixels[pos.1 * w + pos.0];
+        (p.x, p.y, p.z, p.w)
+    });
+    let attributes = layer_attributes(envmap, attrs)?;
     let layer = Layer::new(
         (img.width, img.height),
         attributes,
-        match compression {
-            crate::ExrCompression::Zip => Encoding::SMALL_LOSSLESS,
-            crate::ExrCompression::Rle => Encoding::FAST_LOSSLESS,
-        },
+        encoding(compression),
         channels,
     );
     exr::prelude::Image::from_layer(layer)

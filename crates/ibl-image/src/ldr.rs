@@ -3,8 +3,9 @@
 
 use crate::buffer::{Image, MAX_PIXELS, MAX_SIDE};
 use crate::format::Format;
+use crate::tonemap::Tonemap;
 use anyhow::{Context, Result};
-use glam::Vec4;
+use glam::{Vec3, Vec4};
 use ibl_core::color::{linear_to_srgb8, srgb_to_linear, srgb8_to_linear_table};
 use image::{DynamicImage, ImageFormat, ImageReader, Limits};
 use std::io::Write;
@@ -22,6 +23,18 @@ pub(crate) fn decode_with_limits(path: &Path, format: ImageFormat) -> Result<Dyn
     limits.max_alloc = Some(MAX_PIXELS as u64 * 16);
     reader.limits(limits);
     reader.decode().map_err(anyhow::Error::new)
+}
+
+/// A PNG's or JPEG's size from its header, checked against our limits.
+pub(crate) fn dimensions(path: &Path, fmt: Format) -> Result<(usize, usize)> {
+    let mut reader = ImageReader::open(path).context("cannot open the file")?;
+    reader.set_format(match fmt {
+        Format::Png => ImageFormat::Png,
+        _ => ImageFormat::Jpeg,
+    });
+    let (w, h) = reader.into_dimensions().map_err(anyhow::Error::new)?;
+    crate::buffer::check_size(w as usize, h as usize)?;
+    Ok((w as usize, h as usize))
 }
 
 /// Reads a PNG or JPEG file. 8- and 16-bit colour channels are decoded from sRGB to linear;
@@ -61,22 +74,88 @@ pub(crate) fn read(path: &Path, fmt: Format) -> Result<Image> {
     Image::from_pixels(w, h, pixels)
 }
 
-/// Writes an 8-bit sRGB RGB PNG of `img · 2^exposure` (alpha dropped: PNG output is a preview).
-pub(crate) fn write_png(out: &mut impl Write, img: &Image, exposure: f32) -> Result<()> {
+/// Writes an 8-bit sRGB PNG of `img · 2^exposure` through `tonemap`: RGB (alpha dropped: a
+/// preview), or with `alpha` RGBA with *straight* alpha, the PNG convention — the film's
+/// premultiplied colour is divided by its alpha before the exposure and the curve (0 where
+/// alpha is 0), so that a viewer's "over" gives back the premultiplied colour.
+pub(crate) fn write_png(
+    out: &mut impl Write,
+    img: &Image,
+    exposure: f32,
+    tonemap: Tonemap,
+    alpha: bool,
+) -> Result<()> {
     let gain = exposure.exp2();
-    let mut data = Vec::with_capacity(img.pixels.len() * 3);
+    let channels = if alpha { 4 } else { 3 };
+    let mut data = Vec::with_capacity(img.pixels.len() * channels);
     for p in &img.pixels {
-        for c in [p.x, p.y, p.z] {
-            data.push(linear_to_srgb8(c * gain));
+        let a = p.w.clamp(0.0, 1.0);
+        let rgb = if !alpha {
+            p.truncate()
+        } else if a > 0.0 {
+            p.truncate() / a
+        } else {
+            Vec3::ZERO
+        };
+        let display = tonemap.apply(rgb * gain);
+        for c in display.to_array() {
+            data.push(linear_to_srgb8(c));
+        }
+        if alpha {
+            data.push((a * 255.0).round() as u8);
         }
     }
     let enc = image::codecs::png::PngEncoder::new(out);
-    image::ImageEncoder::write_image(
-        enc,
-        &data,
-        img.width as u32,
-        img.height as u32,
-        image::ExtendedColorType::Rgb8,
-    )
-    .context("PNG encoder failed")
+    let color = if alpha {
+        image::ExtendedColorType::Rgba8
+    } else {
+        image::ExtendedColorType::Rgb8
+    };
+    image::ImageEncoder::write_image(enc, &data, img.width as u32, img.height as u32, color)
+        .context("PNG encoder failed")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decoded(bytes: &[u8]) -> image::DynamicImage {
+        image::load_from_memory_with_format(bytes, ImageFormat::Png).unwrap()
+    }
+
+    #[test]
+    fn png_alpha_is_straight_and_clamp_is_the_old_encoding() {
+        // Premultiplied film pixels: colour c at coverage a is stored as c·a.
+        let straight = [0.8f32, 0.3, 0.05];
+        let pixels: Vec<Vec4> = [1.0f32, 0.5, 0.25, 0.0]
+            .iter()
+            .map(|&a| Vec4::new(straight[0] * a, straight[1] * a, straight[2] * a, a))
+            .collect();
+        let img = Image::from_pixels(4, 1, pixels.clone()).unwrap();
+        let mut rgba = Vec::new();
+        write_png(&mut rgba, &img, 0.0, Tonemap::Clamp, true).unwrap();
+        let back = decoded(&rgba).into_rgba8();
+        for (x, p) in back.pixels().enumerate() {
+            let a = pixels[x].w;
+            assert_eq!(p.0[3], (a * 255.0).round() as u8);
+            for c in 0..3 {
+                let want = if a > 0.0 { linear_to_srgb8(straight[c]) } else { 0 };
+                assert_eq!(p.0[c], want, "pixel {x} channel {c}");
+            }
+        }
+        // Without alpha and with the default curve: exactly the bytes of c·2^e per channel.
+        let mut rgb = Vec::new();
+        write_png(&mut rgb, &img, 1.5, Tonemap::Clamp, false).unwrap();
+        let back = decoded(&rgb).into_rgb8();
+        for (x, p) in back.pixels().enumerate() {
+            for c in 0..3 {
+                assert_eq!(p.0[c], linear_to_srgb8(pixels[x][c] * 1.5f32.exp2()));
+            }
+        }
+        // A tone curve changes the bytes as the curve says.
+        let mut aces = Vec::new();
+        write_png(&mut aces, &img, 0.0, Tonemap::Aces, false).unwrap();
+        let p = decoded(&aces).into_rgb8().pixels().next().unwrap().0;
+        assert_eq!(p[0], linear_to_srgb8(crate::tonemap::aces(0.8)));
+    }
 }

@@ -17,6 +17,9 @@
 //!   the same directory, renamed over the target), so a failed write never leaves a partial
 //!   file.
 //!
+//! - [`layers`]: multi-layer EXR (the beauty and named passes); [`resize`]: area-averaging
+//!   resampling; [`tonemap`]: the PNG tone curves; [`exif`]: a photo's exposure and lens tags.
+//!
 //! Untrusted header dimensions are checked against [`MAX_SIDE`] and [`MAX_PIXELS`] before any
 //! pixel memory is allocated. See `docs/images.md`.
 
@@ -26,16 +29,24 @@ pub mod atomic;
 mod attributes;
 mod buffer;
 mod codes;
+pub mod exif;
 mod exr_io;
 mod format;
+pub mod layers;
 mod ldr;
 mod pfm;
 mod radiance;
+pub mod resize;
+pub mod tonemap;
 
 pub use attributes::{AttrValue, Attributes};
 pub use buffer::{Image, MAX_PIXELS, MAX_SIDE, check_size};
 pub use codes::{CodeData, Codes, read_codes};
+pub use exif::{PhotoExif, read_exif};
 pub use format::Format;
+pub use layers::{Channels, Pass, read_channels, write_layers};
+pub use resize::resize_area;
+pub use tonemap::Tonemap;
 
 use anyhow::{Context, Result};
 use std::path::Path;
@@ -88,6 +99,11 @@ pub struct WriteOptions {
     pub attributes: Attributes,
     /// EXR compression (EXR output only).
     pub exr_compression: ExrCompression,
+    /// Tone curve between the exposure and the sRGB encoding (PNG output only; the default,
+    /// [`Tonemap::Clamp`], is the identity).
+    pub tonemap: Tonemap,
+    /// PNG output as RGBA with straight alpha instead of RGB (see [`write`]).
+    pub png_alpha: bool,
 }
 
 impl Default for WriteOptions {
@@ -97,6 +113,8 @@ impl Default for WriteOptions {
             envmap: None,
             attributes: Attributes::new(),
             exr_compression: ExrCompression::Zip,
+            tonemap: Tonemap::Clamp,
+            png_alpha: false,
         }
     }
 }
@@ -129,8 +147,23 @@ pub fn read(path: &Path) -> Result<Loaded> {
     loaded.with_context(|| format!("cannot read {} image {}", fmt.name(), path.display()))
 }
 
+/// An image file's width and height, from its header where the format allows (EXR, PNG,
+/// JPEG), else by decoding it; errors name the file.
+pub fn read_dimensions(path: &Path) -> Result<(usize, usize)> {
+    let fmt =
+        format::detect(path).with_context(|| format!("cannot read image {}", path.display()))?;
+    let size = match fmt {
+        Format::Exr => exr_io::check_header(path).map(|h| (h.layer_size.0, h.layer_size.1)),
+        Format::Png | Format::Jpeg => ldr::dimensions(path, fmt),
+        Format::Hdr | Format::Pfm => return read(path).map(|l| (l.image.width, l.image.height)),
+    };
+    size.with_context(|| format!("cannot read {} image {}", fmt.name(), path.display()))
+}
+
 /// Writes an image, choosing the encoder from the extension: `.exr` = linear f32 R, G, B, A
-/// (with the `envmap` attribute if given, and the header attributes), `.png` = 8-bit sRGB RGB after `opts.exposure`,
+/// (with the `envmap` attribute if given, and the header attributes), `.png` = 8-bit sRGB RGB
+/// after `opts.exposure` and `opts.tonemap` (RGBA with straight alpha when `opts.png_alpha`:
+/// the colour is divided by the image's premultiplied alpha first, and is 0 where alpha is 0),
 /// `.hdr` = Radiance RGBE, `.pfm` = 3-channel little-endian f32. The file appears atomically
 /// or not at all.
 pub fn write(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
@@ -146,7 +179,7 @@ pub fn write(path: &Path, img: &Image, opts: &WriteOptions) -> Result<()> {
         ),
         Format::Hdr => radiance::write(file, img, &opts.attributes),
         Format::Pfm => pfm::write(file, img),
-        Format::Png => ldr::write_png(file, img, opts.exposure),
+        Format::Png => ldr::write_png(file, img, opts.exposure, opts.tonemap, opts.png_alpha),
         Format::Jpeg => anyhow::bail!("JPEG output is not supported (lossy); use .png"),
     });
     result.with_context(|| format!("cannot write {} image {}", fmt.name(), path.display()))
