@@ -138,8 +138,8 @@ mod tests {
         for (x, p) in back.pixels().enumerate() {
             let a = pixels[x].w;
             assert_eq!(p.0[3], (a * 255.0).round() as u8);
-            for c in 0..3 {
-                let want = if a > 0.0 { linear_to_srgb8(straight[c]) } else { 0 };
+            for (c, s) in straight.iter().enumerate() {
+                let want = if a > 0.0 { linear_to_srgb8(*s) } else { 0 };
                 assert_eq!(p.0[c], want, "pixel {x} channel {c}");
             }
         }
@@ -148,8 +148,8 @@ mod tests {
         write_png(&mut rgb, &img, 1.5, Tonemap::Clamp, false).unwrap();
         let back = decoded(&rgb).into_rgb8();
         for (x, p) in back.pixels().enumerate() {
-            for c in 0..3 {
-                assert_eq!(p.0[c], linear_to_srgb8(pixels[x][c] * 1.5f32.exp2()));
+            for (c, v) in pixels[x].truncate().to_array().iter().enumerate() {
+                assert_eq!(p.0[c], linear_to_srgb8(v * 1.5f32.exp2()));
             }
         }
         // A tone curve changes the bytes as the curve says.
