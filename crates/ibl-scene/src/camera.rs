@@ -1,4 +1,5 @@
-//! The pinhole camera.
+//! The camera: pinhole (perspective) or orthographic, and the lens maths that matches it to
+//! a photograph (focal length and sensor width, from a scene file or a plate's EXIF).
 //!
 //! Conventions: image right = forward × up; pixel (0, 0) is the top-left; a pixel covers the
 //! unit square `[x, x+1) × [y, y+1)` of raster space, and samples are jittered inside it (a box
@@ -6,6 +7,8 @@
 
 use anyhow::{Result, bail};
 use ibl_core::{Ray, Vec2, Vec3};
+use ibl_image::PhotoExif;
+use std::fmt;
 
 /// Largest accepted image side and pixel count: beyond these a render is a typo, not a wish,
 /// and the film allocation itself would be the failure.
@@ -13,7 +16,95 @@ pub const MAX_SIDE: u32 = 65_536;
 /// See [`MAX_SIDE`].
 pub const MAX_PIXELS: u64 = 1 << 28;
 
-/// A pinhole camera with a vertical field of view.
+/// How the camera maps the film to rays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// A pinhole at `from` with the vertical field of view [`Camera::fov_y_deg`].
+    Perspective,
+    /// Parallel rays along `forward`, starting on the plane through `from` (nothing behind it
+    /// is seen); the film spans `2·ymag` scene units vertically (glTF's `ymag`, a half
+    /// height) and as much horizontally as square pixels give.
+    Orthographic {
+        /// Half the film's height, scene units.
+        ymag: f32,
+    },
+}
+
+/// A lens: focal length and sensor (film-back) width, millimetres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lens {
+    /// Focal length, mm.
+    pub focal_mm: f64,
+    /// Width of the sensor area the image covers, mm.
+    pub sensor_width_mm: f64,
+}
+
+impl Lens {
+    /// The vertical field of view in degrees for a `width × height` film: the sensor's height
+    /// is `sensor_width · height / width` (square pixels), fov_y = 2·atan(height / 2f),
+    /// computed in f64 and rounded to f32 once (a scene giving this `fov_y` renders the same
+    /// image bit for bit).
+    pub fn fov_y_deg(&self, width: u32, height: u32) -> f32 {
+        let sensor_h = self.sensor_width_mm * f64::from(height) / f64::from(width);
+        (2.0 * (sensor_h / (2.0 * self.focal_mm)).atan()).to_degrees() as f32
+    }
+
+    /// The lens a photo's EXIF records, for an image of `width × height` pixels, and the tags
+    /// it came from: FocalLength with the focal-plane resolution (sensor width = the camera's
+    /// PixelXDimension, else `width`, over FocalPlaneXResolution, times the unit), else
+    /// FocalLengthIn35mmFilm (the same *diagonal* field as on a 36 × 24 mm frame, CIPA
+    /// DC-008's definition: sensor width = 43.27 mm · a / √(1 + a²) for the image's aspect
+    /// a). `None` when neither is recorded, or the sensor width they give is absurd (outside
+    /// 0.5–200 mm).
+    pub fn from_exif(
+        exif: &PhotoExif,
+        width: usize,
+        height: usize,
+    ) -> Option<(Lens, &'static str)> {
+        let plausible = |l: Lens| {
+            (0.5..=200.0).contains(&l.sensor_width_mm) && l.focal_mm.is_finite() && l.focal_mm > 0.0
+        };
+        if let (Some(f), Some(xres), Some(unit)) = (
+            exif.focal_length,
+            exif.focal_plane_x_resolution,
+            exif.focal_plane_unit_mm,
+        ) {
+            let pixels = exif.pixel_x_dimension.unwrap_or(width as f64);
+            let lens = Lens {
+                focal_mm: f,
+                sensor_width_mm: pixels / xres * unit,
+            };
+            if plausible(lens) {
+                return Some((lens, "FocalLength, FocalPlaneXResolution"));
+            }
+        }
+        let f35 = exif.focal_length_35mm?;
+        let aspect = width as f64 / height as f64;
+        let diagonal_35mm = (36.0f64 * 36.0 + 24.0 * 24.0).sqrt();
+        let lens = Lens {
+            focal_mm: f35,
+            sensor_width_mm: diagonal_35mm * aspect / (1.0 + aspect * aspect).sqrt(),
+        };
+        plausible(lens).then_some((lens, "FocalLengthIn35mmFilm"))
+    }
+}
+
+/// Where a camera's field of view came from: the render's summary line says which was used.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FieldOfView {
+    /// The default (40°), nothing said otherwise.
+    Default,
+    /// `[camera] fov_y`.
+    FovY,
+    /// `[camera] focal_length` and `sensor_width`.
+    Lens(Lens),
+    /// The background plate's EXIF (the tags named).
+    PlateExif(Lens, &'static str),
+    /// The model file's (glTF) camera.
+    Model,
+}
+
+/// A camera: pose, projection and film.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Camera {
     /// Eye position.
@@ -24,16 +115,22 @@ pub struct Camera {
     pub right: Vec3,
     /// Unit image-up direction, orthogonal to forward and right.
     pub up: Vec3,
-    /// Full vertical field of view, degrees.
+    /// Full vertical field of view, degrees (perspective only).
     pub fov_y_deg: f32,
+    /// Perspective or orthographic.
+    pub projection: Projection,
+    /// Where the field of view came from (for reports; rays do not depend on it).
+    pub field: FieldOfView,
     /// Image width in pixels.
     pub width: u32,
     /// Image height in pixels.
     pub height: u32,
-    /// Screen-plane extent per pixel, (2·tan(fov/2)·aspect/width, 2·tan(fov/2)/height): the
-    /// per-ray mapping is then multiplications only.
+    /// Screen-plane extent per pixel, (2·tan(fov/2)·aspect/width, 2·tan(fov/2)/height) (for
+    /// an orthographic camera, 2·ymag in place of 2·tan(fov/2)): the per-ray mapping is then
+    /// multiplications only.
     pixel_step: Vec2,
-    /// Half the screen plane's extent at distance 1, (tan(fov/2)·aspect, tan(fov/2)).
+    /// Half the screen plane's extent at distance 1, (tan(fov/2)·aspect, tan(fov/2)) (for an
+    /// orthographic camera, (ymag·aspect, ymag) on the camera's plane).
     half_extent: Vec2,
 }
 
@@ -66,13 +163,50 @@ impl Camera {
         width: u32,
         height: u32,
     ) -> Result<Camera> {
+        if !(0.0..180.0).contains(&fov_y_deg) || fov_y_deg == 0.0 {
+            bail!("camera: fov_y = {fov_y_deg} is not in (0, 180) degrees");
+        }
+        let tan_half = (fov_y_deg.to_radians() * 0.5).tan();
+        let mut camera = Self::framed(from, forward, up, tan_half, width, height)?;
+        camera.fov_y_deg = fov_y_deg;
+        Ok(camera)
+    }
+
+    /// An orthographic camera on the plane through `from`, looking along `forward`, its film
+    /// `2·ymag` high (scene units).
+    pub fn orthographic(
+        from: Vec3,
+        forward: Vec3,
+        up: Vec3,
+        ymag: f32,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera> {
+        if !(ymag.is_finite() && ymag > 0.0) {
+            bail!("camera: orthographic ymag = {ymag} must be positive and finite");
+        }
+        let mut camera = Self::framed(from, forward, up, ymag, width, height)?;
+        camera.projection = Projection::Orthographic { ymag };
+        Ok(camera)
+    }
+
+    /// A perspective camera whose film reaches `half_height` up at distance 1 (the tangent of
+    /// half the field), with `fov_y_deg` still to set; shared by both projections.
+    fn framed(
+        from: Vec3,
+        forward: Vec3,
+        up: Vec3,
+        half_height: f32,
+        width: u32,
+        height: u32,
+    ) -> Result<Camera> {
+        if !(from.is_finite() && forward.is_finite() && up.is_finite()) {
+            bail!("camera: position, direction and up must be finite");
+        }
         let forward = forward.normalize_or_zero();
         let right = forward.cross(up).normalize_or_zero();
         if forward == Vec3::ZERO || right == Vec3::ZERO {
             bail!("camera: the up vector {up} is zero or parallel to the viewing direction");
-        }
-        if !(0.0..180.0).contains(&fov_y_deg) || fov_y_deg == 0.0 {
-            bail!("camera: fov_y = {fov_y_deg} is not in (0, 180) degrees");
         }
         if width == 0
             || height == 0
@@ -85,14 +219,15 @@ impl Camera {
             );
         }
         let up = right.cross(forward);
-        let tan_half = (fov_y_deg.to_radians() * 0.5).tan();
-        let half_extent = Vec2::new(tan_half * (width as f32 / height as f32), tan_half);
+        let half_extent = Vec2::new(half_height * (width as f32 / height as f32), half_height);
         Ok(Camera {
             from,
             forward,
             right,
             up,
-            fov_y_deg,
+            fov_y_deg: 0.0,
+            projection: Projection::Perspective,
+            field: FieldOfView::Default,
             width,
             height,
             pixel_step: 2.0 * half_extent / Vec2::new(width as f32, height as f32),
@@ -100,16 +235,37 @@ impl Camera {
         })
     }
 
-    /// The same camera at another resolution (keeping the vertical field of view).
+    /// The same camera at another resolution (keeping the vertical field of view, the lens,
+    /// or the orthographic film height).
     pub fn with_resolution(&self, width: u32, height: u32) -> Result<Camera> {
-        Self::with_direction(
-            self.from,
-            self.forward,
-            self.up,
-            self.fov_y_deg,
-            width,
-            height,
-        )
+        let (from, forward, up) = (self.from, self.forward, self.up);
+        let mut camera = match (self.projection, &self.field) {
+            // A lens keeps its focal length and sensor width: the sensor height, hence
+            // fov_y, follows the new aspect.
+            (Projection::Perspective, FieldOfView::Lens(l) | FieldOfView::PlateExif(l, _)) => {
+                Self::with_direction(from, forward, up, l.fov_y_deg(width, height), width, height)
+            }
+            (Projection::Perspective, _) => {
+                Self::with_direction(from, forward, up, self.fov_y_deg, width, height)
+            }
+            (Projection::Orthographic { ymag }, _) => {
+                Self::orthographic(from, forward, up, ymag, width, height)
+            }
+        }?;
+        camera.field = self.field.clone();
+        Ok(camera)
+    }
+
+    /// One line for the render summary: the projection and where its field came from.
+    pub fn describe(&self) -> String {
+        match self.projection {
+            Projection::Orthographic { ymag } => format!(
+                "orthographic {} x {} (glTF camera)",
+                2.0 * self.half_extent.x,
+                2.0 * ymag
+            ),
+            Projection::Perspective => format!("fov_y {:.2}° ({})", self.fov_y_deg, self.field),
+        }
     }
 
     /// The ray through raster position `(x + j.x, y + j.y)`, `j` in [0, 1)².
@@ -117,8 +273,16 @@ impl Camera {
     pub fn ray(&self, x: u32, y: u32, j: Vec2) -> Ray {
         let sx = (x as f32 + j.x) * self.pixel_step.x - self.half_extent.x;
         let sy = self.half_extent.y - (y as f32 + j.y) * self.pixel_step.y;
-        let d = (self.forward + self.right * sx + self.up * sy).normalize();
-        Ray::new(self.from, d, f32::INFINITY)
+        match self.projection {
+            Projection::Perspective => {
+                let d = (self.forward + self.right * sx + self.up * sy).normalize();
+                Ray::new(self.from, d, f32::INFINITY)
+            }
+            Projection::Orthographic { .. } => {
+                let o = self.from + self.right * sx + self.up * sy;
+                Ray::new(o, self.forward, f32::INFINITY)
+            }
+        }
     }
 
     /// The automatic camera: looking along −Z at a bounding sphere, fitted in the field of
@@ -144,6 +308,26 @@ impl Camera {
             width,
             height,
         )
+    }
+}
+
+impl fmt::Display for FieldOfView {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FieldOfView::Default => write!(f, "default"),
+            FieldOfView::FovY => write!(f, "[camera] fov_y"),
+            FieldOfView::Lens(l) => write!(
+                f,
+                "[camera] focal_length {} mm, sensor_width {} mm",
+                l.focal_mm, l.sensor_width_mm
+            ),
+            FieldOfView::PlateExif(l, tags) => write!(
+                f,
+                "plate EXIF {tags}: {:.1} mm on a {:.2} mm-wide sensor",
+                l.focal_mm, l.sensor_width_mm
+            ),
+            FieldOfView::Model => write!(f, "model camera"),
+        }
     }
 }
 
@@ -174,6 +358,91 @@ mod tests {
         let dist = (c.from - Vec3::new(1.0, 2.0, 3.0)).length();
         // The sphere's silhouette touches the top of the frame.
         assert!(((2.0f32 / dist).asin().to_degrees() - 20.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn lens_gives_its_field_of_view() {
+        // 50 mm on a 36 × 24 mm frame (a 3:2 film): fov_y = 2·atan(12/50).
+        let lens = Lens {
+            focal_mm: 50.0,
+            sensor_width_mm: 36.0,
+        };
+        let want = (2.0 * (12.0f64 / 50.0).atan()).to_degrees();
+        assert!((lens.fov_y_deg(1500, 1000) as f64 - want).abs() < 1e-5);
+        // The horizontal field on the film is the lens's: 2·atan(18/50).
+        let c = Camera::with_direction(
+            Vec3::ZERO,
+            -Vec3::Z,
+            Vec3::Y,
+            lens.fov_y_deg(300, 200),
+            300,
+            200,
+        )
+        .unwrap();
+        let edge = c.ray(0, 100, Vec2::new(0.0, 0.0)).d;
+        assert!(((-edge.x / -edge.z) as f64 - 18.0 / 50.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn lens_from_exif_tags() {
+        // A 23.5 mm-wide APS-C sensor recording 6000 px: FocalPlaneXResolution in px/cm.
+        let exif = PhotoExif {
+            focal_length: Some(35.0),
+            focal_plane_x_resolution: Some(6000.0 / 2.35),
+            focal_plane_unit_mm: Some(10.0),
+            pixel_x_dimension: Some(6000.0),
+            focal_length_35mm: Some(52.0),
+            ..Default::default()
+        };
+        // The plate was reduced to 1500 px: the camera's own width still sizes the sensor.
+        let (lens, tags) = Lens::from_exif(&exif, 1500, 1000).unwrap();
+        assert_eq!(tags, "FocalLength, FocalPlaneXResolution");
+        assert_eq!(lens.focal_mm, 35.0);
+        assert!((lens.sensor_width_mm - 23.5).abs() < 1e-9);
+        // Without the focal plane: the 35 mm equivalent, diagonal-matched. On a 3:2 image that
+        // is exactly the 36 mm frame.
+        let only35 = PhotoExif {
+            focal_length_35mm: Some(52.0),
+            ..Default::default()
+        };
+        let (lens, tags) = Lens::from_exif(&only35, 1500, 1000).unwrap();
+        assert_eq!(tags, "FocalLengthIn35mmFilm");
+        assert_eq!(lens.focal_mm, 52.0);
+        assert!((lens.sensor_width_mm - 36.0).abs() < 1e-9);
+        // 4:3: same diagonal (43.27 mm), width 4/5 of it.
+        let (lens, _) = Lens::from_exif(&only35, 4000, 3000).unwrap();
+        assert!((lens.sensor_width_mm - 0.8 * 1872f64.sqrt()).abs() < 1e-9);
+        assert!(Lens::from_exif(&PhotoExif::default(), 100, 100).is_none());
+        // A focal-plane resolution giving a 6 m sensor is garbage: the 35 mm tag is used.
+        let garbage = PhotoExif {
+            focal_plane_x_resolution: Some(1.0),
+            ..exif
+        };
+        assert_eq!(
+            Lens::from_exif(&garbage, 1500, 1000).unwrap().1,
+            "FocalLengthIn35mmFilm"
+        );
+    }
+
+    #[test]
+    fn orthographic_rays_are_parallel_on_a_grid() {
+        // ymag 4 on a 64 × 32 film: 0.25 units per pixel, ±8 × ±4 units.
+        let c = Camera::orthographic(Vec3::new(1.0, 2.0, 10.0), -Vec3::Z, Vec3::Y, 4.0, 64, 32)
+            .unwrap();
+        for (x, y) in [(0, 0), (63, 31), (10, 20)] {
+            let r = c.ray(x, y, Vec2::splat(0.5));
+            assert_eq!(r.d, -Vec3::Z);
+            let want = Vec3::new(
+                1.0 + (x as f32 + 0.5) * 0.25 - 8.0,
+                2.0 + 4.0 - (y as f32 + 0.5) * 0.25,
+                10.0,
+            );
+            assert_eq!(r.o, want, "pixel {x},{y}");
+        }
+        let half = c.with_resolution(32, 32).unwrap();
+        assert_eq!(half.projection, Projection::Orthographic { ymag: 4.0 });
+        assert_eq!(half.ray(0, 0, Vec2::ZERO).o, Vec3::new(-3.0, 6.0, 10.0));
+        assert!(Camera::orthographic(Vec3::ZERO, -Vec3::Z, Vec3::Y, 0.0, 8, 8).is_err());
     }
 
     #[test]

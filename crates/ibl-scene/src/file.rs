@@ -4,7 +4,7 @@
 //! unknown material, light or shape types are errors that name the key and the file (serde's
 //! `deny_unknown_fields` and TOML's line/column report).
 
-use crate::camera::Camera;
+use crate::camera::{Camera, FieldOfView, Lens};
 use crate::material::{Material, MaterialId};
 use crate::mesh::Mesh;
 use crate::settings::{Mode, RenderSettings, Strategy};
@@ -37,8 +37,14 @@ struct CameraSpec {
     to: Option<[f32; 3]>,
     up: Option<[f32; 3]>,
     fov_y: Option<f32>,
+    /// Focal length, mm (with `sensor_width`: the alternative to `fov_y`).
+    focal_length: Option<f32>,
+    /// Sensor width, mm.
+    sensor_width: Option<f32>,
     width: Option<u32>,
     height: Option<u32>,
+    /// The background plate (a photograph), relative to the scene file.
+    background: Option<PathBuf>,
 }
 
 #[derive(Deserialize)]
@@ -277,6 +283,8 @@ pub(crate) struct ModelCamera {
     pub forward: Vec3,
     pub up: Vec3,
     pub fov_y_deg: f32,
+    /// Orthographic: half the film's height (glTF `ymag`); perspective when `None`.
+    pub ortho_ymag: Option<f32>,
     pub aspect: Option<f32>,
 }
 
@@ -289,6 +297,8 @@ pub(crate) struct SceneBuilder {
     texture_cache: HashMap<PathBuf, TextureId>,
     pub model_camera: Option<ModelCamera>,
     camera: CameraSpec,
+    /// `[camera] background`, resolved against the scene file.
+    background: Option<PathBuf>,
     settings: RenderSettings,
     environment: EnvironmentDesc,
     lights: Vec<LightDesc>,
@@ -309,6 +319,7 @@ impl SceneBuilder {
             texture_cache: HashMap::new(),
             model_camera: None,
             camera: CameraSpec::default(),
+            background: None,
             settings: RenderSettings::default(),
             environment: EnvironmentDesc::default(),
             lights: Vec::new(),
@@ -446,6 +457,7 @@ impl SceneBuilder {
         let camera = self.camera_for(center, radius)?;
         Ok(Scene {
             camera,
+            background: self.background,
             settings: self.settings,
             meshes: self.meshes,
             spheres: self.spheres,
@@ -462,51 +474,114 @@ impl SceneBuilder {
         })
     }
 
-    /// The scene file's camera, else the first model camera, else the automatic one.
-    fn camera_for(&self, center: Vec3, radius: f32) -> Result<Camera> {
+    /// The scene file's camera, else the first model camera, else the automatic one; the
+    /// field of view from `fov_y`, the lens keys, the plate's EXIF, the model camera or the
+    /// default, in that order. Warnings (a plate without lens data) go to `self.warnings`.
+    fn camera_for(&mut self, center: Vec3, radius: f32) -> Result<Camera> {
+        let plate = match &self.background {
+            Some(p) => Some((p.clone(), ibl_image::read_dimensions(p)?)),
+            None => None,
+        };
+        let (w, h) = self.film_size(plate.as_ref().map(|p| p.1));
+        let field = self.field_of_view(plate.as_ref(), w, h)?;
         let c = &self.camera;
-        let fov = c.fov_y;
-        let size = |aspect: Option<f32>| -> (u32, u32) {
-            match (c.width, c.height, aspect) {
-                (Some(w), Some(h), _) => (w, h),
-                (Some(w), None, Some(a)) => (w, ((w as f32 / a).round() as u32).max(1)),
-                (None, Some(h), Some(a)) => (((h as f32 * a).round() as u32).max(1), h),
-                (w, h, None) => (w.unwrap_or(512), h.unwrap_or(512)),
-                (None, None, Some(a)) => (512, ((512.0 / a).round() as u32).max(1)),
-            }
-        };
-        let camera = match (c.from, c.to) {
-            (Some(from), Some(to)) => {
-                let (w, h) = size(None);
-                Camera::look_at(
-                    from.into(),
-                    to.into(),
-                    c.up.map_or(Vec3::Y, Vec3::from),
-                    fov.unwrap_or(40.0),
-                    w,
-                    h,
-                )
-            }
-            (Some(_), None) | (None, Some(_)) => bail!("[camera] needs both `from` and `to`"),
-            (None, None) => match &self.model_camera {
-                Some(mc) => {
-                    let (w, h) = size(mc.aspect);
-                    Camera::with_direction(
-                        mc.from,
-                        mc.forward,
-                        mc.up,
-                        fov.unwrap_or(mc.fov_y_deg),
-                        w,
-                        h,
-                    )
+        let up = c.up.map_or(Vec3::Y, Vec3::from);
+        let (fov, field) = match (field, &self.model_camera) {
+            (Some(f), _) => f,
+            // The model's own camera is used with its own field unless the scene gives one.
+            (None, Some(mc)) if c.from.is_none() && c.to.is_none() => match mc.ortho_ymag {
+                Some(ymag) => {
+                    let camera = Camera::orthographic(mc.from, mc.forward, mc.up, ymag, w, h);
+                    return camera.context("invalid camera");
                 }
-                None => {
-                    let (w, h) = size(None);
-                    Camera::auto(center, radius, fov.unwrap_or(40.0), w, h)
-                }
+                None => (mc.fov_y_deg, FieldOfView::Model),
             },
+            (None, _) => (40.0, FieldOfView::Default),
         };
-        camera.context("invalid camera")
+        let camera = match (c.from, c.to, &self.model_camera) {
+            (Some(from), Some(to), _) => Camera::look_at(from.into(), to.into(), up, fov, w, h),
+            (Some(_), None, _) | (None, Some(_), _) => {
+                bail!("[camera] needs both `from` and `to`")
+            }
+            (None, None, Some(mc)) => Camera::with_direction(mc.from, mc.forward, mc.up, fov, w, h),
+            (None, None, None) => Camera::auto(center, radius, fov, w, h),
+        };
+        let mut camera = camera.context("invalid camera")?;
+        camera.field = field;
+        Ok(camera)
+    }
+
+    /// The film size: `[camera] width` and `height`, a missing one from the aspect of the
+    /// plate (else of the model camera), 512 where nothing says.
+    fn film_size(&self, plate: Option<(usize, usize)>) -> (u32, u32) {
+        let c = &self.camera;
+        let aspect = plate
+            .map(|(w, h)| w as f32 / h as f32)
+            .or(self.model_camera.as_ref().and_then(|m| m.aspect));
+        match (c.width, c.height, aspect) {
+            (Some(w), Some(h), _) => (w, h),
+            (Some(w), None, Some(a)) => (w, ((w as f32 / a).round() as u32).max(1)),
+            (None, Some(h), Some(a)) => (((h as f32 * a).round() as u32).max(1), h),
+            (w, h, None) => (w.unwrap_or(512), h.unwrap_or(512)),
+            (None, None, Some(a)) => (512, ((512.0 / a).round() as u32).max(1)),
+        }
+    }
+
+    /// The field of view the scene asks for (`fov_y`, the lens keys, else the plate's EXIF
+    /// lens), or `None` (a plate without lens data adds a warning).
+    fn field_of_view(
+        &mut self,
+        plate: Option<&(PathBuf, (usize, usize))>,
+        w: u32,
+        h: u32,
+    ) -> Result<Option<(f32, FieldOfView)>> {
+        match (self.camera.fov_y, self.lens_keys()?) {
+            (Some(f), _) => return Ok(Some((f, FieldOfView::FovY))),
+            (None, Some(l)) => return Ok(Some((l.fov_y_deg(w, h), FieldOfView::Lens(l)))),
+            (None, None) => {}
+        }
+        let Some((path, (pw, ph))) = plate else {
+            return Ok(None);
+        };
+        let exif = ibl_image::read_exif(path)?.unwrap_or_default();
+        let Some((lens, tags)) = Lens::from_exif(&exif, *pw, *ph) else {
+            self.warnings.push(format!(
+                "{}: the background plate records no lens (FocalLength with FocalPlaneXResolution, or FocalLengthIn35mmFilm); give [camera] fov_y, or focal_length and sensor_width, to match it",
+                path.display()
+            ));
+            return Ok(None);
+        };
+        Ok(Some((
+            lens.fov_y_deg(w, h),
+            FieldOfView::PlateExif(lens, tags),
+        )))
+    }
+
+    /// `[camera] focal_length` and `sensor_width`, checked: both or neither, positive, and not
+    /// with `fov_y`.
+    fn lens_keys(&self) -> Result<Option<Lens>> {
+        let c = &self.camera;
+        let lens = match (c.focal_length, c.sensor_width) {
+            (None, None) => return Ok(None),
+            (Some(f), Some(s)) => Lens {
+                focal_mm: f64::from(f),
+                sensor_width_mm: f64::from(s),
+            },
+            (Some(_), None) => bail!("[camera] `focal_length` needs `sensor_width` (mm)"),
+            (None, Some(_)) => bail!("[camera] `sensor_width` needs `focal_length` (mm)"),
+        };
+        if c.fov_y.is_some() {
+            bail!("[camera] takes either `fov_y` or `focal_length` and `sensor_width`, not both");
+        }
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !(ok(lens.focal_mm) && ok(lens.sensor_width_mm)) {
+            bail!(
+                "[camera] focal_length = {} and sensor_width = {} must be positive (mm)",
+                lens.focal_mm,
+                lens.sensor_width_mm
+            );
+        }
+        Ok(Some(lens))
     }
 }
 
@@ -662,6 +737,11 @@ pub(crate) fn load_scene_file(path: &Path) -> Result<SceneBuilder> {
     }
     b.lights = file.light;
     b.camera = file.camera.unwrap_or_default();
+    if let Some(plate) = &b.camera.background {
+        let plate = dir.join(plate);
+        b.inputs.push(plate.clone());
+        b.background = Some(plate);
+    }
 
     for (i, obj) in file.object.into_iter().enumerate() {
         let what = format!("object {} ", i + 1);

@@ -3,7 +3,7 @@
 //! Walks the default scene's node hierarchy (matrix or TRS transforms), takes every triangle
 //! primitive (lists, strips and fans), its normals (flat ones are generated when missing, as
 //! the glTF spec requires), first UV set and base-colour factor and texture, and the first
-//! perspective camera.
+//! camera (perspective or orthographic).
 //!
 //! The file is untrusted. The `gltf` crate parses and validates the JSON, but we read the file,
 //! split `.glb` chunks, resolve URIs ([`crate::uri`]) and read accessors
@@ -248,15 +248,8 @@ impl Importer<'_> {
         );
         if let Some(cam) = node.camera()
             && b.model_camera.is_none()
-            && let gltf::camera::Projection::Perspective(p) = cam.projection()
         {
-            b.model_camera = Some(ModelCamera {
-                from: world.transform_point3(Vec3::ZERO),
-                forward: world.transform_vector3(-Vec3::Z).normalize_or_zero(),
-                up: world.transform_vector3(Vec3::Y).normalize_or_zero(),
-                fov_y_deg: p.yfov().to_degrees(),
-                aspect: p.aspect_ratio().filter(|a| a.is_finite() && *a > 0.0),
-            });
+            b.model_camera = Some(self.camera(&cam, world)?);
         }
         if node.skin().is_some() {
             self.materials
@@ -269,6 +262,36 @@ impl Importer<'_> {
             }
         }
         Ok(world)
+    }
+
+    /// A node's camera in world space: perspective (yfov, aspect) or orthographic (ymag, with
+    /// the aspect xmag/ymag).
+    fn camera(&self, cam: &gltf::Camera, world: Mat4) -> Result<ModelCamera> {
+        let (fov_y_deg, ortho_ymag, aspect) = match cam.projection() {
+            gltf::camera::Projection::Perspective(p) => {
+                (p.yfov().to_degrees(), None, p.aspect_ratio())
+            }
+            gltf::camera::Projection::Orthographic(o) => {
+                let (x, y) = (o.xmag().abs(), o.ymag().abs());
+                ensure!(
+                    x.is_finite() && y.is_finite() && x > 0.0 && y > 0.0,
+                    "{}: camera {}: orthographic xmag {} and ymag {} must be non-zero and finite",
+                    self.path.display(),
+                    cam.index(),
+                    o.xmag(),
+                    o.ymag()
+                );
+                (0.0, Some(y), Some(x / y))
+            }
+        };
+        Ok(ModelCamera {
+            from: world.transform_point3(Vec3::ZERO),
+            forward: world.transform_vector3(-Vec3::Z).normalize_or_zero(),
+            up: world.transform_vector3(Vec3::Y).normalize_or_zero(),
+            fov_y_deg,
+            ortho_ymag,
+            aspect: aspect.filter(|a| a.is_finite() && *a > 0.0),
+        })
     }
 
     fn primitive(

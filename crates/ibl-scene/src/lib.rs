@@ -19,12 +19,13 @@ mod material;
 mod mesh;
 mod obj_import;
 mod obj_scan;
+pub mod plate;
 mod settings;
 mod shapes;
 mod texture;
 mod uri;
 
-pub use camera::Camera;
+pub use camera::{Camera, FieldOfView, Lens, Projection};
 pub use file::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use gltf_import::MAX_NODE_DEPTH;
 pub use material::{Material, MaterialId};
@@ -43,6 +44,9 @@ use std::path::{Path, PathBuf};
 pub struct Scene {
     /// The camera rays start from.
     pub camera: Camera,
+    /// `[camera] background`: the plate photograph (path resolved against the scene file),
+    /// loaded for a film with [`plate::load_plate`].
+    pub background: Option<PathBuf>,
     /// Render settings from the scene file (command-line flags override them later).
     pub settings: RenderSettings,
     /// Triangle meshes, in world space.
