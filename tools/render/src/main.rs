@@ -2,8 +2,10 @@
 //! scene, render in passes (stopping cleanly on a signal or a time limit, resuming from a
 //! checkpoint), write the image atomically, print one summary line.
 
+mod aov_args;
 mod budget;
 mod checkpoint;
+mod display;
 mod interrupt;
 mod progress;
 
@@ -71,6 +73,17 @@ struct Args {
     /// Exposure in stops, applied to PNG output.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     exposure: f32,
+    /// Tone curve for PNG output, after the exposure (default clamp: values above 1 clip).
+    #[arg(long, value_parser = ["clamp", "aces", "agx"])]
+    tonemap: Option<String>,
+    /// RGBA PNG with straight alpha (the film's coverage); needs a hidden environment in
+    /// direct mode.
+    #[arg(long)]
+    alpha: bool,
+    /// Passes to add as EXR layers: albedo, normal, depth, position, shadow, diffuse, specular
+    /// (comma-separated; see docs/passes.md).
+    #[arg(long, value_name = "LIST")]
+    aov: Option<String>,
     /// No progress bar and no summary line.
     #[arg(short, long)]
     quiet: bool,
@@ -106,6 +119,13 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     });
     // Fail before the (possibly long) loading and render, never after them.
     check_flags(&args, &output)?;
+    let display = display::from_flags(args.tonemap.as_deref(), args.alpha, &output)?;
+    let aovs = args
+        .aov
+        .as_deref()
+        .map_or(Ok(Vec::new()), aov_args::parse)?;
+    aov_args::check_output(&aovs, &output)?;
+    aov_args::check_supported(&aovs)?;
 
     let mut scene = Scene::load(&scene_path)?;
     print_warnings(&scene, args.quiet);
@@ -122,6 +142,8 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
             .with_context(|| format!("{}: --width/--height", scene_path.display()))?;
     }
     let opts = options(&args, &scene)?;
+    display::check_scene(&display, &scene, opts.mode)?;
+    check_plate(&scene, args.quiet)?;
     let what = scene_path.display().to_string();
     // The memory check twice: at once for what the resolution alone asks, then with the
     // environment map and BRDF tables the estimator has loaded.
@@ -151,7 +173,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     reporter.finish();
 
     let stopped = acc.spp() < opts.spp;
-    write_image(&output, &acc, args.exposure)?;
+    write_image(&output, &acc, args.exposure, &display)?;
     if stopped {
         checkpoint::write(&ckpt_path, &id, &acc)?;
     }
@@ -177,7 +199,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         } else {
             String::new()
         };
-        print_summary(&what, &output, &acc, &stats, &note);
+        print_summary(&what, &scene, &output, &acc, &stats, &note);
     }
     Ok(Outcome::Complete)
 }
@@ -213,6 +235,26 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     if let Some(r) = &args.resume {
         std::fs::File::open(r)
             .with_context(|| format!("--resume {}: cannot open the checkpoint", r.display()))?;
+    }
+    Ok(())
+}
+
+/// Loads the background plate at the film's size, so that an unreadable plate fails now and
+/// a stretched one is reported. It is not drawn yet: the beauty's plate is the integrator's
+/// part of issue #15, and the user is told so.
+fn check_plate(scene: &Scene, quiet: bool) -> Result<()> {
+    let Some(path) = &scene.background else {
+        return Ok(());
+    };
+    let plate = ibl_scene::plate::load_plate(path, scene.camera.width, scene.camera.height)?;
+    if !quiet {
+        for w in &plate.warnings {
+            eprintln!("render: warning: {w}");
+        }
+        eprintln!(
+            "render: warning: {}: the background plate sets the camera but is not drawn behind the render yet (issue #15)",
+            path.display()
+        );
     }
     Ok(())
 }
@@ -305,10 +347,17 @@ fn resumed(path: &Path, id: &checkpoint::Identity, spp: u32) -> Result<Accumulat
 }
 
 /// Writes the image of `acc`, recording its spp (`ibl:spp`) where the format can hold it.
-fn write_image(output: &Path, acc: &Accumulators, exposure: f32) -> Result<()> {
+fn write_image(
+    output: &Path,
+    acc: &Accumulators,
+    exposure: f32,
+    display: &display::Display,
+) -> Result<()> {
     let image = acc.to_film().into_image()?;
     let mut write_opts = ibl_image::WriteOptions {
         exposure,
+        tonemap: display.tonemap,
+        png_alpha: display.alpha,
         ..Default::default()
     };
     let spp = i32::try_from(acc.spp()).unwrap_or(i32::MAX);
@@ -318,13 +367,21 @@ fn write_image(output: &Path, acc: &Accumulators, exposure: f32) -> Result<()> {
     ibl_image::write(output, &image, &write_opts)
 }
 
-fn print_summary(what: &str, output: &Path, acc: &Accumulators, stats: &RenderStats, note: &str) {
+fn print_summary(
+    what: &str,
+    scene: &Scene,
+    output: &Path,
+    acc: &Accumulators,
+    stats: &RenderStats,
+    note: &str,
+) {
     let rss = peak_rss_mib().map_or(String::new(), |m| format!(", peak RSS {m:.0} MiB"));
     eprintln!(
-        "{what}: {}x{} {} spp, {:.2} s, {} rays, {:.2} Mrays/s, {} threads{rss} -> {}{note}",
+        "{what}: {}x{} {} spp, {}, {:.2} s, {} rays, {:.2} Mrays/s, {} threads{rss} -> {}{note}",
         acc.width(),
         acc.height(),
         acc.spp(),
+        scene.camera.describe(),
         stats.seconds,
         stats.rays(),
         stats.mrays_per_second(),
