@@ -166,7 +166,11 @@ fn a_plate_with_lens_exif_gives_that_camera() {
     // Only the 35 mm equivalent: diagonal-matched, on a 3:2 plate the 36 mm frame.
     let f35 = [field(Tag::FocalLengthIn35mmFilm, Value::Short(vec![28]))];
     std::fs::write(dir.path().join("p35.jpg"), jpeg_with_exif(120, 80, &f35)).unwrap();
-    let s = scene(dir.path(), "p35.toml", "background = \"p35.jpg\"\nwidth = 60");
+    let s = scene(
+        dir.path(),
+        "p35.toml",
+        "background = \"p35.jpg\"\nwidth = 60",
+    );
     let closed_form = (2.0 * (12.0f64 / 28.0).atan()).to_degrees();
     assert!((s.camera.fov_y_deg as f64 - closed_form).abs() < 1e-5);
     assert!(matches!(
