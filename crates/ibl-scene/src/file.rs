@@ -512,12 +512,15 @@ impl SceneBuilder {
     }
 
     /// The film size: `[camera] width` and `height`, a missing one from the aspect of the
-    /// plate (else of the model camera), 512 where nothing says.
+    /// plate, else of the model camera when it is the one used (no `from`/`to`), 512 where
+    /// nothing says.
     fn film_size(&self, plate: Option<(usize, usize)>) -> (u32, u32) {
         let c = &self.camera;
+        let model_used = c.from.is_none() && c.to.is_none();
+        let model_aspect = self.model_camera.as_ref().and_then(|m| m.aspect);
         let aspect = plate
             .map(|(w, h)| w as f32 / h as f32)
-            .or(self.model_camera.as_ref().and_then(|m| m.aspect));
+            .or(model_aspect.filter(|_| model_used));
         match (c.width, c.height, aspect) {
             (Some(w), Some(h), _) => (w, h),
             (Some(w), None, Some(a)) => (w, ((w as f32 / a).round() as u32).max(1)),
