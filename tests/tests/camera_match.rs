@@ -4,9 +4,9 @@
 
 use exif::experimental::Writer;
 use exif::{Field, In, Rational, Tag, Value};
-use ibl_integrator::{RenderOptions, render};
+use ibl_integrator::render;
 use ibl_scene::{FieldOfView, Lens, Projection, Scene};
-use ibl_tests::write_file;
+use ibl_tests::{world, write_file};
 use std::path::Path;
 
 const OBJECTS: &str = r#"
@@ -27,8 +27,9 @@ fn scene(dir: &Path, name: &str, camera: &str) -> Scene {
     Scene::load(&write_file(dir, name, text)).unwrap()
 }
 
-fn pixels(scene: &Scene) -> Vec<[u32; 4]> {
-    let (film, _) = render(scene, &RenderOptions::from_scene(scene)).unwrap();
+fn pixels(scene: Scene) -> Vec<[u32; 4]> {
+    let opts = scene.settings.clone();
+    let (film, _) = render(&world(scene), &opts).unwrap();
     film.pixels
         .iter()
         .map(|p| p.to_array().map(f32::to_bits))
@@ -58,11 +59,11 @@ fn a_lens_renders_as_the_fov_y_it_implies() {
     );
     let fov = scene(dir.path(), "fov.toml", &fov);
     assert_eq!(fov.camera.field, FieldOfView::FovY);
-    assert_eq!(pixels(&lens), pixels(&fov));
     // The lens keeps its sensor when the film changes shape: a square film is 36 mm high.
     let square = lens.camera.with_resolution(32, 32).unwrap();
     let want_square = (2.0 * (18.0f64 / 50.0).atan()).to_degrees();
     assert!((square.fov_y_deg as f64 - want_square).abs() < 1e-5);
+    assert_eq!(pixels(lens), pixels(fov));
 }
 
 #[test]

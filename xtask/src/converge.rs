@@ -16,7 +16,7 @@
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
 use ibl_core::{Vec2, Vec4, color::linear_to_srgb8};
-use ibl_integrator::{RenderOptions, RisCandidates, render};
+use ibl_integrator::{RenderOptions, RisCandidates, World, render};
 use ibl_scene::{Material, Mode, Scene, Strategy};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -201,7 +201,7 @@ fn regions_for(scene: &Scene, labels: &Labels) -> Vec<Region> {
         members: vec![true; n],
     }];
     let target: Vec<bool> = (0..n)
-        .map(|i| match scene.materials.get(i) {
+        .map(|i| match scene.materials().get(i) {
             Some(Material::Diffuse { .. }) => true,
             Some(m) => m.phong_exponent().is_some_and(|e| e <= 20.0),
             None => false,
@@ -219,7 +219,7 @@ fn regions_for(scene: &Scene, labels: &Labels) -> Vec<Region> {
         }
         let mut members = vec![false; n];
         members[i] = true;
-        let name = match scene.materials.get(i) {
+        let name = match scene.materials().get(i) {
             Some(m) => material_name(i, m),
             None => "background".into(),
         };
@@ -243,7 +243,7 @@ fn material_name(i: usize, m: &Material) -> String {
 
 fn primary_labels(scene: &Scene) -> Labels {
     let cam = &scene.camera;
-    let background = scene.materials.len() as u32;
+    let background = scene.materials().len() as u32;
     let mut per_pixel = Vec::with_capacity(cam.width as usize * cam.height as usize);
     for y in 0..cam.height {
         for x in 0..cam.width {
@@ -257,7 +257,7 @@ fn primary_labels(scene: &Scene) -> Labels {
     }
     Labels {
         per_pixel,
-        count: scene.materials.len() + 1,
+        count: scene.materials().len() + 1,
     }
 }
 
@@ -311,6 +311,12 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         .camera
         .with_resolution(w, h)
         .with_context(|| format!("{}: --width/--height", args.scene.display()))?;
+    // Resolved once: every render below reads the same loaded map and BRDF tables.
+    let (world, report) = World::from_scene(scene)?;
+    for w in &report.warnings {
+        eprintln!("converge: warning: {w}");
+    }
+    let scene = world.scene();
     let stem = args
         .scene
         .file_stem()
@@ -324,7 +330,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| anyhow!("the embedded DejaVu Sans font does not parse"))?;
 
-    let mut base = RenderOptions::from_scene(&scene);
+    let mut base = scene.settings.clone();
     base.mode = Mode::Direct;
     base.ris = ris;
     base.threads = args.threads;
@@ -349,7 +355,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             "converge: reference half {}/2: {ref_strategy:?} {half} spp at {w}x{h}",
             k + 1
         );
-        let (film, _) = render(&scene, &opts).context("reference render failed")?;
+        let (film, _) = render(&world, &opts).context("reference render failed")?;
         halves.push(film.pixels);
     }
     let ref_seconds = t_ref.elapsed().as_secs_f64();
@@ -359,8 +365,8 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
         .map(|(a, b)| 0.5 * (*a + *b))
         .collect();
 
-    let labels = primary_labels(&scene);
-    let regions = regions_for(&scene, &labels);
+    let labels = primary_labels(scene);
+    let regions = regions_for(scene, &labels);
     let errors_of = |img: &[Vec4]| {
         region_mse(
             &label_errors(img, &reference, &labels.per_pixel, labels.count),
@@ -391,7 +397,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
             };
             let t = Instant::now();
             let (film, _) =
-                render(&scene, &opts).with_context(|| format!("{} at {spp} spp failed", v.name))?;
+                render(&world, &opts).with_context(|| format!("{} at {spp} spp failed", v.name))?;
             let seconds = t.elapsed().as_secs_f64();
             let mse = errors_of(&film.pixels);
             eprintln!(
@@ -446,7 +452,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
                     ..base.clone()
                 };
                 let t = Instant::now();
-                let (film, _) = render(&scene, &opts)?;
+                let (film, _) = render(&world, &opts)?;
                 (t.elapsed().as_secs_f64(), film.pixels, "render()")
             }
         };
@@ -478,7 +484,7 @@ pub fn run(args: &ConvergeArgs) -> Result<()> {
     let table = report_markdown(
         &ctx, &variants, &regions, &labels, &ref_noise, &points, &equal,
     );
-    ibl_image::atomic::write_bytes_atomically(&out_dir.join("table.md"), table.as_bytes())?;
+    ibl_atomic::write_bytes_atomically(&out_dir.join("table.md"), table.as_bytes())?;
     println!("{table}");
 
     let mut panels = vec![("all pixels".to_string(), series(&variants, &points, 0))];
@@ -714,8 +720,10 @@ fn report_markdown(
     let _ = writeln!(
         o,
         "{}×{} pixels, {} threads. Reference: `{}` at {} spp (two halves with their own seeds, {:.1} s). \
-         RIS candidates: {} env + {} brdf. Ladder times are whole `render()` calls (estimator setup \
-         included: environment map, sampling tables), one run each on a shared machine. \
+         RIS candidates: {} env + {} brdf. Ladder times are whole `render()` calls on a world resolved \
+         once before them (environment map and BRDF tables loaded untimed; the environment's sampler, \
+         built once per density and kept by the world, is in the first call that uses it), one run \
+         each on a shared machine. \
          Efficiency = 1/(MSE·time); MSE is over RGB against the reference.\n",
         ctx.width,
         ctx.height,
@@ -854,7 +862,7 @@ fn write_png_rgb8(path: &Path, w: u32, h: u32, rgb: &[u8]) -> Result<()> {
         image::ExtendedColorType::Rgb8,
     )
     .with_context(|| format!("cannot encode {}", path.display()))?;
-    ibl_image::atomic::write_bytes_atomically(path, &bytes)
+    ibl_atomic::write_bytes_atomically(path, &bytes)
 }
 
 const COLORS: [RGBColor; 6] = [

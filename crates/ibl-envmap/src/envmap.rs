@@ -16,7 +16,7 @@ use glam::{Mat3, Vec2, Vec3};
 use ibl_core::{INV_4PI, Rgb, warp};
 use ibl_image::{AttrValue, Attributes, EnvmapAttr, Image, Loaded};
 use std::path::Path;
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 /// A direction drawn by [`EnvMap::sample`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,14 +60,20 @@ struct SamplingChoice {
     filtered: bool,
 }
 
+/// The radiance: a constant, or a chart whose texels clones of the map share (a renderer keeps
+/// one map with several samplers without copying its texels).
+#[derive(Clone)]
 enum Source {
     Constant(Rgb),
-    Chart(Chart),
+    Chart(Arc<Chart>),
 }
 
 /// An environment map: radiance arriving from every world direction, placed by a
 /// [`Transform`], with an exact importance sampler. `Send + Sync`; read-only after
-/// construction. Conventions: `docs/envmap.md`.
+/// construction. Conventions: `docs/envmap.md`. A clone shares the texels (and copies a built
+/// sampler): cloning, then [`EnvMap::with_sampling`], gives the same radiance with another
+/// sampler at the cost of the sampler alone.
+#[derive(Clone)]
 pub struct EnvMap {
     source: Source,
     mapping: Option<Mapping>,
@@ -83,21 +89,6 @@ pub struct EnvMap {
     /// sampling is reconfigured before use never needs the default one.
     sampler: OnceLock<Sampler>,
     bad_texels: usize,
-}
-
-/// Sanitizes a grid, warning once with the count of bad texels.
-fn sanitize(g: &mut Grid, what: &str) -> usize {
-    warn_bad(g.sanitize(), what)
-}
-
-/// Warns once with the count of bad texels.
-fn warn_bad(bad: usize, what: &str) -> usize {
-    if bad > 0 {
-        eprintln!(
-            "warning: {what}: {bad} texel(s) with NaN, infinite or negative values; treated as 0"
-        );
-    }
-    bad
 }
 
 /// How far (as a fraction of the radius, plus one pixel) a disc may reach beyond the image: a
@@ -251,7 +242,6 @@ impl EnvMap {
                     );
                 }
                 let (grid, bad) = Grid::from_image_sanitized(img);
-                let bad = warn_bad(bad, "lat-long map");
                 let placement = if attr == Some(EnvmapAttr::LatLong) {
                     Placement::Endpoints
                 } else {
@@ -266,7 +256,6 @@ impl EnvMap {
                     );
                 }
                 let (grid, bad) = Grid::from_image_sanitized(img);
-                let bad = warn_bad(bad, "cube map");
                 let placement = if attr == Some(EnvmapAttr::Cube) {
                     Placement::Endpoints
                 } else {
@@ -276,7 +265,7 @@ impl EnvMap {
             }
             Mapping::Cross => {
                 let mut faces = cross::split(&img)?;
-                let bad = faces.iter_mut().map(|f| sanitize(f, "cube cross")).sum();
+                let bad = faces.iter_mut().map(Grid::sanitize).sum();
                 (Chart::Cube(Cube::new(faces, Placement::Centred)), bad)
             }
             Mapping::Faces => {
@@ -312,7 +301,7 @@ impl EnvMap {
                 );
             }
             let mut g = Grid::from_image_rect(img, 0, 0, n, n);
-            bad += sanitize(&mut g, "cube face");
+            bad += g.sanitize();
             faces.push(g);
         }
         Ok(EnvMap::from_chart(
@@ -354,12 +343,11 @@ impl EnvMap {
             }
             (Mapping::Angular, None) => Radial::Angular,
             (Mapping::Angular, Some(_)) => {
-                bail!("--ball-fov applies to mirror balls, not angular maps")
+                bail!("a ball field of view applies to mirror balls, not angular maps")
             }
             _ => bail!("{mapping} is not a disc mapping"),
         };
         let (grid, bad) = Grid::from_image_sanitized(img);
-        let bad = warn_bad(bad, "disc image");
         let disc = Disc {
             grid,
             centre: view.centre,
@@ -387,7 +375,7 @@ impl EnvMap {
     fn from_chart(chart: Chart, mapping: Option<Mapping>, t: &Transform, bad: usize) -> EnvMap {
         let world_from_map = t.world_from_map();
         EnvMap {
-            source: Source::Chart(chart),
+            source: Source::Chart(Arc::new(chart)),
             mapping,
             world_from_map,
             map_from_world: world_from_map.inverse(),
@@ -465,7 +453,8 @@ impl EnvMap {
         self.mapping
     }
 
-    /// Number of texels that were NaN, infinite or negative (and are treated as 0).
+    /// Number of texels that were NaN, infinite or negative (and are treated as 0): the
+    /// library's warning as a value, for the caller to report.
     pub fn bad_texels(&self) -> usize {
         self.bad_texels
     }
@@ -473,7 +462,7 @@ impl EnvMap {
     /// The stored chart (crate-internal access for conversion and statistics).
     pub(crate) fn chart(&self) -> Option<&Chart> {
         match &self.source {
-            Source::Chart(c) => Some(c),
+            Source::Chart(c) => Some(c.as_ref()),
             Source::Constant(_) => None,
         }
     }
@@ -573,7 +562,9 @@ impl EnvMap {
     #[inline]
     pub fn eval_pdf(&self, dir: Vec3) -> (Rgb, f32) {
         match (&self.source, self.sampler()) {
-            (Source::Chart(chart @ (Chart::LatLong(_) | Chart::Cube(_))), Some(s)) => {
+            (Source::Chart(chart), Some(s))
+                if matches!(**chart, Chart::LatLong(_) | Chart::Cube(_)) =>
+            {
                 let d = self.map_dir(dir);
                 let (sheet, st, jac) = chart
                     .dir_to_st_jacobian(d)

@@ -22,10 +22,20 @@
 //!
 //! Untrusted header dimensions are checked against [`MAX_SIDE`] and [`MAX_PIXELS`] before any
 //! pixel memory is allocated. See `docs/images.md`.
+//!
+//! ```
+//! use ibl_image::{Image, read, write};
+//! let dir = tempfile::tempdir()?;
+//! let mut img = Image::new(4, 2)?;
+//! img.set(3, 1, glam::Vec4::new(0.5, 2.0, 1.0e4, 0.25));
+//! // EXR keeps linear float RGBA exactly; the file appears whole or not at all.
+//! let path = dir.path().join("x.exr");
+//! write(&path, &img, &Default::default())?;
+//! let back = read(&path)?;
+//! assert_eq!(back.image, img);
+//! # Ok::<(), anyhow::Error>(())
+//! ```
 
-#![warn(missing_docs)]
-
-pub mod atomic;
 mod attributes;
 mod buffer;
 mod codes;
@@ -44,6 +54,9 @@ pub use buffer::{Image, MAX_PIXELS, MAX_SIDE, check_size};
 pub use codes::{CodeData, Codes, read_codes};
 pub use exif::{PhotoExif, read_exif};
 pub use format::Format;
+/// The atomic writer, which now lives in its own crate so that crates writing no images need
+/// not pull in the codecs; re-exported so that `ibl_image::atomic::…` keeps working.
+pub use ibl_atomic as atomic;
 pub use layers::{Channels, Pass, read_channels, write_layers};
 pub use resize::resize_area;
 pub use tonemap::Tonemap;

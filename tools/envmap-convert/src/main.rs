@@ -271,8 +271,20 @@ fn same_file(a: &Path, b: &Path) -> bool {
 /// Loads the input: a ball photo through [`ibl_envmap::ball`] when the ball options or
 /// `--from mirrorball` say so, any other map by its recorded or inferred kind.
 fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
+    let env = load_map(input, from, ball, t)?;
+    if env.bad_texels() > 0 {
+        eprintln!(
+            "warning: {}: {} texel(s) with NaN, infinite or negative values; treated as 0",
+            input.display(),
+            env.bad_texels()
+        );
+    }
+    Ok(env)
+}
+
+fn load_map(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> Result<EnvMap> {
     let opts = ball.options();
-    match from {
+    let env = match from {
         None | Some(Mapping::MirrorBall | Mapping::Angular)
             if opts.any() || from == Some(Mapping::MirrorBall) =>
         {
@@ -296,6 +308,20 @@ fn load(input: &Path, from: Option<Mapping>, ball: &BallArgs, t: &Transform) -> 
             "--crop, --detect, --ball-fov and --ball-reflectance apply to mirror-ball or angular inputs, not {m}"
         ),
         _ => EnvMap::load(input, from, t),
+    }?;
+    warn_bad_texels(input, &env);
+    Ok(env)
+}
+
+/// The loader's count of NaN, infinite or negative texels as a warning (the library does not
+/// print).
+fn warn_bad_texels(input: &Path, env: &EnvMap) {
+    if env.bad_texels() > 0 {
+        eprintln!(
+            "warning: {}: {} texel(s) with NaN, infinite or negative values; treated as 0",
+            input.display(),
+            env.bad_texels()
+        );
     }
 }
 
@@ -452,7 +478,7 @@ fn run_extract(args: ExtractArgs) -> Result<()> {
         },
     )?;
     let toml = ibl_envmap::lights::lights_toml(&ex.lights);
-    ibl_image::atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
+    ibl_atomic::write_bytes_atomically(&args.lights, toml.as_bytes())
         .with_context(|| format!("cannot write {}", args.lights.display()))?;
     eprintln!(
         "{}: threshold {:.4e}, {} light(s) → {}, cleaned map → {}",
@@ -524,6 +550,7 @@ fn merge_view_files(args: MergeViewsArgs) -> Result<()> {
             .map(|p| {
                 EnvMap::load(p, Some(Mapping::LatLong), &Transform::default())
                     .with_context(|| format!("mask {}", p.display()))
+                    .inspect(|m| warn_bad_texels(p, m))
             })
             .transpose()
     };

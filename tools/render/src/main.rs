@@ -5,20 +5,29 @@
 mod aov_args;
 mod budget;
 mod checkpoint;
+mod crop;
+mod default_scene;
 mod display;
 mod interrupt;
+mod merge;
 mod progress;
+mod shard;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use ibl_integrator::{Accumulators, Control, Estimator, RenderOptions, RenderStats, render_passes};
+use ibl_integrator::{
+    Accumulators, Control, Estimator, LoadReport, RenderOptions, RenderStats, World, render_passes,
+};
 use ibl_scene::{Mode, Scene, Strategy};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 /// Renders a scene (a .toml scene file, or a .gltf/.glb/.obj model with default settings).
-#[derive(Parser, Debug)]
+///
+/// `render merge PART… -o OUT` adds partials (`--samples A..B -o PART.ckpt`) into one image
+/// (`render merge --help`).
+#[derive(Parser, Debug, Clone)]
 #[command(name = "render", version, about)]
 struct Args {
     /// Scene to render; without one, the shipped default scene.
@@ -87,19 +96,13 @@ struct Args {
     /// No progress bar and no summary line.
     #[arg(short, long)]
     quiet: bool,
+    /// Crops, sample shards and frames.
+    #[command(flatten)]
+    shard: shard::ShardArgs,
 }
 
-/// The shipped default scene: `scenes/default.toml` under the current directory (a checkout)
-/// or under the workspace this binary was built from.
-fn default_scene() -> PathBuf {
-    let local = PathBuf::from("scenes/default.toml");
-    if local.is_file() {
-        return local;
-    }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/default.toml")
-}
-
-const OUTPUT_EXTENSIONS: [&str; 4] = ["exr", "png", "hdr", "pfm"];
+/// Image formats, and `.ckpt` for a partial (the exact sums, for `render merge`).
+const OUTPUT_EXTENSIONS: [&str; 5] = ["exr", "png", "hdr", "pfm", "ckpt"];
 
 /// How a render ended.
 enum Outcome {
@@ -109,14 +112,53 @@ enum Outcome {
     Interrupted(u8),
 }
 
-fn run(args: Args, started: Instant) -> Result<Outcome> {
-    let scene_path = args.scene.clone().unwrap_or_else(default_scene);
-    let output = args.output.clone().unwrap_or_else(|| {
+/// The output asked for, else the scene's name with .png in the current directory.
+fn output_of(args: &Args, scene_path: &Path) -> PathBuf {
+    args.output.clone().unwrap_or_else(|| {
         let stem = scene_path
             .file_stem()
             .map_or("render".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from(format!("{stem}.png"))
-    });
+    })
+}
+
+/// `--frames A..B`: each frame rendered as `--frame K` to its numbered output, in order; a
+/// stop ends the sequence with the frame in flight.
+fn run_frames(args: Args, started: Instant) -> Result<Outcome> {
+    let Some(frames) = args.shard.frames.clone() else {
+        return run(args, started);
+    };
+    let Some(scene_path) = args.scene.clone() else {
+        bail!("--frames needs a scene file with [animation] (the default scene is a still)");
+    };
+    let pattern = output_of(&args, &scene_path);
+    args.shard.check_frames(&scene_path)?;
+    for k in frames {
+        let mut one = args.clone();
+        one.shard.frames = None;
+        one.shard.frame = Some(k);
+        one.output = Some(shard::frame_output(&pattern, k));
+        if let Outcome::Interrupted(status) = run(one, started)? {
+            return Ok(Outcome::Interrupted(status));
+        }
+    }
+    Ok(Outcome::Complete)
+}
+
+fn run(args: Args, started: Instant) -> Result<Outcome> {
+    // Without a scene, the built-in default, unpacked for as long as the render runs.
+    let builtin;
+    let scene_path = match &args.scene {
+        Some(p) => p.clone(),
+        None => {
+            builtin = default_scene::Unpacked::new()?;
+            builtin.scene_path()
+        }
+    };
+    let mut output = output_of(&args, &scene_path);
+    if let Some(k) = args.shard.frame {
+        output = shard::frame_output_if_pattern(&output, k);
+    }
     // Fail before the (possibly long) loading and render, never after them.
     check_flags(&args, &output)?;
     let display = display::from_flags(args.tonemap.as_deref(), args.alpha, &output)?;
@@ -127,8 +169,8 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     aov_args::check_output(&aovs, &output)?;
     aov_args::check_supported(&aovs)?;
 
-    let mut scene = Scene::load(&scene_path)?;
-    print_warnings(&scene, args.quiet);
+    let (scene, frame) = args.shard.load(&scene_path)?;
+    let mut scene = scene;
     let ckpt_path = checkpoint::path_for(&output);
     refuse_overwriting_inputs(&scene, &[&output, &ckpt_path])?;
     if args.width.is_some() || args.height.is_some() {
@@ -141,50 +183,67 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
             .with_resolution(w, h)
             .with_context(|| format!("{}: --width/--height", scene_path.display()))?;
     }
-    let opts = options(&args, &scene)?;
+    let mut opts = options(&args, &scene)?;
+    opts.spp = args.shard.end_sample(opts.spp);
     display::check_scene(&display, &scene, opts.mode)?;
     check_plate(&scene, args.quiet)?;
     let what = scene_path.display().to_string();
     // The memory check twice: at once for what the resolution alone asks, then with the
-    // environment map and BRDF tables the estimator has loaded.
+    // environment map and BRDF tables loaded and the sampler built.
     check_memory(&what, &scene, &opts, args.max_memory)?;
-    let est = Estimator::new(&scene, &opts)
+    let (world, report) = World::from_scene(scene)?;
+    print_warnings(&report, args.quiet);
+    let est = Estimator::new(&world, &opts)
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
-    check_memory(&what, &scene, &opts, args.max_memory)?;
-    let id = checkpoint::Identity::of(&scene, &opts)?;
+    let scene = world.scene();
+    check_memory(&what, scene, &opts, args.max_memory)?;
+    let id = checkpoint::Identity::of(scene, &opts, frame)?;
     let acc = match &args.resume {
-        Some(p) => resumed(p, &id, opts.spp)?,
-        None => Accumulators::new(scene.camera.width, scene.camera.height)?,
+        Some(p) => args.shard.resumed(p, &id, opts.spp)?,
+        None => args.shard.accumulators(scene)?,
     };
+    // Progress counts the samples of this render (B - A for a shard A..B).
+    let target = opts.spp - acc.first_sample();
 
     let interrupt = interrupt::Interrupt::install(!args.quiet)?;
     let limit = args.time_limit.map(Duration::from_secs_f64);
     let out_of_time = || limit.is_some_and(|l| started.elapsed() >= l);
     let stop = || interrupt.requested() || out_of_time();
-    let pixels = u64::from(scene.camera.width) * u64::from(scene.camera.height);
-    let reporter = progress::Reporter::new(args.quiet, pixels, acc.spp(), opts.spp);
+    let pixels = u64::from(acc.width()) * u64::from(acc.height());
+    let reporter = progress::Reporter::new(args.quiet, pixels, acc.spp(), target);
     let report = |p| reporter.report(p);
     let control = Control {
         stop: &stop,
         progress: &report,
     };
-    let (acc, stats) = render_passes(&est, &scene, &opts, acc, &control)
+    let (acc, stats) = render_passes(&est, &opts, acc, &control)
         .with_context(|| format!("{}: render failed", scene_path.display()))?;
     reporter.finish();
 
-    let stopped = acc.spp() < opts.spp;
-    write_image(&output, &acc, args.exposure, &display)?;
-    if stopped {
+    let stopped = acc.samples().end < opts.spp;
+    let is_partial = output.extension().is_some_and(|e| e == "ckpt");
+    if is_partial {
+        // A partial is its own checkpoint: a stopped shard resumes from it.
+        checkpoint::write(&output, &id, &acc)?;
+    } else {
+        write_image(&output, &acc, args.exposure, &display)?;
+    }
+    let ckpt_path = if is_partial {
+        output.clone()
+    } else {
+        ckpt_path
+    };
+    if stopped && !is_partial {
         checkpoint::write(&ckpt_path, &id, &acc)?;
     }
     if stopped && interrupt.requested() {
         eprintln!(
-            "render: interrupted after {} spp; wrote {} and {} (continue with --resume {} --spp {})",
+            "render: interrupted after {} spp; wrote {} and {} (continue with --resume {} {})",
             acc.spp(),
             output.display(),
             ckpt_path.display(),
             ckpt_path.display(),
-            opts.spp
+            args.shard.continue_flags(opts.spp)
         );
         return Ok(Outcome::Interrupted(interrupt.exit_status()));
     }
@@ -199,7 +258,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         } else {
             String::new()
         };
-        print_summary(&what, &scene, &output, &acc, &stats, &note);
+        print_summary(&what, scene, &output, &acc, &stats, &note);
     }
     Ok(Outcome::Complete)
 }
@@ -214,7 +273,7 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
         .unwrap_or_default();
     if !OUTPUT_EXTENSIONS.contains(&ext.as_str()) {
         bail!(
-            "{}: unknown output format `.{ext}` (expected one of .exr, .png, .hdr, .pfm)",
+            "{}: unknown output format `.{ext}` (expected one of .exr, .png, .hdr, .pfm, or .ckpt for a partial)",
             output.display()
         );
     }
@@ -227,9 +286,12 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     if args.spp == Some(0) {
         bail!("--spp must be at least 1");
     }
+    args.shard.check(output)?;
     if args.time_limit.is_some_and(|t| !(t > 0.0 && t < 1e9)) {
         bail!("--time-limit must be a positive number of seconds");
     }
+    // The flags' values, by the options' own validation (the scene's are checked at load).
+    apply_flags(args, &mut RenderOptions::default())?;
     // The output's folder also holds the checkpoint, so one check covers both.
     budget::check_folder_writable(output)?;
     if let Some(r) = &args.resume {
@@ -277,9 +339,18 @@ fn refuse_overwriting_inputs(scene: &Scene, outputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
-/// The render options: the scene file's, overridden by the flags.
+/// The render options: the scene file's, overridden by the flags, checked by the options' own
+/// validation (whose key is named as the flag that set it).
 fn options(args: &Args, scene: &Scene) -> Result<RenderOptions> {
-    let mut opts = RenderOptions::from_scene(scene);
+    let mut opts = scene.settings.clone();
+    apply_flags(args, &mut opts)?;
+    Ok(opts)
+}
+
+/// Sets the options the flags give, then validates them: a bad value is reported as its flag
+/// (`--max-distance`), since the scene file's own values were checked when it was loaded.
+/// On [`RenderOptions::default`] this checks the flags before anything is loaded.
+fn apply_flags(args: &Args, opts: &mut RenderOptions) -> Result<()> {
     if let Some(m) = &args.mode {
         opts.mode = m.parse::<Mode>()?;
     }
@@ -297,20 +368,12 @@ fn options(args: &Args, scene: &Scene) -> Result<RenderOptions> {
         }
         opts.compensated = c;
     }
-    if let Some(spp) = args.spp {
-        opts.spp = spp;
-    }
-    if let Some(seed) = args.seed {
-        opts.seed = seed;
-    }
-    if let Some(d) = args.max_distance {
-        if d.is_nan() || d <= 0.0 {
-            bail!("--max-distance must be positive");
-        }
-        opts.max_distance = d;
-    }
+    opts.spp = args.spp.unwrap_or(opts.spp);
+    opts.seed = args.seed.unwrap_or(opts.seed);
+    opts.max_distance = args.max_distance.unwrap_or(opts.max_distance);
     opts.threads = args.threads;
-    Ok(opts)
+    opts.validate()
+        .map_err(|e| anyhow::anyhow!("--{} {}", e.key.replace('_', "-"), e.message))
 }
 
 /// Refuses a render that would not fit in the memory the process can have.
@@ -330,20 +393,6 @@ fn check_memory(
         budget::resident_bytes(),
     );
     budget::check_memory(what, &estimate, budget::limit(max_memory).as_ref())
-}
-
-/// The sums of the checkpoint at `path`, which must belong to this render and hold at most
-/// `spp` samples.
-fn resumed(path: &Path, id: &checkpoint::Identity, spp: u32) -> Result<Accumulators> {
-    let acc = checkpoint::read(path, id).with_context(|| format!("--resume {}", path.display()))?;
-    if acc.spp() > spp {
-        bail!(
-            "--resume {}: the checkpoint already holds {} spp, more than --spp {spp}",
-            path.display(),
-            acc.spp()
-        );
-    }
-    Ok(acc)
 }
 
 /// Writes the image of `acc`, recording its spp (`ibl:spp`) where the format can hold it.
@@ -390,11 +439,11 @@ fn print_summary(
     );
 }
 
-/// The loaders' warnings (unsupported material features, dropped triangles), on stderr
-/// unless `--quiet`: the scene library collects them and never prints.
-fn print_warnings(scene: &Scene, quiet: bool) {
+/// The loaders' warnings (unsupported material features, dropped triangles, bad texels), on
+/// stderr unless `--quiet`: the libraries collect them and never print.
+fn print_warnings(report: &LoadReport, quiet: bool) {
     if !quiet {
-        for w in &scene.warnings {
+        for w in &report.warnings {
             eprintln!("render: warning: {w}");
         }
     }
@@ -410,7 +459,19 @@ fn peak_rss_mib() -> Option<f64> {
 
 fn main() -> ExitCode {
     let started = Instant::now();
-    match run(Args::parse(), started) {
+    let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    // `render merge …` is a subcommand; any other first argument is a scene (a scene file
+    // named `merge` is `./merge`).
+    if argv.get(1).is_some_and(|a| a == "merge") {
+        return match merge::main(&argv[2..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("render merge: error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    match run_frames(Args::parse_from(argv), started) {
         Ok(Outcome::Complete) => ExitCode::SUCCESS,
         Ok(Outcome::Interrupted(status)) => ExitCode::from(status),
         Err(e) => {
