@@ -11,7 +11,7 @@ use exr::prelude::{AnyChannels, FlatSamples, ReadChannels, ReadLayers};
 use glam::Vec4;
 use std::path::Path;
 
-fn to_f32(s: &FlatSamples) -> Vec<f32> {
+pub(crate) fn to_f32(s: &FlatSamples) -> Vec<f32> {
     match s {
         FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),
         FlatSamples::F32(v) => v.clone(),
@@ -19,18 +19,30 @@ fn to_f32(s: &FlatSamples) -> Vec<f32> {
     }
 }
 
-/// Reads the first layer of an EXR file (its largest resolution level).
-pub(crate) fn read(path: &Path) -> Result<Loaded> {
-    // Headers first: check the sizes before any pixel memory is allocated.
+/// Reads the headers and refuses what we cannot decode or should not allocate: called before
+/// any pixel memory is allocated. Returns the first layer's header.
+pub(crate) fn check_header(path: &Path) -> Result<exr::meta::header::Header> {
     let meta = exr::meta::MetaData::read_from_file(path, false)
         .map_err(|e| anyhow::anyhow!("{e}"))
         .context("cannot parse the EXR header")?;
-    let header = meta.headers.first().context("the EXR file has no layers")?;
+    let header = meta
+        .headers
+        .into_iter()
+        .next()
+        .context("the EXR file has no layers")?;
     let size = header.layer_size;
     check_size(size.0, size.1).context("bad EXR data window")?;
     if header.deep {
         bail!("deep EXR images are not supported");
     }
+    Ok(header)
+}
+
+/// Reads the first layer of an EXR file (its largest resolution level).
+pub(crate) fn read(path: &Path) -> Result<Loaded> {
+    // Headers first: check the sizes before any pixel memory is allocated.
+    let header = check_header(path)?;
+    let size = header.layer_size;
     let compression = header.compression;
     let exr_image = exr::prelude::read()
         .no_deep_data()
@@ -73,13 +85,20 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
         EnvironmentMap::Cube => EnvmapAttr::Cube,
     });
     let channels: &AnyChannels<FlatSamples> = &layer.channel_data;
-    // Channel names may carry a layer prefix ("diffuse.R"); match on the last component.
+    // Channel names may carry a layer prefix ("diffuse.R"); match on the last component,
+    // preferring an unprefixed channel (the beauty of a multi-layer file, whose passes are
+    // `albedo.R`, `diffuse.R`, …) over a prefixed one.
     let find = |names: &[&str]| {
-        channels.list.iter().find(|c| {
+        let base_matches = |c: &&exr::prelude::AnyChannel<FlatSamples>| {
             let n = c.name.to_string();
             let base = n.rsplit('.').next().unwrap_or("").to_string();
             names.contains(&base.as_str())
-        })
+        };
+        let bare = channels
+            .list
+            .iter()
+            .find(|c| names.contains(&c.name.to_string().as_str()));
+        bare.or_else(|| channels.list.iter().find(base_matches))
     };
     let (r, g, b) = match (find(&["R", "r"]), find(&["G", "g"]), find(&["B", "b"])) {
         (Some(r), Some(g), Some(b)) => (

@@ -31,7 +31,10 @@ fn channel_lanes(channels: ExrChannels) -> &'static [(usize, &'static str)] {
 }
 
 /// The layer attributes: OpenEXR's `envmap` and ours (int, float, text).
-fn layer_attributes(envmap: Option<EnvmapAttr>, attrs: &Attributes) -> Result<LayerAttributes> {
+pub(crate) fn layer_attributes(
+    envmap: Option<EnvmapAttr>,
+    attrs: &Attributes,
+) -> Result<LayerAttributes> {
     let mut attributes = LayerAttributes {
         environment_map: envmap.map(|e| match e {
             EnvmapAttr::LatLong => EnvironmentMap::LatitudeLongitude,
@@ -51,6 +54,14 @@ fn layer_attributes(envmap: Option<EnvmapAttr>, attrs: &Attributes) -> Result<La
         attributes.other.insert(name, value);
     }
     Ok(attributes)
+}
+
+/// The `exr` crate's encoding for our compression choice.
+pub(crate) fn encoding(compression: crate::ExrCompression) -> exr::prelude::Encoding {
+    match compression {
+        crate::ExrCompression::Zip => exr::prelude::Encoding::SMALL_LOSSLESS,
+        crate::ExrCompression::Rle => exr::prelude::Encoding::FAST_LOSSLESS,
+    }
 }
 
 /// The samples of the `w × h` block at (x0, y0) in OpenEXR's block layout — line by line,

@@ -6,7 +6,7 @@
 //! checks the whole, chooses the camera and builds the acceleration structure once: a built
 //! `Scene`'s geometry cannot change behind its accel.
 
-use crate::camera::Camera;
+use crate::camera::{Camera, FieldOfView, Lens};
 use crate::light::{EnvironmentDesc, EnvironmentSource, LightDesc};
 use crate::material::{Material, MaterialId};
 use crate::mesh::Mesh;
@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 
 /// What a scene says about its camera; unset fields are chosen by [`SceneBuilder::build`]:
 /// without `from`/`to` the first camera of a model file, else one that frames the geometry;
-/// the size from `width`/`height`, the model camera's aspect ratio, else 512.
+/// the size from `width`/`height`, the background plate's or the model camera's aspect
+/// ratio, else 512; the field of view from `fov_y`, the lens keys, the plate's EXIF lens,
+/// the model camera, else 40°.
 #[derive(Clone, Debug, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraDesc {
@@ -35,10 +37,18 @@ pub struct CameraDesc {
     pub up: Option<[f32; 3]>,
     /// Vertical field of view, degrees (default 40, or the model camera's).
     pub fov_y: Option<f32>,
+    /// Focal length, mm (with `sensor_width`: the alternative to `fov_y`).
+    pub focal_length: Option<f32>,
+    /// Sensor width, mm.
+    pub sensor_width: Option<f32>,
     /// Image width in pixels.
     pub width: Option<u32>,
     /// Image height in pixels.
     pub height: Option<u32>,
+    /// The background plate (a photograph): its aspect sizes the film and its EXIF lens
+    /// gives the field of view when nothing else does. A scene file's is relative to the
+    /// file; the builder reads the path as given.
+    pub background: Option<PathBuf>,
 }
 
 /// A camera found in a model file (glTF), in world space.
@@ -48,6 +58,8 @@ pub(crate) struct ModelCamera {
     pub forward: Vec3,
     pub up: Vec3,
     pub fov_y_deg: f32,
+    /// Orthographic: half the film's height (glTF `ymag`); perspective when `None`.
+    pub ortho_ymag: Option<f32>,
     pub aspect: Option<f32>,
 }
 
@@ -282,6 +294,7 @@ impl SceneBuilder {
         let camera = self.choose_camera(geometry.center, geometry.radius)?;
         Ok(Scene {
             camera,
+            background: self.camera.background,
             settings: self.settings,
             meshes: self.meshes,
             spheres: self.spheres,
@@ -324,51 +337,117 @@ impl SceneBuilder {
     }
 
     /// The scene's camera if it gives `from` and `to`, else the first model camera, else
-    /// the automatic one framing the bounding sphere (`center`, `radius`).
-    fn choose_camera(&self, center: Vec3, radius: f32) -> Result<Camera> {
+    /// the automatic one framing the bounding sphere (`center`, `radius`); the field of view
+    /// from `fov_y`, the lens keys, the plate's EXIF, the model camera or the default, in that
+    /// order. Warnings (a plate without lens data) go to the scene's warnings.
+    fn choose_camera(&mut self, center: Vec3, radius: f32) -> Result<Camera> {
+        let plate = match &self.camera.background {
+            Some(p) => Some((p.clone(), ibl_image::read_dimensions(p)?)),
+            None => None,
+        };
+        let (w, h) = self.film_size(plate.as_ref().map(|p| p.1));
+        let field = self.field_of_view(plate.as_ref(), w, h)?;
         let c = &self.camera;
-        let fov = c.fov_y;
-        let size = |aspect: Option<f32>| -> (u32, u32) {
-            match (c.width, c.height, aspect) {
-                (Some(w), Some(h), _) => (w, h),
-                (Some(w), None, Some(a)) => (w, ((w as f32 / a).round() as u32).max(1)),
-                (None, Some(h), Some(a)) => (((h as f32 * a).round() as u32).max(1), h),
-                (w, h, None) => (w.unwrap_or(512), h.unwrap_or(512)),
-                (None, None, Some(a)) => (512, ((512.0 / a).round() as u32).max(1)),
-            }
-        };
-        let camera = match (c.from, c.to) {
-            (Some(from), Some(to)) => {
-                let (w, h) = size(None);
-                Camera::look_at(
-                    from.into(),
-                    to.into(),
-                    c.up.map_or(Vec3::Y, Vec3::from),
-                    fov.unwrap_or(40.0),
-                    w,
-                    h,
-                )
-            }
-            (Some(_), None) | (None, Some(_)) => bail!("[camera] needs both `from` and `to`"),
-            (None, None) => match &self.model_camera {
-                Some(mc) => {
-                    let (w, h) = size(mc.aspect);
-                    Camera::with_direction(
-                        mc.from,
-                        mc.forward,
-                        mc.up,
-                        fov.unwrap_or(mc.fov_y_deg),
-                        w,
-                        h,
-                    )
+        let up = c.up.map_or(Vec3::Y, Vec3::from);
+        let (fov, field) = match (field, &self.model_camera) {
+            (Some(f), _) => f,
+            // The model's own camera is used with its own field unless the scene gives one.
+            (None, Some(mc)) if c.from.is_none() && c.to.is_none() => match mc.ortho_ymag {
+                Some(ymag) => {
+                    let camera = Camera::orthographic(mc.from, mc.forward, mc.up, ymag, w, h);
+                    return camera.context("invalid camera");
                 }
-                None => {
-                    let (w, h) = size(None);
-                    Camera::auto(center, radius, fov.unwrap_or(40.0), w, h)
-                }
+                None => (mc.fov_y_deg, FieldOfView::Model),
             },
+            (None, _) => (40.0, FieldOfView::Default),
         };
-        camera.context("invalid camera")
+        let camera = match (c.from, c.to, &self.model_camera) {
+            (Some(from), Some(to), _) => Camera::look_at(from.into(), to.into(), up, fov, w, h),
+            (Some(_), None, _) | (None, Some(_), _) => {
+                bail!("[camera] needs both `from` and `to`")
+            }
+            (None, None, Some(mc)) => Camera::with_direction(mc.from, mc.forward, mc.up, fov, w, h),
+            (None, None, None) => Camera::auto(center, radius, fov, w, h),
+        };
+        let mut camera = camera.context("invalid camera")?;
+        camera.field = field;
+        Ok(camera)
+    }
+
+    /// The film size: `width` and `height`, a missing one from the aspect of the plate,
+    /// else of the model camera when it is the one used (no `from`/`to`), 512 where nothing
+    /// says.
+    fn film_size(&self, plate: Option<(usize, usize)>) -> (u32, u32) {
+        let c = &self.camera;
+        let model_used = c.from.is_none() && c.to.is_none();
+        let model_aspect = self.model_camera.as_ref().and_then(|m| m.aspect);
+        let aspect = plate
+            .map(|(w, h)| w as f32 / h as f32)
+            .or(model_aspect.filter(|_| model_used));
+        match (c.width, c.height, aspect) {
+            (Some(w), Some(h), _) => (w, h),
+            (Some(w), None, Some(a)) => (w, ((w as f32 / a).round() as u32).max(1)),
+            (None, Some(h), Some(a)) => (((h as f32 * a).round() as u32).max(1), h),
+            (w, h, None) => (w.unwrap_or(512), h.unwrap_or(512)),
+            (None, None, Some(a)) => (512, ((512.0 / a).round() as u32).max(1)),
+        }
+    }
+
+    /// The field of view the scene asks for (`fov_y`, the lens keys, else the plate's EXIF
+    /// lens), or `None` (a plate without lens data adds a warning).
+    fn field_of_view(
+        &mut self,
+        plate: Option<&(PathBuf, (usize, usize))>,
+        w: u32,
+        h: u32,
+    ) -> Result<Option<(f32, FieldOfView)>> {
+        match (self.camera.fov_y, self.lens_keys()?) {
+            (Some(f), _) => return Ok(Some((f, FieldOfView::FovY))),
+            (None, Some(l)) => return Ok(Some((l.fov_y_deg(w, h), FieldOfView::Lens(l)))),
+            (None, None) => {}
+        }
+        let Some((path, (pw, ph))) = plate else {
+            return Ok(None);
+        };
+        let exif = ibl_image::read_exif(path)?.unwrap_or_default();
+        let Some((lens, tags)) = Lens::from_exif(&exif, *pw, *ph) else {
+            self.warnings.push(format!(
+                "{}: the background plate records no lens (FocalLength with FocalPlaneXResolution, or FocalLengthIn35mmFilm); give [camera] fov_y, or focal_length and sensor_width, to match it",
+                path.display()
+            ));
+            return Ok(None);
+        };
+        Ok(Some((
+            lens.fov_y_deg(w, h),
+            FieldOfView::PlateExif(lens, tags),
+        )))
+    }
+
+    /// `focal_length` and `sensor_width`, checked: both or neither, positive, and not with
+    /// `fov_y`.
+    fn lens_keys(&self) -> Result<Option<Lens>> {
+        let c = &self.camera;
+        let lens = match (c.focal_length, c.sensor_width) {
+            (None, None) => return Ok(None),
+            (Some(f), Some(s)) => Lens {
+                focal_mm: f64::from(f),
+                sensor_width_mm: f64::from(s),
+            },
+            (Some(_), None) => bail!("[camera] `focal_length` needs `sensor_width` (mm)"),
+            (None, Some(_)) => bail!("[camera] `sensor_width` needs `focal_length` (mm)"),
+        };
+        if c.fov_y.is_some() {
+            bail!("[camera] takes either `fov_y` or `focal_length` and `sensor_width`, not both");
+        }
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !(ok(lens.focal_mm) && ok(lens.sensor_width_mm)) {
+            bail!(
+                "[camera] focal_length = {} and sensor_width = {} must be positive (mm)",
+                lens.focal_mm,
+                lens.sensor_width_mm
+            );
+        }
+        Ok(Some(lens))
     }
 }
 

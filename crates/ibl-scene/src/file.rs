@@ -293,7 +293,12 @@ pub(crate) fn parse(
     for (i, l) in file.light.into_iter().enumerate() {
         b.light(l).map_err(|e| ctx(format!("light {i} has {e}")))?;
     }
-    b.camera(file.camera.unwrap_or_default());
+    let mut camera = file.camera.unwrap_or_default();
+    if let Some(plate) = &mut camera.background {
+        *plate = dir.join(&*plate);
+        b.input(plate);
+    }
+    b.camera(camera);
     for (i, obj) in file.object.into_iter().enumerate() {
         object(obj, &format!("object {} ", i + 1), dir, &name, &mut b)?;
     }

@@ -50,6 +50,7 @@ mod material;
 mod mesh;
 mod obj_import;
 mod obj_scan;
+pub mod plate;
 mod settings;
 mod shapes;
 mod texture;
@@ -57,7 +58,7 @@ mod uri;
 
 pub use animation::{Animation, KeyValue, Target, Track};
 pub use builder::{CameraDesc, SceneBuilder};
-pub use camera::Camera;
+pub use camera::{Camera, FieldOfView, Lens, Projection};
 pub use gltf_import::MAX_NODE_DEPTH;
 pub use light::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use material::{Material, MaterialId};
@@ -80,6 +81,9 @@ use std::path::{Path, PathBuf};
 pub struct Scene {
     /// The camera rays start from.
     pub camera: Camera,
+    /// `[camera] background`: the plate photograph (path resolved against the scene file),
+    /// loaded for a film with [`plate::load_plate`].
+    pub background: Option<PathBuf>,
     /// Render options from the scene file (a tool's flags or a program may override them;
     /// [`RenderOptions::validate`] after changing them).
     pub settings: RenderOptions,

@@ -46,7 +46,13 @@ pub fn main(args: &[OsString]) -> Result<()> {
         .collect::<Result<_>>()?;
     let plan = plan(&args.parts, &infos)?;
     let acc = add_parts(&args.parts, &infos, &plan)?;
-    crate::write_image(&args.output, &acc, args.exposure)?;
+    // Merged parts are written as a render without display flags would be (clamp, RGB).
+    crate::write_image(
+        &args.output,
+        &acc,
+        args.exposure,
+        &crate::display::Display::default(),
+    )?;
     if !args.quiet {
         eprintln!(
             "render merge: {} parts, {} of a {}x{} frame, {} spp, {} -> {} ({:.2} s)",
