@@ -187,7 +187,11 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     opts.spp = args.shard.end_sample(opts.spp);
     display::check_scene(&display, &scene, opts.mode)?;
     check_plate(&scene, args.quiet)?;
-    let what = scene_path.display().to_string();
+    // The built-in default is unpacked into a temporary folder: name it as the user knows it.
+    let what = match &args.scene {
+        Some(p) => p.display().to_string(),
+        None => "the built-in default scene (scenes/default.toml)".to_string(),
+    };
     // The memory check twice: at once for what the resolution alone asks, then with the
     // environment map and BRDF tables loaded and the sampler built.
     check_memory(&what, &scene, &opts, args.max_memory)?;
