@@ -69,25 +69,6 @@ fn test_gltf(buffer_uri: Option<&str>) -> TestGltf {
     }
 }
 
-fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut j = json.as_bytes().to_vec();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let total = 12 + 8 + j.len() + 8 + bin.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(bin);
-    out
-}
-
 fn all_triangles(s: &Scene) -> Vec<[Vec3; 3]> {
     s.meshes()
         .iter()
@@ -133,7 +114,7 @@ fn gltf_and_glb_load_the_same_triangles() {
     write_file(dir.path(), "tri.bin", &g.bin);
     let a = Scene::load(&write_file(dir.path(), "tri.gltf", &g.json)).unwrap();
     let g2 = test_gltf(None);
-    let bytes = glb(&g2.json, &g2.bin);
+    let bytes = ibl_assets::glb::glb_container(&g2.json, &g2.bin);
     let b = Scene::load(&write_file(dir.path(), "tri.glb", &bytes)).unwrap();
     assert_eq!(all_triangles(&a), all_triangles(&b));
     // A truncated .glb is an error that names the file, not a panic.

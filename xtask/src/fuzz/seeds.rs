@@ -3,6 +3,7 @@
 
 use anyhow::{Result, bail};
 use glam::Vec4;
+use ibl_assets::glb::glb_container as glb;
 use ibl_atomic::write_bytes_atomically;
 use std::path::Path;
 
@@ -221,25 +222,6 @@ fn gltf_seeds() -> Vec<Vec<u8>> {
         tri_gltf(Some("tri.bin"), false).into_bytes(),
         tri_gltf(Some(&data), true).into_bytes(),
     ]
-}
-
-/// A `.glb` of `json` and `bin`.
-fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
-    let mut j = json.as_bytes().to_vec();
-    while !j.len().is_multiple_of(4) {
-        j.push(b' ');
-    }
-    let total = 12 + 8 + j.len() + 8 + bin.len();
-    let mut out = b"glTF".to_vec();
-    for v in [2, total as u32, j.len() as u32] {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&j);
-    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(bin);
-    out
 }
 
 fn base64(bytes: &[u8]) -> String {
