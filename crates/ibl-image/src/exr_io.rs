@@ -38,13 +38,13 @@ pub(crate) fn check_header(path: &Path) -> Result<exr::meta::header::Header> {
     Ok(header)
 }
 
-/// Reads the first layer of an EXR file (its largest resolution level).
-pub(crate) fn read(path: &Path) -> Result<Loaded> {
-    // Headers first: check the sizes before any pixel memory is allocated.
-    let header = check_header(path)?;
-    let size = header.layer_size;
-    let compression = header.compression;
-    let exr_image = exr::prelude::read()
+/// The decoded first valid layer of an EXR file: every channel as flat samples, its largest
+/// resolution level, with the file's and the layer's attributes. Call [`check_header`] first,
+/// so that no size from the file is allocated unchecked.
+pub(crate) fn decode(
+    path: &Path,
+) -> Result<exr::prelude::Image<exr::prelude::Layer<AnyChannels<FlatSamples>>>> {
+    exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()
         .all_channels()
@@ -52,18 +52,26 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
         .all_attributes()
         .from_file(path)
         .map_err(|e| anyhow::anyhow!("{e}"))
-        .with_context(|| {
-            format!(
-                "cannot decode the EXR pixels ({compression:?} compression, {}×{}{})",
-                size.0,
-                size.1,
-                if header.blocks.has_tiles() {
-                    ", tiled"
-                } else {
-                    ""
-                }
-            )
-        })?;
+}
+
+/// Reads the first layer of an EXR file (its largest resolution level).
+pub(crate) fn read(path: &Path) -> Result<Loaded> {
+    // Headers first: check the sizes before any pixel memory is allocated.
+    let header = check_header(path)?;
+    let size = header.layer_size;
+    let compression = header.compression;
+    let exr_image = decode(path).with_context(|| {
+        format!(
+            "cannot decode the EXR pixels ({compression:?} compression, {}×{}{})",
+            size.0,
+            size.1,
+            if header.blocks.has_tiles() {
+                ", tiled"
+            } else {
+                ""
+            }
+        )
+    })?;
     let mut attributes = Attributes::new();
     let others = exr_image.attributes.other.iter();
     for (name, value) in others.chain(exr_image.layer_data.attributes.other.iter()) {

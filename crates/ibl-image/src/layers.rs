@@ -5,13 +5,11 @@
 //! beauty (unprefixed channels win); [`read_channels`] gives every channel by name.
 
 use crate::buffer::Image;
-use crate::exr_io::{check_header, to_f32};
+use crate::exr_io::{check_header, decode, to_f32};
 use crate::exr_write::{encoding, layer_attributes};
 use crate::{WriteOptions, atomic};
 use anyhow::{Context, Result, bail};
-use exr::prelude::{
-    AnyChannel, AnyChannels, FlatSamples, Layer, ReadChannels, ReadLayers, WritableImage,
-};
+use exr::prelude::{AnyChannel, AnyChannels, FlatSamples, Layer, WritableImage};
 use std::collections::BTreeSet;
 use std::path::Path;
 
@@ -152,15 +150,7 @@ pub fn write_layers(
 pub fn read_channels(path: &Path) -> Result<Channels> {
     let read = || -> Result<Channels> {
         check_header(path)?;
-        let image = exr::prelude::read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .first_valid_layer()
-            .all_attributes()
-            .from_file(path)
-            .map_err(|e| anyhow::anyhow!("{e}"))
-            .context("cannot decode the EXR pixels")?;
+        let image = decode(path).context("cannot decode the EXR pixels")?;
         let layer = image.layer_data;
         let list = layer
             .channel_data
