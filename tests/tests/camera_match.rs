@@ -217,7 +217,10 @@ fn ortho_gltf() -> String {
     for i in [0u16, 1, 2, 0, 2, 3] {
         bin.extend_from_slice(&i.to_le_bytes());
     }
-    let data = format!("data:application/octet-stream;base64,{}", base64(&bin));
+    let data = format!(
+        "data:application/octet-stream;base64,{}",
+        ibl_assets::glb::base64(&bin)
+    );
     format!(
         r#"{{
   "asset": {{"version": "2.0"}},
@@ -238,24 +241,6 @@ fn ortho_gltf() -> String {
 }}"#,
         len = bin.len()
     )
-}
-
-fn base64(bytes: &[u8]) -> String {
-    const A: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::new();
-    for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16
-            | (*c.get(1).unwrap_or(&0) as u32) << 8
-            | *c.get(2).unwrap_or(&0) as u32;
-        for k in 0..4 {
-            if k <= c.len() {
-                s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 use anyhow::{Result, bail};
 use glam::Vec4;
-use ibl_assets::glb::glb_container as glb;
+use ibl_assets::glb::{base64, glb_container as glb};
 use ibl_atomic::write_bytes_atomically;
 use std::path::Path;
 
@@ -222,24 +222,6 @@ fn gltf_seeds() -> Vec<Vec<u8>> {
         tri_gltf(Some("tri.bin"), false).into_bytes(),
         tri_gltf(Some(&data), true).into_bytes(),
     ]
-}
-
-fn base64(bytes: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut s = String::new();
-    for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16
-            | (*c.get(1).unwrap_or(&0) as u32) << 8
-            | *c.get(2).unwrap_or(&0) as u32;
-        for k in 0..4 {
-            if k <= c.len() {
-                s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
-            } else {
-                s.push('=');
-            }
-        }
-    }
-    s
 }
 
 /// A 2×2 RGB PNG.
