@@ -169,23 +169,21 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_di
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
     assert!(status.success(), "{log}\n{err}");
     let (pid, line) = killed.expect("a task was reported running");
-    // The task in flight when the kill lands is retried. It is the one whose report was read
-    // or, when that task ended between its report and the kill, the next task the same worker
-    // took: either way a task that ran in the killed worker's pid.
-    let retried: Vec<&str> = log
-        .lines()
-        .filter_map(|l| {
-            l.split(": retry (attempt 2)")
-                .next()
-                .filter(|_| l.contains(": retry (attempt 2)"))
-        })
-        .map(|l| l.trim_start_matches("ibl-farm: "))
-        .collect();
+    // The task in flight when the kill lands is retried. It is the one whose report was read,
+    // or the next task the same worker took if that one ended first; when the kill lands before
+    // a task's first report, our log shows its retry as a first attempt, and only Ray's own
+    // message records it. Either record proves the retry; the frames below prove it was right.
+    let ours = log.lines().any(|l| {
+        l.split(": retry (attempt 2)")
+            .next()
+            .filter(|_| l.contains(": retry (attempt 2)"))
+            .map(|t| t.trim_start_matches("ibl-farm: "))
+            .is_some_and(|t| log.contains(&format!("{t}: running in worker pid {pid} ")))
+    });
+    let rays = log.contains("Task render_shard failed") && log.contains("will be retried");
     assert!(
-        retried
-            .iter()
-            .any(|t| log.contains(&format!("{t}: running in worker pid {pid} "))),
-        "no retry of a task of worker {pid}, killed after `{line}`, in the log:\n{log}"
+        ours || rays,
+        "no retry after worker {pid} was killed (after `{line}`) in the log:\n{log}"
     );
     assert_eq!(log.matches(" merged -> ").count(), 4, "{log}");
     assert_frames_equal_single_renders(&out, d, 96);
