@@ -4,6 +4,7 @@
 //! unknown material, light or shape types are errors that name the key and the file (serde's
 //! `deny_unknown_fields` and TOML's line/column report).
 
+use crate::aov::{Aov, AovSet};
 use crate::builder::{CameraDesc, SceneBuilder};
 use crate::light::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 use crate::material::Material;
@@ -37,6 +38,7 @@ struct RenderSpec {
     ro_exponent: Option<f32>,
     strategy: Option<Strategy>,
     compensated: Option<bool>,
+    aov: Option<Vec<Aov>>,
 }
 
 #[derive(Deserialize)]
@@ -282,8 +284,8 @@ pub(crate) fn parse(
     apply_animation(&mut file, frame).map_err(|e| anyhow!("{}: {e:#}", name.display()))?;
     let ctx = |what: String| anyhow!("{}: {what}", name.display());
     if let Some(r) = file.render {
-        b.settings(render_options(r))
-            .map_err(|e| ctx(format!("render.{e}")))?;
+        let opts = render_options(r).map_err(|e| ctx(format!("render.aov: {e}")))?;
+        b.settings(opts).map_err(|e| ctx(format!("render.{e}")))?;
     }
     if let Some(e) = file.environment {
         let desc = environment(e, dir, &mut b).map_err(|m| ctx(format!("[environment] {m}")))?;
@@ -305,10 +307,14 @@ pub(crate) fn parse(
     Ok(b)
 }
 
-/// The `[render]` table over the defaults.
-fn render_options(r: RenderSpec) -> RenderOptions {
+/// The `[render]` table over the defaults; fails on a pass listed twice.
+fn render_options(r: RenderSpec) -> Result<RenderOptions> {
     let d = RenderOptions::default();
-    RenderOptions {
+    let aovs = match &r.aov {
+        Some(list) => AovSet::from_list(list)?,
+        None => d.aovs,
+    };
+    Ok(RenderOptions {
         mode: r.mode.unwrap_or(d.mode),
         spp: r.spp.unwrap_or(d.spp),
         seed: r.seed.unwrap_or(d.seed),
@@ -316,8 +322,9 @@ fn render_options(r: RenderSpec) -> RenderOptions {
         ro_exponent: r.ro_exponent.unwrap_or(d.ro_exponent),
         strategy: r.strategy.unwrap_or(d.strategy),
         compensated: r.compensated.unwrap_or(d.compensated),
+        aovs,
         ..d
-    }
+    })
 }
 
 /// The `[environment]` table as a description (its file recorded as an input); the checks

@@ -38,6 +38,7 @@
 //! ```
 
 mod animation;
+mod aov;
 mod builder;
 mod camera;
 mod file;
@@ -57,6 +58,7 @@ mod texture;
 mod uri;
 
 pub use animation::{Animation, KeyValue, Target, Track};
+pub use aov::{Aov, AovSet};
 pub use builder::{CameraDesc, SceneBuilder};
 pub use camera::{Camera, FieldOfView, Lens, Projection};
 pub use gltf_import::MAX_NODE_DEPTH;

@@ -1,6 +1,7 @@
 //! The render options: what decides a render's result, one type for every source of them
 //! (the scene file's `[render]` table, a tool's command line, code), with one validation.
 
+use crate::aov::{Aov, AovSet};
 use serde::Deserialize;
 use std::str::FromStr;
 
@@ -145,6 +146,9 @@ pub struct RenderOptions {
     pub compensated: bool,
     /// Worker threads (`None` = all cores). Does not change the result.
     pub threads: Option<usize>,
+    /// Passes (AOVs) summed beside the beauty and written as layers of the EXR output
+    /// (docs/passes.md); empty by default, which costs nothing.
+    pub aovs: AovSet,
 }
 
 impl Default for RenderOptions {
@@ -161,6 +165,7 @@ impl Default for RenderOptions {
             ris: RisCandidates::default(),
             compensated: true,
             threads: None,
+            aovs: AovSet::EMPTY,
         }
     }
 }
@@ -212,6 +217,29 @@ impl RenderOptions {
         if self.threads == Some(0) {
             return bad("threads", "= 0 must be at least 1".into());
         }
+        self.check_aovs()
+    }
+
+    /// The passes this build renders in this mode: the first-hit ones everywhere, the
+    /// lobe split in direct mode only (AO and RO have no lobes), `shadow` nowhere yet.
+    fn check_aovs(&self) -> Result<(), InvalidOption> {
+        let bad = |message: String| {
+            Err(InvalidOption {
+                key: "aov",
+                message,
+            })
+        };
+        if self.aovs.contains(Aov::Shadow) {
+            return bad("= shadow needs catchers ([[object]] role = \"catcher\"), which this build does not have".into());
+        }
+        let direct = self.mode == Mode::Direct;
+        if let Some(a) = self.aovs.iter().find(|a| a.is_lighting() && !direct) {
+            return bad(format!(
+                "= {}: splits the direct light by BRDF lobe, so exists in direct mode only (mode is {:?}; albedo, normal, depth and position exist in every mode)",
+                a.name(),
+                self.mode
+            ));
+        }
         Ok(())
     }
 }
@@ -225,7 +253,7 @@ mod tests {
     fn validate_names_the_bad_key() {
         assert_eq!(RenderOptions::default().validate(), Ok(()));
         type Spoil = fn(&mut RenderOptions);
-        let cases: [(&str, Spoil); 7] = [
+        let cases: [(&str, Spoil); 9] = [
             ("spp", |o| o.spp = 0),
             ("max_distance", |o| o.max_distance = 0.0),
             ("max_distance", |o| o.max_distance = f32::NAN),
@@ -233,6 +261,8 @@ mod tests {
             ("ro_exponent", |o| o.ro_exponent = f32::INFINITY),
             ("ris", |o| o.ris.brdf = 0),
             ("threads", |o| o.threads = Some(0)),
+            ("aov", |o| o.aovs = AovSet::parse("shadow").unwrap()),
+            ("aov", |o| o.aovs = AovSet::parse("albedo,diffuse").unwrap()),
         ];
         for (key, spoil) in cases {
             let mut o = RenderOptions::default();
@@ -247,6 +277,21 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(many.validate().map_err(|e| e.key), Err("ris"));
+        // First-hit passes exist in every mode; the lobe split in direct mode.
+        for mode in [Mode::Ao, Mode::Ro, Mode::Direct] {
+            let o = RenderOptions {
+                mode,
+                aovs: AovSet::parse("albedo,normal,depth,position").unwrap(),
+                ..Default::default()
+            };
+            assert_eq!(o.validate(), Ok(()));
+        }
+        let o = RenderOptions {
+            mode: Mode::Direct,
+            aovs: AovSet::parse("diffuse,specular").unwrap(),
+            ..Default::default()
+        };
+        assert_eq!(o.validate(), Ok(()));
     }
 
     #[test]
