@@ -30,6 +30,27 @@ pub(crate) struct Direct<'a> {
     pub ris: RisCandidates,
 }
 
+/// What a direct estimate is summed into: the beauty alone ([`Rgb`]: the terms, nothing
+/// else, so its path is what it was before passes existed), or the beauty with its split by
+/// BRDF lobe (`aov::Lobes`), which needs each term's direction and BRDF. Every technique's
+/// result is one term: one light direction.
+pub(crate) trait Terms: Copy + std::ops::AddAssign {
+    /// No light.
+    const ZERO: Self;
+    /// The term `c` of light arriving from local direction `wi()` at a point of `brdf`
+    /// seen from `wo` (`wi` is only evaluated by the split).
+    fn term(c: Rgb, brdf: &Brdf, wo: Vec3, wi: impl FnOnce() -> Vec3) -> Self;
+}
+
+impl Terms for Rgb {
+    const ZERO: Rgb = Rgb::ZERO;
+
+    #[inline(always)]
+    fn term(c: Rgb, _: &Brdf, _: Vec3, _: impl FnOnce() -> Vec3) -> Rgb {
+        c
+    }
+}
+
 /// Power heuristic (β = 2) weight of a technique with density `a` against one with `b`.
 #[inline]
 fn power(a: f32, b: f32) -> f32 {
@@ -81,6 +102,16 @@ impl Direct<'_> {
 
     /// One estimate of Lo toward `wo` at `sp`; returns (radiance, shadow rays traced).
     pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+        self.shade_terms::<Rgb>(sp, wo, s)
+    }
+
+    /// [`Direct::shade`] summed into `T`: the same draws, rays and additions whatever `T`.
+    pub fn shade_terms<T: Terms>(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+    ) -> (T, u32) {
         let brdf = self.materials.brdf(self.scene, sp.material, sp.uv);
         let brdf: &Brdf = &brdf;
         let frame = Frame::from_normal(sp.ns);
@@ -88,10 +119,10 @@ impl Direct<'_> {
         let mut rays = 0;
         if wo_l.z <= 0.0 {
             // The interpolated normal faces away from the viewer: nothing is reflected.
-            return (Rgb::ZERO, 0);
+            return (T::ZERO, 0);
         }
         let from = &ShadowOrigin::new(sp);
-        let mut lo = match self.strategy {
+        let mut lo: T = match self.strategy {
             Strategy::Brdf => {
                 self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
             }
@@ -105,8 +136,9 @@ impl Direct<'_> {
                 // loads, which the CPU then overlaps with the BRDF technique's independent
                 // work instead of waiting for it at the end (measured: docs/speed.md).
                 let e = self.env.sample(ue);
-                self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays)
-                    + self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays)
+                let mut both: T = self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays);
+                both += self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays);
+                both
             }
             Strategy::Product => self.sample_product(from, &frame, brdf, wo_l, s, &mut rays),
         };
@@ -125,7 +157,7 @@ impl Direct<'_> {
     /// The BRDF-sampling estimator with the BRDF draw from `u` (MIS-weighted against
     /// environment sampling when `mis`).
     #[allow(clippy::too_many_arguments)]
-    fn sample_brdf(
+    fn sample_brdf<T: Terms>(
         &self,
         from: &ShadowOrigin,
         f: &Frame,
@@ -134,29 +166,30 @@ impl Direct<'_> {
         u: Vec2,
         mis: bool,
         rays: &mut u32,
-    ) -> Rgb {
+    ) -> T {
         let Some(bs) = brdf.sample(wo, u) else {
-            return Rgb::ZERO;
+            return T::ZERO;
         };
         let wi = f.to_world(bs.wi);
         if !self.visible(from, wi, rays) {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         // A BRDF sample that lands in a sun's cone counts it (MIS against the sun's own
         // cone sampling, in `analytic`).
         let suns = self.lighting.suns_hit(wi, bs.pdf) * bs.weight;
-        if mis {
+        let c = if mis {
             let (le, pe) = self.env.eval_pdf(wi);
             le * bs.weight * power(bs.pdf, pe) + suns
         } else {
             self.env.eval(wi) * bs.weight + suns
-        }
+        };
+        T::term(c, brdf, wo, || bs.wi)
     }
 
     /// The environment-sampling estimator of the environment draw `e` (MIS-weighted against
     /// BRDF sampling when `mis`).
     #[allow(clippy::too_many_arguments)]
-    fn sample_env(
+    fn sample_env<T: Terms>(
         &self,
         from: &ShadowOrigin,
         f: &Frame,
@@ -165,13 +198,13 @@ impl Direct<'_> {
         e: EnvSample,
         mis: bool,
         rays: &mut u32,
-    ) -> Rgb {
+    ) -> T {
         if !(e.pdf > 0.0) {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         let wi = f.to_local(e.dir);
         if wi.z <= 0.0 {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         let (fr, pb) = if mis {
             brdf.eval_pdf(wi, wo)
@@ -179,14 +212,14 @@ impl Direct<'_> {
             (brdf.eval(wi, wo), 0.0)
         };
         if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(from, e.dir, rays) {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         let w = if mis { power(e.pdf, pb) } else { 1.0 };
-        e.radiance * fr * (wi.z * w / e.pdf)
+        T::term(e.radiance * fr * (wi.z * w / e.pdf), brdf, wo, || wi)
     }
 
     /// Resampled importance sampling of Le·fr·cos with candidates from both samplers.
-    fn sample_product(
+    fn sample_product<T: Terms>(
         &self,
         from: &ShadowOrigin,
         f: &Frame,
@@ -194,7 +227,7 @@ impl Direct<'_> {
         wo: Vec3,
         s: &mut SampleStream,
         rays: &mut u32,
-    ) -> Rgb {
+    ) -> T {
         let env = &self.env;
         let (me, mb) = (self.ris.env, self.ris.brdf.max(1));
         let m = (me + mb) as f32;
@@ -271,18 +304,20 @@ impl Direct<'_> {
             );
         }
         let Some((dir, contrib, target)) = chosen else {
-            return Rgb::ZERO;
+            return T::ZERO;
         };
         if !self.visible(from, dir, rays) {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         // f(y)/p̂(y) · (1/M) Σ w_i
-        contrib * (total / (m * target))
+        T::term(contrib * (total / (m * target)), brdf, wo, || {
+            f.to_local(dir)
+        })
     }
 
     /// One shadow ray to an analytic light (`u` places it in a sun's cone).
     #[allow(clippy::too_many_arguments)]
-    fn analytic(
+    fn analytic<T: Terms>(
         &self,
         sp: &SurfacePoint,
         f: &Frame,
@@ -291,7 +326,7 @@ impl Direct<'_> {
         light: &AnalyticLight,
         u: Vec2,
         rays: &mut u32,
-    ) -> Rgb {
+    ) -> T {
         // The shadow ray: its direction and extent, and the light's contribution along it.
         let (ray, e) = match *light {
             AnalyticLight::Sun(sun) => return self.sun(sp, f, brdf, wo, &sun, u, rays),
@@ -302,7 +337,7 @@ impl Direct<'_> {
                 let d = position - sp.p;
                 let dist2 = d.length_squared();
                 if !(dist2 > 0.0) {
-                    return Rgb::ZERO;
+                    return T::ZERO;
                 }
                 // The ray runs from the offset origin to the light itself (a point in free
                 // space, so no offset at that end): direction and tmax are both measured from
@@ -322,24 +357,24 @@ impl Direct<'_> {
         };
         let wi = f.to_local(ray.d);
         if wi.z <= 0.0 || ray.d.dot(sp.ng) <= 0.0 {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         let fr = brdf.eval(wi, wo);
         if fr == Rgb::ZERO {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         *rays += 1;
         if self.scene.occluded(&ray) {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
-        fr * e * wi.z
+        T::term(fr * e * wi.z, brdf, wo, || wi)
     }
 
     /// A sun sampled uniformly over its cone, weighted by the power heuristic against the
     /// BRDF sample of `brdf` and `mis` (which counts suns, `sample_brdf`); alone (weight 1)
     /// under `env` and `product`, whose BRDF draws do not count them.
     #[allow(clippy::too_many_arguments)]
-    fn sun(
+    fn sun<T: Terms>(
         &self,
         sp: &SurfacePoint,
         f: &Frame,
@@ -348,21 +383,21 @@ impl Direct<'_> {
         sun: &crate::lighting::Sun,
         u: Vec2,
         rays: &mut u32,
-    ) -> Rgb {
+    ) -> T {
         let dir = sun.sample(u);
         let p = sun.pdf(dir);
         let wi = f.to_local(dir);
         if !(p > 0.0) || wi.z <= 0.0 {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         let (fr, pb) = brdf.eval_pdf(wi, wo);
         if fr == Rgb::ZERO || !self.visible(&ShadowOrigin::new(sp), dir, rays) {
-            return Rgb::ZERO;
+            return T::ZERO;
         }
         let w = match self.strategy {
             Strategy::Brdf | Strategy::Mis => power(p, pb),
             Strategy::Env | Strategy::Product => 1.0,
         };
-        sun.radiance * fr * (wi.z * w / p)
+        T::term(sun.radiance * fr * (wi.z * w / p), brdf, wo, || wi)
     }
 }

@@ -3,11 +3,12 @@
 //! Each takes the surface point a camera ray found and the sample stream of that camera
 //! sample, and returns an unbiased single-sample estimate plus the number of rays it traced.
 
+use crate::aov::{AovShader, Lobes};
 use crate::direct::Direct;
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
-use ibl_scene::{Material, MaterialId, Mode, Scene, SurfacePoint};
+use ibl_scene::{AovSet, Material, MaterialId, Mode, Scene, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
 /// attempts (a practically impossible event: at least ~half of any lobe around a mirror
@@ -23,6 +24,8 @@ pub struct Estimator<'a> {
     /// The reflection-occlusion lobe's exponent per material (RO mode only, else empty).
     ro_exponents: Vec<f32>,
     direct: Option<Direct<'a>>,
+    /// The passes asked for (`None`: the beauty alone).
+    aov: Option<AovShader<'a>>,
 }
 
 impl<'a> Estimator<'a> {
@@ -53,7 +56,36 @@ impl<'a> Estimator<'a> {
                 Vec::new()
             },
             direct,
+            aov: AovShader::new(world, opts),
         })
+    }
+
+    /// The passes the estimator adds beside the beauty.
+    pub fn aovs(&self) -> AovSet {
+        self.aov
+            .as_ref()
+            .map_or(AovSet::EMPTY, |a| a.layout().set())
+    }
+
+    /// What adds the passes, when there are any.
+    #[inline]
+    pub(crate) fn aov_shader(&self) -> Option<&AovShader<'a>> {
+        self.aov.as_ref()
+    }
+
+    /// A direct-illumination estimate at a hit split by BRDF lobe, its total bit-identical to
+    /// [`Estimator::shade`]'s; returns (lobes, rays traced). Direct mode only (the options'
+    /// validation refuses the lobe passes in the others).
+    pub(crate) fn shade_lobes(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+    ) -> (Lobes, u32) {
+        self.direct
+            .as_ref()
+            .expect("lobe passes are validated to direct mode")
+            .shade_terms::<Lobes>(sp, wo, s)
     }
 
     /// The scene the estimator shades.

@@ -2,9 +2,11 @@
 //! per-pixel averages of radiance (RGB) and coverage (A) they give ([`Film`]).
 
 use crate::accumulator::PixelSum;
+use crate::aov::{AovPlanes, AovSums};
 use anyhow::{Result, bail};
 use ibl_core::Vec4;
 use ibl_image::Image;
+use ibl_scene::AovSet;
 
 /// Tile edge in pixels: small enough to balance load across threads, large enough that
 /// scheduling costs nothing.
@@ -111,6 +113,8 @@ pub struct Accumulators {
     frame: (u32, u32),
     /// The first sample index the sums hold (a shard of samples `first..first + spp`).
     first: u32,
+    /// The passes' sums, in the same pixel order (`None` without passes: no memory).
+    aovs: Option<AovSums>,
 }
 
 impl Accumulators {
@@ -137,7 +141,54 @@ impl Accumulators {
             crop: Crop::full(width, height),
             frame: (width, height),
             first: 0,
+            aovs: None,
         })
+    }
+
+    /// The same sums with zero sums of the passes `set` beside them (replacing any): what a
+    /// render that writes those passes adds to. The empty set allocates nothing.
+    pub fn with_aovs(mut self, set: AovSet) -> Result<Accumulators> {
+        self.aovs = if set.is_empty() {
+            None
+        } else {
+            Some(AovSums::new(set, self.sums.len())?)
+        };
+        Ok(self)
+    }
+
+    /// The passes the sums hold.
+    pub fn aovs(&self) -> AovSet {
+        self.aovs.as_ref().map_or(AovSet::EMPTY, |a| a.layout.set())
+    }
+
+    /// The pass sums of pixel (`x`, `y`), channel by channel in the passes' canonical order
+    /// (empty without passes).
+    pub fn aov_sums(&self, x: u32, y: u32) -> &[i128] {
+        let i = self.index(x, y);
+        match &self.aovs {
+            Some(a) => a.pixel(i),
+            None => &[],
+        }
+    }
+
+    /// The pass sums of pixel (`x`, `y`), mutable (for sums read back from a file or added
+    /// from a part).
+    pub fn aov_sums_mut(&mut self, x: u32, y: u32) -> &mut [i128] {
+        let i = self.index(x, y);
+        match self.aovs.as_mut() {
+            Some(a) => a.pixel_mut(i),
+            None => &mut [],
+        }
+    }
+
+    /// The finished passes: each pixel's pass sums divided by the spp, rounded once (as the
+    /// film's), row-major; empty without passes.
+    pub fn aov_planes(&self) -> Vec<AovPlanes> {
+        let Some(a) = &self.aovs else {
+            return Vec::new();
+        };
+        let order = (0..self.height).flat_map(|y| (0..self.width).map(move |x| self.index(x, y)));
+        AovPlanes::finish(a, order, self.spp)
     }
 
     /// Empty sums for the pixels of `crop` of a `width`×`height` frame that will hold samples
@@ -233,12 +284,24 @@ impl Accumulators {
                 self.frame.1
             );
         }
+        if self.aovs() != other.aovs() {
+            bail!(
+                "cannot merge sums of passes {} into sums of passes {}",
+                other.aovs(),
+                self.aovs()
+            );
+        }
         self.first = self.first.min(other.first);
         let Some(spp) = self.spp.checked_add(other.spp) else {
             bail!("merged sums would exceed {} spp", u32::MAX);
         };
         for (a, b) in self.sums.iter_mut().zip(&other.sums) {
             a.merge(b);
+        }
+        if let (Some(a), Some(b)) = (&mut self.aovs, &other.aovs) {
+            for (a, b) in a.sums.iter_mut().zip(&b.sums) {
+                *a += b;
+            }
         }
         self.spp = spp;
         Ok(())
@@ -260,14 +323,25 @@ impl Accumulators {
     }
 
     /// Each tile's pixels, mutable, in the order of [`Accumulators::tiles`].
+    #[cfg(test)]
     pub(crate) fn tile_sums_mut(&mut self) -> Vec<&mut [PixelSum]> {
-        let (w, h) = (self.width as usize, self.height as usize);
-        let t = TILE as usize;
-        self.sums
-            .chunks_mut(t * w)
-            .enumerate()
-            .flat_map(|(ty, band)| band.chunks_mut(t * t.min(h - ty * t)))
-            .collect()
+        tile_chunks(&mut self.sums, self.width, self.height, 1)
+    }
+
+    /// Each tile's pixel sums and pass sums (empty slices without passes), mutable, in the
+    /// order of [`Accumulators::tiles`].
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn tile_views_mut(&mut self) -> (Vec<&mut [PixelSum]>, Vec<&mut [i128]>) {
+        let (w, h) = (self.width, self.height);
+        let sums = tile_chunks(&mut self.sums, w, h, 1);
+        let aovs = match &mut self.aovs {
+            Some(a) => {
+                let stride = a.layout.stride();
+                tile_chunks(&mut a.sums, w, h, stride)
+            }
+            None => sums.iter().map(|_| <&mut [i128]>::default()).collect(),
+        };
+        (sums, aovs)
     }
 
     /// Tiles (column, row of tiles), row by row, in storage order.
@@ -297,6 +371,16 @@ impl Accumulators {
         let tile_w = t.min(w - tx * t);
         ty * t * w + tx * t * band_h + (y - ty * t) * tile_w + (x - tx * t)
     }
+}
+
+/// The tiles of a `w`×`h` window's per-pixel storage of `per_pixel` values each, in the order
+/// of [`Accumulators::tiles`]: bands of `TILE` rows, each cut into its tiles.
+fn tile_chunks<T>(v: &mut [T], w: u32, h: u32, per_pixel: usize) -> Vec<&mut [T]> {
+    let (w, h, t) = (w as usize, h as usize, TILE as usize);
+    v.chunks_mut(t * w * per_pixel)
+        .enumerate()
+        .flat_map(|(ty, band)| band.chunks_mut(t * t.min(h - ty * t) * per_pixel))
+        .collect()
 }
 
 #[cfg(test)]
@@ -333,6 +417,44 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn pass_sums_tile_like_the_pixel_sums() {
+        let set = AovSet::parse("albedo,depth").unwrap();
+        for (w, h) in [(1, 1), (37, 21), (5, 40)] {
+            let mut acc = Accumulators::new(w, h).unwrap().with_aovs(set).unwrap();
+            let tiles = acc.tiles();
+            {
+                let (sums, aovs) = acc.tile_views_mut();
+                for ((s, a), &(tx, ty)) in sums.into_iter().zip(aovs).zip(&tiles) {
+                    assert_eq!(a.len(), s.len() * 4);
+                    let tw = TILE.min(w - tx * TILE);
+                    for (i, px) in a.chunks_mut(4).enumerate() {
+                        let (x, y) = (tx * TILE + i as u32 % tw, ty * TILE + i as u32 / tw);
+                        px.copy_from_slice(&[x.into(), y.into(), 7, -1]);
+                    }
+                }
+            }
+            for y in 0..h {
+                for x in 0..w {
+                    assert_eq!(acc.aov_sums(x, y), [x.into(), y.into(), 7, -1]);
+                }
+            }
+            // The finished planes are row-major, one per channel.
+            acc.set_spp(1).unwrap();
+            let planes = acc.aov_planes();
+            assert_eq!(planes.len(), 2);
+            let q = crate::QUANTUM as f32;
+            let row_major = |f: fn(u32, u32) -> u32| -> Vec<f32> {
+                (0..w * h).map(|i| f(i % w, i / w) as f32 * q).collect()
+            };
+            assert_eq!(planes[0].planes[0], row_major(|x, _| x));
+            assert_eq!(planes[0].planes[1], row_major(|_, y| y));
+            assert_eq!(planes[1].planes[0], vec![-q; (w * h) as usize]);
+        }
+        let none = Accumulators::new(3, 3).unwrap();
+        assert!(none.aov_sums(1, 1).is_empty() && none.aov_planes().is_empty());
     }
 
     #[test]

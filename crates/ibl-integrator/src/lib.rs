@@ -66,6 +66,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod accumulator;
+mod aov;
 mod direct;
 mod estimators;
 mod film;
@@ -75,11 +76,12 @@ mod tiles;
 mod world;
 
 pub use accumulator::{PixelSum, QUANTUM, QUANTUM_BITS, SAMPLE_LIMIT, mean, quantize};
+pub use aov::AovPlanes;
 pub use estimators::Estimator;
 pub use film::{Accumulators, Crop, Film};
 /// The render options are the scene's settings type (one type, one validation): re-exported
 /// so that a program using the integrator needs no second import.
-pub use ibl_scene::{InvalidOption, MAX_RIS_CANDIDATES, RenderOptions, RisCandidates};
+pub use ibl_scene::{Aov, AovSet, InvalidOption, MAX_RIS_CANDIDATES, RenderOptions, RisCandidates};
 pub use lighting::{AnalyticLight, Lighting, Sun};
 pub use tiles::{Control, Progress, RenderStats, render, render_passes};
 pub use world::{LoadReport, World, WorldBuilder};

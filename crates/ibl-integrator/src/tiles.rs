@@ -6,11 +6,12 @@
 //! may stop between any two of them and keep an image equal to a render of that many spp.
 
 use crate::accumulator::PixelSum;
+use crate::aov::AovShader;
 use crate::estimators::{Estimator, occlusion_value};
 use crate::film::{Accumulators, Crop, Film, TILE};
 use crate::{RenderOptions, World};
 use anyhow::{Context, Result, bail};
-use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream};
+use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec3};
 use ibl_scene::{Scene, SurfacePoint};
 use rayon::prelude::*;
 use std::ops::Range;
@@ -100,8 +101,16 @@ impl Default for Control<'static> {
     }
 }
 
-/// Renders the world's camera view at `opts.spp`. Reads no file and prints nothing.
+/// Renders the world's camera view at `opts.spp`. Reads no file and prints nothing. The
+/// beauty only: `opts.aovs` are checked but not computed (render them with
+/// [`render_passes`] into [`Accumulators::with_aovs`]).
 pub fn render(world: &World, opts: &RenderOptions) -> Result<(Film, RenderStats)> {
+    opts.validate()?;
+    let beauty = RenderOptions {
+        aovs: ibl_scene::AovSet::EMPTY,
+        ..opts.clone()
+    };
+    let opts = &beauty;
     let est = Estimator::new(world, opts)?;
     let cam = &world.scene().camera;
     let acc = Accumulators::new(cam.width, cam.height)?;
@@ -133,6 +142,13 @@ pub fn render_passes(
             cam.height
         );
     }
+    if acc.aovs() != est.aovs() {
+        bail!(
+            "the sums hold passes {}, the render adds passes {}",
+            acc.aovs(),
+            est.aovs()
+        );
+    }
     if acc.samples().end > opts.spp {
         bail!(
             "the sums already hold samples {:?}, beyond the {} asked",
@@ -159,14 +175,15 @@ pub fn render_passes(
         let range = done..done + size.min(opts.spp - done);
         let n = range.len() as u32;
         let t = Instant::now();
-        let mut views = acc.tile_sums_mut();
+        let (mut views, mut aov_views) = acc.tile_views_mut();
         let shadow_rays: u64 = pool.install(|| {
             views
                 .par_iter_mut()
+                .zip(aov_views.par_iter_mut())
                 .zip(&tiles)
-                .map(|(sums, &(tx, ty))| {
+                .map(|((sums, aovs), &(tx, ty))| {
                     let tile = TileRef { crop, tx, ty };
-                    let rays = render_tile(est, scene, opts.seed, range.clone(), tile, sums);
+                    let rays = render_tile(est, scene, opts.seed, range.clone(), tile, sums, aovs);
                     (control.progress)(Progress::Samples(sums.len() as u64 * u64::from(n)));
                     rays
                 })
@@ -209,9 +226,10 @@ struct TileRef {
     ty: u32,
 }
 
-/// Adds samples `range` of every pixel of a tile to its sums (the tile's pixels, row by row);
-/// returns the occlusion rays traced. Pixels are addressed in the frame: a window's pixel
-/// draws the frame pixel's seeds and camera ray.
+/// Adds samples `range` of every pixel of a tile to its sums (the tile's pixels, row by row)
+/// and to its pass sums `aovs` (empty without passes); returns the occlusion rays traced.
+/// Pixels are addressed in the frame: a window's pixel draws the frame pixel's seeds and
+/// camera ray.
 fn render_tile(
     est: &Estimator,
     scene: &Scene,
@@ -219,14 +237,18 @@ fn render_tile(
     range: Range<u32>,
     tile: TileRef,
     sums: &mut [PixelSum],
+    aovs: &mut [i128],
 ) -> u64 {
+    let shader = est.aov_shader();
+    let stride = shader.map_or(0, |a| a.layout().stride());
     let cam = &scene.camera;
     let c = tile.crop;
     let (x0, y0) = (c.x0 + tile.tx * TILE, c.y0 + tile.ty * TILE);
     let (x1, y1) = ((x0 + TILE).min(c.x1), (y0 + TILE).min(c.y1));
     let mut shadow_rays = 0u64;
     let pixels = (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y)));
-    for ((x, y), sum) in pixels.zip(sums.iter_mut()) {
+    for (j, ((x, y), sum)) in pixels.zip(sums.iter_mut()).enumerate() {
+        let px = &mut aovs[j * stride..(j + 1) * stride];
         let pixel = PixelSeeds::new(seed, x, y);
         // Camera samples go in groups of four: their camera rays are traced back to back,
         // so the CPU overlaps the independent traversals (measured: docs/speed.md), then
@@ -258,6 +280,9 @@ fn render_tile(
                         None => sum.add(est.miss(&rays[k]), false),
                     }
                 }
+                if let Some(a) = shader {
+                    hit.iter().flatten().for_each(|sp| a.add_first_hit(px, sp));
+                }
                 shadow_rays += traced;
                 i += n;
                 continue;
@@ -265,7 +290,10 @@ fn render_tile(
             for k in 0..n as usize {
                 match &hit[k] {
                     Some(sp) => {
-                        let (v, rays) = est.shade(sp, -rays[k].d, &mut s[k]);
+                        let (v, rays) = match shader {
+                            None => est.shade(sp, -rays[k].d, &mut s[k]),
+                            Some(a) => shade_with_aovs(est, a, sp, -rays[k].d, &mut s[k], px),
+                        };
                         sum.add(v, true);
                         shadow_rays += u64::from(rays);
                     }
@@ -276,6 +304,26 @@ fn render_tile(
         }
     }
     shadow_rays
+}
+
+/// [`Estimator::shade`] that also adds the sample's passes to its pixel's pass sums `px`:
+/// the first hit's, and the direct light split by lobe when asked (whose total is the same
+/// value `shade` returns, bit for bit).
+fn shade_with_aovs(
+    est: &Estimator,
+    a: &AovShader,
+    sp: &SurfacePoint,
+    wo: Vec3,
+    s: &mut SampleStream,
+    px: &mut [i128],
+) -> (Rgb, u32) {
+    a.add_first_hit(px, sp);
+    if !a.splits() {
+        return est.shade(sp, wo, s);
+    }
+    let (lobes, rays) = est.shade_lobes(sp, wo, s);
+    a.add_lobes(px, &lobes);
+    (lobes.total, rays)
 }
 
 /// AO / RO for a group of `n` camera samples: each hit sample's occlusion ray, drawn from its
