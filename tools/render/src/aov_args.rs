@@ -1,125 +1,42 @@
-//! `--aov LIST`: the passes (AOVs) a compositor expects, written as layers of the EXR output
-//! (channel names in docs/passes.md). Parsed and checked here, before the scene is loaded;
-//! rendering them belongs to the integrator.
+//! `--aov LIST` and `[render] aov`: the passes (AOVs) a compositor expects, written as layers
+//! of the EXR output (channel names and definitions in docs/passes.md). Checked against the
+//! output here; computing them is the integrator's.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
+use ibl_image::Pass;
+use ibl_integrator::{Accumulators, AovSet};
 use std::path::Path;
 
-/// One pass.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Aov {
-    /// Material albedo at the camera ray's first hit.
-    Albedo,
-    /// World-space shading normal at the first hit.
-    Normal,
-    /// Distance along the camera's forward axis (OpenEXR's `Z`).
-    Depth,
-    /// World-space position of the first hit.
-    Position,
-    /// A shadow catcher's shadow ratio.
-    Shadow,
-    /// The diffuse lobe's share of the direct light.
-    Diffuse,
-    /// The specular lobe's share of the direct light.
-    Specular,
+/// Parses `--aov LIST` (comma-separated names; unknown or repeated names are errors).
+pub fn parse(list: &str) -> Result<AovSet> {
+    AovSet::parse(list).with_context(|| format!("--aov {list}"))
 }
 
-/// Every pass, in the order of `--aov`'s help.
-pub const ALL: [Aov; 7] = [
-    Aov::Albedo,
-    Aov::Normal,
-    Aov::Depth,
-    Aov::Position,
-    Aov::Shadow,
-    Aov::Diffuse,
-    Aov::Specular,
-];
-
-impl Aov {
-    /// The name on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Aov::Albedo => "albedo",
-            Aov::Normal => "normal",
-            Aov::Depth => "depth",
-            Aov::Position => "position",
-            Aov::Shadow => "shadow",
-            Aov::Diffuse => "diffuse",
-            Aov::Specular => "specular",
-        }
-    }
-
-    /// The EXR layer and channels it is written as (an empty layer: no prefix).
-    pub fn channels(self) -> (&'static str, &'static [&'static str]) {
-        match self {
-            Aov::Albedo => ("albedo", &["R", "G", "B"]),
-            Aov::Normal => ("normal", &["X", "Y", "Z"]),
-            Aov::Depth => ("", &["Z"]),
-            Aov::Position => ("position", &["X", "Y", "Z"]),
-            Aov::Shadow => ("shadow", &["Y"]),
-            Aov::Diffuse => ("diffuse", &["R", "G", "B"]),
-            Aov::Specular => ("specular", &["R", "G", "B"]),
-        }
-    }
-
-    /// The full EXR channel names (`albedo.R`, …; depth is the bare `Z`).
-    pub fn channel_names(self) -> Vec<String> {
-        let (layer, channels) = self.channels();
-        channels
-            .iter()
-            .map(|c| match layer {
-                "" => c.to_string(),
-                l => format!("{l}.{c}"),
-            })
-            .collect()
-    }
-}
-
-/// Parses a comma-separated list of pass names; unknown or repeated names are errors.
-pub fn parse(list: &str) -> Result<Vec<Aov>> {
-    let mut aovs = Vec::new();
-    for name in list.split(',').map(str::trim) {
-        let Some(aov) = ALL.iter().copied().find(|a| a.name() == name) else {
-            let known: Vec<&str> = ALL.iter().map(|a| a.name()).collect();
-            bail!(
-                "--aov {list}: unknown pass `{name}` (expected a comma-separated list of {})",
-                known.join(", ")
-            );
-        };
-        if aovs.contains(&aov) {
-            bail!("--aov {list}: `{name}` is given twice");
-        }
-        aovs.push(aov);
-    }
-    Ok(aovs)
-}
-
-/// Passes are EXR layers: any other output format is refused.
-pub fn check_output(aovs: &[Aov], output: &Path) -> Result<()> {
-    let is_exr = output
+/// Passes are EXR layers, or sums in a partial (`.ckpt`, merged into an EXR later): any other
+/// output format is refused. `source` says where the list came from (`--aov`, the scene file).
+pub fn check_output(aovs: AovSet, output: &Path, source: &str) -> Result<()> {
+    let ext = output
         .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if !aovs.is_empty() && !is_exr {
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    if !aovs.is_empty() && ext != "exr" && ext != "ckpt" {
         bail!(
-            "--aov: passes are written as layers of an OpenEXR file; {} is not .exr",
+            "{source} {aovs}: passes are written as layers of an OpenEXR file; {} is not .exr",
             output.display()
         );
     }
     Ok(())
 }
 
-/// The passes the renderer can produce. None yet: the integrator's resolve stage that will
-/// fill them in is being built (issue #15), and an EXR silently without the passes asked for
-/// would be worse than this error.
-pub fn check_supported(aovs: &[Aov]) -> Result<()> {
-    if let Some(a) = aovs.first() {
-        bail!(
-            "--aov {} (channels {}): this build parses the passes but does not render them yet (issue #15); leave --aov out",
-            a.name(),
-            a.channel_names().join(", ")
-        );
-    }
-    Ok(())
+/// The finished passes of `acc` as EXR layers (empty without passes).
+pub fn layers(acc: &Accumulators) -> Vec<Pass> {
+    acc.aov_planes()
+        .into_iter()
+        .map(|p| {
+            let (layer, channels) = p.aov.channels();
+            Pass::new(layer, channels, p.planes)
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -128,38 +45,17 @@ mod tests {
 
     #[test]
     fn lists_parse_and_bad_ones_are_named() {
-        assert_eq!(parse("albedo").unwrap(), vec![Aov::Albedo]);
-        assert_eq!(
-            parse("normal, depth,shadow").unwrap(),
-            vec![Aov::Normal, Aov::Depth, Aov::Shadow]
-        );
-        let all: Vec<&str> = ALL.iter().map(|a| a.name()).collect();
-        assert_eq!(parse(&all.join(",")).unwrap(), ALL.to_vec());
-        let e = parse("albedo,motion").unwrap_err().to_string();
+        assert_eq!(parse("albedo").unwrap().to_string(), "albedo");
+        let e = format!("{:#}", parse("albedo,motion").unwrap_err());
         assert!(
-            e.contains("unknown pass `motion`") && e.contains("specular"),
+            e.contains("--aov albedo,motion") && e.contains("`motion`"),
             "{e}"
         );
-        assert!(
-            parse("albedo,albedo")
-                .unwrap_err()
-                .to_string()
-                .contains("twice")
-        );
-        assert!(parse("").is_err());
-        let e = check_output(&[Aov::Depth], Path::new("x.png")).unwrap_err();
-        assert!(e.to_string().contains("x.png"));
-        assert!(check_output(&[Aov::Depth], Path::new("x.EXR")).is_ok());
-        assert!(check_output(&[], Path::new("x.png")).is_ok());
-    }
-
-    #[test]
-    fn channel_names_are_the_documented_ones() {
-        let names: Vec<String> = ALL.iter().flat_map(|a| a.channel_names()).collect();
-        assert_eq!(
-            names.join(" "),
-            "albedo.R albedo.G albedo.B normal.X normal.Y normal.Z Z position.X position.Y \
-             position.Z shadow.Y diffuse.R diffuse.G diffuse.B specular.R specular.G specular.B"
-        );
+        let depth = parse("depth").unwrap();
+        let e = check_output(depth, Path::new("x.png"), "--aov").unwrap_err();
+        assert!(e.to_string().contains("x.png") && e.to_string().contains("--aov depth"));
+        assert!(check_output(depth, Path::new("x.EXR"), "--aov").is_ok());
+        assert!(check_output(depth, Path::new("part.ckpt"), "--aov").is_ok());
+        assert!(check_output(AovSet::EMPTY, Path::new("x.png"), "--aov").is_ok());
     }
 }

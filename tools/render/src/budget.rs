@@ -133,6 +133,17 @@ impl Estimate {
         }
     }
 
+    /// With the passes' part: `channels` exact sums per pixel, and their finished planes
+    /// (two f32 copies of each, as the EXR writer takes them). Nothing for no passes.
+    pub fn with_passes(mut self, width: u32, height: u32, channels: usize) -> Estimate {
+        if channels > 0 {
+            let px = u64::from(width) * u64::from(height);
+            let per_pixel = channels as u64 * (size_of::<i128>() as u64 + 2 * 4);
+            self.parts.push(("passes", px * per_pixel));
+        }
+        self
+    }
+
     /// All parts.
     pub fn total(&self) -> u64 {
         self.parts.iter().map(|p| p.1).sum()

@@ -7,24 +7,29 @@
 //! of it catches corruption.
 
 use anyhow::{Context, Result, bail};
-use ibl_integrator::{Accumulators, Crop, PixelSum, RenderOptions};
-use ibl_scene::Scene;
+use ibl_integrator::{Accumulators, AovSet, Crop, PixelSum, RenderOptions};
+use ibl_scene::{Mode, Scene};
 use std::fs::File;
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 /// The first bytes of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"IBLCKPT\0";
-/// The format version this build writes: 2 adds the sample range, the crop and the frame
-/// (partials of `render --samples`, `--crop`, `--frame`). Version 1 is still read.
-pub const VERSION: u32 = 2;
-/// Version 1: magic, version, width, height, spp, seed, digest.
+/// The format version this build reads and writes. 2 added the sample range, the crop and
+/// the frame (partials of `render --samples`, `--crop`, `--frame`); 3 the passes (`--aov`)
+/// and whether the colour can be cut out by its coverage (for `render merge --alpha`).
+/// Older versions are refused with a message that says so.
+pub const VERSION: u32 = 3;
+/// Magic, version, width, height, spp, seed, digest (the fields of every version).
 const HEADER_V1_LEN: u64 = 8 + 4 + 4 + 4 + 4 + 8 + 32;
-/// Version 2: version 1's fields, then the first sample, the crop (x0, y0, x1, y1), whether
-/// the scene is animated and its frame.
-const HEADER_LEN: u64 = HEADER_V1_LEN + 4 + 16 + 4 + 4;
-/// Per pixel: R, G, B sums (i128 each), hits (u32), little-endian.
+/// Those, then the first sample, the crop (x0, y0, x1, y1), whether the scene is animated
+/// and its frame, the passes (`AovSet` bits) and the cut-out flag.
+const HEADER_LEN: u64 = HEADER_V1_LEN + 4 + 16 + 4 + 4 + 4 + 4;
+/// Per pixel: R, G, B sums (i128 each), hits (u32), then each pass channel's sum (i128, in
+/// the passes' canonical order), little-endian.
 const RECORD_LEN: u64 = 3 * 16 + 4;
+/// Bytes per pass channel per pixel.
+const AOV_CHANNEL_LEN: u64 = 16;
 /// BLAKE3 of everything before it.
 const CHECKSUM_LEN: u64 = 32;
 
@@ -41,6 +46,12 @@ pub struct Identity {
     pub digest: [u8; 32],
     /// The animation frame rendered (`None` for a still scene).
     pub frame: Option<u32>,
+    /// The passes summed beside the beauty.
+    pub aovs: AovSet,
+    /// Whether camera rays that miss add no colour (AO/RO, or a hidden environment), so the
+    /// coverage A can cut the image out (`--alpha`). Implied by the digest; recorded so that
+    /// `render merge`, which has no scene, can check `--alpha`.
+    pub cutout: bool,
 }
 
 impl Identity {
@@ -53,6 +64,8 @@ impl Identity {
             seed: opts.seed,
             digest: digest(scene, opts)?,
             frame,
+            aovs: opts.aovs,
+            cutout: opts.mode != Mode::Direct || scene.environment.hide,
         })
     }
 }
@@ -112,8 +125,8 @@ pub fn digest(scene: &Scene, opts: &RenderOptions) -> Result<[u8; 32]> {
 
 /// Writes `acc` (any crop and sample range) as the checkpoint of `id` to `path`, atomically.
 pub fn write(path: &Path, id: &Identity, acc: &Accumulators) -> Result<()> {
-    if acc.frame_size() != (id.width, id.height) {
-        bail!("internal: sums of another frame size than the checkpoint's");
+    if acc.frame_size() != (id.width, id.height) || acc.aovs() != id.aovs {
+        bail!("internal: sums of another frame size or passes than the checkpoint's");
     }
     ibl_atomic::write_atomically(path, |w| {
         let mut out = Hashing {
@@ -124,6 +137,9 @@ pub fn write(path: &Path, id: &Identity, acc: &Accumulators) -> Result<()> {
         for y in 0..acc.height() {
             for x in 0..acc.width() {
                 out.write_all(&record(acc.get(x, y)))?;
+                for c in acc.aov_sums(x, y) {
+                    out.write_all(&c.to_le_bytes())?;
+                }
             }
         }
         let sum = out.hash.finalize();
@@ -200,6 +216,13 @@ pub fn check_identity(found: &Identity, want: &Identity) -> Result<()> {
             frame_name(want.frame)
         );
     }
+    if found.aovs != want.aovs {
+        bail!(
+            "it holds passes {}, not passes {} (--aov)",
+            found.aovs,
+            want.aovs
+        );
+    }
     if found.digest != want.digest {
         bail!(
             "it was rendered from other scene files or with other options (mode, strategy, --ris, --compensated, --max-distance, RO exponent)"
@@ -221,23 +244,22 @@ struct Header {
     crop: Crop,
 }
 
-/// Reads and parses the header (either version) of a file of `len` bytes; returns its bytes.
+/// Reads and parses the header of a file of `len` bytes; returns its bytes. The version is
+/// read first, so that an older build's checkpoint is named as such, not as truncated.
 fn read_head(r: &mut impl Read, len: u64) -> Result<(Vec<u8>, Header)> {
-    if len < HEADER_V1_LEN + CHECKSUM_LEN {
+    if len < 12 {
         bail!("truncated: {len} bytes, shorter than any checkpoint");
     }
-    let mut head = vec![0u8; HEADER_V1_LEN as usize];
-    r.read_exact(&mut head).context("cannot read its header")?;
-    let version = parse_version(&head)?;
-    if version == 2 {
-        if len < HEADER_LEN + CHECKSUM_LEN {
-            bail!("truncated: {len} bytes, shorter than any version-2 checkpoint");
-        }
-        head.resize(HEADER_LEN as usize, 0);
-        r.read_exact(&mut head[HEADER_V1_LEN as usize..])
-            .context("cannot read its header")?;
+    let mut head = vec![0u8; HEADER_LEN as usize];
+    r.read_exact(&mut head[..12])
+        .context("cannot read its header")?;
+    parse_version(&head)?;
+    if len < HEADER_LEN + CHECKSUM_LEN {
+        bail!("truncated: {len} bytes, shorter than any checkpoint");
     }
-    let h = parse_header(&head, version)?;
+    r.read_exact(&mut head[12..])
+        .context("cannot read its header")?;
+    let h = parse_header(&head)?;
     Ok((head, h))
 }
 
@@ -246,7 +268,8 @@ fn check_length(head: &[u8], h: &Header, len: u64) -> Result<()> {
     // The length is checked against the header before anything is allocated: a damaged
     // header cannot ask for more memory than the file's own size.
     let (w, h_px) = (h.crop.width(), h.crop.height());
-    let expected = head.len() as u64 + u64::from(w) * u64::from(h_px) * RECORD_LEN;
+    let record = RECORD_LEN + h.id.aovs.channel_count() as u64 * AOV_CHANNEL_LEN;
+    let expected = head.len() as u64 + u64::from(w) * u64::from(h_px) * record;
     if len != expected + CHECKSUM_LEN {
         bail!(
             "truncated or damaged: {len} bytes, a checkpoint of {w}x{h_px} pixels (crop {} of a {}x{} frame) has {}",
@@ -268,13 +291,20 @@ fn read_checked(path: &Path) -> Result<Partial> {
     let mut hash = blake3::Hasher::new();
     hash.update(&head);
     let (w, h_px) = (h.crop.width(), h.crop.height());
-    let mut acc = Accumulators::window(h.id.width, h.id.height, h.crop, h.first)?;
+    let mut acc =
+        Accumulators::window(h.id.width, h.id.height, h.crop, h.first)?.with_aovs(h.id.aovs)?;
     let mut rec = [0u8; RECORD_LEN as usize];
+    let mut channel = [0u8; AOV_CHANNEL_LEN as usize];
     for y in 0..h_px {
         for x in 0..w {
             r.read_exact(&mut rec).context("cannot read its sums")?;
             hash.update(&rec);
             acc.set(x, y, parse_record(&rec));
+            for c in acc.aov_sums_mut(x, y) {
+                r.read_exact(&mut channel).context("cannot read its sums")?;
+                hash.update(&channel);
+                *c = i128::from_le_bytes(channel);
+            }
         }
     }
     let mut sum = [0u8; CHECKSUM_LEN as usize];
@@ -302,6 +332,8 @@ fn header(id: &Identity, acc: &Accumulators) -> Vec<u8> {
     }
     h.extend_from_slice(&u32::from(id.frame.is_some()).to_le_bytes());
     h.extend_from_slice(&id.frame.unwrap_or(0).to_le_bytes());
+    h.extend_from_slice(&u32::from(id.aovs.bits()).to_le_bytes());
+    h.extend_from_slice(&u32::from(id.cutout).to_le_bytes());
     h
 }
 
@@ -311,34 +343,43 @@ fn parse_version(h: &[u8]) -> Result<u32> {
         bail!("not an ibl checkpoint (wrong magic bytes)");
     }
     let version = u32::from_le_bytes(h[8..12].try_into().expect("4 bytes"));
-    if version != 1 && version != VERSION {
-        bail!("format version {version}; this render reads versions 1 and {VERSION}");
+    if version == 1 || version == 2 {
+        bail!(
+            "format version {version}, written by an older build of render (before passes); this build reads version {VERSION} only: render it again, or finish it with the build that wrote it"
+        );
+    }
+    if version != VERSION {
+        bail!("format version {version}; this render reads version {VERSION}");
     }
     Ok(version)
 }
 
-/// What a header states; a version-1 header is a whole frame from sample 0 of a still scene.
-/// Fails on a crop outside the frame, a sample range past `u32`, or an unknown frame flag.
-fn parse_header(h: &[u8], version: u32) -> Result<Header> {
+/// What a header states. Fails on a crop outside the frame, a sample range past `u32`, or
+/// an unknown frame flag, pass or cut-out flag.
+fn parse_header(h: &[u8]) -> Result<Header> {
     let u32_at = |i: usize| u32::from_le_bytes(h[i..i + 4].try_into().expect("4 bytes"));
     let (width, height, spp) = (u32_at(12), u32_at(16), u32_at(20));
     let seed = u64::from_le_bytes(h[24..32].try_into().expect("8 bytes"));
     let digest = h[32..64].try_into().expect("32 bytes");
-    let (first, crop, frame) = if version == 1 {
-        (0, Crop::full(width, height), None)
-    } else {
-        let crop = Crop {
-            x0: u32_at(68),
-            y0: u32_at(72),
-            x1: u32_at(76),
-            y1: u32_at(80),
-        };
-        let frame = match u32_at(84) {
-            0 => None,
-            1 => Some(u32_at(88)),
-            f => bail!("damaged header: frame flag {f}"),
-        };
-        (u32_at(64), crop, frame)
+    let crop = Crop {
+        x0: u32_at(68),
+        y0: u32_at(72),
+        x1: u32_at(76),
+        y1: u32_at(80),
+    };
+    let frame = match u32_at(84) {
+        0 => None,
+        1 => Some(u32_at(88)),
+        f => bail!("damaged header: frame flag {f}"),
+    };
+    let first = u32_at(64);
+    let Some(aovs) = u8::try_from(u32_at(92)).ok().and_then(AovSet::from_bits) else {
+        bail!("damaged header: passes {:#x}", u32_at(92));
+    };
+    let cutout = match u32_at(96) {
+        0 => false,
+        1 => true,
+        f => bail!("damaged header: cut-out flag {f}"),
     };
     crop.check_inside(width, height).context("damaged header")?;
     if first.checked_add(spp).is_none() {
@@ -353,6 +394,8 @@ fn parse_header(h: &[u8], version: u32) -> Result<Header> {
         seed,
         digest,
         frame,
+        aovs,
+        cutout,
     };
     Ok(Header {
         id,
@@ -431,6 +474,8 @@ mod tests {
         seed: 42,
         digest: [7; 32],
         frame: None,
+        aovs: AovSet::EMPTY,
+        cutout: false,
     };
 
     #[test]
@@ -474,29 +519,64 @@ mod tests {
     }
 
     #[test]
-    fn version_1_checkpoints_are_still_read() {
-        // The version-1 layout: the v2 header without its last 28 bytes, whole frame, from
-        // sample 0, still scene.
+    fn passes_round_trip_and_must_match() {
         let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("old.ckpt");
-        let acc = sample_sums();
-        let mut bytes = header(&ID, &acc);
-        bytes.truncate(HEADER_V1_LEN as usize);
-        bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
-        for y in 0..5 {
-            for x in 0..19 {
-                bytes.extend_from_slice(&record(acc.get(x, y)));
+        let p = dir.path().join("aov.ckpt");
+        let aovs = AovSet::parse("albedo,depth,specular").unwrap();
+        let mut acc = sample_sums().with_aovs(aovs).unwrap();
+        let spp = acc.spp();
+        for y in 0..acc.height() {
+            for x in 0..acc.width() {
+                for (c, v) in acc.aov_sums_mut(x, y).iter_mut().enumerate() {
+                    *v = (i128::from(x * 31 + y) << (c * 9)) - 5;
+                }
             }
         }
-        let sum = *blake3::hash(&bytes).as_bytes();
-        bytes.extend_from_slice(&sum);
-        std::fs::write(&p, &bytes).unwrap();
-        assert_eq!(read(&p, &ID).unwrap(), acc);
-        // An unknown version is refused by name.
-        bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
+        acc.set_spp(spp).unwrap();
+        let id = Identity {
+            aovs,
+            cutout: true,
+            ..ID
+        };
+        write(&p, &id, &acc).unwrap();
+        assert_eq!(
+            std::fs::metadata(&p).unwrap().len(),
+            HEADER_LEN + 19 * 5 * (RECORD_LEN + 7 * AOV_CHANNEL_LEN) + CHECKSUM_LEN
+        );
+        let back = read_any(&p).unwrap();
+        assert_eq!((back.id, &back.acc), (id, &acc));
+        // Asked with other passes (or none), it is refused, naming both lists.
+        let e = format!("{:#}", read(&p, &ID).unwrap_err());
+        assert!(
+            e.contains("passes albedo,depth,specular") && e.contains("passes none"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn older_versions_are_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("old.ckpt");
+        write(&p, &ID, &sample_sums()).unwrap();
+        let mut bytes = std::fs::read(&p).unwrap();
+        for v in [1u32, 2] {
+            bytes[8..12].copy_from_slice(&v.to_le_bytes());
+            std::fs::write(&p, &bytes).unwrap();
+            let e = format!("{:#}", read(&p, &ID).unwrap_err());
+            assert!(
+                e.contains(&format!("format version {v}, written by an older build")),
+                "{e}"
+            );
+        }
+        // Even a version-1 file shorter than a version-3 header is named by its version.
+        bytes.truncate(HEADER_V1_LEN as usize + 10);
         std::fs::write(&p, &bytes).unwrap();
         let e = format!("{:#}", read(&p, &ID).unwrap_err());
-        assert!(e.contains("format version 3"), "{e}");
+        assert!(e.contains("older build"), "{e}");
+        bytes[8..12].copy_from_slice(&4u32.to_le_bytes());
+        std::fs::write(&p, &bytes).unwrap();
+        let e = format!("{:#}", read(&p, &ID).unwrap_err());
+        assert!(e.contains("format version 4"), "{e}");
     }
 
     #[test]
@@ -516,7 +596,21 @@ mod tests {
         assert!(e.contains("19x5"), "{e}");
         let good = std::fs::read(&p).unwrap();
         // Every single flipped bit is caught (checksum, or the header checks before it).
-        for i in [0, 9, 13, 21, 30, 40, 64, 70, 85, 100, good.len() - 1] {
+        for i in [
+            0,
+            9,
+            13,
+            21,
+            30,
+            40,
+            64,
+            70,
+            85,
+            93,
+            96,
+            100,
+            good.len() - 1,
+        ] {
             let mut bad = good.clone();
             bad[i] ^= 0x10;
             std::fs::write(&p, &bad).unwrap();

@@ -162,12 +162,9 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     // Fail before the (possibly long) loading and render, never after them.
     check_flags(&args, &output)?;
     let display = display::from_flags(args.tonemap.as_deref(), args.alpha, &output)?;
-    let aovs = args
-        .aov
-        .as_deref()
-        .map_or(Ok(Vec::new()), aov_args::parse)?;
-    aov_args::check_output(&aovs, &output)?;
-    aov_args::check_supported(&aovs)?;
+    if let Some(list) = &args.aov {
+        aov_args::check_output(aov_args::parse(list)?, &output, "--aov")?;
+    }
 
     let (scene, frame) = args.shard.load(&scene_path)?;
     let mut scene = scene;
@@ -184,6 +181,10 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
             .with_context(|| format!("{}: --width/--height", scene_path.display()))?;
     }
     let mut opts = options(&args, &scene)?;
+    if args.aov.is_none() {
+        let source = format!("{}: render.aov =", scene_path.display());
+        aov_args::check_output(opts.aovs, &output, &source)?;
+    }
     opts.spp = args.shard.end_sample(opts.spp);
     display::check_scene(&display, &scene, opts.mode)?;
     check_plate(&scene, args.quiet)?;
@@ -204,7 +205,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     let id = checkpoint::Identity::of(scene, &opts, frame)?;
     let acc = match &args.resume {
         Some(p) => args.shard.resumed(p, &id, opts.spp)?,
-        None => args.shard.accumulators(scene)?,
+        None => args.shard.accumulators(scene)?.with_aovs(opts.aovs)?,
     };
     // Progress counts the samples of this render (B - A for a shard A..B).
     let target = opts.spp - acc.first_sample();
@@ -294,8 +295,14 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     if args.time_limit.is_some_and(|t| !(t > 0.0 && t < 1e9)) {
         bail!("--time-limit must be a positive number of seconds");
     }
-    // The flags' values, by the options' own validation (the scene's are checked at load).
-    apply_flags(args, &mut RenderOptions::default())?;
+    // The flags' values, by the options' own validation (the scene's are checked at load);
+    // over direct mode, which every pass exists in, so that only `--mode ao/ro` with a lobe
+    // pass fails here (the scene's own mode is checked once it is loaded).
+    let mut direct = RenderOptions {
+        mode: Mode::Direct,
+        ..Default::default()
+    };
+    apply_flags(args, &mut direct)?;
     // The output's folder also holds the checkpoint, so one check covers both.
     budget::check_folder_writable(output)?;
     if let Some(r) = &args.resume {
@@ -376,6 +383,9 @@ fn apply_flags(args: &Args, opts: &mut RenderOptions) -> Result<()> {
     opts.seed = args.seed.unwrap_or(opts.seed);
     opts.max_distance = args.max_distance.unwrap_or(opts.max_distance);
     opts.threads = args.threads;
+    if let Some(list) = &args.aov {
+        opts.aovs = aov_args::parse(list)?;
+    }
     opts.validate()
         .map_err(|e| anyhow::anyhow!("--{} {}", e.key.replace('_', "-"), e.message))
 }
@@ -395,11 +405,17 @@ fn check_memory(
         scene.camera.height,
         threads,
         budget::resident_bytes(),
+    )
+    .with_passes(
+        scene.camera.width,
+        scene.camera.height,
+        opts.aovs.channel_count(),
     );
     budget::check_memory(what, &estimate, budget::limit(max_memory).as_ref())
 }
 
-/// Writes the image of `acc`, recording its spp (`ibl:spp`) where the format can hold it.
+/// Writes the image of `acc` (with its passes as EXR layers), recording its spp (`ibl:spp`)
+/// where the format can hold it.
 fn write_image(
     output: &Path,
     acc: &Accumulators,
@@ -417,7 +433,11 @@ fn write_image(
     write_opts
         .attributes
         .set("ibl:spp", ibl_image::AttrValue::Int(spp))?;
-    ibl_image::write(output, &image, &write_opts)
+    if acc.aovs().is_empty() {
+        ibl_image::write(output, &image, &write_opts)
+    } else {
+        ibl_image::write_layers(output, &image, &aov_args::layers(acc), &write_opts)
+    }
 }
 
 fn print_summary(

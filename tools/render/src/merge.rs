@@ -28,6 +28,13 @@ struct MergeArgs {
     /// Exposure in stops, applied to PNG output.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     exposure: f32,
+    /// Tone curve for PNG output, after the exposure (default clamp: values above 1 clip).
+    #[arg(long, value_parser = ["clamp", "aces", "agx"])]
+    tonemap: Option<String>,
+    /// RGBA PNG with straight alpha (the film's coverage); needs parts whose misses add no
+    /// colour (a hidden environment in direct mode, or AO/RO).
+    #[arg(long)]
+    alpha: bool,
     /// No summary line.
     #[arg(short, long)]
     quiet: bool,
@@ -39,20 +46,16 @@ pub fn main(args: &[OsString]) -> Result<()> {
     let argv = std::iter::once(OsString::from("render merge")).chain(args.iter().cloned());
     let args = MergeArgs::try_parse_from(argv).unwrap_or_else(|e| e.exit());
     check_output(&args)?;
+    let display = crate::display::from_flags(args.tonemap.as_deref(), args.alpha, &args.output)?;
     let infos: Vec<PartInfo> = args
         .parts
         .iter()
         .map(|p| checkpoint::read_header(p))
         .collect::<Result<_>>()?;
     let plan = plan(&args.parts, &infos)?;
+    check_display(&args, &infos[0])?;
     let acc = add_parts(&args.parts, &infos, &plan)?;
-    // Merged parts are written as a render without display flags would be (clamp, RGB).
-    crate::write_image(
-        &args.output,
-        &acc,
-        args.exposure,
-        &crate::display::Display::default(),
-    )?;
+    crate::write_image(&args.output, &acc, args.exposure, &display)?;
     if !args.quiet {
         eprintln!(
             "render merge: {} parts, {} of a {}x{} frame, {} spp, {} -> {} ({:.2} s)",
@@ -93,6 +96,19 @@ fn check_output(args: &MergeArgs) -> Result<()> {
                 bail!("{}: refusing to overwrite one of the parts", out.display());
             }
         }
+    }
+    Ok(())
+}
+
+/// What the parts (of one render, checked by [`plan`]) hold must fit the output: passes
+/// need an EXR, `--alpha` colour that the coverage can cut out.
+fn check_display(args: &MergeArgs, part: &PartInfo) -> Result<()> {
+    let name = args.parts[0].display();
+    crate::aov_args::check_output(part.id.aovs, &args.output, &format!("{name} holds passes"))?;
+    if args.alpha && !part.id.cutout {
+        bail!(
+            "--alpha: {name} is a direct render with the environment visible in every pixel's colour, so it cannot be cut out (render the parts with [environment] hide = true)"
+        );
     }
     Ok(())
 }
@@ -207,7 +223,7 @@ fn check_cell(cell: &Crop, infos: &[PartInfo], spp: u32) -> Result<(), CellError
 /// Reads each part (checking its checksum) and adds its sums into the window's.
 fn add_parts(names: &[PathBuf], infos: &[PartInfo], plan: &Plan) -> Result<Accumulators> {
     let (w, h) = (infos[0].id.width, infos[0].id.height);
-    let mut total = Accumulators::window(w, h, plan.window, 0)?;
+    let mut total = Accumulators::window(w, h, plan.window, 0)?.with_aovs(infos[0].id.aovs)?;
     for (path, info) in names.iter().zip(infos) {
         let part = checkpoint::read(path, &info.id)?;
         if part.crop() != info.crop || part.samples() != info.samples {
@@ -230,6 +246,10 @@ fn add_into(total: &mut Accumulators, part: &Accumulators) {
             let mut s = *total.get(ox + x, oy + y);
             s.merge(part.get(x, y));
             total.set(ox + x, oy + y, s);
+            let sums = total.aov_sums_mut(ox + x, oy + y);
+            for (t, p) in sums.iter_mut().zip(part.aov_sums(x, y)) {
+                *t += p;
+            }
         }
     }
 }
@@ -245,6 +265,8 @@ mod tests {
         seed: 1,
         digest: [3; 32],
         frame: Some(2),
+        aovs: ibl_integrator::AovSet::EMPTY,
+        cutout: false,
     };
 
     fn part(crop: [u32; 4], samples: std::ops::Range<u32>) -> PartInfo {
@@ -327,6 +349,13 @@ mod tests {
             ),
             (Identity { frame: None, ..ID }, "a still scene"),
             (Identity { width: 11, ..ID }, "11x6"),
+            (
+                Identity {
+                    aovs: ibl_integrator::AovSet::parse("normal").unwrap(),
+                    ..ID
+                },
+                "holds passes normal, not passes none",
+            ),
             (
                 Identity {
                     digest: [4; 32],

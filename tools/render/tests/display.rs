@@ -78,8 +78,8 @@ fn display_and_pass_flags_refuse_what_they_cannot_do() {
             "x.png is not .exr",
         ),
         (
-            &["s.toml", "-o", "x.exr", "--aov", "depth"][..],
-            "not render them yet",
+            &["s.toml", "-o", "x.exr", "--aov", "shadow"][..],
+            "needs catchers",
         ),
         (
             &["s.toml", "-o", "x.png", "--tonemap", "filmic"][..],
