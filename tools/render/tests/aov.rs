@@ -176,6 +176,37 @@ fn shards_and_crops_merge_into_the_same_layers() {
         d,
     );
     assert_eq!(bits(&channels(&d.join("m.exr"))), full);
+    // A partial with passes resumes (to more samples) with the same passes only.
+    ok(
+        &[
+            "s.toml",
+            "--samples",
+            "0..3",
+            "--aov",
+            EVERY,
+            "-o",
+            "r3.ckpt",
+            "-q",
+        ],
+        d,
+    );
+    let resume = [
+        "s.toml",
+        "--samples",
+        "0..6",
+        "--resume",
+        "r3.ckpt",
+        "-o",
+        "r6.ckpt",
+    ];
+    let e = fails(&[&resume[..], &["--aov", "depth"]].concat(), d);
+    assert!(
+        e.contains("r3.ckpt") && e.contains("holds passes albedo"),
+        "{e}"
+    );
+    ok(&[&resume[..], &["--aov", EVERY, "-q"]].concat(), d);
+    ok(&["merge", "r6.ckpt", "-o", "r.exr", "-q"], d);
+    assert_eq!(bits(&channels(&d.join("r.exr"))), full);
     // Parts with other passes are not parts of the same render.
     ok(
         &[
