@@ -175,6 +175,51 @@ pub fn read_header(path: &Path) -> Result<PartInfo> {
     check().with_context(|| format!("checkpoint {}", path.display()))
 }
 
+/// What [`remove_if_covered`] did with the checkpoint beside a completed image.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Cleanup {
+    /// There was none.
+    Absent,
+    /// It was removed: the image holds every sample it held.
+    Removed,
+    /// It was left in place, for this reason: it holds work the image does not.
+    Kept(String),
+}
+
+/// Removes the checkpoint at `path` once the image of `acc` (written, complete) holds all of
+/// its work: the same render (`id`), the same window, its samples within the image's. Anything
+/// else — another render's, more samples, an unreadable file — is kept, since work already
+/// done is never thrown away. Only the header is read: what it states is what is decided on.
+pub fn remove_if_covered(path: &Path, id: &Identity, acc: &Accumulators) -> Result<Cleanup> {
+    if !path.exists() {
+        return Ok(Cleanup::Absent);
+    }
+    let info = match read_header(path) {
+        Ok(info) => info,
+        Err(e) => return Ok(Cleanup::Kept(format!("{e:#}"))),
+    };
+    if let Err(e) = check_identity(&info.id, id) {
+        return Ok(Cleanup::Kept(format!("{e:#}")));
+    }
+    let held = acc.samples();
+    if info.crop != acc.crop() {
+        return Ok(Cleanup::Kept(format!(
+            "it is of crop {}, the image of crop {}",
+            info.crop,
+            acc.crop()
+        )));
+    }
+    if info.samples.start < held.start || info.samples.end > held.end {
+        return Ok(Cleanup::Kept(format!(
+            "it holds samples {:?}, the image {held:?}",
+            info.samples
+        )));
+    }
+    std::fs::remove_file(path)
+        .with_context(|| format!("cannot remove the finished checkpoint {}", path.display()))?;
+    Ok(Cleanup::Removed)
+}
+
 /// Fails, saying what differs, unless `found` is `want`.
 pub fn check_identity(found: &Identity, want: &Identity) -> Result<()> {
     if (found.width, found.height) != (want.width, want.height) {
@@ -497,6 +542,61 @@ mod tests {
         std::fs::write(&p, &bytes).unwrap();
         let e = format!("{:#}", read(&p, &ID).unwrap_err());
         assert!(e.contains("format version 3"), "{e}");
+    }
+
+    #[test]
+    fn a_checkpoint_is_removed_only_when_the_image_holds_all_its_samples() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.exr.ckpt");
+        let image = |spp| {
+            let mut acc = Accumulators::new(19, 5).unwrap();
+            fill(&mut acc, spp);
+            acc
+        };
+        assert_eq!(
+            remove_if_covered(&p, &ID, &image(3)).unwrap(),
+            Cleanup::Absent
+        );
+        // Samples 0..3 held, an image of 0..5: covered, removed.
+        write(&p, &ID, &sample_sums()).unwrap();
+        assert_eq!(
+            remove_if_covered(&p, &ID, &image(5)).unwrap(),
+            Cleanup::Removed
+        );
+        assert!(!p.exists());
+        // Exactly the image's samples: removed too.
+        write(&p, &ID, &sample_sums()).unwrap();
+        assert_eq!(
+            remove_if_covered(&p, &ID, &image(3)).unwrap(),
+            Cleanup::Removed
+        );
+        // Kept, each for its reason: more samples than the image, another seed, another
+        // window, samples the image starts after, a file that is not a checkpoint.
+        let kept =
+            |acc: &Accumulators, want: &Identity| match remove_if_covered(&p, want, acc).unwrap() {
+                Cleanup::Kept(why) => {
+                    assert!(p.exists());
+                    why
+                }
+                other => panic!("{other:?}"),
+            };
+        write(&p, &ID, &image(5)).unwrap();
+        assert!(kept(&image(3), &ID).contains("0..5"));
+        assert!(kept(&image(5), &Identity { seed: 9, ..ID }).contains("seed 42"));
+        let crop = Crop {
+            x0: 0,
+            y0: 0,
+            x1: 4,
+            y1: 5,
+        };
+        let mut window = Accumulators::window(19, 5, crop, 0).unwrap();
+        fill(&mut window, 5);
+        assert!(kept(&window, &ID).contains("crop"));
+        let mut later = Accumulators::window(19, 5, Crop::full(19, 5), 1).unwrap();
+        fill(&mut later, 5);
+        assert!(kept(&later, &ID).contains("1..6"));
+        std::fs::write(&p, b"not a checkpoint").unwrap();
+        assert!(kept(&image(5), &ID).contains("truncated"));
     }
 
     #[test]

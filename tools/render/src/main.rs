@@ -240,6 +240,17 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     if stopped && !is_partial {
         checkpoint::write(&ckpt_path, &id, &acc)?;
     }
+    if !stopped && !is_partial {
+        // A resumed (or repeated) render leaves no stale OUT.ckpt once the image, written
+        // atomically above, holds everything it held.
+        let cleanup = checkpoint::remove_if_covered(&ckpt_path, &id, &acc)?;
+        if let (checkpoint::Cleanup::Kept(why), false) = (&cleanup, args.quiet) {
+            eprintln!(
+                "render: note: kept {}, it holds work this image does not: {why}",
+                ckpt_path.display()
+            );
+        }
+    }
     if stopped && interrupt.requested() {
         eprintln!(
             "render: interrupted after {} spp; wrote {} and {} (continue with --resume {} {})",

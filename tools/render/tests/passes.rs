@@ -273,6 +273,58 @@ fn a_time_limit_stops_cleanly_and_the_checkpoint_resumes_exactly() {
 }
 
 #[test]
+fn a_completed_render_removes_the_checkpoint_it_finished_and_keeps_any_other() {
+    let dir = setup();
+    let d = dir.path();
+    let o = render(
+        &[
+            "s.toml",
+            "-o",
+            "c.exr",
+            "--spp",
+            ENDLESS,
+            "--time-limit",
+            "0.5",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let k = spp_reached(&stderr(&o), "time limit: ");
+    assert!(d.join("c.exr.ckpt").is_file());
+    // A render of something else to the same output keeps it (it holds work this image
+    // does not), and says so.
+    let o = render(&["s.toml", "-o", "c.exr", "--spp", "1", "--seed", "9"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("kept") && e.contains("c.exr.ckpt") && e.contains("seed"),
+        "{e}"
+    );
+    assert!(d.join("c.exr.ckpt").is_file());
+    // Resumed to the end into the same output, the image holds all of it: it goes.
+    let n = (k + 2).to_string();
+    let o = render(
+        &[
+            "s.toml",
+            "-o",
+            "c.exr",
+            "--resume",
+            "c.exr.ckpt",
+            "--spp",
+            &n,
+            "-q",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!d.join("c.exr.ckpt").exists());
+    assert_eq!(
+        pixels_and_spp(&d.join("c.exr")).0,
+        straight(d, k + 2, "s.exr", &[])
+    );
+}
+
+#[test]
 fn budgets_are_refused_before_any_work() {
     let dir = setup();
     let d = dir.path();
