@@ -10,7 +10,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import plan
+from . import driver, partial, plan, resume
+from .frames import Frames
+from .ledger import Ledger
 
 # Ray reads this when it starts (before `import ray` in this process, and in every process
 # of a local instance, which inherits it): no usage statistics are collected or sent.
@@ -56,60 +58,20 @@ def log(msg):
     print(f"ibl-farm: {msg}", flush=True)
 
 
-def job_description(args, staging):
-    """What every task needs: render and scene as the workers see them, and shared flags."""
-    flags = []
-    for name in ("width", "height", "seed"):
-        value = getattr(args, name)
-        if value is not None:
-            flags += [f"--{name}", str(value)]
-    if staging:
-        return {"render": "./bin/render", "scene": f"scene/{Path(args.scene).name}",
-                "shipped": True, "threads": args.threads, "flags": flags}
-    return {"render": str(Path(args.render).resolve()), "scene": str(Path(args.scene).resolve()),
-            "shipped": False, "threads": args.threads, "flags": flags}
-
-
-def stage(args, into):
-    """The working_dir to ship: bin/render and a copy of the scene's folder as scene/."""
-    (into / "bin").mkdir()
-    shutil.copy2(args.render, into / "bin" / "render")
-    shutil.copytree(Path(args.scene).resolve().parent, into / "scene")
-    return into
-
-
-def start_ray(args, staging):
-    import ray
-
-    runtime_env = {"working_dir": str(staging)} if staging else None
-    if args.address:
-        ray.init(address=args.address, runtime_env=runtime_env, log_to_driver=True)
-    else:
-        # One machine, loopback only, no dashboard.
-        ray.init(num_cpus=args.workers, include_dashboard=False, _node_ip_address="127.0.0.1",
-                 runtime_env=runtime_env, log_to_driver=True)
-    return ray
-
-
-def merge_frame(args, frame, parts_dir, parts):
-    """`render merge` of a frame's parts into its output; returns the merge's seconds."""
-    out = plan.frame_output(args.output, args.scene, frame, args.format)
-    t = time.monotonic()
-    cmd = [args.render, "merge", *[str(parts_dir / p) for p in parts], "-o", str(out), "--quiet"]
+def probe_identity(args, parts_dir):
+    """Renders one sample of one pixel of the last frame asked, with the tasks' flags: this
+    refuses a frame range the scene lacks before any task starts, and its partial's header is
+    the identity (scene digest, seed, resolution) every part of the job must have."""
+    probe = parts_dir / f".probe-{os.getpid()}.ckpt"
+    cmd = [args.render, args.scene, "--frame", str(args.frames.stop - 1), "--samples", "0..1",
+           "--crop", "0,0,1,1", "--threads", "1", "--quiet", *driver.shared_flags(args), "-o", str(probe)]
     done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(f"frame {frame}: render merge failed: {done.stderr.strip()}")
-    if not args.keep_parts:
-        for p in parts:
-            (parts_dir / p).unlink()
-    return out, time.monotonic() - t
-
-
-def write_part(path, data):
-    """Writes a partial atomically (a temporary file beside it, then rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    try:
+        if done.returncode != 0:
+            raise RuntimeError(done.stderr.strip())
+        return partial.read_header(probe).identity
+    finally:
+        probe.unlink(missing_ok=True)
 
 
 def run(args):
@@ -117,59 +79,33 @@ def run(args):
     args.output.mkdir(parents=True, exist_ok=True)
     parts_dir = args.output / "parts"
     parts_dir.mkdir(exist_ok=True)
-    # Refuse a frame range the scene does not have before any task starts.
-    check = subprocess.run([args.render, args.scene, "--frame", str(args.frames.stop - 1), "--spp", "1",
-                            "--width", "1", "--height", "1", "--quiet", "-o", str(parts_dir / "check.ckpt")],
-                           capture_output=True, text=True)
-    if check.returncode != 0:
-        raise RuntimeError(check.stderr.strip())
-    (parts_dir / "check.ckpt").unlink()
-    with tempfile.TemporaryDirectory(prefix="ibl-farm-ship-") as tmp:
-        staging = stage(args, Path(tmp)) if args.ship else None
-        ray = start_ray(args, staging)
-        ray_started = time.monotonic()
-        from .tasks import Tracker, render_shard
+    identity = probe_identity(args, parts_dir)
+    ledger = Ledger(args.output)
+    left = resume.what_is_left(args, identity, parts_dir, ledger, log)
+    frames = Frames(args, parts_dir, ledger, identity, left.reused, log)
+    frames.merge_complete()
+    ray_started = time.monotonic()
+    if left.tasks:
+        with tempfile.TemporaryDirectory(prefix="ibl-farm-ship-") as tmp:
+            staging = driver.stage(args, Path(tmp)) if args.ship else None
+            ray = driver.start_ray(args, staging)
+            ray_started = time.monotonic()
+            from .tasks import Tracker, render_shard
 
-        job = job_description(args, staging)
-        tracker = Tracker.remote()
-        todo = plan.shards(args.frames, args.spp, args.shards)
-        pending = {render_shard.options(num_cpus=args.threads).remote(job, s, tracker): s for s in todo}
-        log(f"{len(todo)} tasks: frames {args.frames.start}..{args.frames.stop} x {args.shards} shards "
-            f"of {args.spp} spp on {int(ray.cluster_resources().get('CPU', 0))} CPUs")
-        drive(args, ray, tracker, pending, parts_dir, len(todo))
+            job = driver.job_description(args, staging)
+            tracker = Tracker.remote()
+            pending = {render_shard.options(num_cpus=args.threads).remote(job, s, tracker): s for s in left.tasks}
+            log(f"{len(left.tasks)} tasks: frames {args.frames.start}..{args.frames.stop} x {args.shards} shards "
+                f"of {args.spp} spp on {int(ray.cluster_resources().get('CPU', 0))} CPUs"
+                + (" (shipped: render and the scene's folder in the runtime environment)" if staging else ""))
+            driver.drive(args, ray, tracker, pending, parts_dir, frames, log)
+            finished = time.monotonic()
+            ray.shutdown()
+    else:
         finished = time.monotonic()
+        log("no tasks left to run")
     log(f"done: {len(args.frames)} frames in {finished - started:.2f} s (Ray start {ray_started - started:.2f} s, "
         f"tasks and merges {finished - ray_started:.2f} s) -> {args.output}")
-
-
-def drive(args, ray, tracker, pending, parts_dir, total):
-    """Waits for the tasks, writes each part once, merges each frame once all its parts are
-    in, and logs every attempt (a second attempt of a shard is Ray's retry after its worker
-    died)."""
-    attempts = {}
-    arrived = {f: [] for f in args.frames}
-    done = 0
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
-        for frame, index, pid, host in ray.get(tracker.take.remote()):
-            n = attempts.get((frame, index), 0) + 1
-            attempts[(frame, index)] = n
-            if n == 1:
-                log(f"frame {frame} shard {index}: running in worker pid {pid} on {host}")
-            else:
-                log(f"frame {frame} shard {index}: retry (attempt {n}) in worker pid {pid} on {host} "
-                    f"after its worker died")
-        for ref in ready:
-            shard = pending.pop(ref)
-            data = ray.get(ref)
-            write_part(parts_dir / shard.part_name(), data)
-            done += 1
-            arrived[shard.frame].append(shard.part_name())
-            log(f"frame {shard.frame} shard {shard.index} (samples {shard.samples.start}..{shard.samples.stop}) "
-                f"in: {done}/{total} tasks")
-            if len(arrived[shard.frame]) == args.shards:
-                out, seconds = merge_frame(args, shard.frame, parts_dir, arrived[shard.frame])
-                log(f"frame {shard.frame} merged -> {out} (merge {seconds:.2f} s)")
 
 
 def main(argv=None):

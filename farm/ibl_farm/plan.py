@@ -36,10 +36,9 @@ class Shard:
         return f"frame{self.frame:04d}_shard{self.index:03d}_{self.samples.start}-{self.samples.stop}.ckpt"
 
 
-def shards(frames, spp, count):
-    """Every task of the job, frame by frame (so the first frames finish first)."""
-    ranges = sample_ranges(spp, count)
-    return [Shard(f, i, r) for f in frames for i, r in enumerate(ranges)]
+def frame_shards(frame, spp, count):
+    """The tasks of one frame: its `count` sample ranges."""
+    return [Shard(frame, i, r) for i, r in enumerate(sample_ranges(spp, count))]
 
 
 def frame_output(out_dir, scene, frame, ext):

@@ -44,7 +44,8 @@ class Tracker:
 @ray.remote(max_retries=MAX_RETRIES)
 def render_shard(job, shard, tracker):
     """Renders `shard` (frame x sample range) with the job's `render` into a partial and
-    returns its bytes (the driver writes it: workers need no shared output folder).
+    returns (this worker's host name, the partial's bytes): the driver writes it (workers need
+    no shared output folder) and names the host if the part is not of the driver's render.
 
     `job` holds the render binary and scene paths as the worker sees them (absolute on a
     shared path, relative to the runtime environment's working_dir when shipped), and the
@@ -77,4 +78,4 @@ def render_shard(job, shard, tracker):
                 f"(exit {done.returncode}): {done.stderr.strip()}"
             )
         with open(part, "rb") as f:
-            return f.read()
+            return socket.gethostname(), f.read()

@@ -1,8 +1,12 @@
-//! The Ray farm (`farm/`, `ibl-farm`) end to end on a local Ray instance (loopback only,
-//! usage statistics off): a 4-frame turntable at 3 shards per frame gives frames
-//! bit-identical to four single renders; then the same while a Ray worker process is killed
-//! in the middle of its task: every frame still arrives, bit-identical, and the log shows
-//! Ray's retry.
+//! The Ray farm (`farm/`, `ibl-farm`) end to end on a local Ray instance (usage statistics
+//! off): a 4-frame turntable at 3 shards per frame, with the render binary and the scene
+//! shipped through Ray's runtime environment, gives frames bit-identical to four single
+//! renders; a rerun after a frame is lost skips the frames recorded as merged and merges the
+//! lost one from the parts left (without starting Ray); then a run (from shared paths) while a
+//! Ray worker process is killed in the middle of its task, with a foreign part left in the
+//! way: every frame still arrives, bit-identical, and the log shows Ray's retry and the
+//! foreign part rendered again; last, the driver killed after two frames: a rerun skips them
+//! and finishes the others, bit-identical.
 //!
 //! Ray is installed (with the farm package, `pip install ./farm`) into a venv under the
 //! target folder the first time; the test skips with a NOTICE only when that fails (no
@@ -58,9 +62,10 @@ fn farm_python() -> Option<PathBuf> {
 }
 
 /// `ibl-farm` from the repository's sources, with the debug `render`.
-fn farm(python: &Path, out: &Path, spp: u32) -> Command {
+fn farm(python: &Path, out: &Path, spp: u32, extra: &[&str]) -> Command {
     let mut c = Command::new(python);
     c.args(["-m", "ibl_farm.cli"])
+        .args(extra)
         .arg(repo().join("scenes/turntable.toml"))
         .args(["--frames", "0..4", "--shards", "3", "--workers", "2"])
         .args(["--spp", &spp.to_string(), "--width", "40", "--height", "25"])
@@ -117,7 +122,7 @@ fn assert_frames_equal_single_renders(out: &Path, refs: &Path, spp: u32) {
 }
 
 #[test]
-fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_dies() {
+fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_or_the_driver_dies() {
     let Some(python) = farm_python() else {
         return;
     };
@@ -126,21 +131,69 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_di
 
     let t = Instant::now();
     let out = d.join("plain");
-    let o = farm(&python, &out, 6).output().unwrap();
+    let o = farm(&python, &out, 6, &["--ship", "--keep-parts"])
+        .output()
+        .unwrap();
     let log = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{log}\n{}", stderr(&o));
+    assert!(log.contains("(shipped: "), "{log}");
     assert_eq!(log.matches(" merged -> ").count(), 4, "{log}");
     assert_frames_equal_single_renders(&out, d, 6);
     eprintln!(
-        "farm, 4 frames x 3 shards: {:.1} s",
+        "farm, 4 frames x 3 shards, shipped: {:.1} s",
         t.elapsed().as_secs_f64()
     );
 
+    // As if the driver had died after merging three frames: the rerun skips them (their
+    // files untouched), merges the fourth from the parts left, and needs no Ray at all.
+    let stamp = |k: u32| {
+        std::fs::metadata(out.join(format!("turntable_{k:04}.exr")))
+            .and_then(|m| m.modified())
+            .unwrap()
+    };
+    let before: Vec<_> = (0..3).map(stamp).collect();
+    std::fs::remove_file(out.join("turntable_0003.exr")).unwrap();
+    let o = farm(&python, &out, 6, &[]).output().unwrap();
+    let log = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{log}\n{}", stderr(&o));
+    assert_eq!(log.matches(": already merged -> ").count(), 3, "{log}");
+    assert_eq!(log.matches("frame 3 shard ").count(), 3, "{log}");
+    assert_eq!(log.matches(": reusing ").count(), 3, "{log}");
+    assert!(log.contains("no tasks left to run"), "{log}");
+    assert_eq!(log.matches("frame 3 merged -> ").count(), 1, "{log}");
+    assert_eq!((0..3).map(stamp).collect::<Vec<_>>(), before);
+    assert_frames_equal_single_renders(&out, d, 6);
+
     // Again, killing the worker of the first task as soon as it reports that it runs. Its
     // shards are long enough (32 spp of 40x25 in a debug build) to be still in flight.
+    // A part of another render where one of this run's parts goes (another seed and sample
+    // range): refused by its header, rendered again.
     let t = Instant::now();
     let out = d.join("killed");
-    let mut child = farm(&python, &out, 96)
+    std::fs::create_dir_all(out.join("parts")).unwrap();
+    let foreign = out.join("parts/frame0002_shard001_32-64.ckpt");
+    let tt = repo().join("scenes/turntable.toml");
+    let o = render(
+        &[
+            tt.to_str().unwrap(),
+            "--frame",
+            "2",
+            "--samples",
+            "32..33",
+            "--seed",
+            "9",
+            "--width",
+            "40",
+            "--height",
+            "25",
+            "--quiet",
+            "-o",
+            foreign.to_str().unwrap(),
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut child = farm(&python, &out, 96, &[])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -185,10 +238,53 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_di
         ours || rays,
         "no retry after worker {pid} was killed (after `{line}`) in the log:\n{log}"
     );
+    assert!(
+        log.contains("frame 2 shard 1: ") && log.contains("is not a part of this render (seed 9"),
+        "{log}"
+    );
     assert_eq!(log.matches(" merged -> ").count(), 4, "{log}");
     assert_frames_equal_single_renders(&out, d, 96);
     eprintln!(
         "farm with a killed worker: {:.1} s",
+        t.elapsed().as_secs_f64()
+    );
+
+    // The driver itself killed once two frames are merged: a rerun finishes the job, skipping
+    // those two and reusing whatever parts had arrived.
+    let t = Instant::now();
+    let out = d.join("driver");
+    let mut child = farm(&python, &out, 96, &[])
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(d.join("driver.err")).unwrap())
+        .spawn()
+        .unwrap();
+    let mut log = String::new();
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        let line = line.unwrap();
+        log.push_str(&line);
+        log.push('\n');
+        if line.contains("frame 1 merged -> ") {
+            child.kill().unwrap();
+            break;
+        }
+    }
+    child.wait().unwrap();
+    assert!(log.contains("frame 1 merged -> "), "{log}");
+    assert!(!out.join("turntable_0003.exr").exists(), "{log}");
+    let o = farm(&python, &out, 96, &[]).output().unwrap();
+    let rerun = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{rerun}\n{}", stderr(&o));
+    for k in [0, 1] {
+        assert!(
+            rerun.contains(&format!("frame {k}: already merged -> ")),
+            "{rerun}"
+        );
+    }
+    assert_eq!(rerun.matches(" merged -> ").count(), 4, "{rerun}");
+    assert_frames_equal_single_renders(&out, d, 96);
+    eprintln!(
+        "farm with its driver killed, then rerun ({} parts reused): {:.1} s",
+        rerun.matches(": reusing ").count(),
         t.elapsed().as_secs_f64()
     );
 }

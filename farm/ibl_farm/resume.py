@@ -1,0 +1,45 @@
+"""What is left of a job in OUT_DIR after an earlier run (one whose driver died, or was
+stopped): frames recorded as merged for the same render are skipped, parts of this render
+already in OUT_DIR/parts/ are reused, everything else becomes a task again."""
+
+from dataclasses import dataclass, field
+
+from . import partial, plan
+
+
+@dataclass
+class Left:
+    """The work a run still has: tasks to run, and the parts reused for each frame."""
+
+    tasks: list = field(default_factory=list)
+    reused: dict = field(default_factory=dict)
+    skipped: list = field(default_factory=list)
+
+
+def what_is_left(args, identity, parts_dir, ledger, log):
+    """Splits the job into frames already merged, parts already rendered (their headers
+    checked against `identity`: scene digest, seed, resolution, frame, samples, whole frame)
+    and the tasks still to run; logs each decision."""
+    left = Left()
+    for frame in args.frames:
+        want = identity.for_frame(frame)
+        out = plan.frame_output(args.output, args.scene, frame, args.format)
+        if ledger.has(out, want, args.spp):
+            log(f"frame {frame}: already merged -> {out}, skipped")
+            left.skipped.append(frame)
+            continue
+        if out.exists():
+            log(f"frame {frame}: {out} has no record of this render in {ledger.path.name}: rendering it again")
+        left.reused[frame] = []
+        for shard in plan.frame_shards(frame, args.spp, args.shards):
+            path = parts_dir / shard.part_name()
+            why = partial.problem(path, want, shard.samples) if path.exists() else "absent"
+            if why is None:
+                log(f"frame {frame} shard {shard.index}: reusing {path}")
+                left.reused[frame].append(shard.part_name())
+            else:
+                if why != "absent":
+                    log(f"frame {frame} shard {shard.index}: {path} is not a part of this render ({why}): "
+                        f"rendering it again")
+                left.tasks.append(shard)
+    return left
