@@ -90,10 +90,10 @@ def run(args):
             staging = driver.stage(args, Path(tmp)) if args.ship else None
             ray = driver.start_ray(args, staging)
             ray_started = time.monotonic()
-            from .tasks import Tracker, render_shard
+            from .tasks import render_shard, start_tracker
 
             job = driver.job_description(args, staging)
-            tracker = Tracker.remote()
+            tracker = start_tracker()
             pending = {render_shard.options(num_cpus=args.threads).remote(job, s, tracker): s for s in left.tasks}
             log(f"{len(left.tasks)} tasks: frames {args.frames.start}..{args.frames.stop} x {args.shards} shards "
                 f"of {args.spp} spp on {int(ray.cluster_resources().get('CPU', 0))} CPUs"

@@ -61,23 +61,28 @@ def drive(args, ray, tracker, pending, parts_dir, frames, log):
     total, done = len(pending), 0
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.2)
-        for frame, index, pid, host in ray.get(tracker.take.remote()):
+        try:
+            events = ray.get(tracker.take.remote()) if tracker else []
+        except ray.exceptions.RayError as e:
+            log(f"warning: the log of attempts is lost ({e}); the tasks go on")
+            tracker, events = None, []
+        for frame, index, pid, where in events:
             n = attempts.get((frame, index), 0) + 1
             attempts[(frame, index)] = n
             if n == 1:
-                log(f"frame {frame} shard {index}: running in worker pid {pid} on {host}")
+                log(f"frame {frame} shard {index}: running in worker pid {pid} on {where}")
             else:
-                log(f"frame {frame} shard {index}: retry (attempt {n}) in worker pid {pid} on {host} "
+                log(f"frame {frame} shard {index}: retry (attempt {n}) in worker pid {pid} on {where} "
                     f"after its worker died")
         for ref in ready:
             shard = pending.pop(ref)
-            host, data = ray.get(ref)
+            where, data = ray.get(ref)
             path = parts_dir / shard.part_name()
             atomic.write(path, data)
             why = partial.problem(path, frames.identity.for_frame(shard.frame), shard.samples)
             if why:
                 raise RuntimeError(
-                    f"frame {shard.frame} shard {shard.index}: the part rendered on {host} is not of this "
+                    f"frame {shard.frame} shard {shard.index}: the part rendered on {where} is not of this "
                     f"render ({why}): that worker sees other scene files than the driver ({path})")
             done += 1
             log(f"frame {shard.frame} shard {shard.index} (samples {shard.samples.start}..{shard.samples.stop}) "

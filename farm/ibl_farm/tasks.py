@@ -9,6 +9,7 @@ import subprocess
 import tempfile
 
 import ray
+from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
 # Ray retries a task whose worker process dies (system failures) this many times; a render
 # that fails by itself (a bad scene, a full disk) is not retried: it would fail again.
@@ -33,25 +34,37 @@ class Tracker:
     def __init__(self):
         self.events = []
 
-    def started(self, frame, shard, pid, host):
-        self.events.append((frame, shard, pid, host))
+    def started(self, frame, shard, pid, where):
+        self.events.append((frame, shard, pid, where))
 
     def take(self):
         events, self.events = self.events, []
         return events
 
 
+def start_tracker():
+    """A Tracker on the driver's own node: placed elsewhere, losing that node would take the
+    job's log of attempts with it (and the driver cannot outlive its own node anyway)."""
+    here = ray.get_runtime_context().get_node_id()
+    return Tracker.options(scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False)).remote()
+
+
 @ray.remote(max_retries=MAX_RETRIES)
 def render_shard(job, shard, tracker):
     """Renders `shard` (frame x sample range) with the job's `render` into a partial and
-    returns (this worker's host name, the partial's bytes): the driver writes it (workers need
-    no shared output folder) and names the host if the part is not of the driver's render.
+    returns (where it ran: host and Ray node, the partial's bytes): the driver writes it
+    (workers need no shared output folder) and names the node if the part is not of its render.
 
     `job` holds the render binary and scene paths as the worker sees them (absolute on a
     shared path, relative to the runtime environment's working_dir when shipped), and the
     flags every shard of the job shares.
     """
-    ray.get(tracker.started.remote(shard.frame, shard.index, os.getpid(), socket.gethostname()))
+    # Host and Ray node: several nodes may share a host (and a host name).
+    where = f"{socket.gethostname()} (node {ray.get_runtime_context().get_node_id()[:8]})"
+    try:
+        ray.get(tracker.started.remote(shard.frame, shard.index, os.getpid(), where))
+    except ray.exceptions.RayError:
+        pass  # the log of attempts is lost, not the shard
     render = job["render"]
     if job["shipped"] and not os.access(render, os.X_OK):
         os.chmod(render, 0o755)  # an uploaded working_dir may drop the executable bit
@@ -78,4 +91,4 @@ def render_shard(job, shard, tracker):
                 f"(exit {done.returncode}): {done.stderr.strip()}"
             )
         with open(part, "rb") as f:
-            return socket.gethostname(), f.read()
+            return where, f.read()
