@@ -48,8 +48,10 @@ def start_ray(args, staging):
     if args.address:
         ray.init(address=args.address, runtime_env=runtime_env, log_to_driver=True)
     else:
-        # One machine, no dashboard; no other node joins it (its address is not published).
-        ray.init(num_cpus=args.workers, include_dashboard=False, runtime_env=runtime_env, log_to_driver=True)
+        # A new instance of our own: a bare ray.init() would join any cluster this machine
+        # started last (/tmp/ray/ray_current_cluster), even a dead one. No dashboard.
+        ray.init(address="local", num_cpus=args.workers, include_dashboard=False, runtime_env=runtime_env,
+                 log_to_driver=True)
     return ray
 
 
