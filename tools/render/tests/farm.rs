@@ -1,5 +1,5 @@
 //! The Ray farm (`farm/`, `ibl-farm`) end to end on a local Ray instance (usage statistics
-//! off): a 4-frame turntable at 3 shards per frame, with the render binary and the scene
+//! off; in a network namespace with only loopback where the machine allows one): a 4-frame turntable at 3 shards per frame, with the render binary and the scene
 //! shipped through Ray's runtime environment, gives frames bit-identical to four single
 //! renders; a rerun after a frame is lost skips the frames recorded as merged and merges the
 //! lost one from the parts left (without starting Ray); then a run (from shared paths) while a
@@ -15,6 +15,7 @@
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::OnceLock;
 use std::time::Instant;
 
 mod common;
@@ -61,9 +62,36 @@ fn farm_python() -> Option<PathBuf> {
     None
 }
 
+/// `program` in a network namespace of its own with only loopback up (`unshare -rn`), where
+/// this machine allows it: Ray's servers listen on every interface and cannot be told
+/// otherwise, so this is what keeps the test's Ray off the network. Elsewhere plainly, after a
+/// NOTICE.
+fn loopback_only(program: &Path) -> Command {
+    static CAN: OnceLock<bool> = OnceLock::new();
+    let can = *CAN.get_or_init(|| {
+        let ok = Command::new("unshare")
+            .args(["-rn", "sh", "-c", "ip link set lo up"])
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if !ok {
+            eprintln!(
+                "NOTICE: no network namespace (unshare -rn): the farm's Ray listens on this machine's interfaces"
+            );
+        }
+        ok
+    });
+    if !can {
+        return Command::new(program);
+    }
+    let mut c = Command::new("unshare");
+    c.args(["-rn", "sh", "-c", "ip link set lo up && exec \"$@\"", "sh"])
+        .arg(program);
+    c
+}
+
 /// `ibl-farm` from the repository's sources, with the debug `render`.
 fn farm(python: &Path, out: &Path, spp: u32, extra: &[&str]) -> Command {
-    let mut c = Command::new(python);
+    let mut c = loopback_only(python);
     c.args(["-m", "ibl_farm.cli"])
         .args(extra)
         .arg(repo().join("scenes/turntable.toml"))
