@@ -1,19 +1,37 @@
-//! `cargo xtask bench farm`: one turntable frame on the Ray farm with 1 and with 2 local
-//! workers (the time from Ray's start to the frame merged, as the farm logs it: Ray's own
-//! start-up is reported apart, it is not the farm's cost), and the exact merge's overhead
-//! against the shards it merges.
+//! `cargo xtask bench farm`: turntable frames on the Ray farm with 1 and with 2 local workers,
+//! each run interleaved with one `render --frames … --spp N` of the same frames at as many
+//! threads (the farm's overhead is the difference), and the exact merge's cost against the
+//! shards it merges. The farm's time is from Ray ready to the last frame merged, as its log
+//! says; Ray's own start-up is reported apart (once per run, not per frame). Every farm frame
+//! is checked to be the single render's, bit for bit, so a wrong farm cannot time well.
 //!
 //! Needs Ray in `target/farm-venv` (what `cargo test -p render --test farm` installs, or
 //! `python3 -m venv target/farm-venv && target/farm-venv/bin/pip install ./farm`).
 
+use super::capture::{cpu_model, load_average};
 use super::{BenchArgs, median, time_median};
 use crate::render_bin::tool_binary;
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, bail, ensure};
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::Instant;
 
-/// Shards per frame in both measurements.
+/// Shards per frame in every farm run.
 const SHARDS: u32 = 4;
+
+/// What is rendered: frames 0..`frames` of the turntable at this size and spp.
+struct Job {
+    frames: u32,
+    width: String,
+    height: String,
+    spp: u32,
+}
+
+/// One farm run's seconds: Ray's start (with the driver's probe), and tasks and merges.
+struct FarmRun {
+    ray: f64,
+    work: f64,
+}
 
 pub fn run(args: &BenchArgs) -> Result<()> {
     let render = tool_binary("render")?;
@@ -25,64 +43,128 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             python.display()
         );
     }
-    let (w, h, spp) = if args.quick {
-        (80, 50, 16)
+    let job = if args.quick {
+        Job::new(1, 80, 50, 16)
     } else {
-        (160, 100, 32)
+        Job::new(2, 160, 100, 32)
     };
-    let size = [w.to_string(), h.to_string(), spp.to_string()];
     let reps = if args.quick { 1 } else { args.reps.clamp(1, 3) };
     let dir = tempfile::tempdir()?;
-    println!("## farm: turntable frame {w}x{h}, {spp} spp, {SHARDS} shards (medians of {reps})");
-    println!("| case | seconds |");
-    println!("|---|---:|");
-    let mut one = 0.0;
-    for workers in [1, 2] {
-        let runs: Vec<(f64, f64)> = (0..reps)
-            .map(|i| farm_once(&python, &root, &render, dir.path(), workers, &size, i))
-            .collect::<Result<_>>()?;
-        let ray = median(runs.iter().map(|r| r.0).collect());
-        let work = median(runs.iter().map(|r| r.1).collect());
-        if workers == 1 {
-            one = work;
-        }
-        println!("| {workers} worker(s): tasks and merge | {work:.2} |");
-        println!("| {workers} worker(s): Ray start (not counted) | {ray:.2} |");
-    }
-    let (shard, merge) = merge_overhead(&render, &root, dir.path(), &size, reps.max(3))?;
     println!(
-        "| one shard ({} spp), render alone | {shard:.3} |",
-        spp / SHARDS
+        "## farm: turntable frames 0..{}, {}x{}, {} spp, {SHARDS} shards per frame (medians of {reps}, interleaved)",
+        job.frames, job.width, job.height, job.spp
     );
-    println!("| render merge of {SHARDS} parts | {merge:.3} |");
     println!(
-        "\n1 worker / 2 workers: see the table; merge / shard = {:.3} (1 worker: {one:.2} s)",
-        merge / shard
+        "CPU: {} ({} cores), load average {} at the start",
+        cpu_model(),
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        load_average()
+    );
+    let mut farm: [Vec<FarmRun>; 2] = [vec![], vec![]];
+    let mut single: [Vec<f64>; 2] = [vec![], vec![]];
+    for rep in 0..reps {
+        for (i, workers) in [1, 2].into_iter().enumerate() {
+            let out = dir.path().join(format!("farm{workers}-{rep}"));
+            farm[i].push(farm_once(&python, &root, &render, &out, workers, &job)?);
+            let refs = dir.path().join(format!("single{workers}-{rep}"));
+            single[i].push(single_render(&render, &root, &refs, workers, &job)?);
+            same_frames(&out, &refs, job.frames)?;
+        }
+    }
+    println!("\n| case | seconds (median; runs) |");
+    println!("|---|---:|");
+    for (i, workers) in [1, 2].into_iter().enumerate() {
+        let work: Vec<f64> = farm[i].iter().map(|r| r.work).collect();
+        let (f, s) = (median(work.clone()), median(single[i].clone()));
+        println!(
+            "| farm, {workers} worker(s): tasks and merges | {f:.2} ({}) |",
+            list(&work)
+        );
+        println!(
+            "| `render --frames --spp {}`, {workers} thread(s), whole process | {s:.2} ({}) |",
+            job.spp,
+            list(&single[i])
+        );
+        println!(
+            "| farm overhead, {workers} worker(s): farm − render | {:.2} ({:+.0} %) |",
+            f - s,
+            100.0 * (f / s - 1.0)
+        );
+    }
+    let ray: Vec<f64> = farm.iter().flatten().map(|r| r.ray).collect();
+    println!(
+        "| Ray start-up, local instance (once per run, not counted above) | {:.2} ({}) |",
+        median(ray.clone()),
+        list(&ray)
+    );
+    let (shard, merge) = merge_overhead(&render, &root, dir.path(), &job, reps.max(3))?;
+    println!(
+        "| one shard ({} spp) rendered alone, 1 thread, whole process | {shard:.3} |",
+        job.spp / SHARDS
+    );
+    println!("| `render merge` of {SHARDS} parts, whole process | {merge:.3} |");
+    println!(
+        "\nmerge / shard = {:.3}; 1 worker / 2 workers (farm) = {:.2}; every farm frame equals the single render's, bit for bit; load average {} at the end",
+        merge / shard,
+        median(farm[0].iter().map(|r| r.work).collect())
+            / median(farm[1].iter().map(|r| r.work).collect()),
+        load_average()
     );
     Ok(())
 }
 
-/// One farm run of frame 0; returns (Ray start, tasks and merges) seconds from its log.
+impl Job {
+    fn new(frames: u32, width: u32, height: u32, spp: u32) -> Job {
+        Job {
+            frames,
+            width: width.to_string(),
+            height: height.to_string(),
+            spp,
+        }
+    }
+
+    fn frame_range(&self) -> String {
+        format!("0..{}", self.frames)
+    }
+}
+
+/// The runs' seconds, for the table.
+fn list(xs: &[f64]) -> String {
+    xs.iter()
+        .map(|x| format!("{x:.2}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One farm run of the job into `out`.
 fn farm_once(
     python: &Path,
     root: &Path,
     render: &Path,
-    dir: &Path,
+    out: &Path,
     workers: u32,
-    size: &[String; 3],
-    rep: usize,
-) -> Result<(f64, f64)> {
-    let out = dir.join(format!("farm{workers}-{rep}"));
+    job: &Job,
+) -> Result<FarmRun> {
     let o = Command::new(python)
         .args(["-m", "ibl_farm.cli"])
         .arg(root.join("scenes/turntable.toml"))
-        .args(["--frames", "0..1", "--shards", &SHARDS.to_string()])
-        .args(["--workers", &workers.to_string(), "--spp", &size[2]])
-        .args(["--width", &size[0], "--height", &size[1]])
+        .args([
+            "--frames",
+            &job.frame_range(),
+            "--shards",
+            &SHARDS.to_string(),
+        ])
+        .args([
+            "--workers",
+            &workers.to_string(),
+            "--spp",
+            &job.spp.to_string(),
+        ])
+        .args(["--width", &job.width, "--height", &job.height])
         .arg("--render")
         .arg(render)
         .arg("-o")
-        .arg(&out)
+        .arg(out)
         .env("PYTHONPATH", root.join("farm"))
         .env("RAY_USAGE_STATS_ENABLED", "0")
         .output()
@@ -103,9 +185,57 @@ fn farm_once(
             .ok()
     };
     match (number("(Ray start "), number("tasks and merges ")) {
-        (Some(ray), Some(work)) => Ok((ray, work)),
+        (Some(ray), Some(work)) => Ok(FarmRun { ray, work }),
         _ => bail!("no timing line in the farm's log: {log}"),
     }
+}
+
+/// `render --frames A..B --spp N --threads T` of the job into `out`; its whole-process seconds.
+fn single_render(render: &Path, root: &Path, out: &Path, threads: u32, job: &Job) -> Result<f64> {
+    std::fs::create_dir_all(out)?;
+    let t = Instant::now();
+    let o = Command::new(render)
+        .arg(root.join("scenes/turntable.toml"))
+        .args([
+            "--frames",
+            &job.frame_range(),
+            "--spp",
+            &job.spp.to_string(),
+        ])
+        .args(["--width", &job.width, "--height", &job.height])
+        .args(["--threads", &threads.to_string(), "--quiet", "-o"])
+        .arg(out.join("turntable.exr"))
+        .output()
+        .context("cannot run render")?;
+    let seconds = t.elapsed().as_secs_f64();
+    ensure!(
+        o.status.success(),
+        "render --frames failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    Ok(seconds)
+}
+
+/// Fails unless every frame of the farm's folder has the single render's pixels, bit for bit.
+fn same_frames(farm: &Path, single: &Path, frames: u32) -> Result<()> {
+    for k in 0..frames {
+        let name = format!("turntable_{k:04}.exr");
+        let bits = |p: PathBuf| -> Result<Vec<[u32; 4]>> {
+            let img = ibl_image::read(&p)
+                .with_context(|| p.display().to_string())?
+                .image;
+            Ok(img
+                .pixels
+                .iter()
+                .map(|p| p.to_array().map(f32::to_bits))
+                .collect())
+        };
+        ensure!(
+            bits(farm.join(&name))? == bits(single.join(&name))?,
+            "{name}: the farm's frame differs from the single render's"
+        );
+    }
+    Ok(())
 }
 
 /// Median seconds of one shard rendered alone, and of `render merge` of all the shards.
@@ -113,39 +243,34 @@ fn merge_overhead(
     render: &Path,
     root: &Path,
     dir: &Path,
-    size: &[String; 3],
+    job: &Job,
     reps: usize,
 ) -> Result<(f64, f64)> {
-    let spp: u32 = size[2].parse()?;
     let scene = root.join("scenes/turntable.toml");
     let mut parts: Vec<PathBuf> = vec![];
     let mut shard_times = vec![];
     for i in 0..SHARDS {
-        let (a, b) = (i * spp / SHARDS, (i + 1) * spp / SHARDS);
+        let (a, b) = (i * job.spp / SHARDS, (i + 1) * job.spp / SHARDS);
         let part = dir.join(format!("part{i}.ckpt"));
         let samples = format!("{a}..{b}");
+        let mut ok = true;
         shard_times.push(time_median(1, || {
-            let ok = Command::new(render)
+            ok &= Command::new(render)
                 .arg(&scene)
-                .args([
-                    "--samples",
-                    &samples,
-                    "--width",
-                    &size[0],
-                    "--height",
-                    &size[1],
-                ])
+                .args(["--samples", &samples])
+                .args(["--width", &job.width, "--height", &job.height])
                 .args(["--threads", "1", "--quiet", "-o"])
                 .arg(&part)
                 .status()
                 .is_ok_and(|s| s.success());
-            assert!(ok, "render --samples {samples} failed");
         }));
+        ensure!(ok, "render --samples {samples} failed");
         parts.push(part);
     }
     let out = dir.join("merged.exr");
+    let mut ok = true;
     let merge = time_median(reps, || {
-        let ok = Command::new(render)
+        ok &= Command::new(render)
             .arg("merge")
             .args(&parts)
             .arg("-o")
@@ -153,7 +278,7 @@ fn merge_overhead(
             .arg("--quiet")
             .status()
             .is_ok_and(|s| s.success());
-        assert!(ok, "render merge failed");
     });
+    ensure!(ok, "render merge failed");
     Ok((median(shard_times), merge))
 }
