@@ -3,7 +3,8 @@
 //! the crate built exactly as the renderer builds it (this workspace's release profile).
 //! docs/accel.md compares these figures with raybench's Embree runs.
 //!
-//! `cargo run --release -p ibl-accel --example trace_rays -- MESH RAYS... [--reps N]`
+//! `cargo run --release -p ibl-accel --example trace_rays -- MESH RAYS... [--reps N] [--max RAYS]
+//! [--split-budget B] [--work]` (`--work`: mean node visits and triangle tests per ray, counted).
 //! MESH is raybench's `RBMESH01` file (vertex and index arrays), each RAYS an `RBRAYS01` file
 //! (origin and direction per ray; tmin 0, tmax ∞).
 
@@ -74,36 +75,79 @@ fn load_rays(path: &str) -> Result<Vec<ibl_core::Ray>> {
         .collect())
 }
 
+/// Removes `flag VALUE` from `args` and parses VALUE, if the flag is there.
+fn take_flag<T: std::str::FromStr>(args: &mut Vec<String>, flag: &str) -> Result<Option<T>> {
+    let Some(i) = args.iter().position(|a| a == flag) else {
+        return Ok(None);
+    };
+    ensure!(i + 1 < args.len(), "{flag} needs a value");
+    let v = args[i + 1]
+        .parse()
+        .map_err(|_| anyhow::anyhow!("{flag}: cannot parse {:?}", args[i + 1]))?;
+    args.drain(i..i + 2);
+    Ok(Some(v))
+}
+
+/// Mean node visits and triangle lanes per ray of `work` over all rays.
+fn mean_work(
+    rays: &[ibl_core::Ray],
+    work: impl Fn(&ibl_core::Ray) -> ibl_accel::QueryWork,
+) -> (f64, f64) {
+    let (mut nodes, mut tris) = (0u64, 0u64);
+    for r in rays {
+        let w = work(r);
+        nodes += u64::from(w.nodes);
+        tris += u64::from(w.triangles);
+    }
+    let n = rays.len().max(1) as f64;
+    (nodes as f64 / n, tris as f64 / n)
+}
+
+const USAGE: &str =
+    "usage: trace_rays MESH RAYS... [--reps N] [--max RAYS] [--split-budget B] [--work]";
+
 fn main() -> Result<()> {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let mut reps = 5;
-    if let Some(i) = args.iter().position(|a| a == "--reps") {
-        ensure!(i + 1 < args.len(), "--reps needs a number");
-        reps = args[i + 1].parse().context("--reps needs a number")?;
-        ensure!(reps > 0, "--reps must be at least 1");
-        args.drain(i..i + 2);
-    }
+    let reps: usize = take_flag(&mut args, "--reps")?.unwrap_or(5);
+    ensure!(reps > 0, "--reps must be at least 1");
+    // At most this many rays per set, taken at an even stride (as /tmp/fanbench's Embree
+    // harness does), for meshes where every ray is slow.
+    let max: Option<usize> = take_flag(&mut args, "--max")?;
+    let budget: Option<f32> = take_flag(&mut args, "--split-budget")?;
+    let work = match args.iter().position(|a| a == "--work") {
+        Some(i) => {
+            args.remove(i);
+            true
+        }
+        None => false,
+    };
     if let Some(a) = args.iter().find(|a| a.starts_with('-')) {
-        bail!("unknown flag {a}");
+        bail!("unknown flag {a}\n{USAGE}");
     }
     let [mesh, rays @ ..] = &args[..] else {
-        bail!("usage: trace_rays MESH RAYS... [--reps N]");
+        bail!("{USAGE}");
     };
-    ensure!(
-        !rays.is_empty(),
-        "usage: trace_rays MESH RAYS... [--reps N]"
-    );
+    ensure!(!rays.is_empty(), "{USAGE}");
     let tris = load_mesh(mesh)?;
+    let opts = match budget {
+        Some(split_budget) => ibl_accel::BuildOptions { split_budget },
+        None => ibl_accel::BuildOptions::default(),
+    };
     let t = Instant::now();
-    let accel = ibl_accel::Accel::build(&tris, &[]);
+    let accel = ibl_accel::Accel::build_with(&tris, &[], &opts);
     println!(
-        "{mesh}: {} triangles, build {:.3} s, kernel {:?}",
+        "{mesh}: {} triangles, build {:.3} s, kernel {:?}, {:?}",
         tris.len(),
         t.elapsed().as_secs_f64(),
-        accel.kernel()
+        accel.kernel(),
+        accel.build_stats()
     );
     for path in rays {
-        let rays = load_rays(path)?;
+        let mut rays = load_rays(path)?;
+        if let Some(m) = max.filter(|&m| m > 0 && m < rays.len()) {
+            let stride = rays.len() / m;
+            rays = rays.into_iter().step_by(stride).take(m).collect();
+        }
         // Median of `reps` passes per query over all rays; the hit counts check that the three
         // queries agree. `occluded2` takes consecutive rays in pairs, as the renderer does.
         let rate = |query: &dyn Fn() -> usize| {
@@ -130,9 +174,16 @@ fn main() -> Result<()> {
                 .sum()
         });
         println!(
-            "{path}: {} rays, Mrays/s: closest {closest:.2}, occluded {occluded:.2}, occluded2 {paired:.2}; hits {hits_c} / {hits_o} / {hits_p}",
+            "{path}: {} rays, Mrays/s: closest {closest:.4}, occluded {occluded:.4}, occluded2 {paired:.4}; hits {hits_c} / {hits_o} / {hits_p}",
             rays.len()
         );
+        if work {
+            let (cn, ct) = mean_work(&rays, |r| accel.closest_work(r));
+            let (on, ot) = mean_work(&rays, |r| accel.occlusion_work(r));
+            println!(
+                "{path}: per ray, closest {cn:.1} nodes / {ct:.1} triangles, occluded {on:.1} nodes / {ot:.1} triangles"
+            );
+        }
     }
     Ok(())
 }

@@ -17,6 +17,7 @@
 use crate::huge_pages::HugeSlice;
 use crate::query_ray::QueryRay;
 use glam::Vec3A;
+#[cfg(test)]
 use obvhs::cwbvh::CwBvh;
 
 /// The slab test's relative margin (ε = 2⁻²⁴): entry distances come out scaled by `1 − 8ε`
@@ -114,13 +115,11 @@ pub(crate) const MAX_DEPTH: usize = 32;
 /// it wants, each leaf's position in `leaves` and its reference, and the node's
 /// [`Node8::first_block`]. Returns the nodes (root first), `order` and the tree's shape.
 pub(crate) fn build_tree(
-    cw: CwBvh,
+    (mut topo, mut order): Topology,
     prim_box: impl Fn(usize) -> (Vec3A, Vec3A),
     max_leaf: u32,
     mut pack: impl FnMut(&[(u32, u32)], &[u32]) -> (Vec<(usize, u32)>, u32),
 ) -> (HugeSlice<Node8>, Vec<u32>, Shape) {
-    let mut topo = cwbvh_topology(&cw);
-    let mut order = cw.primitive_indices;
     let balanced_fallback = tree_shape(&topo).1 > MAX_DEPTH;
     if balanced_fallback {
         order = (0..order.len() as u32).collect();
@@ -160,17 +159,23 @@ pub(crate) struct Shape {
 }
 
 /// A child in a tree's topology: a leaf range `(first, count)` of the leaf order, or a node.
-#[derive(Clone, Copy)]
-enum Child {
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Child {
     Leaf(u32, u32),
     Node(usize),
 }
 
 /// A node's children by slot (fixed size: one allocation for a whole tree's topology).
-type Children = [Option<Child>; 8];
+pub(crate) type Children = [Option<Child>; 8];
 
-/// obvhs' tree as a topology: node `k`'s children, in slot order (its indices are kept).
-fn cwbvh_topology(bvh: &CwBvh) -> Vec<Children> {
+/// An 8-wide tree as [`build_tree`] takes it: each node's children (node 0 the root), and
+/// the leaf order of the primitives that the leaf ranges index.
+pub(crate) type Topology = (Vec<Children>, Vec<u32>);
+
+/// obvhs' tree as a topology (node `k`'s children, in slot order: its indices are kept) and
+/// its leaf order, as [`build_tree`] takes them (for trees obvhs built: the tests compare).
+#[cfg(test)]
+pub(crate) fn topology_of(bvh: CwBvh) -> Topology {
     let children = |node: &obvhs::cwbvh::node::CwBvhNode| {
         std::array::from_fn(|ch| {
             (!node.is_child_empty(ch)).then(|| {
@@ -183,7 +188,10 @@ fn cwbvh_topology(bvh: &CwBvh) -> Vec<Children> {
             })
         })
     };
-    bvh.nodes.iter().map(children).collect()
+    (
+        bvh.nodes.iter().map(children).collect(),
+        bvh.primitive_indices,
+    )
 }
 
 /// The number of nodes reachable from node 0 and the depth of that tree (the root alone: 1),

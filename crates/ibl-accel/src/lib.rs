@@ -56,6 +56,7 @@
 
 mod batch;
 mod bvh8;
+pub mod hard_meshes;
 mod hit_point;
 mod huge_pages;
 mod query_ray;
@@ -64,16 +65,18 @@ mod spatial_split;
 mod sphere;
 mod traversal;
 mod triangle;
+mod wide;
+mod work;
 
 pub use hit_point::{
     TRIANGLE_MARGIN_ROUNDOFFS, sphere_hit_point, triangle_hit_point, triangle_hit_point_with_area,
 };
 pub use sphere::Sphere;
+pub use work::QueryWork;
 
 use bvh8::Node8;
 use glam::{Vec3, Vec3A};
 use huge_pages::HugeSlice;
-use obvhs::cwbvh::{CwBvh, bvh2_to_cwbvh::bvh2_to_cwbvh};
 use obvhs::{aabb::Aabb, triangle::Triangle};
 use query_ray::QueryRay;
 use triangle::Tri4;
@@ -198,10 +201,10 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32], split_budget: f32) -> Bla
         };
     }
     let boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
-    let (bvh, refs, stats) = cwbvh(&boxes, Some(tris), split_budget);
+    let (topo, refs, stats) = wide_tree(&boxes, Some(tris), split_budget);
     let mut blocks = Vec::new();
     let (nodes, _, shape) = bvh8::build_tree(
-        bvh,
+        topo,
         |j| ref_box(&refs[j]),
         MAX_LEAF,
         |leaves, order| pack_leaves(leaves, order, &mut blocks),
@@ -288,9 +291,9 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
         let (spheres, ids) = (spheres.to_vec(), input_ids.to_vec());
         return blas_from_parts(empty, spheres, ids, BuildStats::default());
     }
-    let (bvh, refs, stats) = cwbvh(boxes, None, 0.0);
+    let (topo, refs, stats) = wide_tree(boxes, None, 0.0);
     let (nodes, order, shape) = bvh8::build_tree(
-        bvh,
+        topo,
         |j| ref_box(&refs[j]),
         4,
         |leaves, _| {
@@ -325,34 +328,27 @@ pub struct Accel {
     kernel: Kernel,
 }
 
-/// Most primitives in one of obvhs' CWBVH leaves (its maximum); `bvh8::collapse` then
-/// merges bottom nodes into leaves of up to [`MAX_LEAF`].
-const CWBVH_LEAF: u32 = 3;
-
 /// A reference's box, as `bvh8::build_tree` takes boxes.
 fn ref_box(r: &sah::Ref) -> (Vec3A, Vec3A) {
     (r.lo.into(), r.hi.into())
 }
 
-/// obvhs' 8-wide tree over `boxes` (finite): our binned-SAH binary tree ([`sah`]:
-/// near-linear on any input, where obvhs' PLOC is quadratic on fans and piles; with
-/// spatial splits when `tris` are given), collapsed by obvhs' SAH-optimal conversion. Its
-/// "primitives" are the returned references (index into them; each names its input
-/// primitive and holds its box, the part of a clipped triangle it stands for). No
-/// reinsertion pass: on this tree it changed nothing the traversal feels (80 489 vs 80 490
-/// nodes on the bench mesh, the same instruction count on its rays), and its search is
-/// itself superlinear on overlapping boxes (2 s for 200 000 random coplanar triangles).
-fn cwbvh(
+/// The 8-wide topology over `boxes` (finite) and its leaf order, as `bvh8::build_tree` takes
+/// them: our binned-SAH binary tree ([`sah`]: near-linear on any input, where obvhs' PLOC is
+/// quadratic on fans and piles; with spatial splits when `tris` are given), collapsed by the
+/// SAH-optimal conversion obvhs uses ([`wide`]). Its "primitives" are the returned
+/// references (index into them; each names its input primitive and holds its box, the part
+/// of a clipped triangle it stands for). No reinsertion pass: on this tree it changed
+/// nothing the traversal feels (80 489 vs 80 490 nodes on the bench mesh, the same
+/// instruction count on its rays), and its search is itself superlinear on overlapping
+/// boxes (2 s for 200 000 random coplanar triangles).
+fn wide_tree(
     boxes: &[Aabb],
     tris: Option<&[Triangle]>,
     split_budget: f32,
-) -> (CwBvh, Vec<sah::Ref>, sah::Stats) {
+) -> (bvh8::Topology, Vec<sah::Ref>, sah::Stats) {
     let b = sah::build(boxes, tris, split_budget);
-    (
-        bvh2_to_cwbvh(&b.bvh, CWBVH_LEAF, true, false),
-        b.refs,
-        b.stats,
-    )
+    (wide::collapse(&b.bvh, &b.choices), b.refs, b.stats)
 }
 
 /// What building the BVHs did and made ([`Accel::build_stats`]): the work of the binary
@@ -722,7 +718,7 @@ mod tests {
         );
         let mut blocks = Vec::new();
         let (nodes, _, shape) = bvh8::build_tree(
-            cw,
+            bvh8::topology_of(cw),
             |j| {
                 (
                     tris[j].v0.min(tris[j].v1).min(tris[j].v2),

@@ -21,6 +21,7 @@
 //! leaves then hold references, several of which may name one triangle.
 
 use crate::spatial_split;
+use crate::wide::{self, Choice, Choices, Costs};
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node};
@@ -129,6 +130,9 @@ pub(crate) struct Built {
     pub(crate) bvh: Bvh2,
     /// The leaves' references in leaf order: input index and box.
     pub(crate) refs: Vec<Ref>,
+    /// Each node's entries of the collapse to 8 wide ([`wide`]), computed bottom-up as
+    /// the nodes are built (so in parallel, like them).
+    pub(crate) choices: Vec<Choices>,
     /// What the build did.
     pub(crate) stats: Stats,
 }
@@ -151,10 +155,10 @@ struct Ctx<'a> {
 pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32) -> Built {
     let n = boxes.len();
     if n == 0 {
-        let refs = Vec::new();
         return Built {
             bvh: Bvh2::default(),
-            refs,
+            refs: Vec::new(),
+            choices: Vec::new(),
             stats: Stats::default(),
         };
     }
@@ -176,14 +180,22 @@ pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32
         min_overlap: spatial_split::ALPHA * all.bounds.half_area(),
     };
     let mut nodes = vec![Bvh2Node::default(); 2 * cap - 1];
+    let mut choices = vec![[Choice::default(); 7]; 2 * cap - 1];
     let (root, desc) = nodes.split_first_mut().expect("n ≥ 1");
+    let (root_c, desc_c) = choices.split_first_mut().expect("n ≥ 1");
     let at = Place {
         first: 0,
         desc_at: 1,
         depth: 1,
     };
-    let stats = build_node(&ctx, &mut refs, n, all, at, root, desc);
-    let (nodes, refs) = breadth_first(&nodes, &refs);
+    let out = Out {
+        me: root,
+        desc,
+        me_c: root_c,
+        desc_c,
+    };
+    let (stats, _) = build_node(&ctx, &mut refs, n, all, at, out);
+    let (nodes, refs, choices) = breadth_first(&nodes, &refs, &choices);
     let bvh = Bvh2 {
         nodes,
         primitive_indices: (0..refs.len() as u32).collect(),
@@ -191,7 +203,12 @@ pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32
         max_depth: DEFAULT_MAX_STACK_DEPTH.max(stats.depth as usize + 1),
         ..Bvh2::default()
     };
-    Built { bvh, refs, stats }
+    Built {
+        bvh,
+        refs,
+        choices,
+        stats,
+    }
 }
 
 /// Where a subtree goes: the position of its first reference slot in the whole reference
@@ -203,28 +220,48 @@ struct Place {
     depth: u32,
 }
 
+/// Where a subtree's nodes go: its root and its root's entries of the collapse to 8 wide,
+/// and its other nodes and theirs (the same slots of two parallel arrays).
+struct Out<'a> {
+    me: &'a mut Bvh2Node,
+    desc: &'a mut [Bvh2Node],
+    me_c: &'a mut Choices,
+    desc_c: &'a mut [Choices],
+}
+
 /// Builds the subtree over the `n` references at the front of `refs` (the rest of `refs`
-/// is room for clipped references' second pieces): its root into `me`, its other nodes
-/// into `desc` (2·refs.len() − 2 slots, enough for one leaf per slot of `refs`). Children
-/// are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left child's
+/// is room for clipped references' second pieces): its root into `out.me`, its other nodes
+/// into `out.desc` (2·refs.len() − 2 slots, enough for one leaf per slot of `refs`).
+/// Children are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left child's
 /// descendants, then the right child's. Each child gets the room left in proportion to its
-/// size; unused slots stay unreachable and [`breadth_first`] drops them.
+/// size; unused slots stay unreachable and [`breadth_first`] drops them. Returns the
+/// subtree's stats and its costs in the collapse to 8 wide (each node's choices go to the
+/// `_c` slots beside it).
 fn build_node(
     ctx: &Ctx,
     refs: &mut [Ref],
     n: usize,
     b: Bounds,
     at: Place,
-    me: &mut Bvh2Node,
-    desc: &mut [Bvh2Node],
-) -> Stats {
+    out: Out,
+) -> (Stats, Costs) {
+    let Out {
+        me,
+        desc,
+        me_c,
+        desc_c,
+    } = out;
+    let half_area = b.bounds.half_area();
     if n == 1 {
         *me = Bvh2Node::new(b.bounds, 1, at.first);
-        return Stats {
+        let (costs, choices) = wide::leaf(half_area);
+        *me_c = choices;
+        let stats = Stats {
             depth: at.depth,
             references: 1,
             ..Stats::default()
         };
+        return (stats, costs);
     }
     *me = Bvh2Node::new(b.bounds, 0, at.desc_at);
     let (nl, nr, lb, rb, kind) = split(ctx, refs, n, &b, at.depth);
@@ -238,6 +275,9 @@ fn build_node(
     let (kids, rest) = desc.split_at_mut(2);
     let (kl, kr) = kids.split_at_mut(1);
     let (dl, dr) = rest.split_at_mut(2 * cap_l - 2);
+    let (kids_c, rest_c) = desc_c.split_at_mut(2);
+    let (kl_c, kr_c) = kids_c.split_at_mut(1);
+    let (dl_c, dr_c) = rest_c.split_at_mut(2 * cap_l - 2);
     let (rl, rr) = refs.split_at_mut(cap_l);
     let depth = at.depth + 1;
     let pl = Place {
@@ -250,13 +290,29 @@ fn build_node(
         desc_at: at.desc_at + 2 * cap_l as u32,
         depth,
     };
-    let mut left = || build_node(ctx, rl, nl, lb, pl, &mut kl[0], dl);
-    let mut right = || build_node(ctx, rr, nr, rb, pr, &mut kr[0], dr);
-    let (sl, sr) = if n >= PARALLEL_MIN {
+    let out_l = Out {
+        me: &mut kl[0],
+        desc: dl,
+        me_c: &mut kl_c[0],
+        desc_c: dl_c,
+    };
+    let out_r = Out {
+        me: &mut kr[0],
+        desc: dr,
+        me_c: &mut kr_c[0],
+        desc_c: dr_c,
+    };
+    let left = || build_node(ctx, rl, nl, lb, pl, out_l);
+    let right = || build_node(ctx, rr, nr, rb, pr, out_r);
+    let ((sl, cl), (sr, cr)) = if n >= PARALLEL_MIN {
         rayon::join(left, right)
     } else {
         (left(), right())
     };
+    // Leaves below: the references, which spatial splits further down may have multiplied.
+    let prims = (sl.references + sr.references) as u32;
+    let (costs, choices) = wide::inner(half_area, prims, &cl, &cr);
+    *me_c = choices;
     let own = Stats {
         visits: n as u64,
         depth: at.depth,
@@ -264,7 +320,7 @@ fn build_node(
         spatial_splits: u64::from(kind == Kind::Spatial),
         references: 0,
     };
-    own.join(sl).join(sr)
+    (own.join(sl).join(sr), costs)
 }
 
 /// How a node was split.
@@ -297,14 +353,10 @@ fn split(
         Some(p) => (p.cost, p.lb.intersection(&p.rb)),
         None => (b.bounds.half_area() * n as f32, b.bounds),
     };
-    let overlap = if overlap.valid() {
-        overlap.half_area()
-    } else {
-        0.0
-    };
+    let worth_trying = overlap.valid() && overlap.half_area() > ctx.min_overlap;
     let room = refs.len() - n;
     let spatial = match ctx.tris {
-        Some(tris) if n >= SPATIAL_MIN && room > 0 && overlap > ctx.min_overlap => {
+        Some(tris) if n >= SPATIAL_MIN && room > 0 && worth_trying => {
             spatial_split::plan(tris, &refs[..n], b, room).filter(|s| s.cost < cost)
         }
         _ => None,
@@ -542,12 +594,18 @@ fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Bounds, B
     (i, l, r)
 }
 
-/// The reachable tree renumbered breadth first (siblings stay adjacent), and the leaves'
-/// references in that order, each leaf pointing at its own (the node and reference arrays
-/// have unused slots where the reference budget was not spent). obvhs' passes expect the
-/// top of the tree at the front of the node array, as PLOC leaves it.
-fn breadth_first(nodes: &[Bvh2Node], refs: &[Ref]) -> (Vec<Bvh2Node>, Vec<Ref>) {
+/// The reachable tree renumbered breadth first (siblings stay adjacent), with its nodes'
+/// collapse entries, and the leaves' references in that order, each leaf pointing at its
+/// own (the node and reference arrays have unused slots where the reference budget was not
+/// spent). obvhs' passes expect the top of the tree at the front of the node array, as
+/// PLOC leaves it.
+fn breadth_first(
+    nodes: &[Bvh2Node],
+    refs: &[Ref],
+    choices: &[Choices],
+) -> (Vec<Bvh2Node>, Vec<Ref>, Vec<Choices>) {
     let mut out = vec![nodes[0]];
+    let mut out_c = vec![choices[0]];
     let mut leaves = Vec::new();
     let mut i = 0;
     while i < out.len() {
@@ -556,13 +614,14 @@ fn breadth_first(nodes: &[Bvh2Node], refs: &[Ref]) -> (Vec<Bvh2Node>, Vec<Ref>) 
         if node.prim_count == 0 {
             out[i].first_index = out.len() as u32;
             out.extend_from_slice(&nodes[c..c + 2]);
+            out_c.extend_from_slice(&choices[c..c + 2]);
         } else {
             out[i].first_index = leaves.len() as u32;
             leaves.push(refs[c]);
         }
         i += 1;
     }
-    (out, leaves)
+    (out, leaves, out_c)
 }
 
 #[cfg(test)]
@@ -692,6 +751,7 @@ mod tests {
             let (a, b) = (build_on(1), build_on(3));
             check_refs(&a, &boxes);
             assert_eq!(a.stats, b.stats);
+            assert!(a.choices == b.choices, "the collapse's table differs");
             assert_eq!(
                 spatial.is_some(),
                 a.stats.spatial_splits > 0,

@@ -4,75 +4,20 @@
 //! bound on counted work, not a timed test).
 
 use glam::Vec3;
+use ibl_accel::hard_meshes::{self, duplicates, grid, slivers};
 use ibl_accel::{Accel, BuildOptions, Kernel, PrimRef};
 use ibl_core::Ray;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
-/// n triangles around the origin: an n-gon triangulated as a fan (how tobj triangulates a
-/// polygon), tilted out of the axis planes so that it is not a flat-box special case.
+/// The fan, tilted out of the axis planes so that it is not a flat-box special case.
 fn fan(n: usize) -> Vec<[Vec3; 3]> {
-    let tilt = glam::Quat::from_rotation_x(0.3);
-    let p = |i: usize| {
-        let a = i as f32 / n as f32 * std::f32::consts::TAU;
-        tilt * Vec3::new(a.cos(), a.sin(), 0.0)
-    };
-    (0..n).map(|i| [Vec3::ZERO, p(i), p(i + 1)]).collect()
+    hard_meshes::fan(n, 0.3)
 }
 
 /// n random, overlapping triangles in the plane z = 0.5 (flat boxes, coplanar hits).
 fn sheet(r: &mut Pcg64, n: usize) -> Vec<[Vec3; 3]> {
-    let mut v = || Vec3::new(r.random(), r.random(), 0.5);
-    (0..n).map(|_| [v(), v(), v()]).collect()
-}
-
-/// A flat grid of w×w squares in z = 0 (two triangles per square, with one box).
-fn grid(w: usize) -> Vec<[Vec3; 3]> {
-    let p = |i: usize, j: usize| Vec3::new(i as f32, j as f32, 0.0) / w as f32;
-    (0..w * w)
-        .flat_map(|k| {
-            let (i, j) = (k % w, k / w);
-            [
-                [p(i, j), p(i + 1, j), p(i + 1, j + 1)],
-                [p(i, j), p(i + 1, j + 1), p(i, j + 1)],
-            ]
-        })
-        .collect()
-}
-
-/// n copies of one triangle, plus a few copies of two others (so that not every centroid
-/// is equal).
-fn duplicates(n: usize) -> Vec<[Vec3; 3]> {
-    let a = [Vec3::ZERO, Vec3::X, Vec3::Y];
-    let b = [Vec3::Z, Vec3::new(1.0, 0.0, 1.0), Vec3::ONE];
-    let c = [
-        Vec3::splat(0.2),
-        Vec3::new(0.9, 0.3, 0.4),
-        Vec3::new(0.1, 0.8, 0.6),
-    ];
-    (0..n)
-        .map(|i| match i % 10 {
-            3 => b,
-            7 => c,
-            _ => a,
-        })
-        .collect()
-}
-
-/// n long thin triangles across the unit cube, side by side, each leaning a little more:
-/// their boxes all have the same centre.
-fn slivers(n: usize) -> Vec<[Vec3; 3]> {
-    let h = 1.0 / n as f32;
-    (0..n)
-        .map(|i| {
-            let y = i as f32 * h;
-            [
-                Vec3::new(0.0, y, 0.0),
-                Vec3::new(1.0, 1.0 - y, 1.0),
-                Vec3::new(0.0, y + h, 0.0),
-            ]
-        })
-        .collect()
+    hard_meshes::sheet(n, r.random())
 }
 
 /// Where `ray` crosses triangle `t` (f64, two-sided): its distance and how far inside the

@@ -16,6 +16,7 @@
 //! both); the ratios are in docs/accel.md.
 
 use super::{BenchArgs, median, time_median};
+use ibl_accel::hard_meshes::{self, duplicates, slivers};
 use ibl_accel::{Accel, BuildOptions, Kernel};
 use ibl_core::{Frame, Ray, Vec2, Vec3, hash::hash_u32, warp};
 use rayon::prelude::*;
@@ -199,50 +200,14 @@ fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown CPU".into())
 }
 
-/// n triangles around the origin in z = 0: an n-gon triangulated as a fan, as tobj
-/// triangulates an OBJ polygon. Every box holds the centre.
+/// The fan of n triangles in z = 0 (flat boxes, every one holding the centre).
 fn fan(n: usize) -> Vec<[Vec3; 3]> {
-    let p = |i: usize| {
-        let a = i as f32 / n as f32 * std::f32::consts::TAU;
-        Vec3::new(a.cos(), a.sin(), 0.0)
-    };
-    (0..n).map(|i| [Vec3::ZERO, p(i), p(i + 1)]).collect()
+    hard_meshes::fan(n, 0.0)
 }
 
 /// A flat grid of about n triangles in z = 0 (zero-thickness boxes, two per square alike).
 fn sheet(n: usize) -> Vec<[Vec3; 3]> {
-    let w = ((n / 2) as f64).sqrt() as usize;
-    let p = |i: usize, j: usize| Vec3::new(i as f32 / w as f32, j as f32 / w as f32, 0.0);
-    (0..w * w)
-        .flat_map(|k| {
-            let (i, j) = (k % w, k / w);
-            [
-                [p(i, j), p(i + 1, j), p(i + 1, j + 1)],
-                [p(i, j), p(i + 1, j + 1), p(i, j + 1)],
-            ]
-        })
-        .collect()
-}
-
-/// One triangle, n times (a mesh exported with every face repeated).
-fn duplicates(n: usize) -> Vec<[Vec3; 3]> {
-    vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; n]
-}
-
-/// n long thin triangles side by side, each across the whole unit cube, every one leaning
-/// the other way by a little more: boxes with one and the same centre.
-fn slivers(n: usize) -> Vec<[Vec3; 3]> {
-    let h = 1.0 / n as f32;
-    (0..n)
-        .map(|i| {
-            let y = i as f32 * h;
-            [
-                Vec3::new(0.0, y, 0.0),
-                Vec3::new(1.0, 1.0 - y, 1.0),
-                Vec3::new(0.0, y + h, 0.0),
-            ]
-        })
-        .collect()
+    hard_meshes::grid(((n / 2) as f64).sqrt() as usize)
 }
 
 /// n rays from a sphere around the mesh's bounds, each aimed at a random point inside them.
