@@ -353,7 +353,9 @@ fn split(
         Some(p) => (p.cost, p.lb.intersection(&p.rb)),
         None => (b.bounds.half_area() * n as f32, b.bounds),
     };
-    let worth_trying = overlap.valid() && overlap.half_area() > ctx.min_overlap;
+    let worth_trying = overlap.valid()
+        && overlap.half_area() > ctx.min_overlap
+        && thinnest(&overlap, &b.bounds) >= spatial_split::MIN_OVERLAP_WIDTH;
     let room = refs.len() - n;
     let spatial = match ctx.tris {
         Some(tris) if n >= SPATIAL_MIN && room > 0 && worth_trying => {
@@ -381,6 +383,17 @@ fn split(
             (nl, n - nl, lb, rb, Kind::Count)
         }
     }
+}
+
+/// How thick box `overlap` is, as a fraction of `node`'s extent, on the axis where that
+/// fraction is smallest (axes on which the node is flat do not count; 1 if it is flat on
+/// every axis).
+fn thinnest(overlap: &Aabb, node: &Aabb) -> f32 {
+    let (o, d) = (overlap.diagonal(), node.diagonal());
+    (0..3)
+        .filter(|&a| d[a] > 0.0)
+        .map(|a| o[a] / d[a])
+        .fold(1.0, f32::min)
 }
 
 /// One centroid slot of one axis: how many primitives fell in and their boxes' union.

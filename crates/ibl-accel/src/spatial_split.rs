@@ -28,6 +28,16 @@ pub(crate) const ALPHA: f32 = 1e-5;
 /// Slabs per axis of a spatial split's binning (Embree takes 16 as well).
 const SLABS: usize = 16;
 
+/// Tried only where the object split's children overlap over at least this fraction of the
+/// node's extent on every axis (on which the node is not flat). A split that moves a
+/// child's face by a fraction w of the node's extent changes its SAH cost by about a
+/// fraction w, so an overlap thinner than one slab cannot pay for the binning. On smooth
+/// meshes the children of an object split overlap only in such a slab (the triangles that
+/// straddle its plane), yet its half area passes [`ALPHA`]: there, without this, spatial
+/// binning was ~45 % of the build for 0.5 % more references and no fewer node visits
+/// (docs/accel.md).
+pub(crate) const MIN_OVERLAP_WIDTH: f32 = 1.0 / SLABS as f32;
+
 /// References crossing at most this many slab planes are clipped exactly when binned;
 /// longer ones count with their box cut to each slab (an upper bound of the pieces' boxes,
 /// so such splits look dearer than they are). Clipping a sliver that spans the node at
