@@ -126,9 +126,13 @@ pub(crate) struct Bounds {
 /// The tree and the references its leaves stand for.
 pub(crate) struct Built {
     /// The binary tree: one reference per leaf, `primitive_indices` the identity (a leaf's
-    /// "primitive" is its reference, an index into `refs`).
+    /// "primitive" is its reference, an index into `refs`). Nodes stay where the build put
+    /// them (root first, each node's two children adjacent after it), with unreachable
+    /// slots where the reference budget was not spent: renumbering it breadth first, as
+    /// obvhs' own passes would need, cost a copy of the tree at the build's memory peak.
     pub(crate) bvh: Bvh2,
-    /// The leaves' references in leaf order: input index and box.
+    /// The references the leaves name: input index and box (unused slots where the budget
+    /// was not spent).
     pub(crate) refs: Vec<Ref>,
     /// Each node's entries of the collapse to 8 wide ([`wide`]), computed bottom-up as
     /// the nodes are built (so in parallel, like them).
@@ -146,9 +150,9 @@ struct Ctx<'a> {
     min_overlap: f32,
 }
 
-/// Builds a binary BVH over `boxes` (all finite), one reference per leaf, nodes in
-/// breadth-first order (root first, siblings adjacent), as obvhs' conversion to CWBVH
-/// expects. With `tris` (the primitives are these triangles), nodes may be split spatially
+/// Builds a binary BVH over `boxes` (all finite), one reference per leaf, nodes root
+/// first and siblings adjacent after their parent ([`Built::bvh`]), with each node's
+/// entries of the collapse to 8 wide. With `tris` (the primitives are these triangles), nodes may be split spatially
 /// within the reference budget, so a triangle may have several
 /// references: at most `split_budget` more than there are triangles per triangle (0: no
 /// spatial splits). Deterministic: the same tree on any number of threads.
@@ -195,7 +199,6 @@ pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32
         desc_c,
     };
     let (stats, _) = build_node(&ctx, &mut refs, n, all, at, out);
-    let (nodes, refs, choices) = breadth_first(&nodes, &refs, &choices);
     let bvh = Bvh2 {
         nodes,
         primitive_indices: (0..refs.len() as u32).collect(),
@@ -234,7 +237,7 @@ struct Out<'a> {
 /// into `out.desc` (2·refs.len() − 2 slots, enough for one leaf per slot of `refs`).
 /// Children are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left child's
 /// descendants, then the right child's. Each child gets the room left in proportion to its
-/// size; unused slots stay unreachable and [`breadth_first`] drops them. Returns the
+/// size; unused slots stay unreachable. Returns the
 /// subtree's stats and its costs in the collapse to 8 wide (each node's choices go to the
 /// `_c` slots beside it).
 fn build_node(
@@ -607,36 +610,6 @@ fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Bounds, B
     (i, l, r)
 }
 
-/// The reachable tree renumbered breadth first (siblings stay adjacent), with its nodes'
-/// collapse entries, and the leaves' references in that order, each leaf pointing at its
-/// own (the node and reference arrays have unused slots where the reference budget was not
-/// spent). obvhs' passes expect the top of the tree at the front of the node array, as
-/// PLOC leaves it.
-fn breadth_first(
-    nodes: &[Bvh2Node],
-    refs: &[Ref],
-    choices: &[Choices],
-) -> (Vec<Bvh2Node>, Vec<Ref>, Vec<Choices>) {
-    let mut out = vec![nodes[0]];
-    let mut out_c = vec![choices[0]];
-    let mut leaves = Vec::new();
-    let mut i = 0;
-    while i < out.len() {
-        let node = out[i];
-        let c = node.first_index as usize;
-        if node.prim_count == 0 {
-            out[i].first_index = out.len() as u32;
-            out.extend_from_slice(&nodes[c..c + 2]);
-            out_c.extend_from_slice(&choices[c..c + 2]);
-        } else {
-            out[i].first_index = leaves.len() as u32;
-            leaves.push(refs[c]);
-        }
-        i += 1;
-    }
-    (out, leaves, out_c)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -645,9 +618,9 @@ mod tests {
     /// adjacent; each node's box the union of its children's; each leaf's box its
     /// reference's, inside its primitive's box. Returns each primitive's references.
     fn check_refs(b: &Built, boxes: &[Aabb]) -> Vec<Vec<Aabb>> {
-        let (bvh, m) = (&b.bvh, b.refs.len());
-        assert_eq!(bvh.nodes.len(), 2 * m - 1);
-        assert_eq!(b.stats.references, m as u64);
+        let bvh = &b.bvh;
+        let m = b.stats.references as usize;
+        assert_eq!(bvh.primitive_indices.len(), b.refs.len());
         assert!(
             bvh.primitive_indices
                 .iter()
@@ -655,9 +628,11 @@ mod tests {
                 .all(|(i, &p)| p == i as u32)
         );
         let mut seen = vec![Vec::new(); boxes.len()];
-        let mut used = vec![false; m];
+        let mut used = vec![false; b.refs.len()];
         let mut pending = vec![0usize];
+        let mut reachable = 0;
         while let Some(k) = pending.pop() {
+            reachable += 1;
             let node = &bvh.nodes[k];
             if node.prim_count > 0 {
                 assert_eq!(node.prim_count, 1);
@@ -679,6 +654,8 @@ mod tests {
                 pending.extend([c, c + 1]);
             }
         }
+        assert_eq!(reachable, 2 * m - 1);
+        assert_eq!(used.iter().filter(|&&u| u).count(), m);
         assert!(seen.iter().all(|s| !s.is_empty()));
         seen
     }
