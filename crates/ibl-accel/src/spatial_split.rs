@@ -29,14 +29,15 @@ pub(crate) const ALPHA: f32 = 1e-5;
 const SLABS: usize = 16;
 
 /// Tried only where the object split's children overlap over at least this fraction of the
-/// node's extent on every axis (on which the node is not flat). A split that moves a
-/// child's face by a fraction w of the node's extent changes its SAH cost by about a
-/// fraction w, so an overlap thinner than one slab cannot pay for the binning. On smooth
-/// meshes the children of an object split overlap only in such a slab (the triangles that
-/// straddle its plane), yet its half area passes [`ALPHA`]: there, without this, spatial
-/// binning was ~45 % of the build for 0.5 % more references and no fewer node visits
-/// (docs/accel.md).
-pub(crate) const MIN_OVERLAP_WIDTH: f32 = 1.0 / SLABS as f32;
+/// node's extent on every axis (on which the node is not flat): 4 of the 16 slabs. A split
+/// that moves a child's face by a fraction w of the node's extent changes its SAH cost by
+/// about a fraction w, which thin overlaps cannot make worth the clipping. On smooth meshes
+/// the children of an object split overlap only in such a thin slab (the triangles that
+/// straddle its plane), yet its half area passes [`ALPHA`]: there, spatial binning was ~45 %
+/// of the build for 0.5 % more references and no fewer node visits; long triangles across
+/// small ones overlap their whole node and keep every split that paid (the same counted
+/// work with 0, 1/16 and 4/16: `spatial_splits_cut_the_work_on_long_triangles_across_small_ones`).
+pub(crate) const MIN_OVERLAP_WIDTH: f32 = 4.0 / SLABS as f32;
 
 /// References crossing at most this many slab planes are clipped exactly when binned;
 /// longer ones count with their box cut to each slab (an upper bound of the pieces' boxes,

@@ -306,3 +306,31 @@ fn spatial_splits_answer_as_brute_force_within_their_budget() {
         }
     }
 }
+
+#[test]
+fn spatial_splits_cut_the_work_on_long_triangles_across_small_ones() {
+    // Where spatial splits are for (long triangles whose boxes overlap everything), they
+    // must pay: fewer node visits and triangle tests per ray than the unsplit tree, counted.
+    let mut r = Pcg64::seed_from_u64(35);
+    let tris = long_and_small(&mut r, 20_000);
+    let rays = rays_into(&tris, &mut r, 2000);
+    let work = |split_budget: f32| {
+        let accel = Accel::build_with(&tris, &[], &BuildOptions { split_budget });
+        let total = |f: &dyn Fn(&Ray) -> ibl_accel::QueryWork| {
+            rays.iter()
+                .map(|ray| {
+                    let w = f(ray);
+                    u64::from(w.nodes) + u64::from(w.triangles)
+                })
+                .sum::<u64>()
+        };
+        (
+            total(&|ray| accel.closest_work(ray)),
+            total(&|ray| accel.occlusion_work(ray)),
+        )
+    };
+    let (split, unsplit) = (work(0.5), work(0.0));
+    eprintln!("work with / without spatial splits: {split:?} / {unsplit:?}");
+    assert!(split.0 * 10 < unsplit.0 * 8, "{split:?} vs {unsplit:?}");
+    assert!(split.1 * 10 < unsplit.1 * 9, "{split:?} vs {unsplit:?}");
+}
