@@ -75,6 +75,35 @@ fn load_rays(path: &str) -> Result<Vec<ibl_core::Ray>> {
         .collect())
 }
 
+/// CPU seconds used so far by this thread (`THREAD`) or the whole process: rates on a machine
+/// shared with other jobs are measured in CPU time, which their load inflates far less than
+/// the wall clock (and Embree's harness does the same).
+#[cfg(target_os = "linux")]
+fn cpu_seconds(thread: bool) -> f64 {
+    #[repr(C)]
+    struct Timespec {
+        sec: i64,
+        nsec: i64,
+    }
+    // SAFETY: clock_gettime(2) from <time.h>, with x86-64 / aarch64 Linux's 64-bit timespec.
+    unsafe extern "C" {
+        fn clock_gettime(clock: i32, t: *mut Timespec) -> i32;
+    }
+    // CLOCK_THREAD_CPUTIME_ID, CLOCK_PROCESS_CPUTIME_ID.
+    let clock = if thread { 3 } else { 2 };
+    let mut t = Timespec { sec: 0, nsec: 0 };
+    // SAFETY: `t` is a valid timespec to write.
+    unsafe { clock_gettime(clock, &mut t) };
+    t.sec as f64 + t.nsec as f64 * 1e-9
+}
+
+#[cfg(not(target_os = "linux"))]
+fn cpu_seconds(_thread: bool) -> f64 {
+    std::time::UNIX_EPOCH
+        .elapsed()
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
 /// Removes `flag VALUE` from `args` and parses VALUE, if the flag is there.
 fn take_flag<T: std::str::FromStr>(args: &mut Vec<String>, flag: &str) -> Result<Option<T>> {
     let Some(i) = args.iter().position(|a| a == flag) else {
@@ -133,12 +162,13 @@ fn main() -> Result<()> {
         Some(split_budget) => ibl_accel::BuildOptions { split_budget },
         None => ibl_accel::BuildOptions::default(),
     };
-    let t = Instant::now();
+    let (t, cpu) = (Instant::now(), cpu_seconds(false));
     let accel = ibl_accel::Accel::build_with(&tris, &[], &opts);
     println!(
-        "{mesh}: {} triangles, build {:.3} s, kernel {:?}, {:?}",
+        "{mesh}: {} triangles, build {:.3} s ({:.3} s CPU), kernel {:?}, {:?}",
         tris.len(),
         t.elapsed().as_secs_f64(),
+        cpu_seconds(false) - cpu,
         accel.kernel(),
         accel.build_stats()
     );
@@ -148,15 +178,16 @@ fn main() -> Result<()> {
             let stride = rays.len() / m;
             rays = rays.into_iter().step_by(stride).take(m).collect();
         }
-        // Median of `reps` passes per query over all rays; the hit counts check that the three
-        // queries agree. `occluded2` takes consecutive rays in pairs, as the renderer does.
+        // Median of `reps` passes per query over all rays, in this thread's CPU time; the hit
+        // counts check that the three queries agree. `occluded2` takes consecutive rays in
+        // pairs, as the renderer does.
         let rate = |query: &dyn Fn() -> usize| {
             let mut times = Vec::new();
             let mut hits = 0;
             for _ in 0..reps {
-                let t = Instant::now();
+                let t = cpu_seconds(true);
                 hits = query();
-                times.push(t.elapsed().as_secs_f64());
+                times.push(cpu_seconds(true) - t);
             }
             times.sort_by(f64::total_cmp);
             (rays.len() as f64 / times[reps / 2] / 1e6, hits)
@@ -174,7 +205,7 @@ fn main() -> Result<()> {
                 .sum()
         });
         println!(
-            "{path}: {} rays, Mrays/s: closest {closest:.4}, occluded {occluded:.4}, occluded2 {paired:.4}; hits {hits_c} / {hits_o} / {hits_p}",
+            "{path}: {} rays, Mrays/s of CPU time: closest {closest:.4}, occluded {occluded:.4}, occluded2 {paired:.4}; hits {hits_c} / {hits_o} / {hits_p}",
             rays.len()
         );
         if work {

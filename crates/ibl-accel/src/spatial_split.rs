@@ -117,30 +117,25 @@ pub(crate) fn plan(tris: &[Triangle], refs: &[Ref], b: &Bounds, room: usize) -> 
     best
 }
 
-/// Bins every reference's pieces into the slabs of `axis` (a reference spanning several is
-/// clipped at each plane between them).
+/// Bins every reference's pieces into the slabs of `axis` (a reference spanning a few is
+/// clipped at each plane between them; a longer one counts with its box cut to each slab).
 fn bin(tris: &[Triangle], refs: &[Ref], axis: usize, slabs: Slabs) -> [Slab; SLABS] {
     let mut tally = [Slab {
         bounds: EMPTY_BOX,
         enter: 0,
         exit: 0,
     }; SLABS];
+    // Long references grouped by their first and last slab: cutting the group's union to a
+    // slab is the union of its members' cuts (min and max commute with the cut), so each
+    // reference costs one union instead of one per slab it spans (a fan's slivers span
+    // the node: that loop was most of a fan's build).
+    let mut long = [[EMPTY_BOX; SLABS]; SLABS];
     for r in refs {
         let (b0, b1) = (slabs.of(r.lo[axis]), slabs.of(r.hi[axis]));
         tally[b0].enter += 1;
         tally[b1].exit += 1;
         if b1 - b0 > EXACT_SPAN {
-            // Long: its box cut to each slab (an upper bound of the piece there).
-            for (k, slab) in tally.iter_mut().enumerate().take(b1 + 1).skip(b0) {
-                let mut piece = r.bounds();
-                if k > b0 {
-                    piece.min[axis] = piece.min[axis].max(slabs.plane(k - 1));
-                }
-                if k < b1 {
-                    piece.max[axis] = piece.max[axis].min(slabs.plane(k));
-                }
-                slab.bounds = slab.bounds.union(&piece);
-            }
+            long[b0][b1] = long[b0][b1].union(&r.bounds());
             continue;
         }
         let mut rest = r.bounds();
@@ -150,6 +145,21 @@ fn bin(tris: &[Triangle], refs: &[Ref], axis: usize, slabs: Slabs) -> [Slab; SLA
             rest = right;
         }
         tally[b1].bounds = tally[b1].bounds.union(&rest);
+    }
+    for (b0, row) in long.iter().enumerate() {
+        for (b1, group) in row.iter().enumerate().filter(|(_, g)| g.valid()) {
+            // The group's box cut to each slab it spans (an upper bound of the pieces there).
+            for (k, slab) in tally.iter_mut().enumerate().take(b1 + 1).skip(b0) {
+                let mut piece = *group;
+                if k > b0 {
+                    piece.min[axis] = piece.min[axis].max(slabs.plane(k - 1));
+                }
+                if k < b1 {
+                    piece.max[axis] = piece.max[axis].min(slabs.plane(k));
+                }
+                slab.bounds = slab.bounds.union(&piece);
+            }
+        }
     }
     tally
 }
