@@ -1,11 +1,11 @@
-//! The 8-wide BVH the queries traverse: obvhs' CWBVH topology with exact float boxes.
+//! The 8-wide BVH the queries traverse: the collapsed tree's topology with exact float boxes.
 //!
-//! Our binned-SAH binary tree (`sah`), refined and collapsed by obvhs (reinsertion,
-//! SAH-optimal collapse to 8 children, ≤ 3 primitives per leaf). obvhs' nodes store child
-//! boxes quantised to 8 bits, which costs a decode per node and loosens every box. We keep the topology and re-store each node as
-//! eight exact float boxes in structure-of-arrays form, recomputed bottom-up from the
-//! primitives: a node test is then six loads and six FMAs for all eight children (one AVX2
-//! pass), and tighter boxes mean fewer nodes visited. Should the collapsed tree still be too
+//! Our binned-SAH binary tree (`sah`), collapsed to 8 children by the SAH-optimal
+//! programme obvhs uses (`wide`, ≤ 3 primitives per leaf). obvhs' own CWBVH nodes store
+//! child boxes quantised to 8 bits, which costs a decode per node and loosens every box; we
+//! store each node as eight exact float boxes in structure-of-arrays form, recomputed
+//! bottom-up from the primitives: a node test is then six loads and six FMAs for all eight
+//! children (one AVX2 pass), and tighter boxes mean fewer nodes visited. Should the collapsed tree still be too
 //! deep for the traversal's stack, [`build_tree`] builds a balanced one instead.
 //!
 //! The slab test is *conservative* in floating point (after Ize 2013, "Robust BVH ray

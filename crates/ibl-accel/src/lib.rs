@@ -5,9 +5,9 @@
 //! over the triangles, one over the spheres (scenes have few spheres; a separate tree keeps
 //! the triangle leaves uniform). `sah.rs` builds each binary tree top down by binned SAH
 //! (near-linear on fans, sheets, piles and slivers; with spatial splits of triangle
-//! references, within a budget, where children would overlap), `obvhs` collapses it to 8
-//! children (CWBVH); `bvh8.rs` re-stores that with exact float boxes, which is what the
-//! queries traverse:
+//! references, within a budget, where children would overlap), `wide.rs` collapses it to 8
+//! children (the SAH-optimal collapse of obvhs' CWBVH builder); `bvh8.rs` stores that with
+//! exact float boxes, which is what the queries traverse:
 //!
 //! * **Node test**: all 8 children in one AVX2 pass (one FMA per slab), clamped to the ray's
 //!   `tmin` (not to an absolute epsilon, so scenes in small units are traced exactly) and
@@ -187,7 +187,7 @@ fn blas_from_parts<P: Copy>(
     }
 }
 
-/// The triangle BVH: flat for a few triangles, else obvhs' tree whose leaves share
+/// The triangle BVH: flat for a few triangles, else the collapsed tree whose leaves share
 /// [`Tri4`] blocks ([`pack_leaves`]).
 fn triangle_blas(tris: &[Triangle], input_ids: &[u32], split_budget: f32) -> Blas<Tri4> {
     let verts = |i: usize| [tris[i].v0, tris[i].v1, tris[i].v2];
@@ -284,7 +284,7 @@ fn pack_leaves(
     (refs, first_block as u32)
 }
 
-/// The sphere BVH: flat for a few spheres, else obvhs' tree over their boxes.
+/// The sphere BVH: flat for a few spheres, else the collapsed tree over their boxes.
 fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Blas<SphereData> {
     if spheres.len() <= FLAT {
         let empty = HugeSlice::from_iter(0, std::iter::empty());

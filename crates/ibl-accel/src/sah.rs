@@ -1,4 +1,4 @@
-//! The binary tree that obvhs collapses to 8 wide, built top down by binned SAH.
+//! The binary tree that `wide` collapses to 8 wide, built top down by binned SAH.
 //!
 //! Why not obvhs' PLOC builder: PLOC merges two clusters only when each is the other's best
 //! neighbour, pass after pass. Where boxes tie or nest — piles of identical triangles, a fan
