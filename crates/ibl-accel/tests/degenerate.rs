@@ -334,3 +334,40 @@ fn spatial_splits_cut_the_work_on_long_triangles_across_small_ones() {
     assert!(split.0 * 10 < unsplit.0 * 8, "{split:?} vs {unsplit:?}");
     assert!(split.1 * 10 < unsplit.1 * 9, "{split:?} vs {unsplit:?}");
 }
+
+#[test]
+fn rays_leaving_a_flat_fan_visit_only_its_root() {
+    // The renderer's AO rays on a flat polygon fan: from error-bounded hit points, offset
+    // along the normal, away from the plane on either side. Every box of the fan is flat in
+    // that plane, so the root's test must reject them all: one node, no triangle.
+    let tris = hard_meshes::fan(20_000, 0.0);
+    let accel = Accel::build(&tris, &[]);
+    let mut r = Pcg64::seed_from_u64(36);
+    for i in 0..2000 {
+        let t = &tris[r.random_range(0..tris.len())];
+        let (b1, b2) = (r.random::<f32>(), r.random::<f32>());
+        let (b1, b2) = if b1 + b2 > 1.0 {
+            (1.0 - b1, 1.0 - b2)
+        } else {
+            (b1, b2)
+        };
+        let (p, p_error) = ibl_accel::triangle_hit_point(t, b1, b2);
+        let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+        let mut d = Vec3::new(r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), 0.0);
+        // Down to grazing: cos θ from 1 to 10⁻³.
+        d.z = side * 10f32.powf(r.random_range(-3.0..0.0)) * d.length().max(1e-3);
+        let d = d.normalize();
+        let o = ibl_core::ray::offset_origin(p, p_error, Vec3::Z, d);
+        let ray = Ray::new(o, d, f32::INFINITY);
+        assert!(
+            !accel.occluded(&ray) && accel.intersect(&ray).is_none(),
+            "{ray:?}"
+        );
+        let work = ibl_accel::QueryWork {
+            nodes: 1,
+            triangles: 0,
+        };
+        assert_eq!(accel.occlusion_work(&ray), work, "{ray:?}");
+        assert_eq!(accel.closest_work(&ray), work, "{ray:?}");
+    }
+}
