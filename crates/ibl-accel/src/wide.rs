@@ -184,10 +184,10 @@ impl Collapse<'_> {
         let centre = |n: u32| self.bvh.nodes[n as usize].aabb().center();
         let p = self.bvh.nodes[k].aabb().center();
         let mut cost = [[f32::MAX; 8]; 8];
-        for s in 0..8 {
-            let d = octant(s);
-            for c in 0..count {
-                cost[c][s] = d.dot(centre(kids[c]) - p);
+        for (c, row) in cost.iter_mut().enumerate().take(count) {
+            let v = centre(kids[c]) - p;
+            for (s, slot) in row.iter_mut().enumerate() {
+                *slot = octant(s).dot(v);
             }
         }
         let mut slot_of = [usize::MAX; 8];
