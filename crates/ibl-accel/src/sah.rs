@@ -1,4 +1,4 @@
-//! The binary tree that obvhs collapses to 8 wide, built top down by binned SAH.
+//! The binary tree that `wide` collapses to 8 wide, built top down by binned SAH.
 //!
 //! Why not obvhs' PLOC builder: PLOC merges two clusters only when each is the other's best
 //! neighbour, pass after pass. Where boxes tie or nest — piles of identical triangles, a fan
@@ -21,6 +21,7 @@
 //! leaves then hold references, several of which may name one triangle.
 
 use crate::spatial_split;
+use crate::wide::{self, Choice, Choices, Costs};
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node};
@@ -125,10 +126,17 @@ pub(crate) struct Bounds {
 /// The tree and the references its leaves stand for.
 pub(crate) struct Built {
     /// The binary tree: one reference per leaf, `primitive_indices` the identity (a leaf's
-    /// "primitive" is its reference, an index into `refs`).
+    /// "primitive" is its reference, an index into `refs`). Nodes stay where the build put
+    /// them (root first, each node's two children adjacent after it), with unreachable
+    /// slots where the reference budget was not spent: renumbering it breadth first, as
+    /// obvhs' own passes would need, cost a copy of the tree at the build's memory peak.
     pub(crate) bvh: Bvh2,
-    /// The leaves' references in leaf order: input index and box.
+    /// The references the leaves name: input index and box (unused slots where the budget
+    /// was not spent).
     pub(crate) refs: Vec<Ref>,
+    /// Each node's entries of the collapse to 8 wide ([`wide`]), computed bottom-up as
+    /// the nodes are built (so in parallel, like them).
+    pub(crate) choices: Vec<Choices>,
     /// What the build did.
     pub(crate) stats: Stats,
 }
@@ -142,19 +150,19 @@ struct Ctx<'a> {
     min_overlap: f32,
 }
 
-/// Builds a binary BVH over `boxes` (all finite), one reference per leaf, nodes in
-/// breadth-first order (root first, siblings adjacent), as obvhs' conversion to CWBVH
-/// expects. With `tris` (the primitives are these triangles), nodes may be split spatially
+/// Builds a binary BVH over `boxes` (all finite), one reference per leaf, nodes root
+/// first and siblings adjacent after their parent ([`Built::bvh`]), with each node's
+/// entries of the collapse to 8 wide. With `tris` (the primitives are these triangles), nodes may be split spatially
 /// within the reference budget, so a triangle may have several
 /// references: at most `split_budget` more than there are triangles per triangle (0: no
 /// spatial splits). Deterministic: the same tree on any number of threads.
 pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32) -> Built {
     let n = boxes.len();
     if n == 0 {
-        let refs = Vec::new();
         return Built {
             bvh: Bvh2::default(),
-            refs,
+            refs: Vec::new(),
+            choices: Vec::new(),
             stats: Stats::default(),
         };
     }
@@ -176,14 +184,21 @@ pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32
         min_overlap: spatial_split::ALPHA * all.bounds.half_area(),
     };
     let mut nodes = vec![Bvh2Node::default(); 2 * cap - 1];
+    let mut choices = vec![[Choice::default(); 7]; 2 * cap - 1];
     let (root, desc) = nodes.split_first_mut().expect("n ≥ 1");
+    let (root_c, desc_c) = choices.split_first_mut().expect("n ≥ 1");
     let at = Place {
         first: 0,
         desc_at: 1,
         depth: 1,
     };
-    let stats = build_node(&ctx, &mut refs, n, all, at, root, desc);
-    let (nodes, refs) = breadth_first(&nodes, &refs);
+    let out = Out {
+        me: root,
+        desc,
+        me_c: root_c,
+        desc_c,
+    };
+    let (stats, _) = build_node(&ctx, &mut refs, n, all, at, out);
     let bvh = Bvh2 {
         nodes,
         primitive_indices: (0..refs.len() as u32).collect(),
@@ -191,7 +206,12 @@ pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32
         max_depth: DEFAULT_MAX_STACK_DEPTH.max(stats.depth as usize + 1),
         ..Bvh2::default()
     };
-    Built { bvh, refs, stats }
+    Built {
+        bvh,
+        refs,
+        choices,
+        stats,
+    }
 }
 
 /// Where a subtree goes: the position of its first reference slot in the whole reference
@@ -203,28 +223,48 @@ struct Place {
     depth: u32,
 }
 
+/// Where a subtree's nodes go: its root and its root's entries of the collapse to 8 wide,
+/// and its other nodes and theirs (the same slots of two parallel arrays).
+struct Out<'a> {
+    me: &'a mut Bvh2Node,
+    desc: &'a mut [Bvh2Node],
+    me_c: &'a mut Choices,
+    desc_c: &'a mut [Choices],
+}
+
 /// Builds the subtree over the `n` references at the front of `refs` (the rest of `refs`
-/// is room for clipped references' second pieces): its root into `me`, its other nodes
-/// into `desc` (2·refs.len() − 2 slots, enough for one leaf per slot of `refs`). Children
-/// are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left child's
+/// is room for clipped references' second pieces): its root into `out.me`, its other nodes
+/// into `out.desc` (2·refs.len() − 2 slots, enough for one leaf per slot of `refs`).
+/// Children are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left child's
 /// descendants, then the right child's. Each child gets the room left in proportion to its
-/// size; unused slots stay unreachable and [`breadth_first`] drops them.
+/// size; unused slots stay unreachable. Returns the
+/// subtree's stats and its costs in the collapse to 8 wide (each node's choices go to the
+/// `_c` slots beside it).
 fn build_node(
     ctx: &Ctx,
     refs: &mut [Ref],
     n: usize,
     b: Bounds,
     at: Place,
-    me: &mut Bvh2Node,
-    desc: &mut [Bvh2Node],
-) -> Stats {
+    out: Out,
+) -> (Stats, Costs) {
+    let Out {
+        me,
+        desc,
+        me_c,
+        desc_c,
+    } = out;
+    let half_area = b.bounds.half_area();
     if n == 1 {
         *me = Bvh2Node::new(b.bounds, 1, at.first);
-        return Stats {
+        let (costs, choices) = wide::leaf(half_area);
+        *me_c = choices;
+        let stats = Stats {
             depth: at.depth,
             references: 1,
             ..Stats::default()
         };
+        return (stats, costs);
     }
     *me = Bvh2Node::new(b.bounds, 0, at.desc_at);
     let (nl, nr, lb, rb, kind) = split(ctx, refs, n, &b, at.depth);
@@ -238,6 +278,9 @@ fn build_node(
     let (kids, rest) = desc.split_at_mut(2);
     let (kl, kr) = kids.split_at_mut(1);
     let (dl, dr) = rest.split_at_mut(2 * cap_l - 2);
+    let (kids_c, rest_c) = desc_c.split_at_mut(2);
+    let (kl_c, kr_c) = kids_c.split_at_mut(1);
+    let (dl_c, dr_c) = rest_c.split_at_mut(2 * cap_l - 2);
     let (rl, rr) = refs.split_at_mut(cap_l);
     let depth = at.depth + 1;
     let pl = Place {
@@ -250,13 +293,29 @@ fn build_node(
         desc_at: at.desc_at + 2 * cap_l as u32,
         depth,
     };
-    let mut left = || build_node(ctx, rl, nl, lb, pl, &mut kl[0], dl);
-    let mut right = || build_node(ctx, rr, nr, rb, pr, &mut kr[0], dr);
-    let (sl, sr) = if n >= PARALLEL_MIN {
+    let out_l = Out {
+        me: &mut kl[0],
+        desc: dl,
+        me_c: &mut kl_c[0],
+        desc_c: dl_c,
+    };
+    let out_r = Out {
+        me: &mut kr[0],
+        desc: dr,
+        me_c: &mut kr_c[0],
+        desc_c: dr_c,
+    };
+    let left = || build_node(ctx, rl, nl, lb, pl, out_l);
+    let right = || build_node(ctx, rr, nr, rb, pr, out_r);
+    let ((sl, cl), (sr, cr)) = if n >= PARALLEL_MIN {
         rayon::join(left, right)
     } else {
         (left(), right())
     };
+    // Leaves below: the references, which spatial splits further down may have multiplied.
+    let prims = (sl.references + sr.references) as u32;
+    let (costs, choices) = wide::inner(half_area, prims, &cl, &cr);
+    *me_c = choices;
     let own = Stats {
         visits: n as u64,
         depth: at.depth,
@@ -264,7 +323,7 @@ fn build_node(
         spatial_splits: u64::from(kind == Kind::Spatial),
         references: 0,
     };
-    own.join(sl).join(sr)
+    (own.join(sl).join(sr), costs)
 }
 
 /// How a node was split.
@@ -297,14 +356,12 @@ fn split(
         Some(p) => (p.cost, p.lb.intersection(&p.rb)),
         None => (b.bounds.half_area() * n as f32, b.bounds),
     };
-    let overlap = if overlap.valid() {
-        overlap.half_area()
-    } else {
-        0.0
-    };
+    let worth_trying = overlap.valid()
+        && overlap.half_area() > ctx.min_overlap
+        && thinnest(&overlap, &b.bounds) >= spatial_split::MIN_OVERLAP_WIDTH;
     let room = refs.len() - n;
     let spatial = match ctx.tris {
-        Some(tris) if n >= SPATIAL_MIN && room > 0 && overlap > ctx.min_overlap => {
+        Some(tris) if n >= SPATIAL_MIN && room > 0 && worth_trying => {
             spatial_split::plan(tris, &refs[..n], b, room).filter(|s| s.cost < cost)
         }
         _ => None,
@@ -329,6 +386,17 @@ fn split(
             (nl, n - nl, lb, rb, Kind::Count)
         }
     }
+}
+
+/// How thick box `overlap` is, as a fraction of `node`'s extent, on the axis where that
+/// fraction is smallest (axes on which the node is flat do not count; 1 if it is flat on
+/// every axis).
+fn thinnest(overlap: &Aabb, node: &Aabb) -> f32 {
+    let (o, d) = (overlap.diagonal(), node.diagonal());
+    (0..3)
+        .filter(|&a| d[a] > 0.0)
+        .map(|a| o[a] / d[a])
+        .fold(1.0, f32::min)
 }
 
 /// One centroid slot of one axis: how many primitives fell in and their boxes' union.
@@ -542,29 +610,6 @@ fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Bounds, B
     (i, l, r)
 }
 
-/// The reachable tree renumbered breadth first (siblings stay adjacent), and the leaves'
-/// references in that order, each leaf pointing at its own (the node and reference arrays
-/// have unused slots where the reference budget was not spent). obvhs' passes expect the
-/// top of the tree at the front of the node array, as PLOC leaves it.
-fn breadth_first(nodes: &[Bvh2Node], refs: &[Ref]) -> (Vec<Bvh2Node>, Vec<Ref>) {
-    let mut out = vec![nodes[0]];
-    let mut leaves = Vec::new();
-    let mut i = 0;
-    while i < out.len() {
-        let node = out[i];
-        let c = node.first_index as usize;
-        if node.prim_count == 0 {
-            out[i].first_index = out.len() as u32;
-            out.extend_from_slice(&nodes[c..c + 2]);
-        } else {
-            out[i].first_index = leaves.len() as u32;
-            leaves.push(refs[c]);
-        }
-        i += 1;
-    }
-    (out, leaves)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -573,9 +618,9 @@ mod tests {
     /// adjacent; each node's box the union of its children's; each leaf's box its
     /// reference's, inside its primitive's box. Returns each primitive's references.
     fn check_refs(b: &Built, boxes: &[Aabb]) -> Vec<Vec<Aabb>> {
-        let (bvh, m) = (&b.bvh, b.refs.len());
-        assert_eq!(bvh.nodes.len(), 2 * m - 1);
-        assert_eq!(b.stats.references, m as u64);
+        let bvh = &b.bvh;
+        let m = b.stats.references as usize;
+        assert_eq!(bvh.primitive_indices.len(), b.refs.len());
         assert!(
             bvh.primitive_indices
                 .iter()
@@ -583,9 +628,11 @@ mod tests {
                 .all(|(i, &p)| p == i as u32)
         );
         let mut seen = vec![Vec::new(); boxes.len()];
-        let mut used = vec![false; m];
+        let mut used = vec![false; b.refs.len()];
         let mut pending = vec![0usize];
+        let mut reachable = 0;
         while let Some(k) = pending.pop() {
+            reachable += 1;
             let node = &bvh.nodes[k];
             if node.prim_count > 0 {
                 assert_eq!(node.prim_count, 1);
@@ -607,6 +654,8 @@ mod tests {
                 pending.extend([c, c + 1]);
             }
         }
+        assert_eq!(reachable, 2 * m - 1);
+        assert_eq!(used.iter().filter(|&&u| u).count(), m);
         assert!(seen.iter().all(|s| !s.is_empty()));
         seen
     }
@@ -692,6 +741,7 @@ mod tests {
             let (a, b) = (build_on(1), build_on(3));
             check_refs(&a, &boxes);
             assert_eq!(a.stats, b.stats);
+            assert!(a.choices == b.choices, "the collapse's table differs");
             assert_eq!(
                 spatial.is_some(),
                 a.stats.spatial_splits > 0,

@@ -4,75 +4,20 @@
 //! bound on counted work, not a timed test).
 
 use glam::Vec3;
+use ibl_accel::hard_meshes::{self, duplicates, grid, slivers};
 use ibl_accel::{Accel, BuildOptions, Kernel, PrimRef};
 use ibl_core::Ray;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
-/// n triangles around the origin: an n-gon triangulated as a fan (how tobj triangulates a
-/// polygon), tilted out of the axis planes so that it is not a flat-box special case.
+/// The fan, tilted out of the axis planes so that it is not a flat-box special case.
 fn fan(n: usize) -> Vec<[Vec3; 3]> {
-    let tilt = glam::Quat::from_rotation_x(0.3);
-    let p = |i: usize| {
-        let a = i as f32 / n as f32 * std::f32::consts::TAU;
-        tilt * Vec3::new(a.cos(), a.sin(), 0.0)
-    };
-    (0..n).map(|i| [Vec3::ZERO, p(i), p(i + 1)]).collect()
+    hard_meshes::fan(n, 0.3)
 }
 
 /// n random, overlapping triangles in the plane z = 0.5 (flat boxes, coplanar hits).
 fn sheet(r: &mut Pcg64, n: usize) -> Vec<[Vec3; 3]> {
-    let mut v = || Vec3::new(r.random(), r.random(), 0.5);
-    (0..n).map(|_| [v(), v(), v()]).collect()
-}
-
-/// A flat grid of w×w squares in z = 0 (two triangles per square, with one box).
-fn grid(w: usize) -> Vec<[Vec3; 3]> {
-    let p = |i: usize, j: usize| Vec3::new(i as f32, j as f32, 0.0) / w as f32;
-    (0..w * w)
-        .flat_map(|k| {
-            let (i, j) = (k % w, k / w);
-            [
-                [p(i, j), p(i + 1, j), p(i + 1, j + 1)],
-                [p(i, j), p(i + 1, j + 1), p(i, j + 1)],
-            ]
-        })
-        .collect()
-}
-
-/// n copies of one triangle, plus a few copies of two others (so that not every centroid
-/// is equal).
-fn duplicates(n: usize) -> Vec<[Vec3; 3]> {
-    let a = [Vec3::ZERO, Vec3::X, Vec3::Y];
-    let b = [Vec3::Z, Vec3::new(1.0, 0.0, 1.0), Vec3::ONE];
-    let c = [
-        Vec3::splat(0.2),
-        Vec3::new(0.9, 0.3, 0.4),
-        Vec3::new(0.1, 0.8, 0.6),
-    ];
-    (0..n)
-        .map(|i| match i % 10 {
-            3 => b,
-            7 => c,
-            _ => a,
-        })
-        .collect()
-}
-
-/// n long thin triangles across the unit cube, side by side, each leaning a little more:
-/// their boxes all have the same centre.
-fn slivers(n: usize) -> Vec<[Vec3; 3]> {
-    let h = 1.0 / n as f32;
-    (0..n)
-        .map(|i| {
-            let y = i as f32 * h;
-            [
-                Vec3::new(0.0, y, 0.0),
-                Vec3::new(1.0, 1.0 - y, 1.0),
-                Vec3::new(0.0, y + h, 0.0),
-            ]
-        })
-        .collect()
+    hard_meshes::sheet(n, r.random())
 }
 
 /// Where `ray` crosses triangle `t` (f64, two-sided): its distance and how far inside the
@@ -359,5 +304,70 @@ fn spatial_splits_answer_as_brute_force_within_their_budget() {
                 ),
             }
         }
+    }
+}
+
+#[test]
+fn spatial_splits_cut_the_work_on_long_triangles_across_small_ones() {
+    // Where spatial splits are for (long triangles whose boxes overlap everything), they
+    // must pay: fewer node visits and triangle tests per ray than the unsplit tree, counted.
+    let mut r = Pcg64::seed_from_u64(35);
+    let tris = long_and_small(&mut r, 20_000);
+    let rays = rays_into(&tris, &mut r, 2000);
+    let work = |split_budget: f32| {
+        let accel = Accel::build_with(&tris, &[], &BuildOptions { split_budget });
+        let total = |f: &dyn Fn(&Ray) -> ibl_accel::QueryWork| {
+            rays.iter()
+                .map(|ray| {
+                    let w = f(ray);
+                    u64::from(w.nodes) + u64::from(w.triangles)
+                })
+                .sum::<u64>()
+        };
+        (
+            total(&|ray| accel.closest_work(ray)),
+            total(&|ray| accel.occlusion_work(ray)),
+        )
+    };
+    let (split, unsplit) = (work(0.5), work(0.0));
+    eprintln!("work with / without spatial splits: {split:?} / {unsplit:?}");
+    assert!(split.0 * 10 < unsplit.0 * 8, "{split:?} vs {unsplit:?}");
+    assert!(split.1 * 10 < unsplit.1 * 9, "{split:?} vs {unsplit:?}");
+}
+
+#[test]
+fn rays_leaving_a_flat_fan_visit_only_its_root() {
+    // The renderer's AO rays on a flat polygon fan: from error-bounded hit points, offset
+    // along the normal, away from the plane on either side. Every box of the fan is flat in
+    // that plane, so the root's test must reject them all: one node, no triangle.
+    let tris = hard_meshes::fan(20_000, 0.0);
+    let accel = Accel::build(&tris, &[]);
+    let mut r = Pcg64::seed_from_u64(36);
+    for i in 0..2000 {
+        let t = &tris[r.random_range(0..tris.len())];
+        let (b1, b2) = (r.random::<f32>(), r.random::<f32>());
+        let (b1, b2) = if b1 + b2 > 1.0 {
+            (1.0 - b1, 1.0 - b2)
+        } else {
+            (b1, b2)
+        };
+        let (p, p_error) = ibl_accel::triangle_hit_point(t, b1, b2);
+        let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+        let mut d = Vec3::new(r.random_range(-1.0..1.0), r.random_range(-1.0..1.0), 0.0);
+        // Down to grazing: cos θ from 1 to 10⁻³.
+        d.z = side * 10f32.powf(r.random_range(-3.0..0.0)) * d.length().max(1e-3);
+        let d = d.normalize();
+        let o = ibl_core::ray::offset_origin(p, p_error, Vec3::Z, d);
+        let ray = Ray::new(o, d, f32::INFINITY);
+        assert!(
+            !accel.occluded(&ray) && accel.intersect(&ray).is_none(),
+            "{ray:?}"
+        );
+        let work = ibl_accel::QueryWork {
+            nodes: 1,
+            triangles: 0,
+        };
+        assert_eq!(accel.occlusion_work(&ray), work, "{ray:?}");
+        assert_eq!(accel.closest_work(&ray), work, "{ray:?}");
     }
 }
