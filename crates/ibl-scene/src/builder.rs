@@ -10,6 +10,7 @@ use crate::camera::{Camera, FieldOfView, Lens};
 use crate::light::{EnvironmentDesc, EnvironmentSource, LightDesc};
 use crate::material::{Material, MaterialId};
 use crate::mesh::Mesh;
+use crate::role::Role;
 use crate::settings::RenderOptions;
 use crate::shapes::{Plane, SphereShape};
 use crate::texture::{Texture, TextureId};
@@ -70,6 +71,8 @@ pub struct SceneBuilder {
     meshes: Vec<Mesh>,
     spheres: Vec<SphereShape>,
     materials: Vec<Material>,
+    /// Roles set by [`SceneBuilder::role`] (materials not named here are visible).
+    roles: HashMap<MaterialId, Role>,
     textures: Vec<Texture>,
     texture_cache: HashMap<PathBuf, TextureId>,
     pub(crate) model_camera: Option<ModelCamera>,
@@ -96,6 +99,7 @@ impl SceneBuilder {
             meshes: Vec::new(),
             spheres: Vec::new(),
             materials: Vec::new(),
+            roles: HashMap::new(),
             textures: Vec::new(),
             texture_cache: HashMap::new(),
             model_camera: None,
@@ -137,6 +141,25 @@ impl SceneBuilder {
     pub fn material(&mut self, m: Material) -> MaterialId {
         self.materials.push(m);
         (self.materials.len() - 1) as MaterialId
+    }
+
+    /// Gives every object of material `m` the role `role` (all are [`Role::Visible`] unless
+    /// set): give a catcher or holdout a material of its own. Fails for a material that does
+    /// not exist.
+    pub fn role(&mut self, m: MaterialId, role: Role) -> Result<()> {
+        ensure!(
+            (m as usize) < self.materials.len(),
+            "role {}: material {m} does not exist ({} materials)",
+            role.name(),
+            self.materials.len()
+        );
+        self.roles.insert(m, role);
+        Ok(())
+    }
+
+    /// How many materials have been added (the next material's id).
+    pub(crate) fn material_count(&self) -> usize {
+        self.materials.len()
     }
 
     /// Adds a texture; returns its id.
@@ -290,7 +313,10 @@ impl SceneBuilder {
                 self.dropped_triangles
             ));
         }
-        let geometry = Geometry::of(&self.meshes, &self.spheres)?;
+        let roles: Vec<Role> = (0..self.materials.len() as MaterialId)
+            .map(|m| self.roles.get(&m).copied().unwrap_or_default())
+            .collect();
+        let geometry = Geometry::of(&self.meshes, &self.spheres, &roles)?;
         let camera = self.choose_camera(geometry.center, geometry.radius)?;
         Ok(Scene {
             camera,
@@ -306,6 +332,8 @@ impl SceneBuilder {
             inputs: self.inputs,
             warnings: self.warnings,
             accel: geometry.accel,
+            roles,
+            stand_ins: geometry.stand_ins,
             tri_owner: geometry.tri_owner,
             bounding_sphere: (geometry.center, geometry.radius),
         })
@@ -475,16 +503,18 @@ fn light_is_valid(l: &LightDesc) -> bool {
 }
 
 /// The acceleration structure over a scene's geometry, which triangle of which mesh each of
-/// its triangles is, and the bounding sphere.
+/// its triangles is, and the bounding sphere; and the accel over its catchers and holdouts
+/// alone, if it has any.
 struct Geometry {
     accel: Accel,
+    stand_ins: Option<Accel>,
     tri_owner: Vec<(u32, u32)>,
     center: Vec3,
     radius: f32,
 }
 
 impl Geometry {
-    fn of(meshes: &[Mesh], shapes: &[SphereShape]) -> Result<Geometry> {
+    fn of(meshes: &[Mesh], shapes: &[SphereShape], roles: &[Role]) -> Result<Geometry> {
         let mut triangles = Vec::new();
         let mut tri_owner = Vec::new();
         let mut lo = Vec3::splat(f32::INFINITY);
@@ -516,11 +546,34 @@ impl Geometry {
         }
         let center = 0.5 * (lo + hi);
         let radius = 0.5 * (hi - lo).length();
+        let stand_ins = stand_in_accel(meshes, shapes, roles);
         Ok(Geometry {
             accel: Accel::build(&triangles, &spheres),
+            stand_ins,
             tri_owner,
             center,
             radius,
         })
     }
+}
+
+/// The accel over the triangles and spheres whose material's role is a catcher or a holdout;
+/// `None` when there are none (the same primitives as in the scene's accel, so the two
+/// answer alike for them).
+fn stand_in_accel(meshes: &[Mesh], shapes: &[SphereShape], roles: &[Role]) -> Option<Accel> {
+    let stands_in = |m: MaterialId| roles[m as usize].is_stand_in();
+    let triangles: Vec<[Vec3; 3]> = meshes
+        .iter()
+        .filter(|m| stands_in(m.material))
+        .flat_map(|m| (0..m.indices.len()).map(|t| m.triangle(t)))
+        .collect();
+    let spheres: Vec<Sphere> = shapes
+        .iter()
+        .filter(|s| stands_in(s.material))
+        .map(|s| Sphere {
+            center: s.center,
+            radius: s.radius,
+        })
+        .collect();
+    (!triangles.is_empty() || !spheres.is_empty()).then(|| Accel::build(&triangles, &spheres))
 }

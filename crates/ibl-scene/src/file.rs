@@ -6,7 +6,8 @@
 
 use crate::builder::{CameraDesc, SceneBuilder};
 use crate::light::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
-use crate::material::Material;
+use crate::material::{Material, MaterialId};
+use crate::role::Role;
 use crate::settings::{Mode, RenderOptions, Strategy};
 use crate::shapes::Plane;
 use anyhow::{Context, Result, anyhow, bail};
@@ -111,6 +112,9 @@ struct ObjectSpec {
     rotate: Option<[f32; 3]>,
     scale: Option<ScaleSpec>,
     material: Option<MaterialSpec>,
+    /// `visible` (default), `catcher` or `holdout`; any other value is serde's error naming
+    /// the key and the expected values.
+    role: Option<Role>,
 }
 
 #[derive(Deserialize)]
@@ -355,8 +359,9 @@ fn environment(
     })
 }
 
-/// One `[[object]]`: its transform, its material (or a default diffuse one of its own), and
-/// its mesh file, sphere or plane. `what` names it in messages, after the file `name`.
+/// One `[[object]]`: its shape (`shape`), and its role given to every material the object
+/// made (each object's materials are its own: a material table, the default, or the ones a
+/// model file's import adds). `what` names it in messages, after the file `name`.
 fn object(
     obj: ObjectSpec,
     what: &str,
@@ -364,6 +369,20 @@ fn object(
     name: &Path,
     b: &mut SceneBuilder,
 ) -> Result<()> {
+    let role = obj.role.unwrap_or_default();
+    let first = b.material_count();
+    shape(obj, what, dir, name, b)?;
+    if role.is_stand_in() {
+        for m in first..b.material_count() {
+            b.role(m as MaterialId, role)?;
+        }
+    }
+    Ok(())
+}
+
+/// One `[[object]]`'s geometry: its transform, its material (or a default diffuse one of its
+/// own), and its mesh file, sphere or plane.
+fn shape(obj: ObjectSpec, what: &str, dir: &Path, name: &Path, b: &mut SceneBuilder) -> Result<()> {
     let ctx = |m: String| anyhow!("{}: {what}{m}", name.display());
     let scale = match obj.scale {
         None => Vec3::ONE,

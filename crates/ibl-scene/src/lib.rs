@@ -51,6 +51,7 @@ mod mesh;
 mod obj_import;
 mod obj_scan;
 pub mod plate;
+mod role;
 mod settings;
 mod shapes;
 mod texture;
@@ -63,6 +64,7 @@ pub use gltf_import::MAX_NODE_DEPTH;
 pub use light::{BallDesc, EnvironmentDesc, EnvironmentSource, LightDesc};
 pub use material::{Material, MaterialId};
 pub use mesh::Mesh;
+pub use role::Role;
 pub use settings::{
     InvalidOption, MAX_RIS_CANDIDATES, Mode, RenderOptions, RisCandidates, Strategy,
 };
@@ -105,6 +107,11 @@ pub struct Scene {
     /// file. Libraries do not print: tools show these.
     pub warnings: Vec<String>,
     accel: Accel,
+    /// The role of each material's objects ([`Scene::role`]), one per material.
+    roles: Vec<Role>,
+    /// The accel over the catchers and holdouts alone (`None` when the scene has none): the
+    /// second visibility test of a catcher's shadow, cheap because it holds only them.
+    stand_ins: Option<Accel>,
     /// For each accel triangle: (mesh index, triangle index within the mesh).
     tri_owner: Vec<(u32, u32)>,
     /// World-space bounding sphere (centre, radius) of all geometry.
@@ -201,6 +208,25 @@ impl Scene {
     /// Textures referred to by materials.
     pub fn textures(&self) -> &[Texture] {
         &self.textures
+    }
+
+    /// The role of the objects made of material `m` (roles belong to materials, so that a
+    /// hit's role is one load away; the scene file gives each object its own materials).
+    #[inline]
+    pub fn role(&self, m: MaterialId) -> Role {
+        self.roles[m as usize]
+    }
+
+    /// Whether the scene has shadow catchers or holdouts.
+    pub fn has_stand_ins(&self) -> bool {
+        self.stand_ins.is_some()
+    }
+
+    /// Whether anything but the synthetic objects blocks `ray` within `[tmin, tmax]`: the
+    /// catchers and holdouts alone (false in a scene without them).
+    #[inline]
+    pub fn occluded_by_stand_ins(&self, ray: &Ray) -> bool {
+        self.stand_ins.as_ref().is_some_and(|a| a.occluded(ray))
     }
 
     /// The acceleration structure (for statistics and benchmarks).
