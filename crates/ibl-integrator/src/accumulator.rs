@@ -22,6 +22,7 @@
 //! The finished pixel is `sum · QUANTUM / spp`, rounded once to the nearest f32 (ties to even)
 //! from the exact integers ([`mean`]).
 
+use crate::catcher::{CatcherSum, alpha};
 use ibl_core::{Rgb, Vec4};
 
 /// log₂ of the reciprocal of [`QUANTUM`].
@@ -54,13 +55,19 @@ pub fn quantize(v: f32) -> i64 {
 /// 2⁶³ quanta = [`SAMPLE_LIMIT`].
 const LIMIT_QUANTA: f64 = 9_223_372_036_854_775_808.0;
 
-/// The exact sums of a pixel's camera samples: RGB in quanta, and how many samples hit.
+/// The exact sums of a pixel's camera samples: RGB in quanta, how many samples hit, and the
+/// sums of those that saw a shadow catcher.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PixelSum {
     /// Σ quantize(sample) per channel.
     pub rgb: [i128; 3],
-    /// Samples whose camera ray hit geometry.
+    /// Samples whose camera ray hit geometry (a synthetic object: catchers and holdouts are
+    /// not counted here).
     pub hits: u32,
+    /// Samples whose camera ray hit a shadow catcher.
+    pub catchers: u32,
+    /// Those samples' light (zero in a scene without catchers).
+    pub catcher: CatcherSum,
 }
 
 impl PixelSum {
@@ -74,22 +81,25 @@ impl PixelSum {
     }
 
     /// Adds the sums of another, disjoint set of the pixel's samples. The caller keeps the
-    /// total sample count within `u32` (so `hits` cannot overflow either).
+    /// total sample count within `u32` (so `hits` and `catchers` cannot overflow either).
     #[inline]
     pub fn merge(&mut self, other: &PixelSum) {
         for c in 0..3 {
             self.rgb[c] += other.rgb[c];
         }
         self.hits += other.hits;
+        self.catchers += other.catchers;
+        self.catcher.merge(&other.catcher);
     }
 
-    /// The finished pixel over `spp` samples: RGB mean, A = fraction of samples that hit.
+    /// The finished pixel over `spp` samples: RGB mean, A = fraction of samples that hit (a
+    /// catcher sample counting 1 − the pixel's shadow, [`crate::catcher`]).
     pub fn mean(&self, spp: u32) -> Vec4 {
         Vec4::new(
             mean(self.rgb[0], spp),
             mean(self.rgb[1], spp),
             mean(self.rgb[2], spp),
-            mean(i128::from(self.hits) << QUANTUM_BITS, spp),
+            alpha(self, spp),
         )
     }
 }

@@ -19,7 +19,18 @@ use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
 use ibl_envmap::{EnvMap, EnvSample};
 use ibl_scene::{RisCandidates, Scene, Strategy, SurfacePoint};
 
+/// What a shadow ray is tested against.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Occluder {
+    /// All the scene's geometry: the light a surface receives.
+    All,
+    /// The shadow catchers and holdouts alone: the light a catcher would receive without the
+    /// synthetic objects (the denominator of its shadow, [`crate::catcher`]).
+    StandIns,
+}
+
 /// The direct-illumination estimator's state for one render.
+#[derive(Clone, Copy)]
 pub(crate) struct Direct<'a> {
     pub scene: &'a Scene,
     pub lighting: &'a Lighting,
@@ -28,6 +39,8 @@ pub(crate) struct Direct<'a> {
     pub materials: &'a Materials,
     pub strategy: Strategy,
     pub ris: RisCandidates,
+    /// What its shadow rays are tested against.
+    pub occluder: Occluder,
 }
 
 /// Power heuristic (β = 2) weight of a technique with density `a` against one with `b`.
@@ -66,7 +79,16 @@ impl Direct<'_> {
             return false;
         }
         *rays += 1;
-        !self.scene.occluded(&Ray::new(from.o, d, f32::INFINITY))
+        !self.occluded(&Ray::new(from.o, d, f32::INFINITY))
+    }
+
+    /// Whether the geometry of [`Self::occluder`] blocks `ray`.
+    #[inline]
+    fn occluded(&self, ray: &Ray) -> bool {
+        match self.occluder {
+            Occluder::All => self.scene.occluded(ray),
+            Occluder::StandIns => self.scene.occluded_by_stand_ins(ray),
+        }
     }
 
     /// Radiance a camera ray that misses the scene sees.
@@ -329,7 +351,7 @@ impl Direct<'_> {
             return Rgb::ZERO;
         }
         *rays += 1;
-        if self.scene.occluded(&ray) {
+        if self.occluded(&ray) {
             return Rgb::ZERO;
         }
         fr * e * wi.z

@@ -3,11 +3,13 @@
 //! Each takes the surface point a camera ray found and the sample stream of that camera
 //! sample, and returns an unbiased single-sample estimate plus the number of rays it traced.
 
-use crate::direct::Direct;
+use crate::accumulator::PixelSum;
+use crate::catcher::shade_catcher;
+use crate::direct::{Direct, Occluder};
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
-use ibl_scene::{Material, MaterialId, Mode, Scene, SurfacePoint};
+use ibl_scene::{Material, MaterialId, Mode, Role, Scene, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
 /// attempts (a practically impossible event: at least ~half of any lobe around a mirror
@@ -23,6 +25,12 @@ pub struct Estimator<'a> {
     /// The reflection-occlusion lobe's exponent per material (RO mode only, else empty).
     ro_exponents: Vec<f32>,
     direct: Option<Direct<'a>>,
+    /// `direct` with shadow rays against the catchers and holdouts alone: the unshadowed
+    /// light of a catcher (`None` in a scene without stand-ins).
+    stand_ins: Option<Direct<'a>>,
+    /// Camera rays that miss contribute nothing (transparent): the scene is composited over
+    /// a plate, or has stand-ins for one.
+    compositing: bool,
 }
 
 impl<'a> Estimator<'a> {
@@ -32,6 +40,13 @@ impl<'a> Estimator<'a> {
     pub fn new(world: &'a World, opts: &RenderOptions) -> anyhow::Result<Self> {
         opts.validate()?;
         let scene = world.scene();
+        if scene.has_stand_ins() && opts.mode != Mode::Direct {
+            anyhow::bail!(
+                "{}: mode = \"{}\" ([render] mode or --mode): the scene has shadow catchers or holdouts ([[object]] role), which need mode direct (a catcher's shadow is a ratio of direct light)",
+                scene.source.display(),
+                format!("{:?}", opts.mode).to_lowercase()
+            );
+        }
         let direct = (opts.mode == Mode::Direct).then(|| {
             let lighting = world.lighting();
             Direct {
@@ -41,7 +56,12 @@ impl<'a> Estimator<'a> {
                 materials: world.materials(),
                 strategy: opts.strategy,
                 ris: opts.ris,
+                occluder: Occluder::All,
             }
+        });
+        let stand_ins = direct.filter(|_| scene.has_stand_ins()).map(|d| Direct {
+            occluder: Occluder::StandIns,
+            ..d
         });
         Ok(Estimator {
             scene,
@@ -53,6 +73,8 @@ impl<'a> Estimator<'a> {
                 Vec::new()
             },
             direct,
+            stand_ins,
+            compositing: scene.has_stand_ins() || world.plate().is_some(),
         })
     }
 
@@ -67,8 +89,37 @@ impl<'a> Estimator<'a> {
     #[inline]
     pub fn miss(&self, ray: &Ray) -> Rgb {
         match &self.direct {
+            Some(_) if self.compositing => Rgb::ZERO,
             Some(d) => d.background(ray),
             None => Rgb::ZERO,
+        }
+    }
+
+    /// Adds one camera sample that hit `sp` to `sum`, by the role of what it hit: a synthetic
+    /// object's estimate ([`Estimator::shade`]) as a hit; a catcher's lit and unshadowed light
+    /// to its catcher sums; a holdout nothing (a cut-out). Returns the rays traced.
+    #[inline]
+    pub fn add_hit(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+        sum: &mut PixelSum,
+    ) -> u32 {
+        let role = match &self.stand_ins {
+            None => Role::Visible,
+            Some(_) => self.scene.role(sp.material),
+        };
+        match (role, &self.direct, &self.stand_ins) {
+            (Role::Catcher, Some(lit), Some(unshadowed)) => {
+                shade_catcher(lit, unshadowed, sp, wo, s, sum)
+            }
+            (Role::Holdout, ..) => 0,
+            _ => {
+                let (v, rays) = self.shade(sp, wo, s);
+                sum.add(v, true);
+                rays
+            }
         }
     }
 

@@ -188,10 +188,15 @@ impl Accumulators {
     }
 
     /// Declares how many samples per pixel the sums hold (for sums read back from a file).
-    /// Fails if a pixel has more hits than that.
+    /// Fails if a pixel has more hits (and catcher samples) than that.
     pub fn set_spp(&mut self, spp: u32) -> Result<()> {
-        if let Some(p) = self.sums.iter().find(|p| p.hits > spp) {
-            bail!("a pixel has {} hits out of {spp} samples", p.hits);
+        let seen = |p: &PixelSum| u64::from(p.hits) + u64::from(p.catchers);
+        if let Some(p) = self.sums.iter().find(|p| seen(p) > u64::from(spp)) {
+            bail!(
+                "a pixel has {} hits and {} catcher samples out of {spp} samples",
+                p.hits,
+                p.catchers
+            );
         }
         self.spp = spp;
         Ok(())

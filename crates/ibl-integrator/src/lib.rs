@@ -66,6 +66,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod accumulator;
+mod catcher;
 mod direct;
 mod estimators;
 mod film;
@@ -75,6 +76,7 @@ mod tiles;
 mod world;
 
 pub use accumulator::{PixelSum, QUANTUM, QUANTUM_BITS, SAMPLE_LIMIT, mean, quantize};
+pub use catcher::CatcherSum;
 pub use estimators::Estimator;
 pub use film::{Accumulators, Crop, Film};
 /// The render options are the scene's settings type (one type, one validation): re-exported

@@ -100,13 +100,14 @@ impl Default for Control<'static> {
     }
 }
 
-/// Renders the world's camera view at `opts.spp`. Reads no file and prints nothing.
+/// Renders the world's camera view at `opts.spp`, laid over the world's plate if it has one.
+/// Reads no file and prints nothing.
 pub fn render(world: &World, opts: &RenderOptions) -> Result<(Film, RenderStats)> {
     let est = Estimator::new(world, opts)?;
     let cam = &world.scene().camera;
     let acc = Accumulators::new(cam.width, cam.height)?;
     let (acc, stats) = render_passes(&est, opts, acc, &Control::default())?;
-    Ok((acc.to_film(), stats))
+    Ok((acc.to_film_over(world.plate())?, stats))
 }
 
 /// Continues `acc` (fresh, or read back from a checkpoint) in passes until its samples reach
@@ -265,9 +266,7 @@ fn render_tile(
             for k in 0..n as usize {
                 match &hit[k] {
                     Some(sp) => {
-                        let (v, rays) = est.shade(sp, -rays[k].d, &mut s[k]);
-                        sum.add(v, true);
-                        shadow_rays += u64::from(rays);
+                        shadow_rays += u64::from(est.add_hit(sp, -rays[k].d, &mut s[k], sum));
                     }
                     None => sum.add(est.miss(&rays[k]), false),
                 }

@@ -10,6 +10,7 @@ use crate::materials::Materials;
 use anyhow::Result;
 use ibl_brdf::Brdf;
 use ibl_envmap::EnvMap;
+use ibl_image::Image;
 use ibl_scene::{Camera, EnvironmentSource, MaterialId, Scene};
 
 /// A scene resolved for rendering: its geometry (with the accel), its light (the
@@ -19,6 +20,8 @@ pub struct World {
     scene: Scene,
     lighting: Lighting,
     materials: Materials,
+    /// The background plate at the film's size (linear RGBA), if the scene has one.
+    plate: Option<Image>,
 }
 
 /// What resolving a world could not honour but did not refuse, one message each, naming the
@@ -43,6 +46,7 @@ impl World {
             scene,
             env: None,
             brdfs: Vec::new(),
+            plate: None,
         }
     }
 
@@ -68,6 +72,12 @@ impl World {
         self.materials.get(id)
     }
 
+    /// The background plate, at the film's size: renders are laid over it
+    /// ([`crate::Accumulators::to_film_over`]).
+    pub fn plate(&self) -> Option<&Image> {
+        self.plate.as_ref()
+    }
+
     pub(crate) fn materials(&self) -> &Materials {
         &self.materials
     }
@@ -79,6 +89,7 @@ pub struct WorldBuilder {
     scene: Scene,
     env: Option<EnvMap>,
     brdfs: Vec<(MaterialId, Brdf)>,
+    plate: Option<Image>,
 }
 
 impl WorldBuilder {
@@ -94,6 +105,13 @@ impl WorldBuilder {
     /// table made in memory); refused at [`Self::build`] for a textured material.
     pub fn brdf(mut self, id: MaterialId, brdf: Brdf) -> Self {
         self.brdfs.push((id, brdf));
+        self
+    }
+
+    /// The background plate (linear RGBA of the film's size), instead of loading the scene's
+    /// `[camera] background`; also gives a scene without one a plate.
+    pub fn plate(mut self, plate: Image) -> Self {
+        self.plate = Some(plate);
         self
     }
 
@@ -113,6 +131,26 @@ impl WorldBuilder {
         let mut report = LoadReport {
             warnings: scene.warnings.clone(),
         };
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        let plate = match (self.plate, &scene.background) {
+            (Some(p), _) => {
+                if (p.width, p.height) != (w as usize, h as usize) {
+                    anyhow::bail!(
+                        "{}: the plate given is {}x{}, the film {w}x{h}",
+                        scene.source.display(),
+                        p.width,
+                        p.height
+                    );
+                }
+                Some(p)
+            }
+            (None, Some(path)) => {
+                let loaded = ibl_scene::plate::load_plate(path, w, h)?;
+                report.warnings.extend(loaded.warnings);
+                Some(loaded.image)
+            }
+            (None, None) => None,
+        };
         let bad = lighting.env.bad_texels();
         if bad > 0 {
             report.warnings.push(format!(
@@ -123,6 +161,7 @@ impl WorldBuilder {
             scene,
             lighting,
             materials,
+            plate,
         };
         Ok((world, report))
     }

@@ -3,6 +3,8 @@
 //! rendering them belongs to the integrator.
 
 use anyhow::{Result, bail};
+use ibl_image::Pass;
+use ibl_integrator::Accumulators;
 use std::path::Path;
 
 /// One pass.
@@ -108,18 +110,45 @@ pub fn check_output(aovs: &[Aov], output: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The passes the renderer can produce. None yet: the integrator's resolve stage that will
-/// fill them in is being built (issue #15), and an EXR silently without the passes asked for
-/// would be worse than this error.
+/// The passes the renderer can produce: `shadow` (the integrator's other passes are being
+/// built, issue #15, and an EXR silently without the passes asked for would be worse than
+/// this error).
 pub fn check_supported(aovs: &[Aov]) -> Result<()> {
-    if let Some(a) = aovs.first() {
+    if let Some(a) = aovs.iter().find(|a| **a != Aov::Shadow) {
         bail!(
-            "--aov {} (channels {}): this build parses the passes but does not render them yet (issue #15); leave --aov out",
+            "--aov {} (channels {}): this build renders only the shadow pass (issue #15); leave {} out",
             a.name(),
-            a.channel_names().join(", ")
+            a.channel_names().join(", "),
+            a.name()
         );
     }
     Ok(())
+}
+
+/// The passes to write beside the beauty, from the finished sums.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Passes {
+    /// `shadow.Y`: the catchers' shadow ([`Accumulators::shadow_pass`]).
+    pub shadow: bool,
+}
+
+impl Passes {
+    /// The passes of a checked `--aov` list.
+    pub fn of(aovs: &[Aov]) -> Passes {
+        Passes {
+            shadow: aovs.contains(&Aov::Shadow),
+        }
+    }
+
+    /// The passes' planes, of the sums' window, as EXR layers.
+    pub fn planes(&self, acc: &Accumulators) -> Vec<Pass> {
+        let mut out = Vec::new();
+        if self.shadow {
+            let (layer, channels) = Aov::Shadow.channels();
+            out.push(Pass::new(layer, channels, vec![acc.shadow_pass()]));
+        }
+        out
+    }
 }
 
 #[cfg(test)]

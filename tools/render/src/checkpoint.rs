@@ -7,7 +7,7 @@
 //! of it catches corruption.
 
 use anyhow::{Context, Result, bail};
-use ibl_integrator::{Accumulators, Crop, PixelSum, RenderOptions};
+use ibl_integrator::{Accumulators, CatcherSum, Crop, PixelSum, RenderOptions};
 use ibl_scene::Scene;
 use std::fs::File;
 use std::io::{BufReader, Read, Write};
@@ -15,16 +15,19 @@ use std::path::{Path, PathBuf};
 
 /// The first bytes of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"IBLCKPT\0";
-/// The format version this build writes: 2 adds the sample range, the crop and the frame
-/// (partials of `render --samples`, `--crop`, `--frame`). Version 1 is still read.
-pub const VERSION: u32 = 2;
-/// Version 1: magic, version, width, height, spp, seed, digest.
+/// The format version this build writes and reads: 2 added the sample range, the crop and
+/// the frame (partials of `render --samples`, `--crop`, `--frame`); 3 the shadow catchers'
+/// sums in every pixel's record. Versions 1 and 2 are refused by name: their records lack
+/// the catcher sums, and a scene with catchers cannot be continued from them.
+pub const VERSION: u32 = 3;
+/// Magic, version, width, height, spp, seed, digest (version 1's whole header).
 const HEADER_V1_LEN: u64 = 8 + 4 + 4 + 4 + 4 + 8 + 32;
-/// Version 2: version 1's fields, then the first sample, the crop (x0, y0, x1, y1), whether
-/// the scene is animated and its frame.
+/// Version 1's fields, then the first sample, the crop (x0, y0, x1, y1), whether the scene
+/// is animated and its frame.
 const HEADER_LEN: u64 = HEADER_V1_LEN + 4 + 16 + 4 + 4;
-/// Per pixel: R, G, B sums (i128 each), hits (u32), little-endian.
-const RECORD_LEN: u64 = 3 * 16 + 4;
+/// Per pixel: R, G, B sums (i128 each), hits (u32), catcher samples (u32), the catcher's lit
+/// and unshadowed luminance sums (i128 each), little-endian.
+const RECORD_LEN: u64 = 3 * 16 + 4 + 4 + 2 * 16;
 /// BLAKE3 of everything before it.
 const CHECKSUM_LEN: u64 = 32;
 
@@ -221,23 +224,21 @@ struct Header {
     crop: Crop,
 }
 
-/// Reads and parses the header (either version) of a file of `len` bytes; returns its bytes.
+/// Reads and parses the header of a file of `len` bytes; returns its bytes.
 fn read_head(r: &mut impl Read, len: u64) -> Result<(Vec<u8>, Header)> {
     if len < HEADER_V1_LEN + CHECKSUM_LEN {
         bail!("truncated: {len} bytes, shorter than any checkpoint");
     }
     let mut head = vec![0u8; HEADER_V1_LEN as usize];
     r.read_exact(&mut head).context("cannot read its header")?;
-    let version = parse_version(&head)?;
-    if version == 2 {
-        if len < HEADER_LEN + CHECKSUM_LEN {
-            bail!("truncated: {len} bytes, shorter than any version-2 checkpoint");
-        }
-        head.resize(HEADER_LEN as usize, 0);
-        r.read_exact(&mut head[HEADER_V1_LEN as usize..])
-            .context("cannot read its header")?;
+    parse_version(&head)?;
+    if len < HEADER_LEN + CHECKSUM_LEN {
+        bail!("truncated: {len} bytes, shorter than any version-{VERSION} checkpoint");
     }
-    let h = parse_header(&head, version)?;
+    head.resize(HEADER_LEN as usize, 0);
+    r.read_exact(&mut head[HEADER_V1_LEN as usize..])
+        .context("cannot read its header")?;
+    let h = parse_header(&head)?;
     Ok((head, h))
 }
 
@@ -305,41 +306,42 @@ fn header(id: &Identity, acc: &Accumulators) -> Vec<u8> {
     h
 }
 
-/// The format version of a header; fails on a wrong magic or an unknown version.
-fn parse_version(h: &[u8]) -> Result<u32> {
+/// Fails on a wrong magic or a version other than [`VERSION`] (an older one by name).
+fn parse_version(h: &[u8]) -> Result<()> {
     if h[..8] != MAGIC {
         bail!("not an ibl checkpoint (wrong magic bytes)");
     }
     let version = u32::from_le_bytes(h[8..12].try_into().expect("4 bytes"));
-    if version != 1 && version != VERSION {
-        bail!("format version {version}; this render reads versions 1 and {VERSION}");
+    if version == 1 || version == 2 {
+        bail!(
+            "format version {version}, written by a build before shadow catchers (its pixels lack the catcher sums); this render reads version {VERSION}: render it again"
+        );
     }
-    Ok(version)
+    if version != VERSION {
+        bail!("format version {version}; this render reads version {VERSION}");
+    }
+    Ok(())
 }
 
-/// What a header states; a version-1 header is a whole frame from sample 0 of a still scene.
-/// Fails on a crop outside the frame, a sample range past `u32`, or an unknown frame flag.
-fn parse_header(h: &[u8], version: u32) -> Result<Header> {
+/// What a header states. Fails on a crop outside the frame, a sample range past `u32`, or an
+/// unknown frame flag.
+fn parse_header(h: &[u8]) -> Result<Header> {
     let u32_at = |i: usize| u32::from_le_bytes(h[i..i + 4].try_into().expect("4 bytes"));
     let (width, height, spp) = (u32_at(12), u32_at(16), u32_at(20));
     let seed = u64::from_le_bytes(h[24..32].try_into().expect("8 bytes"));
     let digest = h[32..64].try_into().expect("32 bytes");
-    let (first, crop, frame) = if version == 1 {
-        (0, Crop::full(width, height), None)
-    } else {
-        let crop = Crop {
-            x0: u32_at(68),
-            y0: u32_at(72),
-            x1: u32_at(76),
-            y1: u32_at(80),
-        };
-        let frame = match u32_at(84) {
-            0 => None,
-            1 => Some(u32_at(88)),
-            f => bail!("damaged header: frame flag {f}"),
-        };
-        (u32_at(64), crop, frame)
+    let crop = Crop {
+        x0: u32_at(68),
+        y0: u32_at(72),
+        x1: u32_at(76),
+        y1: u32_at(80),
     };
+    let frame = match u32_at(84) {
+        0 => None,
+        1 => Some(u32_at(88)),
+        f => bail!("damaged header: frame flag {f}"),
+    };
+    let first = u32_at(64);
     crop.check_inside(width, height).context("damaged header")?;
     if first.checked_add(spp).is_none() {
         bail!(
@@ -367,16 +369,24 @@ fn record(p: &PixelSum) -> [u8; RECORD_LEN as usize] {
     for c in 0..3 {
         r[16 * c..16 * (c + 1)].copy_from_slice(&p.rgb[c].to_le_bytes());
     }
-    r[48..].copy_from_slice(&p.hits.to_le_bytes());
+    r[48..52].copy_from_slice(&p.hits.to_le_bytes());
+    r[52..56].copy_from_slice(&p.catchers.to_le_bytes());
+    r[56..72].copy_from_slice(&p.catcher.lit.to_le_bytes());
+    r[72..88].copy_from_slice(&p.catcher.unshadowed.to_le_bytes());
     r
 }
 
 fn parse_record(r: &[u8; RECORD_LEN as usize]) -> PixelSum {
-    let channel =
-        |c: usize| i128::from_le_bytes(r[16 * c..16 * (c + 1)].try_into().expect("16 bytes"));
+    let i128_at = |i: usize| i128::from_le_bytes(r[i..i + 16].try_into().expect("16 bytes"));
+    let u32_at = |i: usize| u32::from_le_bytes(r[i..i + 4].try_into().expect("4 bytes"));
     PixelSum {
-        rgb: [channel(0), channel(1), channel(2)],
-        hits: u32::from_le_bytes(r[48..].try_into().expect("4 bytes")),
+        rgb: [i128_at(0), i128_at(16), i128_at(32)],
+        hits: u32_at(48),
+        catchers: u32_at(52),
+        catcher: CatcherSum {
+            lit: i128_at(56),
+            unshadowed: i128_at(72),
+        },
     }
 }
 
@@ -411,7 +421,12 @@ mod tests {
                     y,
                     PixelSum {
                         rgb: [v << 90, -v, i128::from(y) * 3],
-                        hits: (x + y) % 4,
+                        hits: (x + y) % 2,
+                        catchers: x % 2,
+                        catcher: CatcherSum {
+                            lit: v << 70,
+                            unshadowed: -v,
+                        },
                     },
                 );
             }
@@ -474,29 +489,32 @@ mod tests {
     }
 
     #[test]
-    fn version_1_checkpoints_are_still_read() {
-        // The version-1 layout: the v2 header without its last 28 bytes, whole frame, from
-        // sample 0, still scene.
+    fn checkpoints_of_older_versions_are_refused_by_name() {
+        // A version-2 file (the version-3 layout with the old version number) and a version-1
+        // one (its header 28 bytes shorter): both refused, saying why, before their sums.
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("old.ckpt");
-        let acc = sample_sums();
-        let mut bytes = header(&ID, &acc);
-        bytes.truncate(HEADER_V1_LEN as usize);
-        bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
-        for y in 0..5 {
-            for x in 0..19 {
-                bytes.extend_from_slice(&record(acc.get(x, y)));
-            }
+        write(&p, &ID, &sample_sums()).unwrap();
+        let good = std::fs::read(&p).unwrap();
+        for (version, cut) in [(2u32, 0usize), (1, 28)] {
+            let mut bytes = good.clone();
+            bytes[8..12].copy_from_slice(&version.to_le_bytes());
+            bytes.drain(HEADER_V1_LEN as usize..HEADER_V1_LEN as usize + cut);
+            std::fs::write(&p, &bytes).unwrap();
+            let e = format!("{:#}", read(&p, &ID).unwrap_err());
+            assert!(
+                e.contains(&format!("format version {version}"))
+                    && e.contains("before shadow catchers")
+                    && e.contains("old.ckpt"),
+                "{e}"
+            );
         }
-        let sum = *blake3::hash(&bytes).as_bytes();
-        bytes.extend_from_slice(&sum);
-        std::fs::write(&p, &bytes).unwrap();
-        assert_eq!(read(&p, &ID).unwrap(), acc);
         // An unknown version is refused by name.
-        bytes[8..12].copy_from_slice(&3u32.to_le_bytes());
+        let mut bytes = good.clone();
+        bytes[8..12].copy_from_slice(&4u32.to_le_bytes());
         std::fs::write(&p, &bytes).unwrap();
         let e = format!("{:#}", read(&p, &ID).unwrap_err());
-        assert!(e.contains("format version 3"), "{e}");
+        assert!(e.contains("format version 4"), "{e}");
     }
 
     #[test]
@@ -528,7 +546,7 @@ mod tests {
             assert!(e.contains("truncated"), "cut at {cut}: {e}");
         }
         // A header claiming a huge image is refused by the length check, before any
-        // allocation (this one would need 2^32·52 bytes).
+        // allocation (this one would need 2^32·88 bytes).
         let mut huge = good.clone();
         huge[12..20].copy_from_slice(&[0, 0, 1, 0, 0, 0, 1, 0]);
         huge[76..84].copy_from_slice(&[0, 0, 1, 0, 0, 0, 1, 0]);

@@ -39,17 +39,28 @@ pub fn from_flags(tonemap: Option<&str>, alpha: bool, output: &Path) -> Result<D
     Ok(Display { tonemap, alpha })
 }
 
-/// Refuses `--alpha` where the film's colour is not premultiplied by its alpha: in direct
-/// mode a camera ray that misses sees the environment, whose light is then part of the
-/// pixel's colour while alpha counts only the hits (nothing could be cut out of it).
-pub fn check_scene(display: &Display, scene: &Scene, mode: Mode) -> Result<()> {
-    if display.alpha && mode == Mode::Direct && !scene.environment.hide {
+/// The display for `scene`: `--alpha` is turned on for a PNG of a scene with shadow catchers
+/// or holdouts (their cut-out is the point of the render), and refused where the film's
+/// colour is not premultiplied by its alpha: in direct mode a camera ray that misses sees the
+/// environment, whose light is then part of the pixel's colour while alpha counts only the
+/// hits (nothing could be cut out of it) — unless the scene composites (a plate, catchers or
+/// holdouts), where misses are transparent.
+pub fn for_scene(display: Display, scene: &Scene, mode: Mode, output: &Path) -> Result<Display> {
+    let compositing = scene.has_stand_ins() || scene.background.is_some();
+    let visible_env = mode == Mode::Direct && !scene.environment.hide && !compositing;
+    if display.alpha && visible_env {
         bail!(
             "--alpha: {}: the visible environment is in every pixel's colour, so it cannot be cut out; set [environment] hide = true (or render --mode ao/ro)",
             scene.source.display()
         );
     }
-    Ok(())
+    let is_png = output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    Ok(Display {
+        alpha: display.alpha || (is_png && scene.has_stand_ins()),
+        ..display
+    })
 }
 
 #[cfg(test)]

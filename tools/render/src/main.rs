@@ -86,7 +86,8 @@ struct Args {
     #[arg(long, value_parser = ["clamp", "aces", "agx"])]
     tonemap: Option<String>,
     /// RGBA PNG with straight alpha (the film's coverage); needs a hidden environment in
-    /// direct mode.
+    /// direct mode, unless the scene has a plate, catchers or holdouts (automatic with
+    /// catchers or holdouts).
     #[arg(long)]
     alpha: bool,
     /// Passes to add as EXR layers: albedo, normal, depth, position, shadow, diffuse, specular
@@ -168,6 +169,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         .map_or(Ok(Vec::new()), aov_args::parse)?;
     aov_args::check_output(&aovs, &output)?;
     aov_args::check_supported(&aovs)?;
+    let passes = aov_args::Passes::of(&aovs);
 
     let (scene, frame) = args.shard.load(&scene_path)?;
     let mut scene = scene;
@@ -185,8 +187,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
     }
     let mut opts = options(&args, &scene)?;
     opts.spp = args.shard.end_sample(opts.spp);
-    display::check_scene(&display, &scene, opts.mode)?;
-    check_plate(&scene, args.quiet)?;
+    let display = display::for_scene(display, &scene, opts.mode, &output)?;
     // The built-in default is unpacked into a temporary folder: name it as the user knows it.
     let what = match &args.scene {
         Some(p) => p.display().to_string(),
@@ -230,7 +231,13 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         // A partial is its own checkpoint: a stopped shard resumes from it.
         checkpoint::write(&output, &id, &acc)?;
     } else {
-        write_image(&output, &acc, args.exposure, &display)?;
+        let look = Look {
+            exposure: args.exposure,
+            display,
+            plate: world.plate(),
+            passes,
+        };
+        write_image(&output, &acc, &look)?;
     }
     let ckpt_path = if is_partial {
         output.clone()
@@ -301,26 +308,6 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     if let Some(r) = &args.resume {
         std::fs::File::open(r)
             .with_context(|| format!("--resume {}: cannot open the checkpoint", r.display()))?;
-    }
-    Ok(())
-}
-
-/// Loads the background plate at the film's size, so that an unreadable plate fails now and
-/// a stretched one is reported. It is not drawn yet: the beauty's plate is the integrator's
-/// part of issue #15, and the user is told so.
-fn check_plate(scene: &Scene, quiet: bool) -> Result<()> {
-    let Some(path) = &scene.background else {
-        return Ok(());
-    };
-    let plate = ibl_scene::plate::load_plate(path, scene.camera.width, scene.camera.height)?;
-    if !quiet {
-        for w in &plate.warnings {
-            eprintln!("render: warning: {w}");
-        }
-        eprintln!(
-            "render: warning: {}: the background plate sets the camera but is not drawn behind the render yet (issue #15)",
-            path.display()
-        );
     }
     Ok(())
 }
@@ -399,25 +386,42 @@ fn check_memory(
     budget::check_memory(what, &estimate, budget::limit(max_memory).as_ref())
 }
 
-/// Writes the image of `acc`, recording its spp (`ibl:spp`) where the format can hold it.
-fn write_image(
-    output: &Path,
-    acc: &Accumulators,
-    exposure: f32,
-    display: &display::Display,
-) -> Result<()> {
-    let image = acc.to_film().into_image()?;
+/// How the sums become the output image: the PNG's exposure and display, the plate the film
+/// is laid over, the passes written beside the beauty.
+pub struct Look<'a> {
+    /// Exposure in stops (PNG).
+    pub exposure: f32,
+    /// Tone curve and alpha (PNG).
+    pub display: display::Display,
+    /// The background plate of the whole frame.
+    pub plate: Option<&'a ibl_image::Image>,
+    /// The passes (EXR layers).
+    pub passes: aov_args::Passes,
+}
+
+/// Writes the image of `acc` as `look` says, recording its spp (`ibl:spp`) where the format
+/// can hold it.
+fn write_image(output: &Path, acc: &Accumulators, look: &Look) -> Result<()> {
+    let image = acc
+        .to_film_over(look.plate)
+        .with_context(|| format!("{}: background plate", output.display()))?
+        .into_image()?;
     let mut write_opts = ibl_image::WriteOptions {
-        exposure,
-        tonemap: display.tonemap,
-        png_alpha: display.alpha,
+        exposure: look.exposure,
+        tonemap: look.display.tonemap,
+        png_alpha: look.display.alpha,
         ..Default::default()
     };
     let spp = i32::try_from(acc.spp()).unwrap_or(i32::MAX);
     write_opts
         .attributes
         .set("ibl:spp", ibl_image::AttrValue::Int(spp))?;
-    ibl_image::write(output, &image, &write_opts)
+    let passes = look.passes.planes(acc);
+    if passes.is_empty() {
+        ibl_image::write(output, &image, &write_opts)
+    } else {
+        ibl_image::write_layers(output, &image, &passes, &write_opts)
+    }
 }
 
 fn print_summary(

@@ -28,6 +28,10 @@ struct MergeArgs {
     /// Exposure in stops, applied to PNG output.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     exposure: f32,
+    /// The background plate to lay the merged film over (the scene's `[camera] background`,
+    /// which the parts do not carry); without it the film is written as the cut-out.
+    #[arg(long, value_name = "PLATE")]
+    background: Option<PathBuf>,
     /// No summary line.
     #[arg(short, long)]
     quiet: bool,
@@ -46,13 +50,28 @@ pub fn main(args: &[OsString]) -> Result<()> {
         .collect::<Result<_>>()?;
     let plan = plan(&args.parts, &infos)?;
     let acc = add_parts(&args.parts, &infos, &plan)?;
-    // Merged parts are written as a render without display flags would be (clamp, RGB).
-    crate::write_image(
-        &args.output,
-        &acc,
-        args.exposure,
-        &crate::display::Display::default(),
-    )?;
+    // Merged parts are written as a render without display flags would be (clamp, RGB),
+    // over the plate when one is given (resized to the frame as `render` resizes it).
+    let (w, h) = acc.frame_size();
+    let plate = match &args.background {
+        Some(p) => {
+            let plate = ibl_scene::plate::load_plate(p, w, h)?;
+            if !args.quiet {
+                for warning in &plate.warnings {
+                    eprintln!("render merge: warning: {warning}");
+                }
+            }
+            Some(plate.image)
+        }
+        None => None,
+    };
+    let look = crate::Look {
+        exposure: args.exposure,
+        display: crate::display::Display::default(),
+        plate: plate.as_ref(),
+        passes: Default::default(),
+    };
+    crate::write_image(&args.output, &acc, &look)?;
     if !args.quiet {
         eprintln!(
             "render merge: {} parts, {} of a {}x{} frame, {} spp, {} -> {} ({:.2} s)",

@@ -79,7 +79,7 @@ fn display_and_pass_flags_refuse_what_they_cannot_do() {
         ),
         (
             &["s.toml", "-o", "x.exr", "--aov", "depth"][..],
-            "not render them yet",
+            "renders only the shadow pass",
         ),
         (
             &["s.toml", "-o", "x.png", "--tonemap", "filmic"][..],
