@@ -617,7 +617,7 @@ fn generated_scene_assets_are_current() {
         v.extend(shipped_differs(name, &generated, shipped.as_deref()));
     }
     // Nothing else in the generated folders: every byte there has a known origin.
-    for d in ["probes", "models", "materials"] {
+    for d in ibl_assets::GENERATED_FOLDERS {
         for p in files(&scenes.join(d), "") {
             let rel = p
                 .strip_prefix(&scenes)

@@ -4,7 +4,9 @@
 //! - `probes/sky.hdr`: a captured-style HDR sky with a small, very bright sun ([`sky`]);
 //! - `models/knot.obj` + `knot.mtl`, `models/knot.glb`: a (2, 3) torus knot as OBJ with Phong
 //!   materials and as binary glTF with a texture and a camera ([`knot`]);
-//! - `materials/gold.ibrdf`: a measured-style pack ([`gold`]).
+//! - `materials/gold.ibrdf`: a measured-style pack ([`gold`]);
+//! - `plates/insert.png`: the background plate of `scenes/insert.toml`, the sky seen through
+//!   its camera ([`plate`]).
 //!
 //! `cargo xtask gen-scenes` writes them into `scenes/`; the tidy test `xtask/tests/tidy.rs`
 //! writes them into a temporary folder and checks that `scenes/` holds the same bytes.
@@ -22,6 +24,7 @@
 pub mod glb;
 pub mod gold;
 pub mod knot;
+pub mod plate;
 pub mod sky;
 
 use anyhow::{Context, Result};
@@ -32,18 +35,22 @@ use std::path::Path;
 pub const SKY_WIDTH: usize = 512;
 
 /// Every generated file, relative to the scenes folder, in the order [`write_all`] writes them.
-pub const GENERATED: [&str; 5] = [
+pub const GENERATED: [&str; 6] = [
     "probes/sky.hdr",
     "models/knot.obj",
     "models/knot.mtl",
     "models/knot.glb",
     "materials/gold.ibrdf",
+    "plates/insert.png",
 ];
+
+/// The folders of `scenes/` that hold generated files only.
+pub const GENERATED_FOLDERS: [&str; 4] = ["probes", "models", "materials", "plates"];
 
 /// Writes every file of [`GENERATED`] under `scenes_dir` (creating its subfolders), each
 /// atomically.
 pub fn write_all(scenes_dir: &Path) -> Result<()> {
-    for d in ["probes", "models", "materials"] {
+    for d in GENERATED_FOLDERS {
         let sub = scenes_dir.join(d);
         std::fs::create_dir_all(&sub)
             .with_context(|| format!("cannot create {}", sub.display()))?;
@@ -54,5 +61,6 @@ pub fn write_all(scenes_dir: &Path) -> Result<()> {
     write_bytes_atomically(&scenes_dir.join(GENERATED[1]), obj.as_bytes())?;
     write_bytes_atomically(&scenes_dir.join(GENERATED[2]), mtl.as_bytes())?;
     write_bytes_atomically(&scenes_dir.join(GENERATED[3]), &knot.glb()?)?;
-    write_bytes_atomically(&scenes_dir.join(GENERATED[4]), &gold::gold_pack()?)
+    write_bytes_atomically(&scenes_dir.join(GENERATED[4]), &gold::gold_pack()?)?;
+    plate::write_insert_plate(&scenes_dir.join(GENERATED[5]))
 }
