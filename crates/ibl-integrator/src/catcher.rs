@@ -82,7 +82,7 @@ pub(crate) fn alpha(p: &PixelSum, spp: u32) -> f32 {
 /// the rays traced.
 pub(crate) fn shade_catcher(
     lit: &Direct,
-    unshadowed: &Direct,
+    unshadowed: &Direct<'_, true>,
     sp: &SurfacePoint,
     wo: Vec3,
     s: &mut SampleStream,

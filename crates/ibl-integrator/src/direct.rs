@@ -19,19 +19,13 @@ use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
 use ibl_envmap::{EnvMap, EnvSample};
 use ibl_scene::{RisCandidates, Scene, Strategy, SurfacePoint};
 
-/// What a shadow ray is tested against.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Occluder {
-    /// All the scene's geometry: the light a surface receives.
-    All,
-    /// The shadow catchers and holdouts alone: the light a catcher would receive without the
-    /// synthetic objects (the denominator of its shadow, [`crate::catcher`]).
-    StandIns,
-}
-
-/// The direct-illumination estimator's state for one render.
+/// The direct-illumination estimator's state for one render. Its shadow rays are tested
+/// against all the scene's geometry, or with `STAND_INS` against the shadow catchers and
+/// holdouts alone: the light a catcher would receive without the synthetic objects (the
+/// denominator of its shadow, [`crate::catcher`]). A type parameter rather than a field, so
+/// that the usual estimator carries no test of it per ray.
 #[derive(Clone, Copy)]
-pub(crate) struct Direct<'a> {
+pub(crate) struct Direct<'a, const STAND_INS: bool = false> {
     pub scene: &'a Scene,
     pub lighting: &'a Lighting,
     /// The environment with the sampler this render uses (plain or compensated).
@@ -39,8 +33,6 @@ pub(crate) struct Direct<'a> {
     pub materials: &'a Materials,
     pub strategy: Strategy,
     pub ris: RisCandidates,
-    /// What its shadow rays are tested against.
-    pub occluder: Occluder,
 }
 
 /// Power heuristic (β = 2) weight of a technique with density `a` against one with `b`.
@@ -71,7 +63,21 @@ impl ShadowOrigin {
     }
 }
 
-impl Direct<'_> {
+impl<'a> Direct<'a> {
+    /// The same estimator with its shadow rays tested against the stand-ins alone.
+    pub fn against_stand_ins(self) -> Direct<'a, true> {
+        Direct {
+            scene: self.scene,
+            lighting: self.lighting,
+            env: self.env,
+            materials: self.materials,
+            strategy: self.strategy,
+            ris: self.ris,
+        }
+    }
+}
+
+impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
     /// Whether the environment is visible from `from` along world `d`.
     #[inline]
     fn visible(&self, from: &ShadowOrigin, d: Vec3, rays: &mut u32) -> bool {
@@ -82,12 +88,13 @@ impl Direct<'_> {
         !self.occluded(&Ray::new(from.o, d, f32::INFINITY))
     }
 
-    /// Whether the geometry of [`Self::occluder`] blocks `ray`.
-    #[inline]
+    /// Whether the geometry the shadow rays are tested against blocks `ray`.
+    #[inline(always)]
     fn occluded(&self, ray: &Ray) -> bool {
-        match self.occluder {
-            Occluder::All => self.scene.occluded(ray),
-            Occluder::StandIns => self.scene.occluded_by_stand_ins(ray),
+        if STAND_INS {
+            self.scene.occluded_by_stand_ins(ray)
+        } else {
+            self.scene.occluded(ray)
         }
     }
 

@@ -5,7 +5,7 @@
 
 use crate::accumulator::PixelSum;
 use crate::catcher::shade_catcher;
-use crate::direct::{Direct, Occluder};
+use crate::direct::Direct;
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
@@ -25,9 +25,10 @@ pub struct Estimator<'a> {
     /// The reflection-occlusion lobe's exponent per material (RO mode only, else empty).
     ro_exponents: Vec<f32>,
     direct: Option<Direct<'a>>,
-    /// `direct` with shadow rays against the catchers and holdouts alone: the unshadowed
-    /// light of a catcher (`None` in a scene without stand-ins).
-    stand_ins: Option<Direct<'a>>,
+    /// A catcher's two estimators: `direct`, and `direct` with shadow rays against the
+    /// catchers and holdouts alone (its unshadowed light); `None` in a scene without
+    /// stand-ins.
+    stand_ins: Option<(Direct<'a>, Direct<'a, true>)>,
     /// Camera rays that miss contribute nothing (transparent): the scene is composited over
     /// a plate, or has stand-ins for one.
     compositing: bool,
@@ -56,13 +57,11 @@ impl<'a> Estimator<'a> {
                 materials: world.materials(),
                 strategy: opts.strategy,
                 ris: opts.ris,
-                occluder: Occluder::All,
             }
         });
-        let stand_ins = direct.filter(|_| scene.has_stand_ins()).map(|d| Direct {
-            occluder: Occluder::StandIns,
-            ..d
-        });
+        let stand_ins = direct
+            .filter(|_| scene.has_stand_ins())
+            .map(|d| (d, d.against_stand_ins()));
         Ok(Estimator {
             scene,
             mode: opts.mode,
@@ -106,21 +105,16 @@ impl<'a> Estimator<'a> {
         s: &mut SampleStream,
         sum: &mut PixelSum,
     ) -> u32 {
-        let role = match &self.stand_ins {
-            None => Role::Visible,
-            Some(_) => self.scene.role(sp.material),
-        };
-        match (role, &self.direct, &self.stand_ins) {
-            (Role::Catcher, Some(lit), Some(unshadowed)) => {
-                shade_catcher(lit, unshadowed, sp, wo, s, sum)
-            }
-            (Role::Holdout, ..) => 0,
-            _ => {
-                let (v, rays) = self.shade(sp, wo, s);
-                sum.add(v, true);
-                rays
+        if let Some((lit, unshadowed)) = &self.stand_ins {
+            match self.scene.role(sp.material) {
+                Role::Catcher => return shade_catcher(lit, unshadowed, sp, wo, s, sum),
+                Role::Holdout => return 0,
+                Role::Visible => {}
             }
         }
+        let (v, rays) = self.shade(sp, wo, s);
+        sum.add(v, true);
+        rays
     }
 
     /// Estimate at a hit; returns (value, rays traced).
