@@ -1,5 +1,5 @@
 """The record of the frames a farm has merged into OUT_DIR (`OUT_DIR/ibl-farm.json`): for
-each frame file, the render it is of (scene digest, seed, resolution, frame) and its spp. A
+each frame file, the render it is of (scene digest, seed, resolution, frame, passes) and its spp. A
 rerun after the driver died skips exactly the frames recorded for the same render; a frame
 file without a record (or with another render's) is rendered again."""
 
@@ -13,7 +13,8 @@ NAME = "ibl-farm.json"
 
 def _entry(identity, spp):
     return {"digest": identity.digest.hex(), "seed": identity.seed, "width": identity.width,
-            "height": identity.height, "frame": identity.frame, "spp": spp}
+            "height": identity.height, "frame": identity.frame, "passes": identity.passes,
+            "spp": spp}
 
 
 class Ledger:

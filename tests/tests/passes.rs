@@ -385,7 +385,7 @@ fn passes_that_a_mode_lacks_are_refused_by_name() {
     for (mode, list, says) in [
         (Mode::Ao, "albedo,diffuse", "direct mode only"),
         (Mode::Ro, "specular", "direct mode only"),
-        (Mode::Direct, "shadow", "needs catchers"),
+        (Mode::Ao, "shadow", "ratio of a catcher's direct light"),
     ] {
         let opts = RenderOptions {
             mode,

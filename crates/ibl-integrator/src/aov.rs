@@ -30,7 +30,7 @@ impl Layout {
     pub fn new(set: AovSet) -> Layout {
         let mut offset = [None; Aov::ALL.len()];
         let mut stride = 0;
-        for a in set.iter() {
+        for a in set.iter().filter(|a| a.is_summed()) {
             offset[a as usize] = Some(stride as u8);
             stride += a.channels().1.len();
         }
@@ -112,8 +112,8 @@ pub struct AovPlanes {
 }
 
 impl AovPlanes {
-    /// The planes of every pass of `sums` over `spp` samples: `order` lists storage indices
-    /// in row-major pixel order.
+    /// The planes of every summed pass of `sums` over `spp` samples (all but `shadow`, which
+    /// the catcher sums give): `order` lists storage indices in row-major pixel order.
     pub(crate) fn finish(
         sums: &AovSums,
         order: impl Iterator<Item = usize> + Clone,
@@ -123,6 +123,7 @@ impl AovPlanes {
         layout
             .set
             .iter()
+            .filter(|a| a.is_summed())
             .map(|aov| {
                 let o = layout.offset[aov as usize].expect("the set holds it") as usize;
                 let planes = (0..aov.channels().1.len())

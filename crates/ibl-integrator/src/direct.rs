@@ -19,8 +19,13 @@ use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
 use ibl_envmap::{EnvMap, EnvSample};
 use ibl_scene::{RisCandidates, Scene, Strategy, SurfacePoint};
 
-/// The direct-illumination estimator's state for one render.
-pub(crate) struct Direct<'a> {
+/// The direct-illumination estimator's state for one render. Its shadow rays are tested
+/// against all the scene's geometry, or with `STAND_INS` against the shadow catchers and
+/// holdouts alone: the light a catcher would receive without the synthetic objects (the
+/// denominator of its shadow, [`crate::catcher`]). A type parameter rather than a field, so
+/// that the usual estimator carries no test of it per ray.
+#[derive(Clone, Copy)]
+pub(crate) struct Direct<'a, const STAND_INS: bool = false> {
     pub scene: &'a Scene,
     pub lighting: &'a Lighting,
     /// The environment with the sampler this render uses (plain or compensated).
@@ -79,7 +84,21 @@ impl ShadowOrigin {
     }
 }
 
-impl Direct<'_> {
+impl<'a> Direct<'a> {
+    /// The same estimator with its shadow rays tested against the stand-ins alone.
+    pub fn against_stand_ins(self) -> Direct<'a, true> {
+        Direct {
+            scene: self.scene,
+            lighting: self.lighting,
+            env: self.env,
+            materials: self.materials,
+            strategy: self.strategy,
+            ris: self.ris,
+        }
+    }
+}
+
+impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
     /// Whether the environment is visible from `from` along world `d`.
     #[inline]
     fn visible(&self, from: &ShadowOrigin, d: Vec3, rays: &mut u32) -> bool {
@@ -87,7 +106,17 @@ impl Direct<'_> {
             return false;
         }
         *rays += 1;
-        !self.scene.occluded(&Ray::new(from.o, d, f32::INFINITY))
+        !self.occluded(&Ray::new(from.o, d, f32::INFINITY))
+    }
+
+    /// Whether the geometry the shadow rays are tested against blocks `ray`.
+    #[inline(always)]
+    fn occluded(&self, ray: &Ray) -> bool {
+        if STAND_INS {
+            self.scene.occluded_by_stand_ins(ray)
+        } else {
+            self.scene.occluded(ray)
+        }
     }
 
     /// Radiance a camera ray that misses the scene sees.
@@ -364,7 +393,7 @@ impl Direct<'_> {
             return T::ZERO;
         }
         *rays += 1;
-        if self.scene.occluded(&ray) {
+        if self.occluded(&ray) {
             return T::ZERO;
         }
         T::term(fr * e * wi.z, brdf, wo, || wi)

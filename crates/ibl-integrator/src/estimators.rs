@@ -3,12 +3,14 @@
 //! Each takes the surface point a camera ray found and the sample stream of that camera
 //! sample, and returns an unbiased single-sample estimate plus the number of rays it traced.
 
+use crate::accumulator::PixelSum;
 use crate::aov::{AovShader, Lobes};
+use crate::catcher::shade_catcher;
 use crate::direct::Direct;
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
-use ibl_scene::{AovSet, Material, MaterialId, Mode, Scene, SurfacePoint};
+use ibl_scene::{AovSet, Material, MaterialId, Mode, Role, Scene, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
 /// attempts (a practically impossible event: at least ~half of any lobe around a mirror
@@ -26,6 +28,13 @@ pub struct Estimator<'a> {
     direct: Option<Direct<'a>>,
     /// The passes asked for (`None`: the beauty alone).
     aov: Option<AovShader<'a>>,
+    /// A catcher's two estimators: `direct`, and `direct` with shadow rays against the
+    /// catchers and holdouts alone (its unshadowed light); `None` in a scene without
+    /// stand-ins.
+    stand_ins: Option<(Direct<'a>, Direct<'a, true>)>,
+    /// Camera rays that miss contribute nothing (transparent): the scene is composited over
+    /// a plate, or has stand-ins for one.
+    compositing: bool,
 }
 
 impl<'a> Estimator<'a> {
@@ -35,6 +44,13 @@ impl<'a> Estimator<'a> {
     pub fn new(world: &'a World, opts: &RenderOptions) -> anyhow::Result<Self> {
         opts.validate()?;
         let scene = world.scene();
+        if scene.has_stand_ins() && opts.mode != Mode::Direct {
+            anyhow::bail!(
+                "{}: mode = \"{}\" ([render] mode or --mode): the scene has shadow catchers or holdouts ([[object]] role), which need mode direct (a catcher's shadow is a ratio of direct light)",
+                scene.source.display(),
+                format!("{:?}", opts.mode).to_lowercase()
+            );
+        }
         let direct = (opts.mode == Mode::Direct).then(|| {
             let lighting = world.lighting();
             Direct {
@@ -46,6 +62,9 @@ impl<'a> Estimator<'a> {
                 ris: opts.ris,
             }
         });
+        let stand_ins = direct
+            .filter(|_| scene.has_stand_ins())
+            .map(|d| (d, d.against_stand_ins()));
         Ok(Estimator {
             scene,
             mode: opts.mode,
@@ -57,6 +76,8 @@ impl<'a> Estimator<'a> {
             },
             direct,
             aov: AovShader::new(world, opts),
+            stand_ins,
+            compositing: scene.has_stand_ins() || world.plate().is_some(),
         })
     }
 
@@ -99,9 +120,61 @@ impl<'a> Estimator<'a> {
     #[inline]
     pub fn miss(&self, ray: &Ray) -> Rgb {
         match &self.direct {
+            Some(_) if self.compositing => Rgb::ZERO,
             Some(d) => d.background(ray),
             None => Rgb::ZERO,
         }
+    }
+
+    /// Adds one camera sample that hit `sp` to `sum`, by the role of what it hit: a synthetic
+    /// object's estimate ([`Estimator::shade`]) as a hit; a catcher's lit and unshadowed light
+    /// to its catcher sums; a holdout nothing (a cut-out). Returns the rays traced. The
+    /// beauty's sums only: the passes are added by the tile renderer ([`crate::render_passes`]).
+    #[inline]
+    pub fn add_hit(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+        sum: &mut PixelSum,
+    ) -> u32 {
+        self.add_hit_with(None, sp, wo, s, sum)
+    }
+
+    /// [`Estimator::add_hit`] that also adds the sample's passes to its pixel's pass sums:
+    /// the first hit's whatever its role, and the direct light split by lobe when asked
+    /// (whose total is the value `shade` returns, bit for bit; 0 on catchers and holdouts,
+    /// as the beauty's objects there are).
+    #[inline]
+    pub(crate) fn add_hit_with(
+        &self,
+        passes: Option<(&AovShader, &mut [i128])>,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+        sum: &mut PixelSum,
+    ) -> u32 {
+        let mut passes = passes;
+        if let Some((a, px)) = &mut passes {
+            a.add_first_hit(px, sp);
+        }
+        if let Some((lit, unshadowed)) = &self.stand_ins {
+            match self.scene.role(sp.material) {
+                Role::Catcher => return shade_catcher(lit, unshadowed, sp, wo, s, sum),
+                Role::Holdout => return 0,
+                Role::Visible => {}
+            }
+        }
+        let (v, rays) = match passes {
+            Some((a, px)) if a.splits() => {
+                let (lobes, rays) = self.shade_lobes(sp, wo, s);
+                a.add_lobes(px, &lobes);
+                (lobes.total, rays)
+            }
+            _ => self.shade(sp, wo, s),
+        };
+        sum.add(v, true);
+        rays
     }
 
     /// Estimate at a hit; returns (value, rays traced).

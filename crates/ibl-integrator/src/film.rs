@@ -6,7 +6,7 @@ use crate::aov::{AovPlanes, AovSums};
 use anyhow::{Result, bail};
 use ibl_core::Vec4;
 use ibl_image::Image;
-use ibl_scene::AovSet;
+use ibl_scene::{Aov, AovSet};
 
 /// Tile edge in pixels: small enough to balance load across threads, large enough that
 /// scheduling costs nothing.
@@ -181,14 +181,25 @@ impl Accumulators {
         }
     }
 
-    /// The finished passes: each pixel's pass sums divided by the spp, rounded once (as the
-    /// film's), row-major; empty without passes.
+    /// The finished passes in canonical order: each pixel's pass sums divided by the spp,
+    /// rounded once (as the film's), and `shadow` from its catcher sums
+    /// ([`crate::CatcherSum::shadow`]); row-major; empty without passes.
     pub fn aov_planes(&self) -> Vec<AovPlanes> {
         let Some(a) = &self.aovs else {
             return Vec::new();
         };
         let order = (0..self.height).flat_map(|y| (0..self.width).map(move |x| self.index(x, y)));
-        AovPlanes::finish(a, order, self.spp)
+        let mut planes = AovPlanes::finish(a, order, self.spp);
+        let set = a.layout.set();
+        if set.contains(Aov::Shadow) {
+            let at = set.iter().take_while(|&p| p != Aov::Shadow).count();
+            let shadow = AovPlanes {
+                aov: Aov::Shadow,
+                planes: vec![self.shadow_pass()],
+            };
+            planes.insert(at, shadow);
+        }
+        planes
     }
 
     /// Empty sums for the pixels of `crop` of a `width`×`height` frame that will hold samples
@@ -239,10 +250,15 @@ impl Accumulators {
     }
 
     /// Declares how many samples per pixel the sums hold (for sums read back from a file).
-    /// Fails if a pixel has more hits than that.
+    /// Fails if a pixel has more hits (and catcher samples) than that.
     pub fn set_spp(&mut self, spp: u32) -> Result<()> {
-        if let Some(p) = self.sums.iter().find(|p| p.hits > spp) {
-            bail!("a pixel has {} hits out of {spp} samples", p.hits);
+        let seen = |p: &PixelSum| u64::from(p.hits) + u64::from(p.catchers);
+        if let Some(p) = self.sums.iter().find(|p| seen(p) > u64::from(spp)) {
+            bail!(
+                "a pixel has {} hits and {} catcher samples out of {spp} samples",
+                p.hits,
+                p.catchers
+            );
         }
         self.spp = spp;
         Ok(())
@@ -334,12 +350,13 @@ impl Accumulators {
     pub(crate) fn tile_views_mut(&mut self) -> (Vec<&mut [PixelSum]>, Vec<&mut [i128]>) {
         let (w, h) = (self.width, self.height);
         let sums = tile_chunks(&mut self.sums, w, h, 1);
+        // (`shadow` alone has no pass sums: its stride is 0.)
         let aovs = match &mut self.aovs {
-            Some(a) => {
+            Some(a) if a.layout.stride() > 0 => {
                 let stride = a.layout.stride();
                 tile_chunks(&mut a.sums, w, h, stride)
             }
-            None => sums.iter().map(|_| <&mut [i128]>::default()).collect(),
+            _ => sums.iter().map(|_| <&mut [i128]>::default()).collect(),
         };
         (sums, aovs)
     }

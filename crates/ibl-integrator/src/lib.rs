@@ -67,6 +67,7 @@
 
 mod accumulator;
 mod aov;
+mod catcher;
 mod direct;
 mod estimators;
 mod film;
@@ -77,6 +78,7 @@ mod world;
 
 pub use accumulator::{PixelSum, QUANTUM, QUANTUM_BITS, SAMPLE_LIMIT, mean, quantize};
 pub use aov::AovPlanes;
+pub use catcher::CatcherSum;
 pub use estimators::Estimator;
 pub use film::{Accumulators, Crop, Film};
 /// The render options are the scene's settings type (one type, one validation): re-exported

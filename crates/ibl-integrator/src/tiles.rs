@@ -6,12 +6,11 @@
 //! may stop between any two of them and keep an image equal to a render of that many spp.
 
 use crate::accumulator::PixelSum;
-use crate::aov::AovShader;
 use crate::estimators::{Estimator, occlusion_value};
 use crate::film::{Accumulators, Crop, Film, TILE};
 use crate::{RenderOptions, World};
 use anyhow::{Context, Result, bail};
-use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec3};
+use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream};
 use ibl_scene::{Scene, SurfacePoint};
 use rayon::prelude::*;
 use std::ops::Range;
@@ -101,9 +100,9 @@ impl Default for Control<'static> {
     }
 }
 
-/// Renders the world's camera view at `opts.spp`. Reads no file and prints nothing. The
-/// beauty only: `opts.aovs` are checked but not computed (render them with
-/// [`render_passes`] into [`Accumulators::with_aovs`]).
+/// Renders the world's camera view at `opts.spp`, laid over the world's plate if it has one.
+/// Reads no file and prints nothing. The beauty only: `opts.aovs` are checked but not
+/// computed (render them with [`render_passes`] into [`Accumulators::with_aovs`]).
 pub fn render(world: &World, opts: &RenderOptions) -> Result<(Film, RenderStats)> {
     opts.validate()?;
     let beauty = RenderOptions {
@@ -115,7 +114,7 @@ pub fn render(world: &World, opts: &RenderOptions) -> Result<(Film, RenderStats)
     let cam = &world.scene().camera;
     let acc = Accumulators::new(cam.width, cam.height)?;
     let (acc, stats) = render_passes(&est, opts, acc, &Control::default())?;
-    Ok((acc.to_film(), stats))
+    Ok((acc.to_film_over(world.plate())?, stats))
 }
 
 /// Continues `acc` (fresh, or read back from a checkpoint) in passes until its samples reach
@@ -290,12 +289,9 @@ fn render_tile(
             for k in 0..n as usize {
                 match &hit[k] {
                     Some(sp) => {
-                        let (v, rays) = match shader {
-                            None => est.shade(sp, -rays[k].d, &mut s[k]),
-                            Some(a) => shade_with_aovs(est, a, sp, -rays[k].d, &mut s[k], px),
-                        };
-                        sum.add(v, true);
-                        shadow_rays += u64::from(rays);
+                        let passes = shader.map(|a| (a, &mut *px));
+                        let traced = est.add_hit_with(passes, sp, -rays[k].d, &mut s[k], sum);
+                        shadow_rays += u64::from(traced);
                     }
                     None => sum.add(est.miss(&rays[k]), false),
                 }
@@ -304,26 +300,6 @@ fn render_tile(
         }
     }
     shadow_rays
-}
-
-/// [`Estimator::shade`] that also adds the sample's passes to its pixel's pass sums `px`:
-/// the first hit's, and the direct light split by lobe when asked (whose total is the same
-/// value `shade` returns, bit for bit).
-fn shade_with_aovs(
-    est: &Estimator,
-    a: &AovShader,
-    sp: &SurfacePoint,
-    wo: Vec3,
-    s: &mut SampleStream,
-    px: &mut [i128],
-) -> (Rgb, u32) {
-    a.add_first_hit(px, sp);
-    if !a.splits() {
-        return est.shade(sp, wo, s);
-    }
-    let (lobes, rays) = est.shade_lobes(sp, wo, s);
-    a.add_lobes(px, &lobes);
-    (lobes.total, rays)
 }
 
 /// AO / RO for a group of `n` camera samples: each hit sample's occlusion ray, drawn from its

@@ -17,7 +17,7 @@ pub enum Aov {
     Depth,
     /// World-space position of the first hit.
     Position,
-    /// A shadow catcher's shadow ratio (needs catchers, which this build does not have).
+    /// A shadow catcher's shadow ratio: 1 where no catcher is seen or nothing shadows it.
     Shadow,
     /// The beauty's direct light through the diffuse lobe.
     Diffuse,
@@ -80,6 +80,12 @@ impl Aov {
     /// are properties of the camera ray's first hit, which every mode has.
     pub fn is_lighting(self) -> bool {
         matches!(self, Aov::Diffuse | Aov::Specular | Aov::Shadow)
+    }
+
+    /// Whether the pass has its own per-pixel sums (all but `shadow`, the ratio of a
+    /// pixel's catcher sums).
+    pub fn is_summed(self) -> bool {
+        self != Aov::Shadow
     }
 
     fn bit(self) -> u8 {
@@ -145,9 +151,18 @@ impl AovSet {
         Aov::ALL.into_iter().filter(move |&a| self.contains(a))
     }
 
-    /// Scalar channels of all the passes: the sums each pixel keeps for them.
+    /// Scalar channels of all the passes, as written.
     pub fn channel_count(self) -> usize {
         self.iter().map(|a| a.channels().1.len()).sum()
+    }
+
+    /// Scalar channels summed per pixel beside the beauty: those of every pass but `shadow`,
+    /// which is derived from the catcher sums every pixel keeps anyway.
+    pub fn summed_channel_count(self) -> usize {
+        self.iter()
+            .filter(|a| a.is_summed())
+            .map(|a| a.channels().1.len())
+            .sum()
     }
 
     /// The set as a bit mask (bit k: `Aov::ALL[k]`), for files that record it.
@@ -186,6 +201,7 @@ mod tests {
         let every = AovSet::parse(&all.join(",")).unwrap();
         assert_eq!(every.iter().collect::<Vec<_>>(), Aov::ALL);
         assert_eq!(every.channel_count(), 17);
+        assert_eq!(every.summed_channel_count(), 16);
         assert_eq!(AovSet::from_bits(every.bits()), Some(every));
         assert_eq!(AovSet::from_bits(0x80), None);
         let e = AovSet::parse("albedo,motion").unwrap_err().to_string();

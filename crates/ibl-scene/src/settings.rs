@@ -221,7 +221,8 @@ impl RenderOptions {
     }
 
     /// The passes this build renders in this mode: the first-hit ones everywhere, the
-    /// lobe split in direct mode only (AO and RO have no lobes), `shadow` nowhere yet.
+    /// lobe split and the catchers' shadow in direct mode only (AO and RO have no lobes, and
+    /// a catcher's shadow is a ratio of direct light).
     fn check_aovs(&self) -> Result<(), InvalidOption> {
         let bad = |message: String| {
             Err(InvalidOption {
@@ -229,13 +230,14 @@ impl RenderOptions {
                 message,
             })
         };
-        if self.aovs.contains(Aov::Shadow) {
-            return bad("= shadow needs catchers ([[object]] role = \"catcher\"), which this build does not have".into());
-        }
         let direct = self.mode == Mode::Direct;
         if let Some(a) = self.aovs.iter().find(|a| a.is_lighting() && !direct) {
+            let what = match a {
+                Aov::Shadow => "is a ratio of a catcher's direct light",
+                _ => "splits the direct light by BRDF lobe",
+            };
             return bad(format!(
-                "= {}: splits the direct light by BRDF lobe, so exists in direct mode only (mode is {:?}; albedo, normal, depth and position exist in every mode)",
+                "= {}: {what}, so exists in direct mode only (mode is {:?}; albedo, normal, depth and position exist in every mode)",
                 a.name(),
                 self.mode
             ));

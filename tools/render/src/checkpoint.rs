@@ -7,7 +7,7 @@
 //! of it catches corruption.
 
 use anyhow::{Context, Result, bail};
-use ibl_integrator::{Accumulators, AovSet, Crop, PixelSum, RenderOptions};
+use ibl_integrator::{Accumulators, AovSet, CatcherSum, Crop, PixelSum, RenderOptions};
 use ibl_scene::{Mode, Scene};
 use std::fs::File;
 use std::io::{BufReader, Read, Write};
@@ -17,17 +17,18 @@ use std::path::{Path, PathBuf};
 pub const MAGIC: [u8; 8] = *b"IBLCKPT\0";
 /// The format version this build reads and writes. 2 added the sample range, the crop and
 /// the frame (partials of `render --samples`, `--crop`, `--frame`); 3 the passes (`--aov`)
-/// and whether the colour can be cut out by its coverage (for `render merge --alpha`).
-/// Older versions are refused with a message that says so.
-pub const VERSION: u32 = 3;
+/// and how the colour can be cut out (for `render merge --alpha`); 4 the shadow catchers'
+/// sums in every pixel's record. Older versions are refused with a message that says so.
+pub const VERSION: u32 = 4;
 /// Magic, version, width, height, spp, seed, digest (the fields of every version).
 const HEADER_V1_LEN: u64 = 8 + 4 + 4 + 4 + 4 + 8 + 32;
 /// Those, then the first sample, the crop (x0, y0, x1, y1), whether the scene is animated
-/// and its frame, the passes (`AovSet` bits) and the cut-out flag.
+/// and its frame, the passes (`AovSet` bits) and the cut-out kind ([`Cutout`]).
 const HEADER_LEN: u64 = HEADER_V1_LEN + 4 + 16 + 4 + 4 + 4 + 4;
-/// Per pixel: R, G, B sums (i128 each), hits (u32), then each pass channel's sum (i128, in
+/// Per pixel: R, G, B sums (i128 each), hits (u32), catcher samples (u32), the catcher's lit
+/// and unshadowed luminance sums (i128 each), then each summed pass channel's sum (i128, in
 /// the passes' canonical order), little-endian.
-const RECORD_LEN: u64 = 3 * 16 + 4;
+const RECORD_LEN: u64 = 3 * 16 + 4 + 4 + 2 * 16;
 /// Bytes per pass channel per pixel.
 const AOV_CHANNEL_LEN: u64 = 16;
 /// BLAKE3 of everything before it.
@@ -52,6 +53,10 @@ pub struct Identity {
     /// coverage A can cut the image out (`--alpha`). Implied by the digest; recorded so that
     /// `render merge`, which has no scene, can check `--alpha`.
     pub cutout: bool,
+    /// Whether the scene has shadow catchers or holdouts ([[object]] role): their cut-out is
+    /// the point of the render, so a PNG gets alpha without `--alpha`. Implied by the digest;
+    /// recorded for `render merge`.
+    pub stand_ins: bool,
 }
 
 impl Identity {
@@ -65,7 +70,11 @@ impl Identity {
             digest: digest(scene, opts)?,
             frame,
             aovs: opts.aovs,
-            cutout: opts.mode != Mode::Direct || scene.environment.hide,
+            cutout: opts.mode != Mode::Direct
+                || scene.environment.hide
+                || scene.has_stand_ins()
+                || scene.background.is_some(),
+            stand_ins: scene.has_stand_ins(),
         })
     }
 }
@@ -313,7 +322,7 @@ fn check_length(head: &[u8], h: &Header, len: u64) -> Result<()> {
     // The length is checked against the header before anything is allocated: a damaged
     // header cannot ask for more memory than the file's own size.
     let (w, h_px) = (h.crop.width(), h.crop.height());
-    let record = RECORD_LEN + h.id.aovs.channel_count() as u64 * AOV_CHANNEL_LEN;
+    let record = RECORD_LEN + h.id.aovs.summed_channel_count() as u64 * AOV_CHANNEL_LEN;
     let expected = head.len() as u64 + u64::from(w) * u64::from(h_px) * record;
     if len != expected + CHECKSUM_LEN {
         bail!(
@@ -378,25 +387,25 @@ fn header(id: &Identity, acc: &Accumulators) -> Vec<u8> {
     h.extend_from_slice(&u32::from(id.frame.is_some()).to_le_bytes());
     h.extend_from_slice(&id.frame.unwrap_or(0).to_le_bytes());
     h.extend_from_slice(&u32::from(id.aovs.bits()).to_le_bytes());
-    h.extend_from_slice(&u32::from(id.cutout).to_le_bytes());
+    h.extend_from_slice(&(u32::from(id.cutout) | u32::from(id.stand_ins) << 1).to_le_bytes());
     h
 }
 
-/// The format version of a header; fails on a wrong magic or an unknown version.
-fn parse_version(h: &[u8]) -> Result<u32> {
+/// Fails on a wrong magic or a version other than [`VERSION`] (an older one by name).
+fn parse_version(h: &[u8]) -> Result<()> {
     if h[..8] != MAGIC {
         bail!("not an ibl checkpoint (wrong magic bytes)");
     }
     let version = u32::from_le_bytes(h[8..12].try_into().expect("4 bytes"));
-    if version == 1 || version == 2 {
+    if (1..VERSION).contains(&version) {
         bail!(
-            "format version {version}, written by an older build of render (before passes); this build reads version {VERSION} only: render it again, or finish it with the build that wrote it"
+            "format version {version}, written by an older build of render (before passes and shadow catchers); this build reads version {VERSION} only: render it again, or finish it with the build that wrote it"
         );
     }
     if version != VERSION {
         bail!("format version {version}; this render reads version {VERSION}");
     }
-    Ok(version)
+    Ok(())
 }
 
 /// What a header states. Fails on a crop outside the frame, a sample range past `u32`, or
@@ -421,10 +430,12 @@ fn parse_header(h: &[u8]) -> Result<Header> {
     let Some(aovs) = u8::try_from(u32_at(92)).ok().and_then(AovSet::from_bits) else {
         bail!("damaged header: passes {:#x}", u32_at(92));
     };
-    let cutout = match u32_at(96) {
-        0 => false,
-        1 => true,
-        f => bail!("damaged header: cut-out flag {f}"),
+    // Bit 0: misses add no colour; bit 1: the scene has stand-ins (which implies bit 0).
+    let (cutout, stand_ins) = match u32_at(96) {
+        0 => (false, false),
+        1 => (true, false),
+        3 => (true, true),
+        f => bail!("damaged header: cut-out flags {f}"),
     };
     crop.check_inside(width, height).context("damaged header")?;
     if first.checked_add(spp).is_none() {
@@ -441,6 +452,7 @@ fn parse_header(h: &[u8]) -> Result<Header> {
         frame,
         aovs,
         cutout,
+        stand_ins,
     };
     Ok(Header {
         id,
@@ -455,16 +467,24 @@ fn record(p: &PixelSum) -> [u8; RECORD_LEN as usize] {
     for c in 0..3 {
         r[16 * c..16 * (c + 1)].copy_from_slice(&p.rgb[c].to_le_bytes());
     }
-    r[48..].copy_from_slice(&p.hits.to_le_bytes());
+    r[48..52].copy_from_slice(&p.hits.to_le_bytes());
+    r[52..56].copy_from_slice(&p.catchers.to_le_bytes());
+    r[56..72].copy_from_slice(&p.catcher.lit.to_le_bytes());
+    r[72..88].copy_from_slice(&p.catcher.unshadowed.to_le_bytes());
     r
 }
 
 fn parse_record(r: &[u8; RECORD_LEN as usize]) -> PixelSum {
-    let channel =
-        |c: usize| i128::from_le_bytes(r[16 * c..16 * (c + 1)].try_into().expect("16 bytes"));
+    let i128_at = |i: usize| i128::from_le_bytes(r[i..i + 16].try_into().expect("16 bytes"));
+    let u32_at = |i: usize| u32::from_le_bytes(r[i..i + 4].try_into().expect("4 bytes"));
     PixelSum {
-        rgb: [channel(0), channel(1), channel(2)],
-        hits: u32::from_le_bytes(r[48..].try_into().expect("4 bytes")),
+        rgb: [i128_at(0), i128_at(16), i128_at(32)],
+        hits: u32_at(48),
+        catchers: u32_at(52),
+        catcher: CatcherSum {
+            lit: i128_at(56),
+            unshadowed: i128_at(72),
+        },
     }
 }
 
@@ -499,7 +519,12 @@ mod tests {
                     y,
                     PixelSum {
                         rgb: [v << 90, -v, i128::from(y) * 3],
-                        hits: (x + y) % 4,
+                        hits: (x + y) % 2,
+                        catchers: x % 2,
+                        catcher: CatcherSum {
+                            lit: v << 70,
+                            unshadowed: -v,
+                        },
                     },
                 );
             }
@@ -521,6 +546,7 @@ mod tests {
         frame: None,
         aovs: AovSet::EMPTY,
         cutout: false,
+        stand_ins: false,
     };
 
     #[test]
@@ -567,7 +593,8 @@ mod tests {
     fn passes_round_trip_and_must_match() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("aov.ckpt");
-        let aovs = AovSet::parse("albedo,depth,specular").unwrap();
+        // `shadow` is derived from every record's catcher sums: it adds no channel.
+        let aovs = AovSet::parse("albedo,depth,shadow,specular").unwrap();
         let mut acc = sample_sums().with_aovs(aovs).unwrap();
         let spp = acc.spp();
         for y in 0..acc.height() {
@@ -581,6 +608,7 @@ mod tests {
         let id = Identity {
             aovs,
             cutout: true,
+            stand_ins: true,
             ..ID
         };
         write(&p, &id, &acc).unwrap();
@@ -593,7 +621,7 @@ mod tests {
         // Asked with other passes (or none), it is refused, naming both lists.
         let e = format!("{:#}", read(&p, &ID).unwrap_err());
         assert!(
-            e.contains("passes albedo,depth,specular") && e.contains("passes none"),
+            e.contains("passes albedo,depth,shadow,specular") && e.contains("passes none"),
             "{e}"
         );
     }
@@ -604,7 +632,7 @@ mod tests {
         let p = dir.path().join("old.ckpt");
         write(&p, &ID, &sample_sums()).unwrap();
         let mut bytes = std::fs::read(&p).unwrap();
-        for v in [1u32, 2] {
+        for v in [1u32, 2, 3] {
             bytes[8..12].copy_from_slice(&v.to_le_bytes());
             std::fs::write(&p, &bytes).unwrap();
             let e = format!("{:#}", read(&p, &ID).unwrap_err());
@@ -613,15 +641,15 @@ mod tests {
                 "{e}"
             );
         }
-        // Even a version-1 file shorter than a version-3 header is named by its version.
+        // Even a version-1 file shorter than a version-4 header is named by its version.
         bytes.truncate(HEADER_V1_LEN as usize + 10);
         std::fs::write(&p, &bytes).unwrap();
         let e = format!("{:#}", read(&p, &ID).unwrap_err());
         assert!(e.contains("older build"), "{e}");
-        bytes[8..12].copy_from_slice(&4u32.to_le_bytes());
+        bytes[8..12].copy_from_slice(&5u32.to_le_bytes());
         std::fs::write(&p, &bytes).unwrap();
         let e = format!("{:#}", read(&p, &ID).unwrap_err());
-        assert!(e.contains("format version 4"), "{e}");
+        assert!(e.contains("format version 5"), "{e}");
     }
 
     #[test]
@@ -676,7 +704,7 @@ mod tests {
         fill(&mut later, 5);
         assert!(kept(&later, &ID).contains("1..6"));
         std::fs::write(&p, b"not a checkpoint").unwrap();
-        assert!(kept(&image(5), &ID).contains("truncated"));
+        assert!(kept(&image(5), &ID).contains("not an ibl checkpoint"));
     }
 
     #[test]
@@ -722,7 +750,7 @@ mod tests {
             assert!(e.contains("truncated"), "cut at {cut}: {e}");
         }
         // A header claiming a huge image is refused by the length check, before any
-        // allocation (this one would need 2^32·52 bytes).
+        // allocation (this one would need 2^32·88 bytes).
         let mut huge = good.clone();
         huge[12..20].copy_from_slice(&[0, 0, 1, 0, 0, 0, 1, 0]);
         huge[76..84].copy_from_slice(&[0, 0, 1, 0, 0, 0, 1, 0]);

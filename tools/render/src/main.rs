@@ -86,7 +86,8 @@ struct Args {
     #[arg(long, value_parser = ["clamp", "aces", "agx"])]
     tonemap: Option<String>,
     /// RGBA PNG with straight alpha (the film's coverage); needs a hidden environment in
-    /// direct mode.
+    /// direct mode, unless the scene has a plate, catchers or holdouts (automatic with
+    /// catchers or holdouts).
     #[arg(long)]
     alpha: bool,
     /// Passes to add as EXR layers: albedo, normal, depth, position, shadow, diffuse, specular
@@ -186,8 +187,7 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         aov_args::check_output(opts.aovs, &output, &source)?;
     }
     opts.spp = args.shard.end_sample(opts.spp);
-    display::check_scene(&display, &scene, opts.mode)?;
-    check_plate(&scene, args.quiet)?;
+    let display = display::for_scene(display, &scene, opts.mode, &output)?;
     // The built-in default is unpacked into a temporary folder: name it as the user knows it.
     let what = match &args.scene {
         Some(p) => p.display().to_string(),
@@ -231,7 +231,12 @@ fn run(args: Args, started: Instant) -> Result<Outcome> {
         // A partial is its own checkpoint: a stopped shard resumes from it.
         checkpoint::write(&output, &id, &acc)?;
     } else {
-        write_image(&output, &acc, args.exposure, &display)?;
+        let look = Look {
+            exposure: args.exposure,
+            display,
+            plate: world.plate(),
+        };
+        write_image(&output, &acc, &look)?;
     }
     let ckpt_path = if is_partial {
         output.clone()
@@ -323,26 +328,6 @@ fn check_flags(args: &Args, output: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Loads the background plate at the film's size, so that an unreadable plate fails now and
-/// a stretched one is reported. It is not drawn yet: the beauty's plate is the integrator's
-/// part of issue #15, and the user is told so.
-fn check_plate(scene: &Scene, quiet: bool) -> Result<()> {
-    let Some(path) = &scene.background else {
-        return Ok(());
-    };
-    let plate = ibl_scene::plate::load_plate(path, scene.camera.width, scene.camera.height)?;
-    if !quiet {
-        for w in &plate.warnings {
-            eprintln!("render: warning: {w}");
-        }
-        eprintln!(
-            "render: warning: {}: the background plate sets the camera but is not drawn behind the render yet (issue #15)",
-            path.display()
-        );
-    }
-    Ok(())
-}
-
 /// Refuses outputs (the image, its checkpoint) that are files the scene reads.
 fn refuse_overwriting_inputs(scene: &Scene, outputs: &[&Path]) -> Result<()> {
     for output in outputs {
@@ -425,19 +410,28 @@ fn check_memory(
     budget::check_memory(what, &estimate, budget::limit(max_memory).as_ref())
 }
 
-/// Writes the image of `acc` (with its passes as EXR layers), recording its spp (`ibl:spp`)
-/// where the format can hold it.
-fn write_image(
-    output: &Path,
-    acc: &Accumulators,
-    exposure: f32,
-    display: &display::Display,
-) -> Result<()> {
-    let image = acc.to_film().into_image()?;
+/// How the sums become the output image: the PNG's exposure and display, and the plate the film
+/// is laid over (the passes, EXR layers, are the sums' own).
+pub struct Look<'a> {
+    /// Exposure in stops (PNG).
+    pub exposure: f32,
+    /// Tone curve and alpha (PNG).
+    pub display: display::Display,
+    /// The background plate of the whole frame.
+    pub plate: Option<&'a ibl_image::Image>,
+}
+
+/// Writes the image of `acc` as `look` says, recording its spp (`ibl:spp`) where the format
+/// can hold it.
+fn write_image(output: &Path, acc: &Accumulators, look: &Look) -> Result<()> {
+    let image = acc
+        .to_film_over(look.plate)
+        .with_context(|| format!("{}: background plate", output.display()))?
+        .into_image()?;
     let mut write_opts = ibl_image::WriteOptions {
-        exposure,
-        tonemap: display.tonemap,
-        png_alpha: display.alpha,
+        exposure: look.exposure,
+        tonemap: look.display.tonemap,
+        png_alpha: look.display.alpha,
         ..Default::default()
     };
     let spp = i32::try_from(acc.spp()).unwrap_or(i32::MAX);

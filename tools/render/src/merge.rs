@@ -8,6 +8,7 @@
 //! any sums are read; each part's checksum is checked as it is added.
 
 use crate::checkpoint::{self, PartInfo};
+use crate::display::Display;
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use ibl_integrator::{Accumulators, Crop};
@@ -35,6 +36,10 @@ struct MergeArgs {
     /// colour (a hidden environment in direct mode, or AO/RO).
     #[arg(long)]
     alpha: bool,
+    /// The background plate to lay the merged film over (the scene's `[camera] background`,
+    /// which the parts do not carry); without it the film is written as the cut-out.
+    #[arg(long, value_name = "PLATE")]
+    background: Option<PathBuf>,
     /// No summary line.
     #[arg(short, long)]
     quiet: bool,
@@ -53,9 +58,29 @@ pub fn main(args: &[OsString]) -> Result<()> {
         .map(|p| checkpoint::read_header(p))
         .collect::<Result<_>>()?;
     let plan = plan(&args.parts, &infos)?;
-    check_display(&args, &infos[0])?;
+    let display = check_display(&args, display, &infos[0])?;
+    // Over the plate when one is given (resized to the frame as `render` resizes it); read
+    // before the parts are added, so that a bad plate fails before the work.
+    let (w, h) = (infos[0].id.width, infos[0].id.height);
+    let plate = match &args.background {
+        Some(p) => {
+            let plate = ibl_scene::plate::load_plate(p, w, h)?;
+            if !args.quiet {
+                for warning in &plate.warnings {
+                    eprintln!("render merge: warning: {warning}");
+                }
+            }
+            Some(plate.image)
+        }
+        None => None,
+    };
     let acc = add_parts(&args.parts, &infos, &plan)?;
-    crate::write_image(&args.output, &acc, args.exposure, &display)?;
+    let look = crate::Look {
+        exposure: args.exposure,
+        display,
+        plate: plate.as_ref(),
+    };
+    crate::write_image(&args.output, &acc, &look)?;
     if !args.quiet {
         eprintln!(
             "render merge: {} parts, {} of a {}x{} frame, {} spp, {} -> {} ({:.2} s)",
@@ -102,7 +127,7 @@ fn check_output(args: &MergeArgs) -> Result<()> {
 
 /// What the parts (of one render, checked by [`plan`]) hold must fit the output: passes
 /// need an EXR, `--alpha` colour that the coverage can cut out.
-fn check_display(args: &MergeArgs, part: &PartInfo) -> Result<()> {
+fn check_display(args: &MergeArgs, display: Display, part: &PartInfo) -> Result<Display> {
     let name = args.parts[0].display();
     crate::aov_args::check_output(part.id.aovs, &args.output, &format!("{name} holds passes"))?;
     if args.alpha && !part.id.cutout {
@@ -110,7 +135,16 @@ fn check_display(args: &MergeArgs, part: &PartInfo) -> Result<()> {
             "--alpha: {name} is a direct render with the environment visible in every pixel's colour, so it cannot be cut out (render the parts with [environment] hide = true)"
         );
     }
-    Ok(())
+    // As `render` does: a PNG of a scene with stand-ins gets alpha, their cut-out being the
+    // point of the render.
+    let is_png = args
+        .output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    Ok(Display {
+        alpha: display.alpha || (is_png && part.id.stand_ins),
+        ..display
+    })
 }
 
 /// What the parts make together: the window they cover and the samples of each pixel.
@@ -267,6 +301,7 @@ mod tests {
         frame: Some(2),
         aovs: ibl_integrator::AovSet::EMPTY,
         cutout: false,
+        stand_ins: false,
     };
 
     fn part(crop: [u32; 4], samples: std::ops::Range<u32>) -> PartInfo {

@@ -286,8 +286,8 @@ fn passes_that_cannot_be_rendered_or_written_are_refused() {
         ),
         (&["listed.toml", "-o", "x.png"][..], "render.aov"),
         (
-            &["s.toml", "-o", "x.exr", "--aov", "shadow"][..],
-            "needs catchers",
+            &["s.toml", "-o", "x.exr", "--mode", "ro", "--aov", "shadow"][..],
+            "ratio of a catcher's direct light",
         ),
         (
             &["s.toml", "-o", "x.exr", "--mode", "ao", "--aov", "diffuse"][..],
