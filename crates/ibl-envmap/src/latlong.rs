@@ -23,12 +23,15 @@ pub fn dir_to_uv(d: Vec3) -> Vec2 {
     Vec2::new(u.min(ibl_core::ONE_MINUS_EPSILON), trig::acos(d.y) * INV_PI)
 }
 
-/// [`dir_to_uv`] and the [`jacobian`] there, with sin θ taken from the direction's y (a
-/// square root beside the inverse trig rather than a sine after it: the pdf of a direction
-/// is on the renderer's critical path). (1 − y)(1 + y) keeps it accurate near the poles.
+/// [`dir_to_uv`] and the [`jacobian`] there, with sin θ = √(x² + z²) of the (unit)
+/// direction: a square root beside the inverse trig rather than a sine after it (the pdf of a
+/// direction is on the renderer's critical path), accurate to a few ulps at every θ. Not from
+/// y: near a pole y = cos θ rounds to within an ulp of ±1, so √((1 − y)(1 + y)) loses its
+/// digits (a relative error of ~3·10⁻⁸/sin²θ) and is 0 for θ below ~3·10⁻⁴, where the
+/// sampler still draws directions of positive pdf.
 #[inline]
 pub fn dir_to_uv_jacobian(d: Vec3) -> (Vec2, f32) {
-    let sin_theta = ((1.0 - d.y) * (1.0 + d.y)).max(0.0).sqrt();
+    let sin_theta = (d.x * d.x + d.z * d.z).sqrt();
     (dir_to_uv(d), 2.0 * PI * PI * sin_theta)
 }
 
@@ -206,10 +209,16 @@ mod tests {
 
     #[test]
     fn direction_jacobian_is_the_sine_of_the_polar_angle() {
-        // Against f64 sin(θ) of the direction's own polar angle, poles included, where the
-        // sine of an f32 acos would lose most digits.
-        for k in 0..=20_000 {
-            let theta = std::f64::consts::PI * k as f64 / 20_000.0;
+        // Against the f64 sine of the polar angle of the f32 direction's own point d/|d|
+        // (√(x² + z²)/|d|), to 1e-6 relative at every θ: the first and last steps are within
+        // 10⁻⁶ rad of the poles, where the f32 y is 1 or −1 and says nothing of θ.
+        let n = 20_000;
+        for k in 0..=n {
+            let theta = match k {
+                0 => 1e-6,
+                k if k == n => std::f64::consts::PI - 1e-6,
+                k => std::f64::consts::PI * k as f64 / n as f64,
+            };
             let phi = 0.37 + k as f64 * 0.01;
             let d = Vec3::new(
                 (theta.sin() * phi.sin()) as f32,
@@ -218,9 +227,11 @@ mod tests {
             );
             let (uv, jac) = dir_to_uv_jacobian(d);
             assert_eq!(uv, dir_to_uv(d));
-            let exact = 2.0 * std::f64::consts::PI.powi(2) * (d.y as f64).acos().sin();
+            let (x, y, z) = (d.x as f64, d.y as f64, d.z as f64);
+            let sin = (x * x + z * z).sqrt() / (x * x + y * y + z * z).sqrt();
+            let exact = 2.0 * std::f64::consts::PI.powi(2) * sin;
             assert!(
-                (jac as f64 - exact).abs() <= 1e-6 * exact.max(1e-3),
+                (jac as f64 - exact).abs() <= 1e-6 * exact,
                 "θ = {theta}: {jac} vs {exact}"
             );
         }

@@ -483,3 +483,106 @@ fn the_chi2_test_sees_a_wrong_pdf() {
     );
     assert!(r.is_err(), "χ² accepted a wrong pdf: {r:?}");
 }
+
+/// Distance, in cells, from lat-long coordinates `uv` to the nearest edge between two cells of
+/// a `w × h` sampling grid: column edges (the seam included) and row edges, not the poles
+/// (the outer edges of the first and last rows have no neighbour across them).
+fn cell_edge_distance(uv: Vec2, w: usize, h: usize) -> f32 {
+    let (x, y) = (uv.x * w as f32, uv.y * h as f32);
+    let ex = (x - x.round()).abs();
+    let r = y.round();
+    let ey = if r >= 1.0 && r <= (h - 1) as f32 {
+        (y - r).abs()
+    } else {
+        f32::INFINITY
+    };
+    ex.min(ey)
+}
+
+#[test]
+fn drawn_pdfs_are_the_pdfs_of_their_directions() {
+    // A draw's pdf is pdf(dir) of its direction to 1e-6, poles included (the Jacobian of
+    // a direction once came from its y, which near a pole rounds to ±1: pdf(dir) was off by
+    // more than 1e-3 within ~0.05 rad of the poles and 0 within ~3e-4 rad, where draws have
+    // positive pdf). The one exception is f32 rounding at cell edges: a direction within the
+    // direction ↔ (u, v) round trip's error (~1e-7 in u, v) of an edge may map back into the
+    // neighbouring cell and get its pdf (it lies on the edge of both): allowed only within
+    // 1e-4 cells of an edge, and rare (~1e-6 of draws measured; at most 5e-5 allowed).
+    let mut two_level = Image::new(64, 32).unwrap();
+    for y in 0..32 {
+        for x in 0..64 {
+            // Constant rows, so column edges sit at u = k/64 exactly, where the grid below
+            // draws; a bright polar cap, a black band, a dim lower half.
+            let v = if y < 8 {
+                3.0
+            } else if y < 20 {
+                0.0
+            } else {
+                0.25
+            };
+            two_level.set(x, y, glam::Vec4::new(v, v, v, 1.0));
+        }
+    }
+    let load = |img: &Image| {
+        EnvMap::from_image(img, None, Mapping::LatLong, &Transform::default()).unwrap()
+    };
+    let random = 200_000u32;
+    let mut us: Vec<Vec2> = (0..random)
+        .map(|i| SampleStream::from_seed(11, i).next_2d())
+        .collect();
+    for i in 1..=2048u32 {
+        // Near both poles: the first and last rows' smallest remapped v.
+        let x = SampleStream::from_seed(12, i).next_1d();
+        let e = i as f32 * (1.0 / 16_777_216.0);
+        us.extend([Vec2::new(x, e), Vec2::new(x, 1.0 - e)]);
+    }
+    for k in 0..=64 {
+        // On and next to the constant rows' column edges.
+        let g = k as f32 / 64.0;
+        for x in [
+            g,
+            f32::from_bits(g.to_bits().wrapping_sub(1)),
+            f32::from_bits(g.to_bits() + 1),
+        ] {
+            for j in 0..16 {
+                us.push(Vec2::new(
+                    x.clamp(0.0, 0.999_999_9),
+                    (j as f32 + 0.5) / 16.0,
+                ));
+            }
+        }
+    }
+    for (name, img) in [("two-level", two_level), ("lobes", latlong_of(64, lobes))] {
+        for kind in [SamplerKind::Cdf, SamplerKind::Alias] {
+            let env = load(&img).with_sampler(kind, false);
+            // Disagreements at edges among the random draws (the grid's are at edges on
+            // purpose), and draws made.
+            let (mut at_edges, mut drawn) = (0usize, 0usize);
+            for (i, &u) in us.iter().enumerate() {
+                let s = env.sample(u);
+                if s.pdf <= 0.0 {
+                    continue;
+                }
+                drawn += 1;
+                let p = env.pdf(s.dir);
+                if (p - s.pdf).abs() <= 1e-6 * s.pdf {
+                    continue;
+                }
+                let uv = ibl_envmap::latlong::dir_to_uv(s.dir);
+                let edge = cell_edge_distance(uv, 64, 32);
+                assert!(
+                    edge < 1e-4,
+                    "{name} {kind:?}: u {u:?} drew {:?} (uv {uv:?}, {edge} cells from an edge) with pdf {} but pdf(dir) = {p}",
+                    s.dir,
+                    s.pdf
+                );
+                at_edges += usize::from(i < random as usize);
+            }
+            assert!(drawn > us.len() / 2, "{name} {kind:?}: {drawn} draws");
+            assert!(
+                at_edges as f64 <= 5e-5 * f64::from(random),
+                "{name} {kind:?}: {at_edges} of {random} random draws disagree at cell edges"
+            );
+        }
+    }
+}
