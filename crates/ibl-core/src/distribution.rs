@@ -160,6 +160,66 @@ impl Distribution1D {
     }
 }
 
+/// [`Distribution1D::sample_discrete`] of `N` lanes at once, lane `l` drawing from `d[l]` with
+/// `u[l]`: the same `(index, pmf, u_remapped)`, bit for bit, lane by lane.
+///
+/// Why: one draw is a chain of dependent loads (guide entry → CDF entries → bin) with a
+/// data-dependent search loop whose branches mispredict; here the lanes' searches advance in
+/// lockstep, each step a select, so `N` independent chains overlap and no branch depends on
+/// the data. The search's answer is the unique partition point of the non-decreasing CDF, so
+/// any order of probing finds the index the scalar search finds.
+#[inline(always)]
+// Lane loops index several lane arrays in step: clearer as indices than as zips.
+#[allow(clippy::needless_range_loop)]
+pub fn sample_discrete_lanes<const N: usize>(
+    d: [&Distribution1D; N],
+    u: [f32; N],
+) -> ([usize; N], [f32; N], [f32; N]) {
+    // Each lane's search range [base, base + len) of CDF entries: the guide's bounds, or the
+    // whole CDF where rounding put u across a guide boundary (as `find` falls back).
+    let mut base = [0usize; N];
+    let mut len = [0usize; N];
+    for l in 0..N {
+        let (dl, ul) = (d[l], u[l]);
+        let n = dl.func.len();
+        let k = ((ul * n as f32) as usize).min(n - 1);
+        let (lo, hi) = (dl.guide[k] as usize, dl.guide[k + 1] as usize);
+        let last = dl.cdf.len() - 1;
+        let lo_ok = (lo == 0) | (dl.cdf[lo.saturating_sub(1)] <= ul);
+        let hi_ok = (hi > last) | (dl.cdf[hi.min(last)] > ul);
+        let ok = lo_ok & hi_ok;
+        base[l] = if ok { lo } else { 0 };
+        len[l] = if ok { hi - lo } else { dl.cdf.len() };
+    }
+    // Binary search for the first entry > u, all lanes one step at a time.
+    while len.iter().any(|&n| n > 0) {
+        for l in 0..N {
+            let cdf = &d[l].cdf;
+            let half = len[l] / 2;
+            let probe = cdf[(base[l] + half).min(cdf.len() - 1)];
+            let right = (len[l] > 0) & (probe <= u[l]);
+            base[l] = if right { base[l] + half + 1 } else { base[l] };
+            len[l] = if right { len[l] - half - 1 } else { half };
+        }
+    }
+    let mut idx = [0usize; N];
+    let mut pmf = [0.0f32; N];
+    let mut du = [0.0f32; N];
+    for l in 0..N {
+        let dl = d[l];
+        let i = base[l].saturating_sub(1).min(dl.func.len() - 1);
+        let p = dl.pmf(i);
+        idx[l] = i;
+        pmf[l] = p;
+        du[l] = if p > 0.0 {
+            ((u[l] - dl.cdf[i]) / p).clamp(0.0, crate::ONE_MINUS_EPSILON)
+        } else {
+            0.5
+        };
+    }
+    (idx, pmf, du)
+}
+
 /// A piecewise-constant density over [0, 1)², row by row: a marginal distribution over rows
 /// `v` and one conditional distribution over columns `u` per row.
 #[derive(Clone, Debug)]
@@ -301,6 +361,64 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn lane_draws_are_the_scalar_draws_bit_for_bit() {
+        // Lanes of different distributions (peaked, sparse, flat, all-zero; sizes 1 to 500)
+        // and u on a grid, at CDF values and their float neighbours, and out of range.
+        let mut h = 0x2545_f491u32;
+        let mut rnd = move || {
+            h ^= h << 13;
+            h ^= h >> 17;
+            h ^= h << 5;
+            h
+        };
+        let dists: Vec<Distribution1D> = [1usize, 2, 3, 7, 64, 500]
+            .iter()
+            .flat_map(|&n| (0..4).map(move |shape| (n, shape)))
+            .map(|(n, shape)| {
+                let f: Vec<f32> = (0..n)
+                    .map(|i| match shape {
+                        0 if i == n / 3 => 1e6,
+                        1 if rnd() % 4 == 0 => (rnd() % 1000) as f32,
+                        1 | 3 => 0.0,
+                        _ => 1.0 + (i % 5) as f32,
+                    })
+                    .collect();
+                Distribution1D::new(&f)
+            })
+            .collect();
+        let mut us: Vec<f32> = (0..=2048).map(|k| k as f32 / 2048.0).collect();
+        for d in &dists {
+            for &c in &d.cdf {
+                us.extend([
+                    c,
+                    f32::from_bits(c.to_bits().saturating_sub(1)),
+                    f32::from_bits(c.to_bits() + 1),
+                ]);
+            }
+        }
+        us.extend([-0.5, 1.0, 1.5, crate::ONE_MINUS_EPSILON, 0.0]);
+        let bits = |(i, p, du): (usize, f32, f32)| (i, p.to_bits(), du.to_bits());
+        let mut checked = 0;
+        for (k, chunk) in us.chunks_exact(8).enumerate() {
+            let d: [&Distribution1D; 8] =
+                std::array::from_fn(|l| &dists[(k * 3 + l * 5 + (rnd() as usize)) % dists.len()]);
+            let u: [f32; 8] = std::array::from_fn(|l| chunk[l]);
+            let (i, p, du) = sample_discrete_lanes(d, u);
+            for l in 0..8 {
+                assert_eq!(
+                    bits((i[l], p[l], du[l])),
+                    bits(d[l].sample_discrete(u[l])),
+                    "u {:e} n {}",
+                    u[l],
+                    d[l].len()
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 8_000, "{checked}");
     }
 
     #[test]

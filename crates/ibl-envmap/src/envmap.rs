@@ -6,6 +6,8 @@ use crate::cube::Cube;
 use crate::disc::{Disc, Radial};
 use crate::faces;
 use crate::grid::{Grid, Placement};
+use crate::lanes::{self, Batch, Lanes};
+use crate::latlong;
 use crate::latlong::LatLong;
 use crate::mapping::Mapping;
 use crate::mirror_ball;
@@ -546,22 +548,7 @@ impl EnvMap {
     #[inline]
     pub fn sample(&self, u: Vec2) -> EnvSample {
         match (&self.source, self.sampler()) {
-            (Source::Chart(chart), Some(s)) => match s.sample(chart, u) {
-                Some((d, pdf, radiance)) => EnvSample {
-                    dir: if self.unrotated {
-                        d
-                    } else {
-                        (self.world_from_map * d).normalize()
-                    },
-                    radiance: radiance * self.scale,
-                    pdf,
-                },
-                None => EnvSample {
-                    dir: Vec3::Y,
-                    radiance: Rgb::ZERO,
-                    pdf: 0.0,
-                },
-            },
+            (Source::Chart(chart), Some(s)) => self.placed(s.sample(chart, u)),
             _ => {
                 let c = match &self.source {
                     Source::Constant(c) => *c,
@@ -573,6 +560,27 @@ impl EnvMap {
                     pdf: INV_4PI,
                 }
             }
+        }
+    }
+
+    /// A chart sampler's draw (map direction, pdf, unscaled radiance) as a world sample.
+    #[inline(always)]
+    fn placed(&self, draw: Option<(Vec3, f32, Vec3)>) -> EnvSample {
+        match draw {
+            Some((d, pdf, radiance)) => EnvSample {
+                dir: if self.unrotated {
+                    d
+                } else {
+                    (self.world_from_map * d).normalize()
+                },
+                radiance: radiance * self.scale,
+                pdf,
+            },
+            None => EnvSample {
+                dir: Vec3::Y,
+                radiance: Rgb::ZERO,
+                pdf: 0.0,
+            },
         }
     }
 
@@ -608,5 +616,156 @@ impl EnvMap {
             }
             _ => INV_4PI,
         }
+    }
+
+    /// [`Self::sample`] of every `u[i]` into `out[i]`, several at a time on the widest SIMD
+    /// path this CPU has ([`Lanes::detect`]): bit for bit the scalar draws.
+    ///
+    /// # Panics
+    /// If `u` and `out` differ in length.
+    pub fn sample_batch(&self, u: &[Vec2], out: &mut [EnvSample]) {
+        self.sample_batch_on(Lanes::detect(), u, out);
+    }
+
+    /// [`Self::sample_batch`] on a chosen path (the scalar calls where the CPU lacks it).
+    pub fn sample_batch_on(&self, lanes: Lanes, u: &[Vec2], out: &mut [EnvSample]) {
+        lanes::dispatch(lanes, SampleBatch { env: self, u, out });
+    }
+
+    /// [`Self::eval`] of every `dir[i]` into `out[i]`, several at a time ([`Lanes::detect`]):
+    /// bit for bit the scalar lookups.
+    ///
+    /// # Panics
+    /// If `dir` and `out` differ in length.
+    pub fn eval_batch(&self, dir: &[Vec3], out: &mut [Rgb]) {
+        self.eval_batch_on(Lanes::detect(), dir, out);
+    }
+
+    /// [`Self::eval_batch`] on a chosen path (the scalar calls where the CPU lacks it).
+    pub fn eval_batch_on(&self, lanes: Lanes, dir: &[Vec3], out: &mut [Rgb]) {
+        lanes::dispatch(
+            lanes,
+            EvalBatch {
+                env: self,
+                dir,
+                out,
+            },
+        );
+    }
+
+    /// [`Self::eval_pdf`] of every `dir[i]` into `out[i]`, several at a time
+    /// ([`Lanes::detect`]): bit for bit the scalar calls.
+    ///
+    /// # Panics
+    /// If `dir` and `out` differ in length.
+    pub fn eval_pdf_batch(&self, dir: &[Vec3], out: &mut [(Rgb, f32)]) {
+        self.eval_pdf_batch_on(Lanes::detect(), dir, out);
+    }
+
+    /// [`Self::eval_pdf_batch`] on a chosen path (the scalar calls where the CPU lacks it).
+    pub fn eval_pdf_batch_on(&self, lanes: Lanes, dir: &[Vec3], out: &mut [(Rgb, f32)]) {
+        lanes::dispatch(
+            lanes,
+            EvalPdfBatch {
+                env: self,
+                dir,
+                out,
+            },
+        );
+    }
+
+    /// [`Self::sample`] of `N` lanes.
+    #[inline(always)]
+    fn sample_lanes<const N: usize>(&self, u: [Vec2; N]) -> [EnvSample; N] {
+        match (&self.source, self.sampler()) {
+            (Source::Chart(chart), Some(s)) => s.sample_lanes(chart, u).map(|d| self.placed(d)),
+            _ => u.map(|u| self.sample(u)),
+        }
+    }
+
+    /// [`Self::eval`] of `N` lanes: map directions, then lat-long coordinates, then texels,
+    /// each stage across the lanes.
+    #[inline(always)]
+    fn eval_lanes<const N: usize>(&self, dir: [Vec3; N]) -> [Rgb; N] {
+        let Source::Chart(chart) = &self.source else {
+            return dir.map(|d| self.eval(d));
+        };
+        let Chart::LatLong(map) = &**chart else {
+            return dir.map(|d| self.eval(d));
+        };
+        let d = dir.map(|d| self.map_dir(d));
+        let uv = d.map(latlong::dir_to_uv);
+        uv.map(|uv| map.lookup_uv(uv) * self.scale)
+    }
+
+    /// [`Self::eval_pdf`] of `N` lanes, stage by stage across the lanes as
+    /// [`Self::eval_lanes`].
+    #[inline(always)]
+    fn eval_pdf_lanes<const N: usize>(&self, dir: [Vec3; N]) -> [(Rgb, f32); N] {
+        let (Source::Chart(chart), Some(s)) = (&self.source, self.sampler()) else {
+            return dir.map(|d| self.eval_pdf(d));
+        };
+        let Chart::LatLong(map) = &**chart else {
+            return dir.map(|d| self.eval_pdf(d));
+        };
+        let d = dir.map(|d| self.map_dir(d));
+        let uvj = d.map(latlong::dir_to_uv_jacobian);
+        let radiance = uvj.map(|(uv, _)| map.lookup_uv(uv) * self.scale);
+        let pdf = uvj.map(|(uv, jac)| s.pdf_st(chart, 0, uv, jac));
+        std::array::from_fn(|l| (radiance[l], pdf[l]))
+    }
+}
+
+/// [`EnvMap::sample_batch`]'s work.
+struct SampleBatch<'a> {
+    env: &'a EnvMap,
+    u: &'a [Vec2],
+    out: &'a mut [EnvSample],
+}
+
+impl Batch for SampleBatch<'_> {
+    #[inline(always)]
+    fn lanes<const N: usize>(self) {
+        lanes::chunked::<N, _, _>(self.u, self.out, |u| self.env.sample_lanes(u));
+    }
+
+    fn scalar(self) {
+        lanes::chunked::<1, _, _>(self.u, self.out, |[u]| [self.env.sample(u)]);
+    }
+}
+
+/// [`EnvMap::eval_batch`]'s work.
+struct EvalBatch<'a> {
+    env: &'a EnvMap,
+    dir: &'a [Vec3],
+    out: &'a mut [Rgb],
+}
+
+impl Batch for EvalBatch<'_> {
+    #[inline(always)]
+    fn lanes<const N: usize>(self) {
+        lanes::chunked::<N, _, _>(self.dir, self.out, |d| self.env.eval_lanes(d));
+    }
+
+    fn scalar(self) {
+        lanes::chunked::<1, _, _>(self.dir, self.out, |[d]| [self.env.eval(d)]);
+    }
+}
+
+/// [`EnvMap::eval_pdf_batch`]'s work.
+struct EvalPdfBatch<'a> {
+    env: &'a EnvMap,
+    dir: &'a [Vec3],
+    out: &'a mut [(Rgb, f32)],
+}
+
+impl Batch for EvalPdfBatch<'_> {
+    #[inline(always)]
+    fn lanes<const N: usize>(self) {
+        lanes::chunked::<N, _, _>(self.dir, self.out, |d| self.env.eval_pdf_lanes(d));
+    }
+
+    fn scalar(self) {
+        lanes::chunked::<1, _, _>(self.dir, self.out, |[d]| [self.env.eval_pdf(d)]);
     }
 }

@@ -53,6 +53,7 @@ pub mod disc;
 mod envmap;
 pub mod faces;
 pub mod grid;
+mod lanes;
 pub mod latlong;
 pub mod lights;
 mod mapping;
@@ -66,6 +67,7 @@ pub use envmap::{
     BallView, EnvMap, EnvSample, KIND_ATTR, infer_mapping, kind_attributes, recorded_mapping,
 };
 pub use ibl_core::Rgb;
+pub use lanes::Lanes;
 pub use mapping::Mapping;
 pub use sampling::SamplerKind;
 pub use transform::{Transform, rotation_xyz};

@@ -13,9 +13,10 @@
 //! max(0, L − mean L) instead of L, leaving the flat part of the map to BSDF sampling.
 
 use crate::chart::Chart;
+use crate::latlong;
 use glam::{Vec2, Vec3};
 use ibl_core::alias::AliasTable;
-use ibl_core::distribution::Distribution1D;
+use ibl_core::distribution::{Distribution1D, sample_discrete_lanes};
 use ibl_core::hash::hash_words;
 use ibl_core::{INV_4PI, ONE_MINUS_EPSILON, warp};
 use rayon::prelude::*;
@@ -279,6 +280,56 @@ impl Sampler {
             return None;
         }
         Some((d, pmf / (area * jac), chart.lookup_st(sheet, st)))
+    }
+
+    /// [`Self::sample`] of `N` lanes, bit for bit lane by lane ([`crate::lanes`]). A lat-long
+    /// map's CDF sampler (the renderer's) steps the lanes together stage by stage: both table
+    /// searches, cell → direction, then the texels; other charts and samplers draw lane by
+    /// lane.
+    #[inline(always)]
+    // Lane loops index several lane arrays in step: clearer as indices than as zips.
+    #[allow(clippy::needless_range_loop)]
+    pub(crate) fn sample_lanes<const N: usize>(
+        &self,
+        chart: &Chart,
+        u: [Vec2; N],
+    ) -> [Option<(Vec3, f32, Vec3)>; N] {
+        let (Chart::LatLong(map), Table::Cdf { marginal, rows }, None, false) =
+            (chart, &self.table, &self.areas, self.uniform)
+        else {
+            return u.map(|u| self.sample(chart, u));
+        };
+        let (row, pr, dv) = sample_discrete_lanes([marginal; N], u.map(|u| u.y));
+        let (col, pc, du) =
+            sample_discrete_lanes(std::array::from_fn(|l| &rows[row[l]]), u.map(|u| u.x));
+        // What `sample` computes for a chart of one sheet of whole cells (rows < h), in plain
+        // loops over lane arrays, which the compiler turns into vector operations (indices
+        // as i32: exact, and the conversion the vector units have).
+        let (w, h) = (self.w as f32, self.h as f32);
+        let (mut s, mut t) = ([0.0f32; N], [0.0f32; N]);
+        for l in 0..N {
+            s[l] = ((col[l] as i32 as f32 + du[l]) / w).min(ONE_MINUS_EPSILON);
+            t[l] = ((row[l] as i32 as f32 + dv[l]) / h).min(ONE_MINUS_EPSILON);
+        }
+        let (mut dx, mut dy, mut dz, mut jac) =
+            ([0.0f32; N], [0.0f32; N], [0.0f32; N], [0.0f32; N]);
+        for l in 0..N {
+            let (d, j) = latlong::uv_to_dir_jacobian(Vec2::new(s[l], t[l]));
+            (dx[l], dy[l], dz[l], jac[l]) = (d.x, d.y, d.z, j);
+        }
+        let mut radiance = [Vec3::ZERO; N];
+        for l in 0..N {
+            radiance[l] = map.lookup_uv(Vec2::new(s[l], t[l]));
+        }
+        let area = self.full_area;
+        std::array::from_fn(|l| {
+            let pmf = pr[l] * pc[l];
+            if area <= 0.0 || pmf <= 0.0 || jac[l] <= 0.0 {
+                return None;
+            }
+            let d = Vec3::new(dx[l], dy[l], dz[l]);
+            Some((d, pmf / (area * jac[l]), radiance[l]))
+        })
     }
 
     /// The solid-angle density of [`Self::sample`] at map direction `d` (unit).

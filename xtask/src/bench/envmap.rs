@@ -5,7 +5,7 @@
 use super::{BenchArgs, median, time_median};
 use glam::{Vec2, Vec3, Vec4};
 use ibl_envmap::convert::{ConvertOptions, convert};
-use ibl_envmap::{EnvMap, Mapping, SamplerKind, Transform};
+use ibl_envmap::{EnvMap, Lanes, Mapping, SamplerKind, Transform};
 use ibl_image::Image;
 use std::hint::black_box;
 use std::time::Instant;
@@ -48,6 +48,59 @@ fn rate(n: usize, reps: usize, mut f: impl FnMut()) -> f64 {
             })
             .collect(),
     )
+}
+
+/// Batched draws and MIS lookups (`sample_batch`, `eval_pdf_batch`) on every SIMD path this
+/// CPU runs, in batches of 4 (a render's camera-sample group), 8 and 256, against the scalar
+/// calls' rate.
+fn batch_rates(e: &EnvMap, us: &[Vec2], dirs: &[Vec3], reps: usize) {
+    let n = us.len();
+    let scalar = rate(n, reps, || {
+        for &u in us {
+            black_box(e.sample(black_box(u)));
+        }
+    });
+    let scalar_ep = rate(n, reps, || {
+        for &d in dirs {
+            black_box(e.eval_pdf(black_box(d)));
+        }
+    });
+    println!(
+        "{:>10} scalar: sample {:.2} M/s, eval_pdf {:.2} M/s",
+        "",
+        scalar / 1e6,
+        scalar_ep / 1e6
+    );
+    let none = e.sample(Vec2::ZERO);
+    for lanes in [Lanes::Avx2, Lanes::Sse2, Lanes::Scalar] {
+        if !lanes.supported() {
+            continue;
+        }
+        for batch in [4usize, 8, 256] {
+            let mut out = vec![none; batch];
+            let sample = rate(n, reps, || {
+                for u in us.chunks(batch) {
+                    e.sample_batch_on(lanes, black_box(u), &mut out[..u.len()]);
+                    black_box(&out);
+                }
+            });
+            let mut out = vec![(Vec3::ZERO, 0.0f32); batch];
+            let eval_pdf = rate(n, reps, || {
+                for d in dirs.chunks(batch) {
+                    e.eval_pdf_batch_on(lanes, black_box(d), &mut out[..d.len()]);
+                    black_box(&out);
+                }
+            });
+            println!(
+                "{:>10} {lanes:?} ×{batch}: sample {:.2} M/s ({:.2}×), eval_pdf {:.2} M/s ({:.2}×)",
+                "",
+                sample / 1e6,
+                sample / scalar,
+                eval_pdf / 1e6,
+                eval_pdf / scalar_ep
+            );
+        }
+    }
 }
 
 /// Runs the envmap benchmark group.
@@ -120,6 +173,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 lookups / 1e6
             );
             rates.push(samples);
+            if kind == SamplerKind::Cdf {
+                batch_rates(e, &us, &dirs, reps);
+            }
         }
         let comp = time_median(reps, || {
             let e = env
