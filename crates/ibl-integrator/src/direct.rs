@@ -79,8 +79,33 @@ impl Direct<'_> {
         }
     }
 
+    /// The numbers the strategy's one environment draw takes from stream `s` (as it stands
+    /// when `shade` starts), for a caller that draws several samples' environment at once
+    /// ([`EnvMap::sample_batch`]) and hands each its draw ([`Self::shade`]'s `drawn`);
+    /// `None` for strategies without exactly one environment draw.
+    #[inline]
+    pub fn env_draw_u(&self, s: &SampleStream) -> Option<Vec2> {
+        let mut s = s.clone();
+        match self.strategy {
+            Strategy::Env => Some(s.next_2d()),
+            Strategy::Mis => {
+                s.next_2d();
+                Some(s.next_2d())
+            }
+            Strategy::Brdf | Strategy::Product => None,
+        }
+    }
+
     /// One estimate of Lo toward `wo` at `sp`; returns (radiance, shadow rays traced).
-    pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+    /// `drawn` is the environment draw of [`Self::env_draw_u`]'s numbers when the caller has
+    /// made it (`env.sample(u)`, bit for bit), else `None` and it is drawn here.
+    pub fn shade(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+        drawn: Option<EnvSample>,
+    ) -> (Rgb, u32) {
         let brdf = self.materials.brdf(self.scene, sp.material, sp.uv);
         let brdf: &Brdf = &brdf;
         let frame = Frame::from_normal(sp.ns);
@@ -96,7 +121,8 @@ impl Direct<'_> {
                 self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
             }
             Strategy::Env => {
-                let e = self.env.sample(s.next_2d());
+                let u = s.next_2d();
+                let e = drawn.unwrap_or_else(|| self.env.sample(u));
                 self.sample_env(from, &frame, brdf, wo_l, e, false, &mut rays)
             }
             Strategy::Mis => {
@@ -104,7 +130,7 @@ impl Direct<'_> {
                 // The environment draw first: it is a chain of dependent table and texel
                 // loads, which the CPU then overlaps with the BRDF technique's independent
                 // work instead of waiting for it at the end (measured: docs/speed.md).
-                let e = self.env.sample(ue);
+                let e = drawn.unwrap_or_else(|| self.env.sample(ue));
                 self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays)
                     + self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays)
             }
@@ -224,17 +250,23 @@ impl Direct<'_> {
             }
             u = u.min(ibl_core::ONE_MINUS_EPSILON);
         };
-        // Environment candidates drawn a few at a time before any is weighed: each draw is a
-        // chain of dependent table and texel loads, and independent draws side by side
-        // overlap (measured: docs/speed.md). Same draws in the same order.
-        const AHEAD: u32 = 4;
+        // Environment candidates drawn a few at a time, as one batch, before any is weighed:
+        // each draw is a chain of dependent table and texel loads, and independent draws side
+        // by side overlap (measured: docs/speed.md). Same draws in the same order.
+        const AHEAD: usize = 4;
         let mut drawn = 0;
         while drawn < me {
-            let n = (me - drawn).min(AHEAD);
-            let draws: [_; AHEAD as usize] =
-                std::array::from_fn(|k| ((k as u32) < n).then(|| env.sample(s.next_2d())));
-            drawn += n;
-            for e in draws.into_iter().flatten() {
+            let n = (me - drawn).min(AHEAD as u32) as usize;
+            let us: [Vec2; AHEAD] =
+                std::array::from_fn(|k| if k < n { s.next_2d() } else { Vec2::ZERO });
+            let mut draws = [EnvSample {
+                dir: Vec3::Y,
+                radiance: Rgb::ZERO,
+                pdf: 0.0,
+            }; AHEAD];
+            env.sample_batch(&us[..n], &mut draws[..n]);
+            drawn += n as u32;
+            for &e in &draws[..n] {
                 if !(e.pdf > 0.0) {
                     continue;
                 }

@@ -6,7 +6,8 @@
 use crate::direct::Direct;
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
-use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
+use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, warp};
+use ibl_envmap::EnvSample;
 use ibl_scene::{Material, MaterialId, Mode, Scene, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
@@ -75,13 +76,44 @@ impl<'a> Estimator<'a> {
     /// Estimate at a hit; returns (value, rays traced).
     #[inline]
     pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+        self.shade_drawn(sp, wo, s, None)
+    }
+
+    /// [`Self::shade`] with the sample's environment draw already made (`drawn`: the
+    /// environment's `sample` of [`Self::env_draw_u`]'s numbers), or `None` to draw it here:
+    /// the same value either way.
+    #[inline]
+    pub fn shade_drawn(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+        drawn: Option<EnvSample>,
+    ) -> (Rgb, u32) {
         match self.mode {
             Mode::Ao | Mode::Ro => self.occlusion(sp, wo, s),
             Mode::Direct => self
                 .direct
                 .as_ref()
                 .expect("built in Estimator::new for direct mode")
-                .shade(sp, wo, s),
+                .shade(sp, wo, s, drawn),
+        }
+    }
+
+    /// The numbers a direct-lighting sample's one environment draw takes from its stream `s`
+    /// (before shading), so that a caller can draw several samples' environment together
+    /// ([`Self::sample_env_batch`]); `None` when the mode or strategy has no such draw.
+    #[inline]
+    pub fn env_draw_u(&self, s: &SampleStream) -> Option<Vec2> {
+        self.direct.as_ref()?.env_draw_u(s)
+    }
+
+    /// The environment draws of `u` into `out` ([`ibl_envmap::EnvMap::sample_batch`] of the render's
+    /// sampler); leaves `out` alone outside direct mode.
+    #[inline]
+    pub fn sample_env_batch(&self, u: &[Vec2], out: &mut [EnvSample]) {
+        if let Some(d) = &self.direct {
+            d.env.sample_batch(u, out);
         }
     }
 

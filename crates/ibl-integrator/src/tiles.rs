@@ -10,7 +10,8 @@ use crate::estimators::{Estimator, occlusion_value};
 use crate::film::{Accumulators, Crop, Film, TILE};
 use crate::{RenderOptions, World};
 use anyhow::{Context, Result, bail};
-use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream};
+use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec2, Vec3};
+use ibl_envmap::EnvSample;
 use ibl_scene::{Scene, SurfacePoint};
 use rayon::prelude::*;
 use std::ops::Range;
@@ -262,10 +263,11 @@ fn render_tile(
                 i += n;
                 continue;
             }
+            let drawn = env_draws(est, &hit, &s, n);
             for k in 0..n as usize {
                 match &hit[k] {
                     Some(sp) => {
-                        let (v, rays) = est.shade(sp, -rays[k].d, &mut s[k]);
+                        let (v, rays) = est.shade_drawn(sp, -rays[k].d, &mut s[k], drawn[k]);
                         sum.add(v, true);
                         shadow_rays += u64::from(rays);
                     }
@@ -276,6 +278,42 @@ fn render_tile(
         }
     }
     shadow_rays
+}
+
+/// The environment draws of a group's hit samples, made as one batch (each draw is a chain of
+/// dependent table and texel loads; side by side in SIMD lanes they overlap: docs/speed.md),
+/// each from the numbers its own stream hands the environment technique
+/// ([`Estimator::env_draw_u`]), so that every sample shades exactly as it would alone.
+/// `None` for misses and strategies without a single environment draw.
+fn env_draws(
+    est: &Estimator,
+    hit: &[Option<SurfacePoint>; GROUP as usize],
+    s: &[SampleStream; GROUP as usize],
+    n: u32,
+) -> [Option<EnvSample>; GROUP as usize] {
+    let mut out = [None; GROUP as usize];
+    let (mut u, mut at, mut m) = ([Vec2::ZERO; GROUP as usize], [0; GROUP as usize], 0);
+    for k in 0..n as usize {
+        if hit[k].is_some()
+            && let Some(uk) = est.env_draw_u(&s[k])
+        {
+            (u[m], at[m]) = (uk, k);
+            m += 1;
+        }
+    }
+    if m > 0 {
+        let none = EnvSample {
+            dir: Vec3::Y,
+            radiance: Rgb::ZERO,
+            pdf: 0.0,
+        };
+        let mut e = [none; GROUP as usize];
+        est.sample_env_batch(&u[..m], &mut e[..m]);
+        for j in 0..m {
+            out[at[j]] = Some(e[j]);
+        }
+    }
+    out
 }
 
 /// AO / RO for a group of `n` camera samples: each hit sample's occlusion ray, drawn from its
