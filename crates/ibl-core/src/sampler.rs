@@ -231,11 +231,37 @@ impl SampleStream<'_> {
     pub fn dimension(&self) -> u32 {
         self.dim
     }
+
+    /// Passes over the next `n` dimensions without computing them: the stream then hands out
+    /// what it would after `n` draws (for a caller whose numbers of those dimensions were
+    /// drawn, and used, from a clone of the stream).
+    #[inline]
+    pub fn skip(&mut self, n: u32) {
+        self.dim += n;
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_skipped_dimension_is_the_one_drawn() {
+        let seeds = PixelSeeds::new(5, 3, 4);
+        for i in 0..64 {
+            for n in 0..12 {
+                let mut drawn = seeds.stream(i);
+                for _ in 0..n {
+                    drawn.next_2d();
+                }
+                let mut skipped = seeds.stream(i);
+                skipped.skip(n);
+                assert_eq!(skipped.dimension(), n);
+                assert_eq!(skipped.next_2d(), drawn.next_2d(), "index {i}, {n} skipped");
+                assert_eq!(skipped.next_1d(), drawn.next_1d());
+            }
+        }
+    }
 
     #[test]
     fn sobol_pairs_are_0_2_sequences() {

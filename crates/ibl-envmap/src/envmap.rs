@@ -619,12 +619,13 @@ impl EnvMap {
     }
 
     /// [`Self::sample`] of every `u[i]` into `out[i]`, several at a time on the widest SIMD
-    /// path this CPU has ([`Lanes::detect`]): bit for bit the scalar draws.
+    /// path this CPU has that the batch fills ([`Lanes::for_len`]): bit for bit the scalar
+    /// draws.
     ///
     /// # Panics
     /// If `u` and `out` differ in length.
     pub fn sample_batch(&self, u: &[Vec2], out: &mut [EnvSample]) {
-        self.sample_batch_on(Lanes::detect(), u, out);
+        self.sample_batch_on(Lanes::for_len(u.len()), u, out);
     }
 
     /// [`Self::sample_batch`] on a chosen path (the scalar calls where the CPU lacks it).
@@ -632,13 +633,13 @@ impl EnvMap {
         lanes::dispatch(lanes, SampleBatch { env: self, u, out });
     }
 
-    /// [`Self::eval`] of every `dir[i]` into `out[i]`, several at a time ([`Lanes::detect`]):
+    /// [`Self::eval`] of every `dir[i]` into `out[i]`, several at a time ([`Lanes::for_len`]):
     /// bit for bit the scalar lookups.
     ///
     /// # Panics
     /// If `dir` and `out` differ in length.
     pub fn eval_batch(&self, dir: &[Vec3], out: &mut [Rgb]) {
-        self.eval_batch_on(Lanes::detect(), dir, out);
+        self.eval_batch_on(Lanes::for_len(dir.len()), dir, out);
     }
 
     /// [`Self::eval_batch`] on a chosen path (the scalar calls where the CPU lacks it).
@@ -654,12 +655,12 @@ impl EnvMap {
     }
 
     /// [`Self::eval_pdf`] of every `dir[i]` into `out[i]`, several at a time
-    /// ([`Lanes::detect`]): bit for bit the scalar calls.
+    /// ([`Lanes::for_len`]): bit for bit the scalar calls.
     ///
     /// # Panics
     /// If `dir` and `out` differ in length.
     pub fn eval_pdf_batch(&self, dir: &[Vec3], out: &mut [(Rgb, f32)]) {
-        self.eval_pdf_batch_on(Lanes::detect(), dir, out);
+        self.eval_pdf_batch_on(Lanes::for_len(dir.len()), dir, out);
     }
 
     /// [`Self::eval_pdf_batch`] on a chosen path (the scalar calls where the CPU lacks it).

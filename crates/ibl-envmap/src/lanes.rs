@@ -34,6 +34,16 @@ impl Lanes {
         }
     }
 
+    /// The widest path this CPU runs whose lanes a batch of `len` fills (a padding lane
+    /// costs as much as a real one), the scalar calls for a single sample.
+    #[inline]
+    pub fn for_len(len: usize) -> Lanes {
+        [Lanes::Avx2, Lanes::Sse2]
+            .into_iter()
+            .find(|l| l.width() <= len && l.supported())
+            .unwrap_or(Lanes::Scalar)
+    }
+
     /// Whether this CPU runs the path.
     #[inline]
     pub fn supported(self) -> bool {

@@ -231,7 +231,7 @@ fn batched_lookups_are_the_scalar_lookups_bit_for_bit() {
 }
 
 #[test]
-fn the_default_batch_path_is_the_widest_this_cpu_runs() {
+fn the_default_batch_path_is_the_widest_the_batch_fills() {
     let l = Lanes::detect();
     assert!(l.supported());
     for wider in [Lanes::Avx2, Lanes::Sse2] {
@@ -242,12 +242,28 @@ fn the_default_batch_path_is_the_widest_this_cpu_runs() {
             );
         }
     }
-    // The default entry points agree with the forced path.
+    for len in 0..20 {
+        let f = Lanes::for_len(len);
+        assert!(f.supported() && f.width() <= len.max(1), "{len}: {f:?}");
+        for wider in [Lanes::Avx2, Lanes::Sse2] {
+            if wider.width() > f.width() && wider.width() <= len {
+                assert!(
+                    !wider.supported(),
+                    "{len}: {wider:?} fits but {f:?} was chosen"
+                );
+            }
+        }
+    }
+    // The default entry points agree with every forced path, at every batch length.
     let env = &maps()[0].1;
     let u = uniforms();
-    let mut a = vec![env.sample(Vec2::ZERO); u.len()];
-    let mut b = a.clone();
-    env.sample_batch(&u, &mut a);
-    env.sample_batch_on(l, &u, &mut b);
-    assert_eq!(a, b);
+    for lanes in paths() {
+        for len in [1, 4, 7, 8, 300] {
+            let mut a = vec![env.sample(Vec2::ZERO); len];
+            let mut b = a.clone();
+            env.sample_batch(&u[..len], &mut a);
+            env.sample_batch_on(lanes, &u[..len], &mut b);
+            assert_eq!(a, b, "{lanes:?}, {len}");
+        }
+    }
 }

@@ -58,6 +58,19 @@ impl ShadowOrigin {
     }
 }
 
+/// The environment draw of the stream's next dimension: `drawn` when the caller made it from
+/// a clone of the stream (the dimension is then only passed over), else drawn here.
+#[inline]
+fn draw_env(env: &EnvMap, s: &mut SampleStream, drawn: Option<EnvSample>) -> EnvSample {
+    match drawn {
+        Some(e) => {
+            s.skip(1);
+            e
+        }
+        None => env.sample(s.next_2d()),
+    }
+}
+
 impl Direct<'_> {
     /// Whether the environment is visible from `from` along world `d`.
     #[inline]
@@ -89,7 +102,7 @@ impl Direct<'_> {
         match self.strategy {
             Strategy::Env => Some(s.next_2d()),
             Strategy::Mis => {
-                s.next_2d();
+                s.skip(1); // the BRDF draw's
                 Some(s.next_2d())
             }
             Strategy::Brdf | Strategy::Product => None,
@@ -121,16 +134,15 @@ impl Direct<'_> {
                 self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
             }
             Strategy::Env => {
-                let u = s.next_2d();
-                let e = drawn.unwrap_or_else(|| self.env.sample(u));
+                let e = draw_env(self.env, s, drawn);
                 self.sample_env(from, &frame, brdf, wo_l, e, false, &mut rays)
             }
             Strategy::Mis => {
-                let (ub, ue) = (s.next_2d(), s.next_2d());
+                let ub = s.next_2d();
                 // The environment draw first: it is a chain of dependent table and texel
                 // loads, which the CPU then overlaps with the BRDF technique's independent
                 // work instead of waiting for it at the end (measured: docs/speed.md).
-                let e = drawn.unwrap_or_else(|| self.env.sample(ue));
+                let e = draw_env(self.env, s, drawn);
                 self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays)
                     + self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays)
             }
