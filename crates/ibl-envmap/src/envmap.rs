@@ -677,11 +677,24 @@ impl EnvMap {
 
     /// [`Self::sample`] of `N` lanes.
     #[inline(always)]
+    // Lane loops index the draws and the output in step.
+    #[allow(clippy::needless_range_loop)]
     fn sample_lanes<const N: usize>(&self, u: [Vec2; N]) -> [EnvSample; N] {
+        let mut out = [self.placed(None); N];
         match (&self.source, self.sampler()) {
-            (Source::Chart(chart), Some(s)) => s.sample_lanes(chart, u).map(|d| self.placed(d)),
-            _ => u.map(|u| self.sample(u)),
+            (Source::Chart(chart), Some(s)) => {
+                let draws = s.sample_lanes(chart, u);
+                for l in 0..N {
+                    out[l] = self.placed(draws[l]);
+                }
+            }
+            _ => {
+                for l in 0..N {
+                    out[l] = self.sample(u[l]);
+                }
+            }
         }
+        out
     }
 
     /// [`Self::eval`] of `N` lanes: map directions, then lat-long coordinates, then texels,
@@ -689,14 +702,14 @@ impl EnvMap {
     #[inline(always)]
     fn eval_lanes<const N: usize>(&self, dir: [Vec3; N]) -> [Rgb; N] {
         let Source::Chart(chart) = &self.source else {
-            return dir.map(|d| self.eval(d));
+            return lanes::each(&dir, |d| self.eval(d));
         };
         let Chart::LatLong(map) = &**chart else {
-            return dir.map(|d| self.eval(d));
+            return lanes::each(&dir, |d| self.eval(d));
         };
-        let d = dir.map(|d| self.map_dir(d));
-        let uv = d.map(latlong::dir_to_uv);
-        uv.map(|uv| map.lookup_uv(uv) * self.scale)
+        let d = lanes::each(&dir, |d| self.map_dir(d));
+        let uv = lanes::each(&d, latlong::dir_to_uv);
+        lanes::each(&uv, |uv| map.lookup_uv(uv) * self.scale)
     }
 
     /// [`Self::eval_pdf`] of `N` lanes, stage by stage across the lanes as
@@ -704,15 +717,15 @@ impl EnvMap {
     #[inline(always)]
     fn eval_pdf_lanes<const N: usize>(&self, dir: [Vec3; N]) -> [(Rgb, f32); N] {
         let (Source::Chart(chart), Some(s)) = (&self.source, self.sampler()) else {
-            return dir.map(|d| self.eval_pdf(d));
+            return lanes::each(&dir, |d| self.eval_pdf(d));
         };
         let Chart::LatLong(map) = &**chart else {
-            return dir.map(|d| self.eval_pdf(d));
+            return lanes::each(&dir, |d| self.eval_pdf(d));
         };
-        let d = dir.map(|d| self.map_dir(d));
-        let uvj = d.map(latlong::dir_to_uv_jacobian);
-        let radiance = uvj.map(|(uv, _)| map.lookup_uv(uv) * self.scale);
-        let pdf = uvj.map(|(uv, jac)| s.pdf_st(chart, 0, uv, jac));
+        let d = lanes::each(&dir, |d| self.map_dir(d));
+        let uvj = lanes::each(&d, latlong::dir_to_uv_jacobian);
+        let radiance = lanes::each(&uvj, |(uv, _)| map.lookup_uv(uv) * self.scale);
+        let pdf = lanes::each(&uvj, |(uv, jac)| s.pdf_st(chart, 0, uv, jac));
         std::array::from_fn(|l| (radiance[l], pdf[l]))
     }
 }

@@ -134,3 +134,20 @@ pub(crate) fn chunked<const N: usize, I: Copy, O: Copy>(
         o.copy_from_slice(&f(lanes)[..o.len()]);
     }
 }
+
+/// `a.map(f)` as a plain loop that is always inlined: `[T; N]::map` goes through an
+/// out-of-line `try_map` (5.7 % of a render's profile: a call per lane, outside the kernel's
+/// instruction set).
+#[inline(always)]
+// The loop indexes the input and output arrays in step.
+#[allow(clippy::needless_range_loop)]
+pub(crate) fn each<const N: usize, T: Copy, U: Copy + Default>(
+    a: &[T; N],
+    f: impl Fn(T) -> U,
+) -> [U; N] {
+    let mut out = [U::default(); N];
+    for l in 0..N {
+        out[l] = f(a[l]);
+    }
+    out
+}

@@ -297,11 +297,13 @@ impl Sampler {
         let (Chart::LatLong(map), Table::Cdf { marginal, rows }, None, false) =
             (chart, &self.table, &self.areas, self.uniform)
         else {
-            return u.map(|u| self.sample(chart, u));
+            return crate::lanes::each(&u, |u| self.sample(chart, u));
         };
-        let (row, pr, dv) = sample_discrete_lanes([marginal; N], u.map(|u| u.y));
-        let (col, pc, du) =
-            sample_discrete_lanes(std::array::from_fn(|l| &rows[row[l]]), u.map(|u| u.x));
+        let (row, pr, dv) = sample_discrete_lanes([marginal; N], crate::lanes::each(&u, |u| u.y));
+        let (col, pc, du) = sample_discrete_lanes(
+            std::array::from_fn(|l| &rows[row[l]]),
+            crate::lanes::each(&u, |u| u.x),
+        );
         // What `sample` computes for a chart of one sheet of whole cells (rows < h), in plain
         // loops over lane arrays, which the compiler turns into vector operations (indices
         // as i32: exact, and the conversion the vector units have).
