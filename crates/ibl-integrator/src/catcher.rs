@@ -20,6 +20,7 @@ use crate::direct::Direct;
 use crate::film::{Accumulators, Crop, Film};
 use anyhow::{Result, bail};
 use ibl_core::{SampleStream, Vec3, Vec4, luminance};
+use ibl_envmap::EnvSample;
 use ibl_image::Image;
 use ibl_scene::SurfacePoint;
 
@@ -78,19 +79,20 @@ pub(crate) fn alpha(p: &PixelSum, spp: u32) -> f32 {
 
 /// One camera sample on a catcher: its direct radiance estimated by `lit` (shadow rays
 /// against everything) and by `unshadowed` (against the stand-ins) from copies of the same
-/// stream, so with the same directions; counted in `sum` with the two luminances. Returns
-/// the rays traced.
+/// stream, so with the same directions (and the same environment draw `drawn`, when the
+/// caller made it); counted in `sum` with the two luminances. Returns the rays traced.
 pub(crate) fn shade_catcher(
     lit: &Direct,
     unshadowed: &Direct<'_, true>,
     sp: &SurfacePoint,
     wo: Vec3,
     s: &mut SampleStream,
+    drawn: Option<EnvSample>,
     sum: &mut PixelSum,
 ) -> u32 {
     let mut same = s.clone();
-    let (with, a) = lit.shade(sp, wo, s);
-    let (without, b) = unshadowed.shade(sp, wo, &mut same);
+    let (with, a) = lit.shade(sp, wo, s, drawn);
+    let (without, b) = unshadowed.shade(sp, wo, &mut same, drawn);
     sum.catchers += 1;
     sum.catcher.add(luminance(with), luminance(without));
     a + b

@@ -9,7 +9,8 @@ use crate::catcher::shade_catcher;
 use crate::direct::Direct;
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
-use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec3, warp};
+use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, warp};
+use ibl_envmap::EnvSample;
 use ibl_scene::{AovSet, Material, MaterialId, Mode, Role, Scene, SurfacePoint};
 
 /// Reflection-occlusion draws below the surface are rejected and redrawn; past this many
@@ -95,18 +96,19 @@ impl<'a> Estimator<'a> {
     }
 
     /// A direct-illumination estimate at a hit split by BRDF lobe, its total bit-identical to
-    /// [`Estimator::shade`]'s; returns (lobes, rays traced). Direct mode only (the options'
-    /// validation refuses the lobe passes in the others).
+    /// [`Estimator::shade_drawn`]'s; returns (lobes, rays traced). Direct mode only (the
+    /// options' validation refuses the lobe passes in the others).
     pub(crate) fn shade_lobes(
         &self,
         sp: &SurfacePoint,
         wo: Vec3,
         s: &mut SampleStream,
+        drawn: Option<EnvSample>,
     ) -> (Lobes, u32) {
         self.direct
             .as_ref()
             .expect("lobe passes are validated to direct mode")
-            .shade_terms::<Lobes>(sp, wo, s)
+            .shade_terms::<Lobes>(sp, wo, s, drawn)
     }
 
     /// The scene the estimator shades.
@@ -138,13 +140,14 @@ impl<'a> Estimator<'a> {
         s: &mut SampleStream,
         sum: &mut PixelSum,
     ) -> u32 {
-        self.add_hit_with(None, sp, wo, s, sum)
+        self.add_hit_with(None, sp, wo, s, None, sum)
     }
 
     /// [`Estimator::add_hit`] that also adds the sample's passes to its pixel's pass sums:
     /// the first hit's whatever its role, and the direct light split by lobe when asked
     /// (whose total is the value `shade` returns, bit for bit; 0 on catchers and holdouts,
-    /// as the beauty's objects there are).
+    /// as the beauty's objects there are). `drawn`: the sample's environment draw when the
+    /// caller made it ([`Estimator::shade_drawn`]).
     #[inline]
     pub(crate) fn add_hit_with(
         &self,
@@ -152,6 +155,7 @@ impl<'a> Estimator<'a> {
         sp: &SurfacePoint,
         wo: Vec3,
         s: &mut SampleStream,
+        drawn: Option<EnvSample>,
         sum: &mut PixelSum,
     ) -> u32 {
         let mut passes = passes;
@@ -160,18 +164,18 @@ impl<'a> Estimator<'a> {
         }
         if let Some((lit, unshadowed)) = &self.stand_ins {
             match self.scene.role(sp.material) {
-                Role::Catcher => return shade_catcher(lit, unshadowed, sp, wo, s, sum),
+                Role::Catcher => return shade_catcher(lit, unshadowed, sp, wo, s, drawn, sum),
                 Role::Holdout => return 0,
                 Role::Visible => {}
             }
         }
         let (v, rays) = match passes {
             Some((a, px)) if a.splits() => {
-                let (lobes, rays) = self.shade_lobes(sp, wo, s);
+                let (lobes, rays) = self.shade_lobes(sp, wo, s, drawn);
                 a.add_lobes(px, &lobes);
                 (lobes.total, rays)
             }
-            _ => self.shade(sp, wo, s),
+            _ => self.shade_drawn(sp, wo, s, drawn),
         };
         sum.add(v, true);
         rays
@@ -180,13 +184,44 @@ impl<'a> Estimator<'a> {
     /// Estimate at a hit; returns (value, rays traced).
     #[inline]
     pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
+        self.shade_drawn(sp, wo, s, None)
+    }
+
+    /// [`Self::shade`] with the sample's environment draw already made (`drawn`: the
+    /// environment's `sample` of [`Self::env_draw_u`]'s numbers), or `None` to draw it here:
+    /// the same value either way.
+    #[inline]
+    pub fn shade_drawn(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+        drawn: Option<EnvSample>,
+    ) -> (Rgb, u32) {
         match self.mode {
             Mode::Ao | Mode::Ro => self.occlusion(sp, wo, s),
             Mode::Direct => self
                 .direct
                 .as_ref()
                 .expect("built in Estimator::new for direct mode")
-                .shade(sp, wo, s),
+                .shade(sp, wo, s, drawn),
+        }
+    }
+
+    /// The numbers a direct-lighting sample's one environment draw takes from its stream `s`
+    /// (before shading), so that a caller can draw several samples' environment together
+    /// ([`Self::sample_env_batch`]); `None` when the mode or strategy has no such draw.
+    #[inline]
+    pub fn env_draw_u(&self, s: &SampleStream) -> Option<Vec2> {
+        self.direct.as_ref()?.env_draw_u(s)
+    }
+
+    /// The environment draws of `u` into `out` ([`ibl_envmap::EnvMap::sample_batch`] of the render's
+    /// sampler); leaves `out` alone outside direct mode.
+    #[inline]
+    pub fn sample_env_batch(&self, u: &[Vec2], out: &mut [EnvSample]) {
+        if let Some(d) = &self.direct {
+            d.env.sample_batch(u, out);
         }
     }
 
