@@ -4,6 +4,8 @@
 //!   256×256 × 64 spp, every strategy, 1 and all threads: direct-lighting samples per second of
 //!   wall clock for the whole process (start-up, map loading and sampler construction included),
 //!   and the thread-scaling ratio.
+//! - The cost of compositing: the same scene with every summed pass (`--aov`), with its
+//!   plane a shadow catcher, and a catcher with its `shadow` pass, against the plain render.
 //! - The AO render time of the shipped `scenes/ao-ro.toml`.
 //! - Peak RSS of a 1M-triangle scene under a 4096×2048 map (from `render`'s summary line).
 
@@ -55,6 +57,53 @@ material = { type = "diffuse", albedo = [0.7, 0.7, 0.7] }
 plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 40.0 }
 material = { type = "diffuse", albedo = [0.5, 0.5, 0.5] }
 "#;
+
+/// The cost of passes and catchers (issue #15): the sphere scene (`mis`, all threads) plain,
+/// with every summed pass, with its plane a shadow catcher, and that with the `shadow` pass;
+/// the variants interleaved round by round so that the machine's load hits them alike.
+fn compositing(bin: &Path, dir: &Path, scene: &str, spp: &str, reps: usize) -> Result<()> {
+    // The plane is the scene's last object: a role appended belongs to it.
+    let catcher = dir.join("catcher.toml");
+    let text = format!("{SPHERE_SCENE}role = \"catcher\"\n");
+    write_bytes_atomically(&catcher, text.as_bytes())?;
+    let catcher = catcher.to_str().unwrap();
+    let out = dir.join("passes.exr");
+    let out = out.to_str().unwrap();
+    let every = "albedo,normal,depth,position,diffuse,specular";
+    let variants: [(&str, &str, &[&str]); 4] = [
+        ("plain", scene, &[]),
+        ("every summed pass", scene, &["--aov", every]),
+        ("plane a catcher", catcher, &[]),
+        ("catcher + shadow pass", catcher, &["--aov", "shadow"]),
+    ];
+    let mut times = vec![Vec::new(); variants.len()];
+    for _ in 0..reps {
+        for (k, (_, file, extra)) in variants.iter().enumerate() {
+            let mut a = vec![
+                *file,
+                "-o",
+                out,
+                "--spp",
+                spp,
+                "--strategy",
+                "mis",
+                "--quiet",
+            ];
+            a.extend_from_slice(extra);
+            times[k].push(run_render(bin, &a)?.0);
+        }
+    }
+    println!(
+        "\n## render: compositing costs, the sphere scene, mis, {spp} spp, all threads (whole process, median of {reps})\n"
+    );
+    println!("| variant | wall s | vs plain |");
+    println!("|---|---|---|");
+    let medians: Vec<f64> = times.into_iter().map(median).collect();
+    for ((name, _, _), s) in variants.iter().zip(&medians) {
+        println!("| {name} | {s:.3} | {:.2} |", s / medians[0]);
+    }
+    Ok(())
+}
 
 /// Runs the render benchmarks.
 pub fn run(args: &BenchArgs) -> Result<()> {
@@ -117,6 +166,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             println!("| {strategy} | {t} | {s:.3} | {rate:.2} | {scaling} |");
         }
     }
+
+    compositing(&bin, dir, scene_s, spp, reps)?;
 
     let ao = repo_root().join("scenes/ao-ro.toml");
     let ao_out = dir.join("ao.exr");
