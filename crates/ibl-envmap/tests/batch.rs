@@ -34,19 +34,7 @@ fn maps() -> Vec<(&'static str, EnvMap)> {
         scale: 2.0,
         mirror: true,
     };
-    let mut two_level = ibl_image::Image::new(64, 32).unwrap();
-    for y in 0..32 {
-        for x in 0..64 {
-            let v = if y < 8 {
-                3.0
-            } else if y < 20 {
-                0.0
-            } else {
-                0.25
-            };
-            two_level.set(x, y, glam::Vec4::new(v, v, v, 1.0));
-        }
-    }
+    let two_level = two_level_map();
     let cube = convert(
         &plain(),
         &ConvertOptions {

@@ -508,21 +508,8 @@ fn drawn_pdfs_are_the_pdfs_of_their_directions() {
     // direction ↔ (u, v) round trip's error (~1e-7 in u, v) of an edge may map back into the
     // neighbouring cell and get its pdf (it lies on the edge of both): allowed only within
     // 1e-4 cells of an edge, and rare (~1e-6 of draws measured; at most 5e-5 allowed).
-    let mut two_level = Image::new(64, 32).unwrap();
-    for y in 0..32 {
-        for x in 0..64 {
-            // Constant rows, so column edges sit at u = k/64 exactly, where the grid below
-            // draws; a bright polar cap, a black band, a dim lower half.
-            let v = if y < 8 {
-                3.0
-            } else if y < 20 {
-                0.0
-            } else {
-                0.25
-            };
-            two_level.set(x, y, glam::Vec4::new(v, v, v, 1.0));
-        }
-    }
+    // Column edges at u = k/64 exactly, where the grid below draws.
+    let two_level = two_level_map();
     let load = |img: &Image| {
         EnvMap::from_image(img, None, Mapping::LatLong, &Transform::default()).unwrap()
     };

@@ -7,7 +7,7 @@ use ibl_image::{Channels, read_channels};
 use std::path::Path;
 
 mod common;
-use common::{render, stderr};
+use common::{fails, ok};
 
 /// Direct light on a glossy sphere over a diffuse floor, the environment hidden (every
 /// pixel's colour is the objects'); 24×16 so that crops cut the 16-pixel tiles.
@@ -35,17 +35,6 @@ fn setup() -> tempfile::TempDir {
     )
     .unwrap();
     dir
-}
-
-fn ok(args: &[&str], dir: &Path) {
-    let o = render(args, dir);
-    assert!(o.status.success(), "render {args:?}: {}", stderr(&o));
-}
-
-fn fails(args: &[&str], dir: &Path) -> String {
-    let o = render(args, dir);
-    assert!(!o.status.success(), "render {args:?} should fail");
-    stderr(&o)
 }
 
 fn channels(path: &Path) -> Channels {

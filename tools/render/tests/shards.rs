@@ -6,7 +6,7 @@
 use std::path::Path;
 
 mod common;
-use common::{render, stderr};
+use common::{fails, ok};
 
 /// A small direct-lighting scene (sun + sky, a glossy sphere, a plane); 21×13 so that crops
 /// and tiles do not line up.
@@ -32,17 +32,6 @@ fn bits(path: &Path) -> (usize, usize, Vec<[u32; 4]>) {
         .map(|p| p.to_array().map(f32::to_bits))
         .collect();
     (img.width, img.height, px)
-}
-
-fn ok(args: &[&str], dir: &Path) {
-    let o = render(args, dir);
-    assert!(o.status.success(), "render {args:?}: {}", stderr(&o));
-}
-
-fn fails(args: &[&str], dir: &Path) -> String {
-    let o = render(args, dir);
-    assert!(!o.status.success(), "render {args:?} should fail");
-    stderr(&o)
 }
 
 /// Shards as `(samples A..B, optional crop X0,Y0,X1,Y1)`.

@@ -99,3 +99,22 @@ fn notice(args: std::fmt::Arguments) {
     use std::io::Write;
     let _ = writeln!(std::io::stderr(), "{args}");
 }
+
+/// A 64×32 lat-long of constant rows (so column edges sit at u = k/64 exactly): a bright polar
+/// cap (3), a black band (0), a dim lower half (0.25) — pole, zero-pdf and edge cases at once.
+pub fn two_level_map() -> Image {
+    let mut img = Image::new(64, 32).unwrap();
+    for y in 0..32 {
+        for x in 0..64 {
+            let v = if y < 8 {
+                3.0
+            } else if y < 20 {
+                0.0
+            } else {
+                0.25
+            };
+            img.set(x, y, Vec4::new(v, v, v, 1.0));
+        }
+    }
+    img
+}
