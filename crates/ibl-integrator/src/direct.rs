@@ -13,7 +13,7 @@
 
 use crate::lighting::{AnalyticLight, Lighting};
 use crate::materials::Materials;
-use ibl_brdf::{Brdf, BrdfSample};
+use ibl_brdf::Brdf;
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
 use ibl_envmap::{EnvMap, EnvSample};
@@ -82,36 +82,6 @@ impl ShadowOrigin {
             ng: sp.ng,
         }
     }
-
-    /// Whether world `d` leaves on the side the origin was offset to: no other direction
-    /// reaches the environment (and none other is traced).
-    #[inline]
-    fn faces(&self, d: Vec3) -> bool {
-        d.dot(self.ng) > 0.0
-    }
-
-    /// The shadow ray toward the environment along world `d` (which [`Self::faces`]).
-    #[inline]
-    fn ray(&self, d: Vec3) -> Ray {
-        Ray::new(self.o, d, f32::INFINITY)
-    }
-}
-
-/// A BRDF-technique sample that needs its shadow ray: the draw and its world direction.
-#[derive(Clone, Copy)]
-struct BrdfDraw {
-    bs: BrdfSample,
-    dir: Vec3,
-}
-
-/// An environment-technique sample that needs its shadow ray: the draw, its local direction,
-/// and the BRDF's value there (with its pdf under `mis`, else 0).
-#[derive(Clone, Copy)]
-struct EnvDraw {
-    e: EnvSample,
-    wi: Vec3,
-    fr: Rgb,
-    pb: f32,
 }
 
 /// The environment draw of the stream's next dimension: `drawn` when the caller made it from
@@ -145,39 +115,11 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
     /// Whether the environment is visible from `from` along world `d`.
     #[inline]
     fn visible(&self, from: &ShadowOrigin, d: Vec3, rays: &mut u32) -> bool {
-        if !from.faces(d) {
+        if d.dot(from.ng) <= 0.0 {
             return false;
         }
         *rays += 1;
-        !self.occluded(&from.ray(d))
-    }
-
-    /// Whether the environment is visible from `from` along each of two world directions
-    /// that [`ShadowOrigin::faces`] (`None`: no ray needed, answered false). Two rays are
-    /// traced together ([`Scene::occluded2`]: the same answers as one at a time, the two
-    /// traversals' latencies overlapped).
-    #[inline]
-    fn visible2(
-        &self,
-        from: &ShadowOrigin,
-        a: Option<Vec3>,
-        b: Option<Vec3>,
-        rays: &mut u32,
-    ) -> [bool; 2] {
-        let mut trace = |d: Vec3| {
-            *rays += 1;
-            !self.occluded(&from.ray(d))
-        };
-        match (a, b) {
-            (Some(a), Some(b)) => {
-                *rays += 2;
-                let [oa, ob] = self.occluded2(&from.ray(a), &from.ray(b));
-                [!oa, !ob]
-            }
-            (Some(a), None) => [trace(a), false],
-            (None, Some(b)) => [false, trace(b)],
-            (None, None) => [false, false],
-        }
+        !self.occluded(&Ray::new(from.o, d, f32::INFINITY))
     }
 
     /// Whether the geometry the shadow rays are tested against blocks `ray`.
@@ -187,16 +129,6 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
             self.scene.occluded_by_stand_ins(ray)
         } else {
             self.scene.occluded(ray)
-        }
-    }
-
-    /// [`Self::occluded`] of two rays, traced together.
-    #[inline(always)]
-    fn occluded2(&self, a: &Ray, b: &Ray) -> [bool; 2] {
-        if STAND_INS {
-            self.scene.occluded_by_stand_ins2(a, b)
-        } else {
-            self.scene.occluded2(a, b)
         }
     }
 
@@ -259,10 +191,12 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
         }
         let from = &ShadowOrigin::new(sp);
         let mut lo: T = match self.strategy {
-            Strategy::Brdf => self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), &mut rays),
+            Strategy::Brdf => {
+                self.sample_brdf(from, &frame, brdf, wo_l, s.next_2d(), false, &mut rays)
+            }
             Strategy::Env => {
                 let e = draw_env(self.env, s, drawn);
-                self.sample_env(from, &frame, brdf, wo_l, e, &mut rays)
+                self.sample_env(from, &frame, brdf, wo_l, e, false, &mut rays)
             }
             Strategy::Mis => {
                 let ub = s.next_2d();
@@ -270,7 +204,9 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
                 // loads, which the CPU then overlaps with the BRDF technique's independent
                 // work instead of waiting for it at the end (measured: docs/speed.md).
                 let e = draw_env(self.env, s, drawn);
-                self.sample_mis(from, &frame, brdf, wo_l, ub, e, &mut rays)
+                let mut both: T = self.sample_brdf(from, &frame, brdf, wo_l, ub, true, &mut rays);
+                both += self.sample_env(from, &frame, brdf, wo_l, e, true, &mut rays);
+                both
             }
             Strategy::Product => self.sample_product(from, &frame, brdf, wo_l, s, &mut rays),
         };
@@ -286,7 +222,9 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
         (lo, rays)
     }
 
-    /// The BRDF-sampling estimator with the BRDF draw from `u`.
+    /// The BRDF-sampling estimator with the BRDF draw from `u` (MIS-weighted against
+    /// environment sampling when `mis`).
+    #[allow(clippy::too_many_arguments)]
     fn sample_brdf<T: Terms>(
         &self,
         from: &ShadowOrigin,
@@ -294,80 +232,16 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
         brdf: &Brdf,
         wo: Vec3,
         u: Vec2,
+        mis: bool,
         rays: &mut u32,
     ) -> T {
-        match Self::brdf_draw(from, f, brdf, wo, u) {
-            Some(d) if self.visible(from, d.dir, rays) => self.brdf_term(brdf, wo, &d, false),
-            _ => T::ZERO,
-        }
-    }
-
-    /// The environment-sampling estimator of the environment draw `e`.
-    fn sample_env<T: Terms>(
-        &self,
-        from: &ShadowOrigin,
-        f: &Frame,
-        brdf: &Brdf,
-        wo: Vec3,
-        e: EnvSample,
-        rays: &mut u32,
-    ) -> T {
-        match Self::env_draw(from, f, brdf, wo, e, false) {
-            Some(d) if self.visible(from, d.e.dir, rays) => Self::env_term(brdf, wo, &d, false),
-            _ => T::ZERO,
-        }
-    }
-
-    /// One sample of each technique, the BRDF's from `u` and the environment draw `e`,
-    /// weighted by the power heuristic. Both techniques decide first whether they need a
-    /// shadow ray, so that two are traced together ([`Self::visible2`]); the terms are then
-    /// summed as one technique after the other would sum them (BRDF first).
-    #[allow(clippy::too_many_arguments)]
-    fn sample_mis<T: Terms>(
-        &self,
-        from: &ShadowOrigin,
-        f: &Frame,
-        brdf: &Brdf,
-        wo: Vec3,
-        u: Vec2,
-        e: EnvSample,
-        rays: &mut u32,
-    ) -> T {
-        let b = Self::brdf_draw(from, f, brdf, wo, u);
-        let e = Self::env_draw(from, f, brdf, wo, e, true);
-        let [vb, ve] = self.visible2(from, b.map(|d| d.dir), e.map(|d| d.e.dir), rays);
-        let mut both = match b {
-            Some(d) if vb => self.brdf_term(brdf, wo, &d, true),
-            _ => T::ZERO,
+        let Some(bs) = brdf.sample(wo, u) else {
+            return T::ZERO;
         };
-        both += match e {
-            Some(d) if ve => Self::env_term(brdf, wo, &d, true),
-            _ => T::ZERO,
-        };
-        both
-    }
-
-    /// The BRDF draw from `u`, if it can contribute: it exists and leaves on the side the
-    /// shadow rays start from. Whether the environment is visible along it is the caller's.
-    #[inline]
-    fn brdf_draw(
-        from: &ShadowOrigin,
-        f: &Frame,
-        brdf: &Brdf,
-        wo: Vec3,
-        u: Vec2,
-    ) -> Option<BrdfDraw> {
-        let bs = brdf.sample(wo, u)?;
-        let dir = f.to_world(bs.wi);
-        from.faces(dir).then_some(BrdfDraw { bs, dir })
-    }
-
-    /// The term of a BRDF draw that sees the environment (MIS-weighted against environment
-    /// sampling when `mis`). The map is looked up only now, after the shadow ray: before it,
-    /// it cost more than it overlapped (docs/speed.md).
-    #[inline]
-    fn brdf_term<T: Terms>(&self, brdf: &Brdf, wo: Vec3, d: &BrdfDraw, mis: bool) -> T {
-        let (bs, wi) = (&d.bs, d.dir);
+        let wi = f.to_world(bs.wi);
+        if !self.visible(from, wi, rays) {
+            return T::ZERO;
+        }
         // A BRDF sample that lands in a sun's cone counts it (MIS against the sun's own
         // cone sampling, in `analytic`).
         let suns = self.lighting.suns_hit(wi, bs.pdf) * bs.weight;
@@ -380,41 +254,36 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
         T::term(c, brdf, wo, || bs.wi)
     }
 
-    /// The environment draw `e` with the BRDF's value (and pdf, when `mis`) along it, if it
-    /// can contribute: a valid draw, above the shading and the geometric surface, with
-    /// nonzero BRDF and radiance. Whether the environment is visible is the caller's.
-    #[inline]
-    fn env_draw(
+    /// The environment-sampling estimator of the environment draw `e` (MIS-weighted against
+    /// BRDF sampling when `mis`).
+    #[allow(clippy::too_many_arguments)]
+    fn sample_env<T: Terms>(
+        &self,
         from: &ShadowOrigin,
         f: &Frame,
         brdf: &Brdf,
         wo: Vec3,
         e: EnvSample,
         mis: bool,
-    ) -> Option<EnvDraw> {
+        rays: &mut u32,
+    ) -> T {
         if !(e.pdf > 0.0) {
-            return None;
+            return T::ZERO;
         }
         let wi = f.to_local(e.dir);
         if wi.z <= 0.0 {
-            return None;
+            return T::ZERO;
         }
         let (fr, pb) = if mis {
             brdf.eval_pdf(wi, wo)
         } else {
             (brdf.eval(wi, wo), 0.0)
         };
-        let needed = fr != Rgb::ZERO && e.radiance != Rgb::ZERO && from.faces(e.dir);
-        needed.then_some(EnvDraw { e, wi, fr, pb })
-    }
-
-    /// The term of an environment draw that sees the environment (MIS-weighted against BRDF
-    /// sampling when `mis`).
-    #[inline]
-    fn env_term<T: Terms>(brdf: &Brdf, wo: Vec3, d: &EnvDraw, mis: bool) -> T {
-        let (e, wi) = (&d.e, d.wi);
-        let w = if mis { power(e.pdf, d.pb) } else { 1.0 };
-        T::term(e.radiance * d.fr * (wi.z * w / e.pdf), brdf, wo, || wi)
+        if fr == Rgb::ZERO || e.radiance == Rgb::ZERO || !self.visible(from, e.dir, rays) {
+            return T::ZERO;
+        }
+        let w = if mis { power(e.pdf, pb) } else { 1.0 };
+        T::term(e.radiance * fr * (wi.z * w / e.pdf), brdf, wo, || wi)
     }
 
     /// Resampled importance sampling of Le·fr·cos with candidates from both samplers.

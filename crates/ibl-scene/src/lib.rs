@@ -231,15 +231,6 @@ impl Scene {
         self.stand_ins.as_ref().is_some_and(|a| a.occluded(ray))
     }
 
-    /// `[self.occluded_by_stand_ins(a), self.occluded_by_stand_ins(b)]`, traced together
-    /// ([`Accel::occluded2`]).
-    #[inline]
-    pub fn occluded_by_stand_ins2(&self, a: &Ray, b: &Ray) -> [bool; 2] {
-        self.stand_ins
-            .as_ref()
-            .map_or([false; 2], |accel| accel.occluded2(a, b))
-    }
-
     /// The acceleration structure (for statistics and benchmarks).
     pub fn accel(&self) -> &Accel {
         &self.accel
