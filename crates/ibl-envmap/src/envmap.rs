@@ -31,6 +31,16 @@ pub struct EnvSample {
     pub pdf: f32,
 }
 
+impl EnvSample {
+    /// A failed draw (pdf 0, no light): what a draw that finds nothing returns, and the
+    /// filler of batch buffers before they are drawn into.
+    pub const NONE: EnvSample = EnvSample {
+        dir: Vec3::Y,
+        radiance: Rgb::ZERO,
+        pdf: 0.0,
+    };
+}
+
 /// Where a mirror ball sits in a photograph and how it was seen.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BallView {
@@ -576,11 +586,7 @@ impl EnvMap {
                 radiance: radiance * self.scale,
                 pdf,
             },
-            None => EnvSample {
-                dir: Vec3::Y,
-                radiance: Rgb::ZERO,
-                pdf: 0.0,
-            },
+            None => EnvSample::NONE,
         }
     }
 

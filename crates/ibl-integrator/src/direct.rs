@@ -334,11 +334,7 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
             let n = (me - drawn).min(AHEAD as u32) as usize;
             let us: [Vec2; AHEAD] =
                 std::array::from_fn(|k| if k < n { s.next_2d() } else { Vec2::ZERO });
-            let mut draws = [EnvSample {
-                dir: Vec3::Y,
-                radiance: Rgb::ZERO,
-                pdf: 0.0,
-            }; AHEAD];
+            let mut draws = [EnvSample::NONE; AHEAD];
             env.sample_batch(&us[..n], &mut draws[..n]);
             drawn += n as u32;
             for &e in &draws[..n] {

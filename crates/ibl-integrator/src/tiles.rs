@@ -10,7 +10,7 @@ use crate::estimators::{Estimator, occlusion_value};
 use crate::film::{Accumulators, Crop, Film, TILE};
 use crate::{RenderOptions, World};
 use anyhow::{Context, Result, bail};
-use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec2, Vec3};
+use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec2};
 use ibl_envmap::EnvSample;
 use ibl_scene::{Scene, SurfacePoint};
 use rayon::prelude::*;
@@ -327,12 +327,7 @@ fn env_draws(
         }
     }
     if m > 0 {
-        let none = EnvSample {
-            dir: Vec3::Y,
-            radiance: Rgb::ZERO,
-            pdf: 0.0,
-        };
-        let mut e = [none; GROUP as usize];
+        let mut e = [EnvSample::NONE; GROUP as usize];
         est.sample_env_batch(&u[..m], &mut e[..m]);
         for j in 0..m {
             out[at[j]] = Some(e[j]);
