@@ -8,7 +8,7 @@
 
 use anyhow::{Context, Result, bail};
 use ibl_integrator::{Accumulators, AovSet, CatcherSum, Crop, PixelSum, RenderOptions};
-use ibl_scene::{Mode, Scene};
+use ibl_scene::Scene;
 use std::fs::File;
 use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
@@ -49,8 +49,8 @@ pub struct Identity {
     pub frame: Option<u32>,
     /// The passes summed beside the beauty.
     pub aovs: AovSet,
-    /// Whether camera rays that miss add no colour (AO/RO, or a hidden environment), so the
-    /// coverage A can cut the image out (`--alpha`). Implied by the digest; recorded so that
+    /// Whether camera rays that miss add no colour ([`crate::display::misses_are_transparent`]),
+    /// so the coverage A can cut the image out (`--alpha`). Implied by the digest; recorded so that
     /// `render merge`, which has no scene, can check `--alpha`.
     pub cutout: bool,
     /// Whether the scene has shadow catchers or holdouts ([[object]] role): their cut-out is
@@ -70,10 +70,7 @@ impl Identity {
             digest: digest(scene, opts)?,
             frame,
             aovs: opts.aovs,
-            cutout: opts.mode != Mode::Direct
-                || scene.environment.hide
-                || scene.has_stand_ins()
-                || scene.background.is_some(),
+            cutout: crate::display::misses_are_transparent(scene, opts.mode),
             stand_ins: scene.has_stand_ins(),
         })
     }

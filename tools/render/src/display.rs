@@ -39,28 +39,41 @@ pub fn from_flags(tonemap: Option<&str>, alpha: bool, output: &Path) -> Result<D
     Ok(Display { tonemap, alpha })
 }
 
-/// The display for `scene`: `--alpha` is turned on for a PNG of a scene with shadow catchers
-/// or holdouts (their cut-out is the point of the render), and refused where the film's
-/// colour is not premultiplied by its alpha: in direct mode a camera ray that misses sees the
-/// environment, whose light is then part of the pixel's colour while alpha counts only the
-/// hits (nothing could be cut out of it) — unless the scene composites (a plate, catchers or
-/// holdouts), where misses are transparent.
+/// Whether camera rays that miss add no colour to the film, so that its coverage A can cut
+/// it out: AO and RO, a hidden environment, or a scene that composites (a plate, catchers or
+/// holdouts, where misses are transparent). Otherwise, in direct mode, a miss sees the
+/// environment, whose light is then in the pixel's colour while A counts only the hits.
+pub fn misses_are_transparent(scene: &Scene, mode: Mode) -> bool {
+    mode != Mode::Direct
+        || scene.environment.hide
+        || scene.has_stand_ins()
+        || scene.background.is_some()
+}
+
+impl Display {
+    /// The display with alpha turned on for a PNG `output` of a scene with shadow catchers or
+    /// holdouts (`stand_ins`: their cut-out is the point of the render).
+    pub fn with_stand_ins(self, stand_ins: bool, output: &Path) -> Display {
+        let is_png = output
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+        Display {
+            alpha: self.alpha || (is_png && stand_ins),
+            ..self
+        }
+    }
+}
+
+/// The display for `scene`: alpha turned on as [`Display::with_stand_ins`] says, and
+/// `--alpha` refused where the film cannot be cut out ([`misses_are_transparent`]).
 pub fn for_scene(display: Display, scene: &Scene, mode: Mode, output: &Path) -> Result<Display> {
-    let compositing = scene.has_stand_ins() || scene.background.is_some();
-    let visible_env = mode == Mode::Direct && !scene.environment.hide && !compositing;
-    if display.alpha && visible_env {
+    if display.alpha && !misses_are_transparent(scene, mode) {
         bail!(
             "--alpha: {}: the visible environment is in every pixel's colour, so it cannot be cut out; set [environment] hide = true (or render --mode ao/ro)",
             scene.source.display()
         );
     }
-    let is_png = output
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    Ok(Display {
-        alpha: display.alpha || (is_png && scene.has_stand_ins()),
-        ..display
-    })
+    Ok(display.with_stand_ins(scene.has_stand_ins(), output))
 }
 
 #[cfg(test)]

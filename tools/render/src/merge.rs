@@ -135,16 +135,8 @@ fn check_display(args: &MergeArgs, display: Display, part: &PartInfo) -> Result<
             "--alpha: {name} is a direct render with the environment visible in every pixel's colour, so it cannot be cut out (render the parts with [environment] hide = true)"
         );
     }
-    // As `render` does: a PNG of a scene with stand-ins gets alpha, their cut-out being the
-    // point of the render.
-    let is_png = args
-        .output
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-    Ok(Display {
-        alpha: display.alpha || (is_png && part.id.stand_ins),
-        ..display
-    })
+    // As `render` does: a PNG of a scene with stand-ins gets alpha.
+    Ok(display.with_stand_ins(part.id.stand_ins, &args.output))
 }
 
 /// What the parts make together: the window they cover and the samples of each pixel.
