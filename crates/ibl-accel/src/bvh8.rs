@@ -122,9 +122,7 @@ pub(crate) fn build_tree(
 ) -> (HugeSlice<Node8>, Vec<u32>, Shape) {
     let balanced_fallback = tree_shape(&topo).1 > MAX_DEPTH;
     if balanced_fallback {
-        order = (0..order.len() as u32).collect();
-        topo.clear();
-        split_balanced(0, order.len(), &mut order, &prim_box, &mut topo);
+        rebuild_balanced(&mut topo, &mut order, &prim_box);
     }
     collapse(0, &mut topo, max_leaf);
     let (reachable, depth) = tree_shape(&topo);
@@ -259,6 +257,19 @@ fn collapse(k: usize, topo: &mut [Children], max_leaf: u32) -> Option<(u32, u32)
 /// Splits `order[lo..hi]` into up to 8 parts by repeated median splits of the largest part
 /// along its widest centroid axis (≤ 3 primitives make a leaf), recursing into the rest;
 /// appends the node's children to `topo` and returns its index. Depth ≈ log₈(n / 3).
+/// `topo` replaced by a balanced tree of median splits over the primitives `order` holds,
+/// reordered in place. Over `order`'s own entries, not `0..order.len()`: a tree with spatial
+/// splits names only the references its build used, which are scattered over a larger array
+/// (`sah::Built::refs`).
+fn rebuild_balanced(
+    topo: &mut Vec<Children>,
+    order: &mut [u32],
+    prim_box: &impl Fn(usize) -> (Vec3A, Vec3A),
+) {
+    topo.clear();
+    split_balanced(0, order.len(), order, prim_box, topo);
+}
+
 fn split_balanced(
     lo: usize,
     hi: usize,
@@ -507,6 +518,31 @@ pub(crate) unsafe fn intersect_avx2(
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn the_balanced_rebuild_keeps_the_primitives_the_tree_names() {
+        // A tree's leaf order may name scattered entries of a larger reference array (the
+        // unused slots of a spatial-split build): the rebuild must keep exactly those.
+        let order: Vec<u32> = (0..500).map(|i| i * 3 + 7).collect();
+        let prim_box = |j: usize| {
+            let c = Vec3A::new((j % 17) as f32, (j % 5) as f32, (j / 17) as f32);
+            (c, c + Vec3A::splat(0.5))
+        };
+        let (mut topo, mut rebuilt) = (Vec::new(), order.clone());
+        rebuild_balanced(&mut topo, &mut rebuilt, &prim_box);
+        let mut sorted = rebuilt.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, order);
+        // Its leaves cover the leaf order exactly once, within the traversal's depth.
+        let mut seen = vec![0u32; order.len()];
+        for c in topo.iter().flatten().flatten() {
+            if let Child::Leaf(first, n) = *c {
+                (first..first + n).for_each(|i| seen[i as usize] += 1);
+            }
+        }
+        assert!(seen.iter().all(|&k| k == 1));
+        assert!(tree_shape(&topo).1 <= MAX_DEPTH);
+    }
 
     /// A node with `n` random child boxes (the rest empty) around the origin, extent ~`s`.
     fn random_node(r: &mut rand_pcg::Pcg64, n: usize, s: f32) -> Node8 {
