@@ -84,6 +84,8 @@ def run(args):
     left = resume.what_is_left(args, identity, parts_dir, ledger, log)
     frames = Frames(args, parts_dir, ledger, identity, left.reused, log)
     frames.merge_complete()
+    # Set-up (the probe, the resume scan, merges of frames already complete) is counted with
+    # Ray's start: with no tasks left it is all the run did.
     ray_started = time.monotonic()
     if left.tasks:
         with tempfile.TemporaryDirectory(prefix="ibl-farm-ship-") as tmp:
@@ -104,7 +106,7 @@ def run(args):
     else:
         finished = time.monotonic()
         log("no tasks left to run")
-    log(f"done: {len(args.frames)} frames in {finished - started:.2f} s (Ray start {ray_started - started:.2f} s, "
+    log(f"done: {len(args.frames)} frames in {finished - started:.2f} s (set-up and Ray start {ray_started - started:.2f} s, "
         f"tasks and merges {finished - ray_started:.2f} s) -> {args.output}")
 
 

@@ -13,7 +13,6 @@ class Left:
 
     tasks: list = field(default_factory=list)
     reused: dict = field(default_factory=dict)
-    skipped: list = field(default_factory=list)
 
 
 def what_is_left(args, identity, parts_dir, ledger, log):
@@ -26,20 +25,21 @@ def what_is_left(args, identity, parts_dir, ledger, log):
         out = plan.frame_output(args.output, args.scene, frame, args.format)
         if ledger.has(out, want, args.spp):
             log(f"frame {frame}: already merged -> {out}, skipped")
-            left.skipped.append(frame)
             continue
         if out.exists():
             log(f"frame {frame}: {out} has no record of this render in {ledger.path.name}: rendering it again")
         left.reused[frame] = []
         for shard in plan.frame_shards(frame, args.spp, args.shards):
             path = parts_dir / shard.part_name()
-            why = partial.problem(path, want, shard.samples) if path.exists() else "absent"
+            if not path.exists():
+                left.tasks.append(shard)
+                continue
+            why = partial.problem(path, want, shard.samples)
             if why is None:
                 log(f"frame {frame} shard {shard.index}: reusing {path}")
                 left.reused[frame].append(shard.part_name())
             else:
-                if why != "absent":
-                    log(f"frame {frame} shard {shard.index}: {path} is not a part of this render ({why}): "
-                        f"rendering it again")
+                log(f"frame {frame} shard {shard.index}: {path} is not a part of this render ({why}): "
+                    f"rendering it again")
                 left.tasks.append(shard)
     return left

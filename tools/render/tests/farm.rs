@@ -255,13 +255,16 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_or
     // a task's first report, our log shows its retry as a first attempt, and only Ray's own
     // message records it. Either record proves the retry; the frames below prove it was right.
     let ours = log.lines().any(|l| {
-        l.split(": retry (attempt 2)")
-            .next()
-            .filter(|_| l.contains(": retry (attempt 2)"))
-            .map(|t| t.trim_start_matches("ibl-farm: "))
-            .is_some_and(|t| log.contains(&format!("{t}: running in worker pid {pid} ")))
+        l.split_once(": retry (attempt 2)")
+            .is_some_and(|(task, _)| {
+                let task = task.trim_start_matches("ibl-farm: ");
+                log.contains(&format!("{task}: running in worker pid {pid} "))
+            })
     });
-    let rays = log.contains("Task render_shard failed") && log.contains("will be retried");
+    // Ray's own message may be on either stream of the driver.
+    let rays = [&log, &err]
+        .iter()
+        .any(|t| t.contains("Task render_shard failed") && t.contains("will be retried"));
     assert!(
         ours || rays,
         "no retry after worker {pid} was killed (after `{line}`) in the log:\n{log}"

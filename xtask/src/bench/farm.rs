@@ -27,7 +27,8 @@ struct Job {
     spp: u32,
 }
 
-/// One farm run's seconds: Ray's start (with the driver's probe), and tasks and merges.
+/// One farm run's seconds: its set-up and Ray's start (the driver's probe, its resume scan), and
+/// tasks and merges.
 struct FarmRun {
     ray: f64,
     work: f64,
@@ -93,7 +94,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     let ray: Vec<f64> = farm.iter().flatten().map(|r| r.ray).collect();
     println!(
-        "| Ray start-up, local instance (once per run, not counted above) | {:.2} ({}) |",
+        "| set-up and Ray start-up, local instance (once per run, not counted above) | {:.2} ({}) |",
         median(ray.clone()),
         list(&ray)
     );
@@ -184,7 +185,10 @@ fn farm_once(
             .parse()
             .ok()
     };
-    match (number("(Ray start "), number("tasks and merges ")) {
+    match (
+        number("(set-up and Ray start "),
+        number("tasks and merges "),
+    ) {
         (Some(ray), Some(work)) => Ok(FarmRun { ray, work }),
         _ => bail!("no timing line in the farm's log: {log}"),
     }
