@@ -13,11 +13,12 @@
 
 use crate::lighting::{AnalyticLight, Lighting};
 use crate::materials::Materials;
-use ibl_brdf::Brdf;
+use ibl_brdf::{Brdf, BrdfSample};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
 use ibl_envmap::{EnvMap, EnvSample};
 use ibl_scene::{RisCandidates, Scene, Strategy, SurfacePoint};
+use std::borrow::Cow;
 
 /// The direct-illumination estimator's state for one render. Its shadow rays are tested
 /// against all the scene's geometry, or with `STAND_INS` against the shadow catchers and
@@ -84,6 +85,26 @@ impl ShadowOrigin {
     }
 }
 
+/// A BRDF draw whose shadow ray reached the environment.
+struct LitDraw {
+    bs: BrdfSample,
+    /// `bs.wi` in world space.
+    dir: Vec3,
+}
+
+/// One sample of [`Direct::shade_group`] between its draws and its terms.
+struct GroupLane<'a> {
+    brdf: Cow<'a, Brdf>,
+    frame: Frame,
+    /// Toward the viewer, local.
+    wo: Vec3,
+    from: ShadowOrigin,
+    /// The environment technique's draw (`mis` only).
+    e: Option<EnvSample>,
+    /// The BRDF technique's draw, if it sees the environment.
+    lit: Option<LitDraw>,
+}
+
 /// The environment draw of the stream's next dimension: `drawn` when the caller made it from
 /// a clone of the stream (the dimension is then only passed over), else drawn here.
 #[inline]
@@ -111,7 +132,7 @@ impl<'a> Direct<'a> {
     }
 }
 
-impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
+impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
     /// Whether the environment is visible from `from` along world `d`.
     #[inline]
     fn visible(&self, from: &ShadowOrigin, d: Vec3, rays: &mut u32) -> bool {
@@ -210,16 +231,123 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
             }
             Strategy::Product => self.sample_product(from, &frame, brdf, wo_l, s, &mut rays),
         };
+        self.add_analytic_lights(&mut lo, sp, &frame, brdf, wo_l, s, &mut rays);
+        (lo, rays)
+    }
+
+    /// Whether [`Self::shade_group`] takes this strategy: those with a BRDF draw whose
+    /// direction the environment is looked up along (`brdf`, `mis`).
+    pub fn shades_groups(&self) -> bool {
+        matches!(self.strategy, Strategy::Brdf | Strategy::Mis)
+    }
+
+    /// [`Self::shade_terms`] for a group of camera samples, in phases across the group:
+    /// every sample's BRDF draw and its shadow ray; then the environment along all the
+    /// visible draws as one SIMD batch ([`EnvMap::eval_pdf_batch`] for `mis`,
+    /// [`EnvMap::eval_batch`] for `brdf`: each lookup is a chain of dependent loads, and side
+    /// by side in lanes they overlap, as the environment draws do: docs/speed.md); then each
+    /// sample's terms. Every sample takes the same draws, rays and additions as alone, so
+    /// each result is bit for bit `shade_terms`'s. `hits[k]`: sample k's surface point and
+    /// the direction toward the viewer, `None` for a sample not shaded here (its result is
+    /// no light and no rays); `drawn[k]` as for `shade_terms`. Strategies
+    /// [`Self::shades_groups`] only.
+    pub fn shade_group<T: Terms, const G: usize>(
+        &self,
+        hits: [Option<(&SurfacePoint, Vec3)>; G],
+        s: &mut [SampleStream; G],
+        drawn: &[Option<EnvSample>; G],
+    ) -> [(T, u32); G] {
+        assert!(self.shades_groups(), "{:?} is shaded alone", self.strategy);
+        let mis = self.strategy == Strategy::Mis;
+        let mut out = [(T::ZERO, 0u32); G];
+        let mut lanes: [Option<GroupLane<'a>>; G] = std::array::from_fn(|_| None);
+        // The visible BRDF draws' directions, packed, and the samples they belong to.
+        let (mut dirs, mut owner, mut m) = ([Vec3::ZERO; G], [0usize; G], 0);
+        for k in 0..G {
+            let Some((sp, wo)) = hits[k] else { continue };
+            let brdf = self.materials.brdf(self.scene, sp.material, sp.uv);
+            let frame = Frame::from_normal(sp.ns);
+            let wo_l = frame.to_local(wo);
+            if wo_l.z <= 0.0 {
+                continue; // facing away: nothing reflected, nothing drawn (as `shade_terms`)
+            }
+            let from = ShadowOrigin::new(sp);
+            let ub = s[k].next_2d();
+            // mis: the environment technique's draw, in the stream's order.
+            let e = mis.then(|| draw_env(self.env, &mut s[k], drawn[k]));
+            let lit = self.brdf_draw(&from, &frame, &brdf, wo_l, ub, &mut out[k].1);
+            if let Some(l) = &lit {
+                (dirs[m], owner[m]) = (l.dir, k);
+                m += 1;
+            }
+            lanes[k] = Some(GroupLane {
+                brdf,
+                frame,
+                wo: wo_l,
+                from,
+                e,
+                lit,
+            });
+        }
+        // The environment along the visible draws: radiance and, for mis, density.
+        let mut along = [None; G];
+        if mis {
+            let mut looked = [(Rgb::ZERO, 0.0f32); G];
+            self.env.eval_pdf_batch(&dirs[..m], &mut looked[..m]);
+            (0..m).for_each(|j| along[owner[j]] = Some(looked[j]));
+        } else {
+            let mut looked = [Rgb::ZERO; G];
+            self.env.eval_batch(&dirs[..m], &mut looked[..m]);
+            (0..m).for_each(|j| along[owner[j]] = Some((looked[j], 0.0)));
+        }
+        for (k, lane) in lanes.iter().enumerate() {
+            let (Some(l), Some((sp, _))) = (lane, hits[k]) else {
+                continue;
+            };
+            let brdf: &Brdf = &l.brdf;
+            let rays = &mut out[k].1;
+            let mut lo: T = match (&l.lit, along[k]) {
+                (Some(lit), Some(le_pe)) => {
+                    let c = if mis {
+                        self.brdf_mis_term(lit, le_pe)
+                    } else {
+                        self.brdf_term(lit, le_pe.0)
+                    };
+                    T::term(c, brdf, l.wo, || lit.bs.wi)
+                }
+                _ => T::ZERO,
+            };
+            if let Some(e) = l.e {
+                lo += self.sample_env(&l.from, &l.frame, brdf, l.wo, e, true, rays);
+            }
+            self.add_analytic_lights(&mut lo, sp, &l.frame, brdf, l.wo, &mut s[k], rays);
+            out[k].0 = lo;
+        }
+        out
+    }
+
+    /// Adds the analytic lights' terms to `lo`, one shadow ray each, in the lights' order
+    /// (each added in turn: the same sums as before the group path). Suns draw a direction
+    /// in their cone from the dimensions after the strategy's, so scenes without suns draw
+    /// exactly what they drew before.
+    #[allow(clippy::too_many_arguments)]
+    fn add_analytic_lights<T: Terms>(
+        &self,
+        lo: &mut T,
+        sp: &SurfacePoint,
+        f: &Frame,
+        brdf: &Brdf,
+        wo: Vec3,
+        s: &mut SampleStream,
+        rays: &mut u32,
+    ) {
         for light in &self.lighting.lights {
-            // Suns draw a direction in their cone (the dimensions after the strategy's, so
-            // scenes without suns draw exactly what they drew before).
             let u = match light {
                 AnalyticLight::Sun(_) => s.next_2d(),
                 _ => Vec2::ZERO,
             };
-            lo += self.analytic(sp, &frame, brdf, wo_l, light, u, &mut rays);
+            *lo += self.analytic(sp, f, brdf, wo, light, u, rays);
         }
-        (lo, rays)
     }
 
     /// The BRDF-sampling estimator with the BRDF draw from `u` (MIS-weighted against
@@ -235,23 +363,52 @@ impl<const STAND_INS: bool> Direct<'_, STAND_INS> {
         mis: bool,
         rays: &mut u32,
     ) -> T {
-        let Some(bs) = brdf.sample(wo, u) else {
+        let Some(lit) = self.brdf_draw(from, f, brdf, wo, u, rays) else {
             return T::ZERO;
         };
-        let wi = f.to_world(bs.wi);
-        if !self.visible(from, wi, rays) {
-            return T::ZERO;
-        }
-        // A BRDF sample that lands in a sun's cone counts it (MIS against the sun's own
-        // cone sampling, in `analytic`).
-        let suns = self.lighting.suns_hit(wi, bs.pdf) * bs.weight;
         let c = if mis {
-            let (le, pe) = self.env.eval_pdf(wi);
-            le * bs.weight * power(bs.pdf, pe) + suns
+            self.brdf_mis_term(&lit, self.env.eval_pdf(lit.dir))
         } else {
-            self.env.eval(wi) * bs.weight + suns
+            self.brdf_term(&lit, self.env.eval(lit.dir))
         };
-        T::term(c, brdf, wo, || bs.wi)
+        T::term(c, brdf, wo, || lit.bs.wi)
+    }
+
+    /// The BRDF draw from `u` when the environment is visible along it: the draw and its
+    /// world direction (`None`: no draw, or its shadow ray is blocked).
+    fn brdf_draw(
+        &self,
+        from: &ShadowOrigin,
+        f: &Frame,
+        brdf: &Brdf,
+        wo: Vec3,
+        u: Vec2,
+        rays: &mut u32,
+    ) -> Option<LitDraw> {
+        let bs = brdf.sample(wo, u)?;
+        let dir = f.to_world(bs.wi);
+        self.visible(from, dir, rays).then_some(LitDraw { bs, dir })
+    }
+
+    /// The MIS-weighted contribution of a visible BRDF draw, given the environment's
+    /// radiance and sampling density along it (`env.eval_pdf(lit.dir)`).
+    #[inline]
+    fn brdf_mis_term(&self, lit: &LitDraw, (le, pe): (Rgb, f32)) -> Rgb {
+        le * lit.bs.weight * power(lit.bs.pdf, pe) + self.suns_hit(lit)
+    }
+
+    /// The contribution of a visible BRDF draw alone (strategy `brdf`), given the
+    /// environment's radiance along it.
+    #[inline]
+    fn brdf_term(&self, lit: &LitDraw, le: Rgb) -> Rgb {
+        le * lit.bs.weight + self.suns_hit(lit)
+    }
+
+    /// What a visible BRDF draw gets from the suns whose cones it lands in (MIS against the
+    /// suns' own cone sampling, in `analytic`).
+    #[inline]
+    fn suns_hit(&self, lit: &LitDraw) -> Rgb {
+        self.lighting.suns_hit(lit.dir, lit.bs.pdf) * lit.bs.weight
     }
 
     /// The environment-sampling estimator of the environment draw `e` (MIS-weighted against

@@ -181,6 +181,62 @@ impl<'a> Estimator<'a> {
         rays
     }
 
+    /// Adds a group of camera samples that hit (`hits[k]`: sample k's surface point and the
+    /// direction toward the viewer; `None` for a sample that is not added here) to `sum` and
+    /// their passes to `px`, exactly as [`Self::add_hit_with`] adds each one: `brdf` and `mis`
+    /// without stand-ins shade the group together ([`Direct::shade_group`], the same values),
+    /// everything else one sample at a time. `drawn`: the samples' environment draws, as for
+    /// `add_hit_with`. Returns the rays traced.
+    pub(crate) fn add_hits<const G: usize>(
+        &self,
+        shader: Option<&AovShader>,
+        px: &mut [i128],
+        hits: [Option<(&SurfacePoint, Vec3)>; G],
+        s: &mut [SampleStream; G],
+        drawn: &[Option<EnvSample>; G],
+        sum: &mut PixelSum,
+    ) -> u64 {
+        let group = self
+            .direct
+            .as_ref()
+            .filter(|d| d.shades_groups() && self.stand_ins.is_none());
+        let Some(d) = group else {
+            let mut rays = 0;
+            for (k, hit) in hits.iter().enumerate() {
+                if let Some((sp, wo)) = hit {
+                    let passes = shader.map(|a| (a, &mut *px));
+                    rays += u64::from(self.add_hit_with(passes, sp, *wo, &mut s[k], drawn[k], sum));
+                }
+            }
+            return rays;
+        };
+        if let Some(a) = shader {
+            hits.iter()
+                .flatten()
+                .for_each(|(sp, _)| a.add_first_hit(px, sp));
+        }
+        let is_hit = |k: usize| hits[k].is_some();
+        let mut rays = 0;
+        match shader {
+            Some(a) if a.splits() => {
+                let shaded = d.shade_group::<Lobes, G>(hits, s, drawn);
+                for (lobes, r) in (0..G).filter(|&k| is_hit(k)).map(|k| shaded[k]) {
+                    a.add_lobes(px, &lobes);
+                    sum.add(lobes.total, true);
+                    rays += u64::from(r);
+                }
+            }
+            _ => {
+                let shaded = d.shade_group::<Rgb, G>(hits, s, drawn);
+                for (v, r) in (0..G).filter(|&k| is_hit(k)).map(|k| shaded[k]) {
+                    sum.add(v, true);
+                    rays += u64::from(r);
+                }
+            }
+        }
+        rays
+    }
+
     /// Estimate at a hit; returns (value, rays traced).
     #[inline]
     pub fn shade(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
@@ -300,4 +356,120 @@ fn ro_exponents(world: &World, fallback: f32) -> Vec<f32> {
 #[inline]
 pub fn occlusion_value(blocked: Option<bool>) -> Rgb {
     Rgb::splat(f32::from(u8::from(blocked == Some(false))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ibl_brdf::{Brdf, Tabulated};
+    use ibl_core::{PixelSeeds, Vec4};
+    use ibl_envmap::{EnvMap, Mapping, Transform};
+    use ibl_scene::{Aov, Strategy};
+    use std::sync::Arc;
+
+    /// A group shaded together ([`Estimator::add_hits`]) adds exactly what its samples add
+    /// one at a time ([`Estimator::add_hit_with`]): the same sums, passes and ray counts,
+    /// bit for bit, for both strategies that shade groups, with and without the lobe
+    /// passes, over diffuse, Phong and measured materials, a lat-long map (the batched
+    /// lookups' fast path), a sun (BRDF draws that land in its cone) and a point light.
+    #[test]
+    fn a_group_adds_exactly_what_its_samples_add_alone() {
+        let toml = "[camera]\nfrom = [0.0, 1.5, 4.0]\nto = [0.0, 0.4, 0.0]\nfov_y = 45.0\nwidth = 24\nheight = 16\n\
+             [render]\nmode = \"direct\"\nspp = 8\n\
+             [environment]\nconstant = [1.0, 1.0, 1.0]\n\
+             [[light]]\ntype = \"sun\"\ndirection = [0.4, 1.0, 0.3]\nangular_radius = 8.0\nradiance = [30.0, 28.0, 25.0]\n\
+             [[light]]\ntype = \"point\"\nposition = [1.0, 2.0, 1.0]\nintensity = [3.0, 3.0, 3.0]\n\
+             [[object]]\nsphere = { center = [-0.7, 0.5, 0.0], radius = 0.5 }\nmaterial = { type = \"diffuse\", albedo = [0.7, 0.6, 0.5] }\n\
+             [[object]]\nsphere = { center = [0.7, 0.5, 0.0], radius = 0.5 }\nmaterial = { type = \"phong\", kd = [0.3, 0.3, 0.3], ks = [0.5, 0.5, 0.5], exponent = 40.0 }\n\
+             [[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 1.0, 0.0], size = 8.0 }\nmaterial = { type = \"diffuse\", albedo = [0.5, 0.5, 0.5] }\n";
+        let scene = ibl_scene::Scene::from_toml_str(toml, std::path::Path::new(".")).unwrap();
+        // A bright, uneven 64×32 sky, so that draws and lookups land on many texels.
+        let mut img = ibl_image::Image::new(64, 32).unwrap();
+        for (k, p) in img.pixels.iter_mut().enumerate() {
+            let (x, y) = ((k % 64) as f32, (k / 64) as f32);
+            let sun = if (x - 20.0).abs() < 2.0 && (y - 8.0).abs() < 2.0 {
+                50.0
+            } else {
+                0.0
+            };
+            *p = Vec4::new(0.2 + sun + x / 64.0, 0.3 + sun, 0.4 + y / 32.0, 1.0);
+        }
+        let env = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default()).unwrap();
+        // The plane gets a measured table (a smooth glossy lobe about the mirror direction).
+        let table = ibl_brdf::tabulated::InOutTable::from_fn([8, 8, 8, 4], |wi, wo| {
+            let r = Vec3::new(-wo.x, -wo.y, wo.z);
+            Rgb::splat(0.1 + 2.0 * wi.dot(r).max(0.0).powi(8))
+        })
+        .unwrap();
+        let table = Tabulated::new(ibl_brdf::tabulated::Table::InOut(table));
+        let (world, _) = crate::World::builder(scene)
+            .environment(env)
+            .brdf(2, Brdf::measured(Arc::new(table)))
+            .build()
+            .unwrap();
+        let lobes = AovSet::from_list(&[Aov::Albedo, Aov::Diffuse, Aov::Specular]).unwrap();
+        for strategy in [Strategy::Mis, Strategy::Brdf] {
+            for aovs in [AovSet::EMPTY, lobes] {
+                let opts = RenderOptions {
+                    strategy,
+                    aovs,
+                    ..world.scene().settings.clone()
+                };
+                let est = Estimator::new(&world, &opts).unwrap();
+                let shaded = group_against_alone(&est, opts.seed);
+                assert!(shaded > 500, "{strategy:?}: only {shaded} shaded samples");
+            }
+        }
+    }
+
+    /// Shades every pixel's first 8 samples as one group and one at a time; asserts that
+    /// both add the same; returns how many samples hit.
+    fn group_against_alone(est: &Estimator, seed: u64) -> usize {
+        const G: usize = 8;
+        let scene = est.scene();
+        let cam = &scene.camera;
+        let shader = est.aov_shader();
+        let stride = shader.map_or(0, |a| a.layout().stride());
+        let mut shaded = 0;
+        for (x, y) in (0..cam.height).flat_map(|y| (0..cam.width).map(move |x| (x, y))) {
+            let pixel = PixelSeeds::new(seed, x, y);
+            let mut s: [SampleStream; G] = std::array::from_fn(|k| pixel.stream(k as u32));
+            let rays: [Ray; G] = std::array::from_fn(|k| cam.ray(x, y, s[k].next_2d()));
+            let hit: [Option<SurfacePoint>; G] = std::array::from_fn(|k| scene.intersect(&rays[k]));
+            let mut alone = s.clone();
+            // The environment draws as the tile renderer makes them: one batch.
+            let mut drawn = [None; G];
+            let u: Vec<(usize, Vec2)> = (0..G)
+                .filter(|&k| hit[k].is_some())
+                .filter_map(|k| est.env_draw_u(&s[k]).map(|u| (k, u)))
+                .collect();
+            let mut e = vec![EnvSample::NONE; u.len()];
+            est.sample_env_batch(&u.iter().map(|p| p.1).collect::<Vec<_>>(), &mut e);
+            u.iter()
+                .zip(&e)
+                .for_each(|(&(k, _), &e)| drawn[k] = Some(e));
+            let (mut sum_g, mut sum_a) = (PixelSum::default(), PixelSum::default());
+            let (mut px_g, mut px_a) = (vec![0i128; stride], vec![0i128; stride]);
+            let hits = std::array::from_fn(|k| hit[k].as_ref().map(|sp| (sp, -rays[k].d)));
+            let rays_g = est.add_hits(shader, &mut px_g, hits, &mut s, &drawn, &mut sum_g);
+            let mut rays_a = 0;
+            for k in 0..G {
+                if let Some(sp) = &hit[k] {
+                    let passes = shader.map(|a| (a, &mut px_a[..]));
+                    let r =
+                        est.add_hit_with(passes, sp, -rays[k].d, &mut alone[k], None, &mut sum_a);
+                    rays_a += u64::from(r);
+                    shaded += 1;
+                }
+            }
+            assert_eq!(sum_g, sum_a, "pixel ({x}, {y})");
+            assert_eq!(px_g, px_a, "pixel ({x}, {y}): passes");
+            assert_eq!(rays_g, rays_a, "pixel ({x}, {y}): rays");
+            assert!(
+                (0..G).all(|k| s[k].dimension() == alone[k].dimension()),
+                "pixel ({x}, {y}): the streams must end where they end alone"
+            );
+        }
+        shaded
+    }
 }

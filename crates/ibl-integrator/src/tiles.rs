@@ -17,8 +17,10 @@ use rayon::prelude::*;
 use std::ops::Range;
 use std::time::Instant;
 
-/// Camera samples of a pixel traced together before any is shaded.
-const GROUP: u32 = 4;
+/// Camera samples of a pixel traced together before any is shaded, and then shaded
+/// together: eight fill the AVX2 path of the environment's batches ([`ibl_envmap::Lanes`];
+/// a group of four measured ~4 % slower with the shading in phases, docs/speed.md).
+const GROUP: u32 = 8;
 
 /// The wall-clock time a pass aims at: short enough that a stop request is honoured
 /// promptly, long enough that the per-pass overhead (a walk over all pixels, hashing each
@@ -250,26 +252,21 @@ fn render_tile(
     for (j, ((x, y), sum)) in pixels.zip(sums.iter_mut()).enumerate() {
         let px = &mut aovs[j * stride..(j + 1) * stride];
         let pixel = PixelSeeds::new(seed, x, y);
-        // Camera samples go in groups of four: their camera rays are traced back to back,
-        // so the CPU overlaps the independent traversals (measured: docs/speed.md), then
-        // each is shaded from its own stream, as it would be alone.
+        // Camera samples go in groups: their camera rays are traced back to back, so the
+        // CPU overlaps the independent traversals (measured: docs/speed.md), then the group
+        // is shaded in phases (`Estimator::add_hits`), each sample from its own stream, as
+        // it would be alone.
         let mut i = range.start;
         while i < range.end {
             let n = (range.end - i).min(GROUP);
             let stream = |k: u32| pixel.stream(i.wrapping_add(k));
-            let mut s = [stream(0), stream(1), stream(2), stream(3)];
-            let rays = [
-                cam.ray(x, y, s[0].next_2d()),
-                cam.ray(x, y, s[1].next_2d()),
-                cam.ray(x, y, s[2].next_2d()),
-                cam.ray(x, y, s[3].next_2d()),
-            ];
-            let trace = |k: u32| {
-                (k < n)
-                    .then(|| scene.intersect(&rays[k as usize]))
-                    .flatten()
-            };
-            let hit = [trace(0), trace(1), trace(2), trace(3)];
+            let mut s: [SampleStream; GROUP as usize] = std::array::from_fn(|k| stream(k as u32));
+            let rays: [Ray; GROUP as usize] =
+                std::array::from_fn(|k| cam.ray(x, y, s[k].next_2d()));
+            let mut hit: [Option<SurfacePoint>; GROUP as usize] = [None; GROUP as usize];
+            for k in 0..n as usize {
+                hit[k] = scene.intersect(&rays[k]);
+            }
             if est.is_occlusion() {
                 // AO / RO: the group's occlusion rays are traced two at a time (measured:
                 // +12-17 % on the renderer's AO rays); the same values.
@@ -288,17 +285,11 @@ fn render_tile(
                 continue;
             }
             let drawn = env_draws(est, &hit, &s, n);
-            for k in 0..n as usize {
-                match &hit[k] {
-                    Some(sp) => {
-                        let passes = shader.map(|a| (a, &mut *px));
-                        let wo = -rays[k].d;
-                        let traced = est.add_hit_with(passes, sp, wo, &mut s[k], drawn[k], sum);
-                        shadow_rays += u64::from(traced);
-                    }
-                    None => sum.add(est.miss(&rays[k]), false),
-                }
+            for k in (0..n as usize).filter(|&k| hit[k].is_none()) {
+                sum.add(est.miss(&rays[k]), false);
             }
+            let hits = std::array::from_fn(|k| hit[k].as_ref().map(|sp| (sp, -rays[k].d)));
+            shadow_rays += est.add_hits(shader, px, hits, &mut s, &drawn, sum);
             i += n;
         }
     }
