@@ -1,6 +1,7 @@
 """The Ray side of the driver: what to ship, starting or joining Ray, and waiting for the tasks
 (each part checked as it arrives, written once, its frame merged once all its parts are in)."""
 
+import os
 import shutil
 from pathlib import Path
 
@@ -80,12 +81,17 @@ def drive(args, ray, tracker, pending, parts_dir, frames, log):
             shard = pending.pop(ref)
             where, data = ray.get(ref)
             path = parts_dir / shard.part_name()
-            atomic.write(path, data)
-            why = partial.problem(path, frames.identity.for_frame(shard.frame), shard.samples)
+            # Checked under a name of its own before it takes the part's: a part of another
+            # render never sits where a resume or a merge would take it for this one's.
+            incoming = path.with_name(f".{path.name}.incoming")
+            atomic.write(incoming, data)
+            why = partial.problem(incoming, frames.identity.for_frame(shard.frame), shard.samples)
             if why:
+                incoming.unlink(missing_ok=True)
                 raise RuntimeError(
                     f"frame {shard.frame} shard {shard.index}: the part rendered on {where} is not of this "
                     f"render ({why}): that worker sees other scene files than the driver ({path})")
+            os.replace(incoming, path)
             done += 1
             log(f"frame {shard.frame} shard {shard.index} (samples {shard.samples.start}..{shard.samples.stop}) "
                 f"in: {done}/{total} tasks")
