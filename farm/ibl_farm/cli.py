@@ -69,7 +69,7 @@ def probe_identity(args, parts_dir):
     try:
         if done.returncode != 0:
             raise RuntimeError(done.stderr.strip())
-        return partial.read_header(probe).identity
+        return partial.read_header(args.render, probe).identity
     finally:
         probe.unlink(missing_ok=True)
 

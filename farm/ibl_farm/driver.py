@@ -85,7 +85,7 @@ def drive(args, ray, tracker, pending, parts_dir, frames, log):
             # render never sits where a resume or a merge would take it for this one's.
             incoming = path.with_name(f".{path.name}.incoming")
             atomic.write(incoming, data)
-            why = partial.problem(incoming, frames.identity.for_frame(shard.frame), shard.samples)
+            why = partial.problem(args.render, incoming, frames.identity.for_frame(shard.frame), shard.samples)
             if why:
                 incoming.unlink(missing_ok=True)
                 raise RuntimeError(

@@ -1,25 +1,15 @@
 """The header of a partial (`render --samples A..B -o PART.ckpt`, checkpoint format 4,
-docs/checkpoint.md): whose render it is and which samples and pixels it holds, read without
-its sums, so that the driver can tell a part of this job from a foreign or damaged one."""
+docs/checkpoint.md): whose render it is and which samples and pixels it holds, read by the
+job's own `render info --json` (without the sums), so that the driver can tell a part of this
+job from a foreign or damaged one without a copy of the binary layout."""
 
-import struct
+import json
+import subprocess
 from dataclasses import dataclass
-from pathlib import Path
 
-MAGIC = b"IBLCKPT\0"
+# The checkpoint format this farm's parts are checked against (`render info` reads them; a
+# part of another format is refused by it, naming both).
 VERSION = 4
-# Magic, version, width, height, spp, seed, digest (32), first sample, crop (x0, y0, x1, y1),
-# animated flag, frame, passes (bit mask), cut-out flags.
-_HEADER = struct.Struct("<8sIIIIQ32sIIIIIIIII")
-# Per pixel: R, G, B sums (i128 each), hits (u32), catcher samples (u32), the catchers' lit
-# and unshadowed sums (i128 each), then 16 bytes per summed pass channel; at the end BLAKE3
-# of everything before.
-RECORD_LEN = 3 * 16 + 4 + 4 + 2 * 16
-PASS_CHANNEL_LEN = 16
-# Summed channels of each pass, by bit: albedo, normal, depth, position, shadow (none of its
-# own: the ratio of the catcher sums), diffuse, specular.
-_PASS_CHANNELS = (3, 3, 1, 3, 0, 3, 3)
-CHECKSUM_LEN = 32
 
 
 @dataclass(frozen=True)
@@ -68,42 +58,35 @@ class Header:
     samples: range
 
 
-def read_header(path):
-    """The header of the partial at `path`, its length checked against it; ValueError naming
-    the file otherwise. (The sums' checksum is checked by `render merge`.)"""
-    path = Path(path)
+def read_header(render, path):
+    """The header of the partial at `path` as `render info --json` reads it (the binary that
+    writes the parts knows their layout; this module does not), its length checked against
+    it; ValueError naming the file otherwise. (The sums' checksum is checked by `render
+    merge`.)"""
     try:
-        with open(path, "rb") as f:
-            head = f.read(_HEADER.size)
-        length = path.stat().st_size
+        done = subprocess.run([str(render), "info", "--json", str(path)], capture_output=True, text=True)
     except OSError as e:
-        raise ValueError(f"{path}: cannot read it: {e.strerror}") from None
-    if len(head) < _HEADER.size:
-        raise ValueError(f"{path}: truncated ({len(head)} bytes), not a partial")
-    (magic, version, width, height, spp, seed, digest, first,
-     x0, y0, x1, y1, animated, frame, passes, cutout) = _HEADER.unpack(head)
-    if magic != MAGIC:
-        raise ValueError(f"{path}: not an ibl checkpoint")
-    if version != VERSION:
-        raise ValueError(f"{path}: checkpoint format {version}, this farm reads format {VERSION} "
-                         "(a render binary of another version wrote it)")
-    if (not (x0 < x1 <= width and y0 < y1 <= height) or animated not in (0, 1)
-            or passes >> len(_PASS_CHANNELS) or cutout not in (0, 1, 3)):
-        raise ValueError(f"{path}: damaged header")
-    channels = sum(c for bit, c in enumerate(_PASS_CHANNELS) if passes >> bit & 1)
-    record = RECORD_LEN + PASS_CHANNEL_LEN * channels
-    expected = _HEADER.size + (x1 - x0) * (y1 - y0) * record + CHECKSUM_LEN
-    if length != expected:
-        raise ValueError(f"{path}: {length} bytes, a partial of its header has {expected} (truncated or damaged)")
-    identity = Identity(digest, seed, width, height, frame if animated else None, passes)
-    return Header(identity, (x0, y0, x1, y1), range(first, first + spp))
-
-
-def problem(path, want, samples):
-    """Why the file at `path` is not the whole-frame part of samples `samples` of the render
-    `want`, in words; None when it is."""
+        raise ValueError(f"{path}: cannot run {render} info: {e.strerror}") from None
+    if done.returncode != 0:
+        raise ValueError(done.stderr.strip().removeprefix("render info: error: ") or
+                         f"{path}: {render} info exited with {done.returncode}")
     try:
-        h = read_header(path)
+        h = json.loads(done.stdout)
+        if h["format"] != VERSION:
+            raise ValueError(f"{path}: checkpoint format {h['format']}, this farm reads format {VERSION}")
+        identity = Identity(bytes.fromhex(h["digest"]), h["seed"], h["width"], h["height"],
+                            h["frame"], h["passes"])
+        (x0, y0, x1, y1), (first, end) = h["crop"], h["samples"]
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path}: {render} info printed what this farm cannot read ({e})") from None
+    return Header(identity, (x0, y0, x1, y1), range(first, end))
+
+
+def problem(render, path, want, samples):
+    """Why the file at `path` is not the whole-frame part of samples `samples` of the render
+    `want`, in words (as `render` reads it); None when it is."""
+    try:
+        h = read_header(render, path)
     except ValueError as e:
         return str(e)
     why = h.identity.differs(want)

@@ -34,7 +34,7 @@ def what_is_left(args, identity, parts_dir, ledger, log):
             if not path.exists():
                 left.tasks.append(shard)
                 continue
-            why = partial.problem(path, want, shard.samples)
+            why = partial.problem(args.render, path, want, shard.samples)
             if why is None:
                 log(f"frame {frame} shard {shard.index}: reusing {path}")
                 left.reused[frame].append(shard.part_name())

@@ -8,6 +8,7 @@ mod checkpoint;
 mod crop;
 mod default_scene;
 mod display;
+mod info;
 mod interrupt;
 mod merge;
 mod progress;
@@ -489,8 +490,17 @@ fn peak_rss_mib() -> Option<f64> {
 fn main() -> ExitCode {
     let started = Instant::now();
     let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    // `render merge …` is a subcommand; any other first argument is a scene (a scene file
-    // named `merge` is `./merge`).
+    // `render merge …` and `render info …` are subcommands; any other first argument is a
+    // scene (a scene file named `merge` is `./merge`).
+    if argv.get(1).is_some_and(|a| a == "info") {
+        return match info::main(&argv[2..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("render info: error: {e:#}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     if argv.get(1).is_some_and(|a| a == "merge") {
         return match merge::main(&argv[2..]) {
             Ok(()) => ExitCode::SUCCESS,

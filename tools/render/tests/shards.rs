@@ -261,3 +261,99 @@ fn a_turntable_frame_is_the_still_scene_at_its_keyed_rotation() {
     let e = fails(&[tt, "--frames", "20..30", "-o", "x.exr"], d);
     assert!(e.contains("has frames 0..24"), "{e}");
 }
+
+/// `render info` reads a part's header as `render merge` does and says what it holds: the
+/// text line and the JSON object (what the farm reads) carry the resolution, seed, samples,
+/// crop, passes and the digest the merge compares; two parts of one render have the same
+/// digest, a part of another seed or scene does not; a damaged part is an error naming it,
+/// and the files before it are still printed.
+#[test]
+fn render_info_says_what_a_part_holds() {
+    let dir = setup();
+    let d = dir.path();
+    ok(
+        &[
+            "s.toml",
+            "--samples",
+            "4..10",
+            "--crop",
+            "3,2,17,11",
+            "--aov",
+            "albedo,depth",
+            "-o",
+            "a.ckpt",
+            "--quiet",
+        ],
+        d,
+    );
+    ok(
+        &[
+            "s.toml",
+            "--samples",
+            "0..4",
+            "--aov",
+            "albedo,depth",
+            "-o",
+            "b.ckpt",
+            "--quiet",
+        ],
+        d,
+    );
+    ok(
+        &[
+            "s.toml",
+            "--samples",
+            "0..4",
+            "--seed",
+            "7",
+            "-o",
+            "c.ckpt",
+            "--quiet",
+        ],
+        d,
+    );
+    let o = common::render(&["info", "--json", "a.ckpt", "b.ckpt", "c.ckpt"], d);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let lines: Vec<serde_json::Value> = String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    let a = &lines[0];
+    assert_eq!(a["path"], "a.ckpt");
+    assert_eq!(a["format"], 4);
+    assert_eq!(
+        (a["width"].as_u64(), a["height"].as_u64()),
+        (Some(21), Some(13))
+    );
+    assert_eq!(a["seed"], 0);
+    assert_eq!(a["frame"], serde_json::Value::Null);
+    assert_eq!(a["samples"], serde_json::json!([4, 10]));
+    assert_eq!(a["crop"], serde_json::json!([3, 2, 17, 11]));
+    assert_eq!(a["pass_names"], serde_json::json!(["albedo", "depth"]));
+    assert_eq!(a["passes"], 0b101);
+    assert_eq!(a["digest"].as_str().map(str::len), Some(64));
+    assert_eq!(lines[1]["crop"], serde_json::json!([0, 0, 21, 13]));
+    assert_eq!(lines[1]["digest"], a["digest"], "two parts of one render");
+    assert_eq!(lines[2]["seed"], 7);
+    assert_eq!(lines[2]["passes"], 0);
+    let text = common::render(&["info", "a.ckpt"], d);
+    let text = String::from_utf8(text.stdout).unwrap();
+    assert!(
+        text.contains("21x13 (a still scene), seed 0, samples 4..10, columns 3..17, rows 2..11, passes albedo,depth"),
+        "{text}"
+    );
+    // A truncated part: an error naming it, after the good file's line.
+    let bytes = std::fs::read(d.join("b.ckpt")).unwrap();
+    std::fs::write(d.join("short.ckpt"), &bytes[..bytes.len() - 1]).unwrap();
+    let o = common::render(&["info", "a.ckpt", "short.ckpt"], d);
+    assert!(!o.status.success());
+    assert_eq!(String::from_utf8_lossy(&o.stdout).lines().count(), 1);
+    let e = common::stderr(&o);
+    assert!(
+        e.contains("render info: error: checkpoint short.ckpt"),
+        "{e}"
+    );
+    assert!(fails(&["info", "missing.ckpt"], d).contains("missing.ckpt"));
+}
