@@ -123,6 +123,18 @@ impl Distribution1D {
         self.cdf[i + 1] - self.cdf[i]
     }
 
+    /// Asks the CPU to bring what [`Self::pmf`]`(i)` reads into cache (a hint: no effect on
+    /// any value, never faults).
+    #[inline]
+    pub fn prefetch_pmf(&self, i: usize) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: prefetching is a hint and never faults, whatever the address.
+        unsafe {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            _mm_prefetch::<_MM_HINT_T0>(self.cdf.as_ptr().wrapping_add(i).cast());
+        }
+    }
+
     /// Samples a bin: returns `(index, pmf, u_remapped)` where `u_remapped` in [0, 1) is the
     /// position of `u` inside the chosen bin's CDF step, reusable as a fresh uniform sample.
     #[inline]

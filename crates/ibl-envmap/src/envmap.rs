@@ -718,6 +718,38 @@ impl EnvMap {
         lanes::each(&uv, |uv| map.lookup_uv(uv) * self.scale)
     }
 
+    /// Asks the CPU to bring the texels that [`Self::eval_batch`] of `dirs` will read into
+    /// cache, and with `pdf` the sampling densities [`Self::eval_pdf_batch`] reads too, so
+    /// that a caller with other work to do first (tracing the directions' shadow rays) finds
+    /// them there. A hint: it changes no value. Lat-long maps only (the renderer's case);
+    /// nothing for the others, nor before the sampler is built.
+    pub fn prefetch_lookups(&self, dirs: &[Vec3], pdf: bool) {
+        let (Source::Chart(chart), Some(s)) = (&self.source, self.sampler.get()) else {
+            return;
+        };
+        let Chart::LatLong(map) = &**chart else {
+            return;
+        };
+        let g = &map.grid;
+        for &dir in dirs {
+            let uv = latlong::dir_to_uv(self.map_dir(dir));
+            let x = map.placement.texel_coord(uv.x, g.w).max(0.0) as usize;
+            let y = map.placement.texel_coord(uv.y, g.h).max(0.0) as usize;
+            let k = y.min(g.h - 1) * g.w + x.min(g.w - 1);
+            for p in [k, k + g.w] {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: prefetching is a hint and never faults, whatever the address.
+                unsafe {
+                    use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+                    _mm_prefetch::<_MM_HINT_T0>(g.data.as_ptr().wrapping_add(p).cast());
+                }
+            }
+            if pdf {
+                s.prefetch_pdf(uv);
+            }
+        }
+    }
+
     /// [`Self::eval_pdf`] of `N` lanes, stage by stage across the lanes as
     /// [`Self::eval_lanes`].
     #[inline(always)]

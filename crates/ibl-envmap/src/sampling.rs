@@ -346,6 +346,28 @@ impl Sampler {
         self.pdf_st(chart, sheet, st, jac)
     }
 
+    /// The cell (column, row of its sheet) holding cell coordinates `st`.
+    #[inline]
+    fn cell(&self, st: Vec2) -> (usize, usize) {
+        let col = ((st.x * self.w as f32) as usize).min(self.w - 1);
+        let j = ((st.y * self.h as f32).max(0.0) as usize).min(self.h - 1);
+        (col, j)
+    }
+
+    /// Asks the CPU to bring what [`Self::pdf_st`] of `st` on sheet 0 reads into cache (a
+    /// hint: it changes no value).
+    #[inline]
+    pub fn prefetch_pdf(&self, st: Vec2) {
+        if self.uniform {
+            return;
+        }
+        let (col, j) = self.cell(st);
+        match &self.table {
+            Table::Cdf { rows, .. } => rows[j].prefetch_pmf(col),
+            Table::Alias { .. } => {}
+        }
+    }
+
     /// [`Self::pdf`] of the direction at cell coordinates `st` of `sheet` with Jacobian
     /// `jac`, as [`Chart::dir_to_st_jacobian`] gives them.
     #[inline]
@@ -353,8 +375,7 @@ impl Sampler {
         if self.uniform {
             return INV_4PI;
         }
-        let col = ((st.x * self.w as f32) as usize).min(self.w - 1);
-        let j = ((st.y * self.h as f32).max(0.0) as usize).min(self.h - 1);
+        let (col, j) = self.cell(st);
         let row = sheet * self.h + j;
         let area = self.area(row, col);
         if area <= 0.0 || jac <= 0.0 || !chart.st_valid(st) {

@@ -200,6 +200,13 @@ fn batched_lookups_are_the_scalar_lookups_bit_for_bit() {
                 (rgb_bits(c), p.to_bits())
             })
             .collect();
+        // The prefetch hint takes any direction (poles, seam, zero, NaN) and changes no
+        // lookup after it.
+        let mut odd = d.clone();
+        odd.extend([Vec3::NAN, Vec3::INFINITY, Vec3::new(f32::NAN, 1.0, 0.0)]);
+        for pdf in [false, true] {
+            odd.chunks(7).for_each(|c| env.prefetch_lookups(c, pdf));
+        }
         for lanes in paths() {
             let got = in_batches(&d, |i, o| env.eval_batch_on(lanes, i, o));
             for (i, (g, w)) in got.iter().zip(&eval).enumerate() {

@@ -242,8 +242,9 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
     }
 
     /// [`Self::shade_terms`] for a group of camera samples, in phases across the group:
-    /// every sample's BRDF draw and its shadow ray; then the environment along all the
-    /// visible draws as one SIMD batch ([`EnvMap::eval_pdf_batch`] for `mis`,
+    /// every sample's BRDF draw; a prefetch of what the draws' environment lookups will read;
+    /// the draws' shadow rays; then the environment along all the visible draws as one SIMD
+    /// batch ([`EnvMap::eval_pdf_batch`] for `mis`,
     /// [`EnvMap::eval_batch`] for `brdf`: each lookup is a chain of dependent loads, and side
     /// by side in lanes they overlap, as the environment draws do: docs/speed.md); then each
     /// sample's terms. Every sample takes the same draws, rays and additions as alone, so
@@ -275,7 +276,7 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
             let ub = s[k].next_2d();
             // mis: the environment technique's draw, in the stream's order.
             let e = mis.then(|| draw_env(self.env, &mut s[k], drawn[k]));
-            let lit = self.brdf_draw(&from, &frame, &brdf, wo_l, ub, &mut out[k].1);
+            let lit = self.brdf_dir(&frame, &brdf, wo_l, ub);
             if let Some(l) = &lit {
                 (dirs[m], owner[m]) = (l.dir, k);
                 m += 1;
@@ -288,6 +289,21 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
                 e,
                 lit,
             });
+        }
+        // The lookups' texels (and densities) are fetched while the shadow rays are traced:
+        // over a mesh the rays take long enough to hide the misses (measured: docs/speed.md).
+        self.env.prefetch_lookups(&dirs[..m], mis);
+        let n_drawn = m;
+        m = 0;
+        for j in 0..n_drawn {
+            let k = owner[j];
+            let l = lanes[k].as_mut().expect("a drawn lane");
+            if self.visible(&l.from, dirs[j], &mut out[k].1) {
+                (dirs[m], owner[m]) = (dirs[j], k);
+                m += 1;
+            } else {
+                l.lit = None;
+            }
         }
         // The environment along the visible draws: radiance and, for mis, density.
         let mut along = [None; G];
@@ -363,9 +379,12 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         mis: bool,
         rays: &mut u32,
     ) -> T {
-        let Some(lit) = self.brdf_draw(from, f, brdf, wo, u, rays) else {
+        let Some(lit) = self.brdf_dir(f, brdf, wo, u) else {
             return T::ZERO;
         };
+        if !self.visible(from, lit.dir, rays) {
+            return T::ZERO;
+        }
         let c = if mis {
             self.brdf_mis_term(&lit, self.env.eval_pdf(lit.dir))
         } else {
@@ -374,20 +393,14 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         T::term(c, brdf, wo, || lit.bs.wi)
     }
 
-    /// The BRDF draw from `u` when the environment is visible along it: the draw and its
-    /// world direction (`None`: no draw, or its shadow ray is blocked).
-    fn brdf_draw(
-        &self,
-        from: &ShadowOrigin,
-        f: &Frame,
-        brdf: &Brdf,
-        wo: Vec3,
-        u: Vec2,
-        rays: &mut u32,
-    ) -> Option<LitDraw> {
+    /// The BRDF draw from `u` and its world direction (`None`: no draw).
+    #[inline]
+    fn brdf_dir(&self, f: &Frame, brdf: &Brdf, wo: Vec3, u: Vec2) -> Option<LitDraw> {
         let bs = brdf.sample(wo, u)?;
-        let dir = f.to_world(bs.wi);
-        self.visible(from, dir, rays).then_some(LitDraw { bs, dir })
+        Some(LitDraw {
+            bs,
+            dir: f.to_world(bs.wi),
+        })
     }
 
     /// The MIS-weighted contribution of a visible BRDF draw, given the environment's
