@@ -20,6 +20,11 @@ def what_is_left(args, identity, parts_dir, ledger, log):
     checked against `identity`: scene digest, seed, resolution, frame, samples, whole frame)
     and the tasks still to run; logs each decision."""
     left = Left()
+    # A part the last driver received but had not checked yet (it died in between): it is
+    # not known to be this render's, and its task runs again.
+    for stale in sorted(parts_dir.glob(".*.incoming")):
+        log(f"removing {stale}: received by an earlier run, never checked")
+        stale.unlink(missing_ok=True)
     for frame in args.frames:
         want = identity.for_frame(frame)
         out = plan.frame_output(args.output, args.scene, frame, args.format)

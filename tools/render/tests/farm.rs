@@ -302,6 +302,10 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_or
     child.wait().unwrap();
     assert!(log.contains("frame 1 merged -> "), "{log}");
     assert!(!out.join("turntable_0003.exr").exists(), "{log}");
+    // As if it had died between receiving a part and checking it: the rerun removes the
+    // unchecked file (and renders its task again).
+    let stale = out.join("parts/.turntable_0003_s0.ckpt.incoming");
+    std::fs::write(&stale, b"half a part").unwrap();
     let o = farm(&python, &out, 96, &[]).output().unwrap();
     let rerun = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{rerun}\n{}", stderr(&o));
@@ -312,6 +316,10 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_or
         );
     }
     assert_eq!(rerun.matches(" merged -> ").count(), 4, "{rerun}");
+    assert!(
+        !stale.exists() && rerun.contains("never checked"),
+        "{rerun}"
+    );
     assert_frames_equal_single_renders(&out, d, 96);
     eprintln!(
         "farm with its driver killed, then rerun ({} parts reused): {:.1} s",
