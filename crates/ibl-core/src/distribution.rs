@@ -12,7 +12,9 @@ use glam::Vec2;
 /// A piecewise-constant density over [0, 1) with `n` equal bins.
 #[derive(Clone, Debug)]
 pub struct Distribution1D {
-    func: Vec<f32>,
+    /// Number of bins. (The weights themselves are not kept: the CDF holds all a draw and
+    /// a pmf need, and a 4096×2048 map's rows would spend 32 MiB on them.)
+    n: usize,
     /// `cdf[0] = 0`, `cdf[n] = 1`, non-decreasing.
     cdf: Vec<f32>,
     /// `guide[k]` = how many CDF entries are ≤ k/n, for k = 0..=n: the answer of the search
@@ -69,7 +71,7 @@ impl Distribution1D {
             guide.push(count as u32);
         }
         Distribution1D {
-            func,
+            n,
             cdf,
             guide,
             integral: total / n as f64,
@@ -79,7 +81,7 @@ impl Distribution1D {
     /// Number of bins.
     #[inline]
     pub fn len(&self) -> usize {
-        self.func.len()
+        self.n
     }
 
     /// Always false: a distribution has at least one bin.
@@ -94,16 +96,10 @@ impl Distribution1D {
         self.integral
     }
 
-    /// The (sanitized) bin weights.
-    #[inline]
-    pub fn func(&self) -> &[f32] {
-        &self.func
-    }
-
     /// The bin containing `u`: the `i` with `cdf[i] ≤ u < cdf[i+1]`, skipping empty bins.
     #[inline]
     fn find(&self, u: f32) -> usize {
-        let n = self.func.len();
+        let n = self.n;
         let k = ((u * n as f32) as usize).min(n - 1);
         let (lo, hi) = (self.guide[k] as usize, self.guide[k + 1] as usize);
         // The guide's bounds hold unless rounding put `u` across a k/n boundary (or u is out
@@ -153,20 +149,20 @@ impl Distribution1D {
     #[inline]
     pub fn sample_continuous(&self, u: f32) -> (f32, f32, usize) {
         let (i, _, du) = self.sample_discrete(u);
-        let x = ((i as f32 + du) / self.func.len() as f32).min(crate::ONE_MINUS_EPSILON);
+        let x = ((i as f32 + du) / self.n as f32).min(crate::ONE_MINUS_EPSILON);
         (x, self.pdf_bin(i), i)
     }
 
     /// Density of bin `i` with respect to x ∈ [0, 1).
     #[inline]
     pub fn pdf_bin(&self, i: usize) -> f32 {
-        self.pmf(i) * self.func.len() as f32
+        self.pmf(i) * self.n as f32
     }
 
     /// Density at `x` ∈ [0, 1) (points outside are clamped to the end bins).
     #[inline]
     pub fn pdf(&self, x: f32) -> f32 {
-        let n = self.func.len();
+        let n = self.n;
         let i = ((x * n as f32) as isize).clamp(0, n as isize - 1) as usize;
         self.pdf_bin(i)
     }
@@ -193,7 +189,7 @@ pub fn sample_discrete_lanes<const N: usize>(
     let mut len = [0usize; N];
     for l in 0..N {
         let (dl, ul) = (d[l], u[l]);
-        let n = dl.func.len();
+        let n = dl.n;
         let k = ((ul * n as f32) as usize).min(n - 1);
         let (lo, hi) = (dl.guide[k] as usize, dl.guide[k + 1] as usize);
         let last = dl.cdf.len() - 1;
@@ -219,7 +215,7 @@ pub fn sample_discrete_lanes<const N: usize>(
     let mut du = [0.0f32; N];
     for l in 0..N {
         let dl = d[l];
-        let i = base[l].saturating_sub(1).min(dl.func.len() - 1);
+        let i = base[l].saturating_sub(1).min(dl.n - 1);
         let p = dl.pmf(i);
         idx[l] = i;
         pmf[l] = p;
