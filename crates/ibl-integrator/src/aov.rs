@@ -175,6 +175,10 @@ impl Terms for Lobes {
             specular,
         }
     }
+    #[inline]
+    fn total(&self) -> Rgb {
+        self.total
+    }
 }
 
 /// The specular lobe's share of fr(ωi, ωo), per channel: a term c = L·fr·k of the estimate

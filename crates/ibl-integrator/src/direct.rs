@@ -46,6 +46,8 @@ pub(crate) trait Terms: Copy + std::ops::AddAssign {
     /// The term `c` of light arriving from local direction `wi()` at a point of `brdf`
     /// seen from `wo` (`wi` is only evaluated by the split).
     fn term(c: Rgb, brdf: &Brdf, wo: Vec3, wi: impl FnOnce() -> Vec3) -> Self;
+    /// The beauty's value: all the terms.
+    fn total(&self) -> Rgb;
 }
 
 impl Terms for Rgb {
@@ -54,6 +56,11 @@ impl Terms for Rgb {
     #[inline(always)]
     fn term(c: Rgb, _: &Brdf, _: Vec3, _: impl FnOnce() -> Vec3) -> Rgb {
         c
+    }
+
+    #[inline(always)]
+    fn total(&self) -> Rgb {
+        *self
     }
 }
 
@@ -85,8 +92,8 @@ impl ShadowOrigin {
     }
 }
 
-/// A BRDF draw whose shadow ray reached the environment.
-struct LitDraw {
+/// A BRDF draw and its world direction.
+struct BrdfDraw {
     bs: BrdfSample,
     /// `bs.wi` in world space.
     dir: Vec3,
@@ -102,7 +109,7 @@ struct GroupLane<'a> {
     /// The environment technique's draw (`mis` only).
     e: Option<EnvSample>,
     /// The BRDF technique's draw, if it sees the environment.
-    lit: Option<LitDraw>,
+    lit: Option<BrdfDraw>,
 }
 
 /// The environment draw of the stream's next dimension: `drawn` when the caller made it from
@@ -306,16 +313,9 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
             }
         }
         // The environment along the visible draws: radiance and, for mis, density.
+        let looked = self.lookups::<G>(&dirs[..m], mis);
         let mut along = [None; G];
-        if mis {
-            let mut looked = [(Rgb::ZERO, 0.0f32); G];
-            self.env.eval_pdf_batch(&dirs[..m], &mut looked[..m]);
-            (0..m).for_each(|j| along[owner[j]] = Some(looked[j]));
-        } else {
-            let mut looked = [Rgb::ZERO; G];
-            self.env.eval_batch(&dirs[..m], &mut looked[..m]);
-            (0..m).for_each(|j| along[owner[j]] = Some((looked[j], 0.0)));
-        }
+        (0..m).for_each(|j| along[owner[j]] = Some(looked[j]));
         for (k, lane) in lanes.iter().enumerate() {
             let (Some(l), Some((sp, _))) = (lane, hits[k]) else {
                 continue;
@@ -323,13 +323,10 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
             let brdf: &Brdf = &l.brdf;
             let rays = &mut out[k].1;
             let mut lo: T = match (&l.lit, along[k]) {
-                (Some(lit), Some(le_pe)) => {
-                    let c = if mis {
-                        self.brdf_mis_term(lit, le_pe)
-                    } else {
-                        self.brdf_term(lit, le_pe.0)
-                    };
-                    T::term(c, brdf, l.wo, || lit.bs.wi)
+                (Some(lit), Some(env)) => {
+                    T::term(self.brdf_contribution(lit, env, mis), brdf, l.wo, || {
+                        lit.bs.wi
+                    })
                 }
                 _ => T::ZERO,
             };
@@ -385,42 +382,57 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         if !self.visible(from, lit.dir, rays) {
             return T::ZERO;
         }
-        let c = if mis {
-            self.brdf_mis_term(&lit, self.env.eval_pdf(lit.dir))
+        let env = if mis {
+            self.env.eval_pdf(lit.dir)
         } else {
-            self.brdf_term(&lit, self.env.eval(lit.dir))
+            (self.env.eval(lit.dir), 0.0)
         };
-        T::term(c, brdf, wo, || lit.bs.wi)
+        T::term(self.brdf_contribution(&lit, env, mis), brdf, wo, || {
+            lit.bs.wi
+        })
     }
 
     /// The BRDF draw from `u` and its world direction (`None`: no draw).
     #[inline]
-    fn brdf_dir(&self, f: &Frame, brdf: &Brdf, wo: Vec3, u: Vec2) -> Option<LitDraw> {
+    fn brdf_dir(&self, f: &Frame, brdf: &Brdf, wo: Vec3, u: Vec2) -> Option<BrdfDraw> {
         let bs = brdf.sample(wo, u)?;
-        Some(LitDraw {
+        Some(BrdfDraw {
             bs,
             dir: f.to_world(bs.wi),
         })
     }
 
-    /// The MIS-weighted contribution of a visible BRDF draw, given the environment's
-    /// radiance and sampling density along it (`env.eval_pdf(lit.dir)`).
+    /// The contribution of a visible BRDF draw, given the environment's radiance and (for
+    /// `mis`, MIS-weighted against environment sampling) its sampling density along it:
+    /// `env.eval_pdf(lit.dir)`, or `(env.eval(lit.dir), _)` without `mis`.
     #[inline]
-    fn brdf_mis_term(&self, lit: &LitDraw, (le, pe): (Rgb, f32)) -> Rgb {
-        le * lit.bs.weight * power(lit.bs.pdf, pe) + self.suns_hit(lit)
+    fn brdf_contribution(&self, lit: &BrdfDraw, (le, pe): (Rgb, f32), mis: bool) -> Rgb {
+        if mis {
+            le * lit.bs.weight * power(lit.bs.pdf, pe) + self.suns_hit(lit)
+        } else {
+            le * lit.bs.weight + self.suns_hit(lit)
+        }
     }
 
-    /// The contribution of a visible BRDF draw alone (strategy `brdf`), given the
-    /// environment's radiance along it.
-    #[inline]
-    fn brdf_term(&self, lit: &LitDraw, le: Rgb) -> Rgb {
-        le * lit.bs.weight + self.suns_hit(lit)
+    /// The environment along `dirs` (at most `G`) as one SIMD batch: radiance and, for
+    /// `mis`, sampling density (0 without).
+    fn lookups<const G: usize>(&self, dirs: &[Vec3], mis: bool) -> [(Rgb, f32); G] {
+        let m = dirs.len();
+        let mut looked = [(Rgb::ZERO, 0.0f32); G];
+        if mis {
+            self.env.eval_pdf_batch(dirs, &mut looked[..m]);
+        } else {
+            let mut le = [Rgb::ZERO; G];
+            self.env.eval_batch(dirs, &mut le[..m]);
+            (0..m).for_each(|j| looked[j].0 = le[j]);
+        }
+        looked
     }
 
     /// What a visible BRDF draw gets from the suns whose cones it lands in (MIS against the
     /// suns' own cone sampling, in `analytic`).
     #[inline]
-    fn suns_hit(&self, lit: &LitDraw) -> Rgb {
+    fn suns_hit(&self, lit: &BrdfDraw) -> Rgb {
         self.lighting.suns_hit(lit.dir, lit.bs.pdf) * lit.bs.weight
     }
 

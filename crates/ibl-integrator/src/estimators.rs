@@ -6,7 +6,7 @@
 use crate::accumulator::PixelSum;
 use crate::aov::{AovShader, Lobes};
 use crate::catcher::shade_catcher;
-use crate::direct::Direct;
+use crate::direct::{Direct, Terms};
 use crate::{RenderOptions, World};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, warp};
@@ -215,26 +215,12 @@ impl<'a> Estimator<'a> {
                 .flatten()
                 .for_each(|(sp, _)| a.add_first_hit(px, sp));
         }
-        let is_hit = |k: usize| hits[k].is_some();
-        let mut rays = 0;
         match shader {
             Some(a) if a.splits() => {
-                let shaded = d.shade_group::<Lobes, G>(hits, s, drawn);
-                for (lobes, r) in (0..G).filter(|&k| is_hit(k)).map(|k| shaded[k]) {
-                    a.add_lobes(px, &lobes);
-                    sum.add(lobes.total, true);
-                    rays += u64::from(r);
-                }
+                add_shaded::<Lobes, G>(d, hits, s, drawn, sum, |lobes| a.add_lobes(px, lobes))
             }
-            _ => {
-                let shaded = d.shade_group::<Rgb, G>(hits, s, drawn);
-                for (v, r) in (0..G).filter(|&k| is_hit(k)).map(|k| shaded[k]) {
-                    sum.add(v, true);
-                    rays += u64::from(r);
-                }
-            }
+            _ => add_shaded::<Rgb, G>(d, hits, s, drawn, sum, |_| {}),
         }
-        rays
     }
 
     /// Estimate at a hit; returns (value, rays traced).
@@ -334,6 +320,26 @@ impl<'a> Estimator<'a> {
         }
         r
     }
+}
+
+/// A group shaded together ([`Direct::shade_group`]) into `T`, each hit sample's total added
+/// to `sum` and its terms handed to `passes`; returns the rays traced.
+fn add_shaded<T: Terms, const G: usize>(
+    d: &Direct,
+    hits: [Option<(&SurfacePoint, Vec3)>; G],
+    s: &mut [SampleStream; G],
+    drawn: &[Option<EnvSample>; G],
+    sum: &mut PixelSum,
+    mut passes: impl FnMut(&T),
+) -> u64 {
+    let shaded = d.shade_group::<T, G>(hits, s, drawn);
+    let mut rays = 0;
+    for (t, r) in (0..G).filter(|&k| hits[k].is_some()).map(|k| shaded[k]) {
+        passes(&t);
+        sum.add(t.total(), true);
+        rays += u64::from(r);
+    }
+    rays
 }
 
 /// The exponent of each material's reflection-occlusion lobe: a Phong material's own, a
@@ -438,16 +444,7 @@ mod tests {
             let hit: [Option<SurfacePoint>; G] = std::array::from_fn(|k| scene.intersect(&rays[k]));
             let mut alone = s.clone();
             // The environment draws as the tile renderer makes them: one batch.
-            let mut drawn = [None; G];
-            let u: Vec<(usize, Vec2)> = (0..G)
-                .filter(|&k| hit[k].is_some())
-                .filter_map(|k| est.env_draw_u(&s[k]).map(|u| (k, u)))
-                .collect();
-            let mut e = vec![EnvSample::NONE; u.len()];
-            est.sample_env_batch(&u.iter().map(|p| p.1).collect::<Vec<_>>(), &mut e);
-            u.iter()
-                .zip(&e)
-                .for_each(|(&(k, _), &e)| drawn[k] = Some(e));
+            let drawn = crate::tiles::env_draws(est, &hit, &s, G as u32);
             let (mut sum_g, mut sum_a) = (PixelSum::default(), PixelSum::default());
             let (mut px_g, mut px_a) = (vec![0i128; stride], vec![0i128; stride]);
             let hits = std::array::from_fn(|k| hit[k].as_ref().map(|sp| (sp, -rays[k].d)));

@@ -301,14 +301,14 @@ fn render_tile(
 /// each from the numbers its own stream hands the environment technique
 /// ([`Estimator::env_draw_u`]), so that every sample shades exactly as it would alone.
 /// `None` for misses and strategies without a single environment draw.
-fn env_draws(
+pub(crate) fn env_draws<const G: usize>(
     est: &Estimator,
-    hit: &[Option<SurfacePoint>; GROUP as usize],
-    s: &[SampleStream; GROUP as usize],
+    hit: &[Option<SurfacePoint>; G],
+    s: &[SampleStream; G],
     n: u32,
-) -> [Option<EnvSample>; GROUP as usize] {
-    let mut out = [None; GROUP as usize];
-    let (mut u, mut at, mut m) = ([Vec2::ZERO; GROUP as usize], [0; GROUP as usize], 0);
+) -> [Option<EnvSample>; G] {
+    let mut out = [None; G];
+    let (mut u, mut at, mut m) = ([Vec2::ZERO; G], [0; G], 0);
     for k in 0..n as usize {
         if hit[k].is_some()
             && let Some(uk) = est.env_draw_u(&s[k])
@@ -318,7 +318,7 @@ fn env_draws(
         }
     }
     if m > 0 {
-        let mut e = [EnvSample::NONE; GROUP as usize];
+        let mut e = [EnvSample::NONE; G];
         est.sample_env_batch(&u[..m], &mut e[..m]);
         for j in 0..m {
             out[at[j]] = Some(e[j]);

@@ -492,20 +492,16 @@ fn main() -> ExitCode {
     let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
     // `render merge …` and `render info …` are subcommands; any other first argument is a
     // scene (a scene file named `merge` is `./merge`).
-    if argv.get(1).is_some_and(|a| a == "info") {
-        return match info::main(&argv[2..]) {
+    type Subcommand = fn(&[std::ffi::OsString]) -> anyhow::Result<()>;
+    let subcommands: [(&str, Subcommand); 2] = [("merge", merge::main), ("info", info::main)];
+    if let Some((name, run)) = subcommands
+        .into_iter()
+        .find(|(name, _)| argv.get(1).is_some_and(|a| a == *name))
+    {
+        return match run(&argv[2..]) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
-                eprintln!("render info: error: {e:#}");
-                ExitCode::FAILURE
-            }
-        };
-    }
-    if argv.get(1).is_some_and(|a| a == "merge") {
-        return match merge::main(&argv[2..]) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("render merge: error: {e:#}");
+                eprintln!("render {name}: error: {e:#}");
                 ExitCode::FAILURE
             }
         };
