@@ -11,6 +11,22 @@ use exr::prelude::{AnyChannels, FlatSamples, ReadChannels, ReadLayers};
 use glam::Vec4;
 use std::path::Path;
 
+/// Writes `s` (as f32) into lane `lane` of `pixels`, which is as long.
+fn fill_lane(s: &FlatSamples, pixels: &mut [Vec4], lane: usize) {
+    match s {
+        FlatSamples::F16(v) => pixels
+            .iter_mut()
+            .zip(v)
+            .for_each(|(p, h)| p[lane] = h.to_f32()),
+        FlatSamples::F32(v) => pixels.iter_mut().zip(v).for_each(|(p, &f)| p[lane] = f),
+        FlatSamples::U32(v) => pixels
+            .iter_mut()
+            .zip(v)
+            .for_each(|(p, &u)| p[lane] = u as f32),
+    }
+}
+
+/// The samples as f32.
 pub(crate) fn to_f32(s: &FlatSamples) -> Vec<f32> {
     match s {
         FlatSamples::F16(v) => v.iter().map(|h| h.to_f32()).collect(),
@@ -108,35 +124,38 @@ pub(crate) fn read(path: &Path) -> Result<Loaded> {
             .find(|c| names.contains(&c.name.to_string().as_str()));
         bare.or_else(|| channels.list.iter().find(base_matches))
     };
-    let (r, g, b) = match (find(&["R", "r"]), find(&["G", "g"]), find(&["B", "b"])) {
-        (Some(r), Some(g), Some(b)) => (
-            to_f32(&r.sample_data),
-            to_f32(&g.sample_data),
-            to_f32(&b.sample_data),
-        ),
-        _ => match find(&["Y", "y"]).or(if channels.list.len() == 1 {
-            channels.list.first()
-        } else {
-            None
-        }) {
-            Some(y) => {
-                let y = to_f32(&y.sample_data);
-                (y.clone(), y.clone(), y)
-            }
-            None => {
-                let names: Vec<String> = channels.list.iter().map(|c| c.name.to_string()).collect();
-                bail!("the EXR layer has no R, G, B (or Y) channels; it has {names:?}")
-            }
-        },
-    };
-    let a = find(&["A", "a"]).map(|c| to_f32(&c.sample_data));
+    // Each channel goes straight into its lane of the pixels: a 4096×2048 map's channels
+    // are 32 MiB each, and converting them to f32 vectors first held a second copy of all
+    // of them at once, the load's memory peak.
+    let lanes: Vec<(&exr::prelude::AnyChannel<FlatSamples>, usize)> =
+        match (find(&["R", "r"]), find(&["G", "g"]), find(&["B", "b"])) {
+            (Some(r), Some(g), Some(b)) => vec![(r, 0), (g, 1), (b, 2)],
+            _ => match find(&["Y", "y"]).or(if channels.list.len() == 1 {
+                channels.list.first()
+            } else {
+                None
+            }) {
+                Some(y) => vec![(y, 0), (y, 1), (y, 2)],
+                None => {
+                    let names: Vec<String> =
+                        channels.list.iter().map(|c| c.name.to_string()).collect();
+                    bail!("the EXR layer has no R, G, B (or Y) channels; it has {names:?}")
+                }
+            },
+        };
+    let alpha = find(&["A", "a"]).map(|c| (c, 3));
     let n = w * h;
-    if r.len() != n || g.len() != n || b.len() != n || a.as_ref().is_some_and(|a| a.len() != n) {
+    if lanes
+        .iter()
+        .chain(&alpha)
+        .any(|(c, _)| c.sample_data.len() != n)
+    {
         bail!("EXR channel sizes do not match the {w}×{h} data window");
     }
-    let pixels = (0..n)
-        .map(|i| Vec4::new(r[i], g[i], b[i], a.as_ref().map_or(1.0, |a| a[i])))
-        .collect();
+    let mut pixels = vec![Vec4::new(0.0, 0.0, 0.0, 1.0); n];
+    for (c, lane) in lanes.iter().chain(&alpha) {
+        fill_lane(&c.sample_data, &mut pixels, *lane);
+    }
     Ok(Loaded {
         image: Image::from_pixels(w, h, pixels)?,
         envmap,
