@@ -200,8 +200,7 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32], split_budget: f32) -> Bla
             stats: BuildStats::default(),
         };
     }
-    let boxes: Vec<Aabb> = tris.iter().map(Triangle::aabb).collect();
-    let (topo, refs, stats) = wide_tree(&boxes, Some(tris), split_budget);
+    let (topo, refs, stats) = wide_tree(tris.iter().map(Triangle::aabb), Some(tris), split_budget);
     let mut blocks = Vec::new();
     let (nodes, _, shape) = bvh8::build_tree(
         topo,
@@ -291,7 +290,7 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
         let (spheres, ids) = (spheres.to_vec(), input_ids.to_vec());
         return blas_from_parts(empty, spheres, ids, BuildStats::default());
     }
-    let (topo, refs, stats) = wide_tree(boxes, None, 0.0);
+    let (topo, refs, stats) = wide_tree(boxes.iter().copied(), None, 0.0);
     let (nodes, order, shape) = bvh8::build_tree(
         topo,
         |j| ref_box(&refs[j]),
@@ -343,7 +342,7 @@ fn ref_box(r: &sah::Ref) -> (Vec3A, Vec3A) {
 /// instruction count on its rays), and its search is itself superlinear on overlapping
 /// boxes (2 s for 200 000 random coplanar triangles).
 fn wide_tree(
-    boxes: &[Aabb],
+    boxes: impl ExactSizeIterator<Item = Aabb>,
     tris: Option<&[Triangle]>,
     split_budget: f32,
 ) -> (bvh8::Topology, Vec<sah::Ref>, sah::Stats) {

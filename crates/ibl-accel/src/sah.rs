@@ -21,7 +21,7 @@
 //! leaves then hold references, several of which may name one triangle.
 
 use crate::spatial_split;
-use crate::wide::{self, Choice, Choices, Costs};
+use crate::wide::{self, Choices, Costs};
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node};
@@ -156,7 +156,11 @@ struct Ctx<'a> {
 /// within the reference budget, so a triangle may have several
 /// references: at most `split_budget` more than there are triangles per triangle (0: no
 /// spatial splits). Deterministic: the same tree on any number of threads.
-pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32) -> Built {
+pub(crate) fn build(
+    boxes: impl ExactSizeIterator<Item = Aabb>,
+    tris: Option<&[Triangle]>,
+    split_budget: f32,
+) -> Built {
     let n = boxes.len();
     if n == 0 {
         return Built {
@@ -183,8 +187,12 @@ pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32
         tris,
         min_overlap: spatial_split::ALPHA * all.bounds.half_area(),
     };
-    let mut nodes = vec![Bvh2Node::default(); 2 * cap - 1];
-    let mut choices = vec![[Choice::default(); 7]; 2 * cap - 1];
+    // Zeroed, not filled: below `PARALLEL_MIN` a subtree's nodes fill the front of its
+    // slots (`build_node`), so the slots the budget did not need are never written and
+    // their pages never become resident (a third of these arrays for a mesh without
+    // spatial splits: 55 MiB for 1M triangles).
+    let mut nodes: Vec<Bvh2Node> = bytemuck::zeroed_vec(2 * cap - 1);
+    let mut choices: Vec<Choices> = bytemuck::zeroed_vec(2 * cap - 1);
     let (root, desc) = nodes.split_first_mut().expect("n ≥ 1");
     let (root_c, desc_c) = choices.split_first_mut().expect("n ≥ 1");
     let at = Place {
@@ -198,7 +206,7 @@ pub(crate) fn build(boxes: &[Aabb], tris: Option<&[Triangle]>, split_budget: f32
         me_c: root_c,
         desc_c,
     };
-    let (stats, _) = build_node(&ctx, &mut refs, n, all, at, out);
+    let (stats, _, _) = build_node(&ctx, &mut refs, n, all, at, out);
     let bvh = Bvh2 {
         nodes,
         primitive_indices: (0..refs.len() as u32).collect(),
@@ -234,12 +242,15 @@ struct Out<'a> {
 
 /// Builds the subtree over the `n` references at the front of `refs` (the rest of `refs`
 /// is room for clipped references' second pieces): its root into `out.me`, its other nodes
-/// into `out.desc` (2·refs.len() − 2 slots, enough for one leaf per slot of `refs`).
-/// Children are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left child's
-/// descendants, then the right child's. Each child gets the room left in proportion to its
-/// size; unused slots stay unreachable. Returns the
-/// subtree's stats and its costs in the collapse to 8 wide (each node's choices go to the
-/// `_c` slots beside it).
+/// into `out.desc` (at least 2·refs.len() − 2 slots, enough for one leaf per slot of
+/// `refs`). Children are adjacent: `me`'s are `desc[0]` and `desc[1]`, then come the left
+/// child's descendants, then the right child's. Each child gets the room left in
+/// proportion to its size. Ranges built on parallel tasks get node slots in that proportion
+/// too (each task's place must be known before its sibling's is built); a range built
+/// serially packs its nodes at the front of its slots, so unused slots gather at the ends
+/// of the parallel ranges and stay unreachable. Returns the subtree's stats, its costs in
+/// the collapse to 8 wide (each node's choices go to the `_c` slots beside it) and how
+/// many of `desc`'s slots it used.
 fn build_node(
     ctx: &Ctx,
     refs: &mut [Ref],
@@ -247,7 +258,7 @@ fn build_node(
     b: Bounds,
     at: Place,
     out: Out,
-) -> (Stats, Costs) {
+) -> (Stats, Costs, usize) {
     let Out {
         me,
         desc,
@@ -264,7 +275,7 @@ fn build_node(
             references: 1,
             ..Stats::default()
         };
-        return (stats, costs);
+        return (stats, costs, 0);
     }
     *me = Bvh2Node::new(b.bounds, 0, at.desc_at);
     let (nl, nr, lb, rb, kind) = split(ctx, refs, n, &b, at.depth);
@@ -277,10 +288,8 @@ fn build_node(
     }
     let (kids, rest) = desc.split_at_mut(2);
     let (kl, kr) = kids.split_at_mut(1);
-    let (dl, dr) = rest.split_at_mut(2 * cap_l - 2);
     let (kids_c, rest_c) = desc_c.split_at_mut(2);
     let (kl_c, kr_c) = kids_c.split_at_mut(1);
-    let (dl_c, dr_c) = rest_c.split_at_mut(2 * cap_l - 2);
     let (rl, rr) = refs.split_at_mut(cap_l);
     let depth = at.depth + 1;
     let pl = Place {
@@ -288,29 +297,47 @@ fn build_node(
         desc_at: at.desc_at + 2,
         depth,
     };
-    let pr = Place {
+    // The right child's descendants start after `left_slots` of `rest`.
+    let pr = |left_slots: usize| Place {
         first: at.first + cap_l as u32,
-        desc_at: at.desc_at + 2 * cap_l as u32,
+        desc_at: at.desc_at + 2 + left_slots as u32,
         depth,
     };
-    let out_l = Out {
-        me: &mut kl[0],
-        desc: dl,
-        me_c: &mut kl_c[0],
-        desc_c: dl_c,
-    };
-    let out_r = Out {
-        me: &mut kr[0],
-        desc: dr,
-        me_c: &mut kr_c[0],
-        desc_c: dr_c,
-    };
-    let left = || build_node(ctx, rl, nl, lb, pl, out_l);
-    let right = || build_node(ctx, rr, nr, rb, pr, out_r);
-    let ((sl, cl), (sr, cr)) = if n >= PARALLEL_MIN {
-        rayon::join(left, right)
+    let ((sl, cl, ul), (sr, cr, ur)) = if n >= PARALLEL_MIN {
+        let (dl, dr) = rest.split_at_mut(2 * cap_l - 2);
+        let (dl_c, dr_c) = rest_c.split_at_mut(2 * cap_l - 2);
+        let out_l = Out {
+            me: &mut kl[0],
+            desc: dl,
+            me_c: &mut kl_c[0],
+            desc_c: dl_c,
+        };
+        let out_r = Out {
+            me: &mut kr[0],
+            desc: dr,
+            me_c: &mut kr_c[0],
+            desc_c: dr_c,
+        };
+        let at_r = pr(2 * cap_l - 2);
+        rayon::join(
+            || build_node(ctx, rl, nl, lb, pl, out_l),
+            || build_node(ctx, rr, nr, rb, at_r, out_r),
+        )
     } else {
-        (left(), right())
+        let out_l = Out {
+            me: &mut kl[0],
+            desc: &mut *rest,
+            me_c: &mut kl_c[0],
+            desc_c: &mut *rest_c,
+        };
+        let left = build_node(ctx, rl, nl, lb, pl, out_l);
+        let out_r = Out {
+            me: &mut kr[0],
+            desc: &mut rest[left.2..],
+            me_c: &mut kr_c[0],
+            desc_c: &mut rest_c[left.2..],
+        };
+        (left, build_node(ctx, rr, nr, rb, pr(left.2), out_r))
     };
     // Leaves below: the references, which spatial splits further down may have multiplied.
     let prims = (sl.references + sr.references) as u32;
@@ -323,7 +350,7 @@ fn build_node(
         spatial_splits: u64::from(kind == Kind::Spatial),
         references: 0,
     };
-    (own.join(sl).join(sr), costs)
+    (own.join(sl).join(sr), costs, 2 + ul + ur)
 }
 
 /// How a node was split.
@@ -437,7 +464,62 @@ struct Slots {
 impl Slots {
     #[inline(always)]
     fn of(self, c: f32) -> usize {
-        (((c - self.lo) * self.scale) as usize).min(self.count - 1)
+        // The clamp in floats, then a plain truncation: the same slot as a saturating cast
+        // then `min`, without the cast's range tests (`f32::max` takes NaN to 0).
+        let x = ((c - self.lo) * self.scale)
+            .max(0.0)
+            .min((self.count - 1) as f32);
+        // SAFETY: `x` is in [0, count − 1] (not NaN), so it fits a u32.
+        unsafe { x.to_int_unchecked::<u32>() as usize }
+    }
+}
+
+/// The three axes' [`Slots`] at once, for binning: one SIMD pass gives a centroid's three
+/// slots, the same as [`Slots::of`] per axis. An axis whose centroids coincide (no
+/// `Slots`) maps every centroid to slot 0, so its bins offer no split.
+#[derive(Clone, Copy)]
+struct Slots3 {
+    lo: Vec3A,
+    scale: Vec3A,
+    last: Vec3A,
+}
+
+impl Slots3 {
+    fn new(slots: &[Option<Slots>; 3]) -> Slots3 {
+        let part = |f: fn(&Slots) -> f32| {
+            Vec3A::from_array(std::array::from_fn(|a| slots[a].as_ref().map_or(0.0, f)))
+        };
+        Slots3 {
+            lo: part(|s| s.lo),
+            scale: part(|s| s.scale),
+            last: part(|s| (s.count - 1) as f32),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn of(&self, c: Vec3A) -> [usize; 3] {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86-64.
+        let i = unsafe {
+            let x = _mm_mul_ps(_mm_sub_ps(c.into(), self.lo.into()), self.scale.into());
+            // `maxps` gives its second operand when either is NaN: NaN → 0, as `Slots::of`.
+            let x = _mm_min_ps(_mm_max_ps(x, _mm_setzero_ps()), self.last.into());
+            let mut i = [0i32; 4];
+            _mm_storeu_si128(i.as_mut_ptr().cast(), _mm_cvttps_epi32(x));
+            i
+        };
+        [i[0] as usize, i[1] as usize, i[2] as usize]
+    }
+
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline(always)]
+    fn of(&self, c: Vec3A) -> [usize; 3] {
+        std::array::from_fn(|a| {
+            let x = ((c[a] - self.lo[a]) * self.scale[a]).max(0.0).min(self.last[a]);
+            // SAFETY: `x` is in [0, last] (not NaN).
+            unsafe { x.to_int_unchecked::<u32>() as usize }
+        })
     }
 }
 
@@ -498,17 +580,44 @@ fn object_plan_in<const S: usize>(refs: &[Ref], b: &Bounds) -> Option<ObjectPlan
     if slots.iter().all(Option::is_none) {
         return None;
     }
-    let mut bins = [[EMPTY_BIN; S]; 3];
-    for r in refs.iter() {
+    let slots3 = Slots3::new(&slots);
+    let bin_in = |bins: &mut [[Bin; S]; 3], r: &Ref| {
         let (c, bx) = (r.centre(), r.bounds());
-        for (a, s) in slots.iter().enumerate() {
-            if let Some(s) = s {
-                let bin = &mut bins[a][s.of(c[a])];
-                bin.count += 1;
-                bin.bounds = bin.bounds.union(&bx);
-            }
+        for (bins, k) in bins.iter_mut().zip(slots3.of(c)) {
+            let bin = &mut bins[k.min(S - 1)];
+            bin.count += 1;
+            bin.bounds = bin.bounds.union(&bx);
         }
+    };
+    // Two sets of bins, for alternate references: neighbours often fall in the same slot,
+    // and one set would chain each update on the last one's store. Unions and counts do
+    // not depend on the order, so the merged bins are the same.
+    let mut bins = [[EMPTY_BIN; S]; 3];
+    if refs.len() < 512 {
+        refs.iter().for_each(|r| bin_in(&mut bins, r));
+        return best_split(&bins, &slots, refs.len());
     }
+    let mut odd = [[EMPTY_BIN; S]; 3];
+    let mut pairs = refs.chunks_exact(2);
+    for p in &mut pairs {
+        bin_in(&mut bins, &p[0]);
+        bin_in(&mut odd, &p[1]);
+    }
+    if let [r] = pairs.remainder() {
+        bin_in(&mut bins, r);
+    }
+    for (b, o) in bins.iter_mut().flatten().zip(odd.iter().flatten()) {
+        b.add(o);
+    }
+    best_split(&bins, &slots, refs.len())
+}
+
+/// The cheapest split between the slots of `bins` (the bins of `n` references).
+fn best_split<const S: usize>(
+    bins: &[[Bin; S]; 3],
+    slots: &[Option<Slots>; 3],
+    n: usize,
+) -> Option<ObjectPlan> {
     let mut best: Option<ObjectPlan> = None;
     for a in (0..3).filter(|&a| slots[a].is_some()) {
         let bins = &bins[a];
@@ -522,7 +631,7 @@ fn object_plan_in<const S: usize>(refs: &[Ref], b: &Bounds) -> Option<ObjectPlan
         let mut left = EMPTY_BIN;
         for k in 0..S - 1 {
             left.add(&bins[k]);
-            if left.count == 0 || left.count as usize == refs.len() {
+            if left.count == 0 || left.count as usize == n {
                 continue;
             }
             let cost = left.bounds.half_area() * left.count as f32 + right[k + 1].0;
@@ -548,9 +657,12 @@ fn object_plan_in<const S: usize>(refs: &[Ref], b: &Bounds) -> Option<ObjectPlan
 fn apply_object(refs: &mut [Ref], p: &ObjectPlan) -> (usize, Bounds, Bounds) {
     match p.how {
         ObjectSplit::Pair => (1, bounds_of(&refs[..1]), bounds_of(&refs[1..])),
-        ObjectSplit::Binned { axis, last, slots } => {
-            partition(refs, |r| slots.of(r.centre()[axis]) <= last)
-        }
+        // One loop per axis: the axis is not looked up per reference.
+        ObjectSplit::Binned { axis, last, slots } => match axis {
+            0 => partition(refs, |r| slots.of(r.centre().x) <= last),
+            1 => partition(refs, |r| slots.of(r.centre().y) <= last),
+            _ => partition(refs, |r| slots.of(r.centre().z) <= last),
+        },
     }
 }
 
@@ -595,18 +707,20 @@ impl Bounds {
 /// Moves the refs satisfying `left` to the front, keeping no order; returns how many, and
 /// the bounds of both parts (gathered on the way: the pass reads every ref anyway).
 fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Bounds, Bounds) {
-    let mut l = bounds_of(&[]);
-    let mut r = l;
+    let mut sides = [Bounds::EMPTY; 2];
     let mut i = 0;
     for j in 0..refs.len() {
-        if left(&refs[j]) {
-            l.grow(&refs[j]);
-            refs.swap(i, j);
-            i += 1;
-        } else {
-            r.grow(&refs[j]);
-        }
+        // Without a branch on the side, a coin toss at most nodes: a reference that stays
+        // right is swapped with itself (the same order as swapping only the left ones).
+        let r = refs[j];
+        let go = left(&r);
+        let k = if go { i } else { j };
+        refs[j] = refs[k];
+        refs[k] = r;
+        i += usize::from(go);
+        sides[usize::from(!go)].grow(&r);
     }
+    let [l, r] = sides;
     (i, l, r)
 }
 
@@ -631,8 +745,10 @@ mod tests {
         let mut used = vec![false; b.refs.len()];
         let mut pending = vec![0usize];
         let mut reachable = 0;
+        let mut reached = vec![false; bvh.nodes.len()];
         while let Some(k) = pending.pop() {
             reachable += 1;
+            reached[k] = true;
             let node = &bvh.nodes[k];
             if node.prim_count > 0 {
                 assert_eq!(node.prim_count, 1);
@@ -655,6 +771,10 @@ mod tests {
             }
         }
         assert_eq!(reachable, 2 * m - 1);
+        // Slots the tree does not reach were never written (their pages need not exist).
+        let zero = |n: &Bvh2Node| bytemuck::bytes_of(n).iter().all(|&x| x == 0);
+        let stray = (bvh.nodes.iter().zip(&reached)).filter(|(n, r)| !**r && !zero(n));
+        assert_eq!(stray.count(), 0, "unreachable node slots written");
         assert_eq!(used.iter().filter(|&&u| u).count(), m);
         assert!(seen.iter().all(|s| !s.is_empty()));
         seen
@@ -677,7 +797,7 @@ mod tests {
     #[test]
     fn identical_boxes_get_a_balanced_tree() {
         let boxes = vec![unit_box(Vec3A::ONE); 1000];
-        let b = build(&boxes, None, SPLIT_BUDGET);
+        let b = build(boxes.iter().copied(), None, SPLIT_BUDGET);
         check(&b, &boxes);
         let s = b.stats;
         // Cut in the middle every time: ⌈log₂ 1000⌉ + 1 levels, each passing over all 1000.
@@ -696,7 +816,7 @@ mod tests {
                 Aabb::new(c, c + 1e-9)
             })
             .collect();
-        let b = build(&boxes, None, SPLIT_BUDGET);
+        let b = build(boxes.iter().copied(), None, SPLIT_BUDGET);
         check(&b, &boxes);
         let s = b.stats;
         assert!(s.depth <= SAH_DEPTH + 13, "{s:?}");
@@ -736,7 +856,7 @@ mod tests {
             let build_on = |t| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build();
                 pool.expect("pool")
-                    .install(|| build(&boxes, spatial, SPLIT_BUDGET))
+                    .install(|| build(boxes.iter().copied(), spatial, SPLIT_BUDGET))
             };
             let (a, b) = (build_on(1), build_on(3));
             check_refs(&a, &boxes);
@@ -756,12 +876,64 @@ mod tests {
     }
 
     #[test]
+    fn slots_are_those_of_a_saturating_cast() {
+        // The slot maps clamp in floats and truncate; the tree is the one the saturating
+        // cast `((c − lo)·scale) as usize`, then `min`, gave: same slots everywhere,
+        // including the coordinate at `lo` under an infinite scale (NaN) and +∞.
+        let old = |s: Slots, c: f32| (((c - s.lo) * s.scale) as usize).min(s.count - 1);
+        let scales = [1.0, 16.0 * (1.0 - f32::EPSILON) / 3.0, 1e30, f32::INFINITY];
+        let cs = [0.0, 1e-30, 0.1, 0.5, 1.0, 2.999, 3.0, 7.0, 1e20, f32::MIN_POSITIVE];
+        for count in [4, 8, BINS] {
+            for &scale in &scales {
+                for lo in [0.0, -1.5, 2.0] {
+                    let s = Slots { lo, scale, count };
+                    let s3 = Slots3::new(&[Some(s), None, Some(s)]);
+                    for c in cs.iter().map(|&c| lo + c) {
+                        assert_eq!(s.of(c), old(s, c), "{c} in {lo} × {scale}, {count}");
+                        let k = s3.of(Vec3A::new(c, c, c));
+                        assert_eq!(k, [old(s, c), 0, old(s, c)], "{c} in {lo} × {scale}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn node_slots_the_budget_did_not_need_gather_into_whole_pages() {
+        // A tessellated square: no spatial splits, so the budget's third of the node slots
+        // goes unused. Serially built ranges pack their nodes at the front of their slots,
+        // so most of that third is whole 4 KiB pages that are never written (allocated
+        // zeroed, they never become resident). Filled in proportion down to the leaves,
+        // the unused slots would be strewn over every page.
+        let k = 160;
+        let at = |i: usize, j: usize| Vec3A::new(i as f32, j as f32, 0.0);
+        let tris: Vec<Triangle> = (0..k * k)
+            .flat_map(|c| {
+                let (i, j) = (c % k, c / k);
+                let [a, b, d, e] = [at(i, j), at(i + 1, j), at(i, j + 1), at(i + 1, j + 1)];
+                [(a, b, e), (a, e, d)].map(|(v0, v1, v2)| Triangle { v0, v1, v2 })
+            })
+            .collect();
+        let boxes: Vec<Aabb> = tris.iter().map(tri_box).collect();
+        let b = build(boxes.iter().copied(), Some(&tris), SPLIT_BUDGET);
+        check(&b, &boxes);
+        assert_eq!(b.stats.spatial_splits, 0);
+        let per_page = 4096 / std::mem::size_of::<Bvh2Node>();
+        let pages = b.bvh.nodes.chunks(per_page);
+        let zero = |n: &Bvh2Node| bytemuck::bytes_of(n).iter().all(|&x| x == 0);
+        let written = pages.clone().filter(|p| !p.iter().all(zero)).count();
+        let share = written as f64 / pages.len() as f64;
+        let needed = (2 * tris.len() - 1) as f64 / b.bvh.nodes.len() as f64;
+        assert!(share < needed + 0.05, "{written} of {} pages written", pages.len());
+    }
+
+    #[test]
     fn spatial_splits_cover_every_triangle_within_the_budget() {
         // Every point of a triangle must lie in one of its references' boxes (else a ray
         // could miss it), and the references stay within the budget.
         let tris = scattered_triangles();
         let boxes: Vec<Aabb> = tris.iter().map(tri_box).collect();
-        let b = build(&boxes, Some(&tris), SPLIT_BUDGET);
+        let b = build(boxes.iter().copied(), Some(&tris), SPLIT_BUDGET);
         let refs = check_refs(&b, &boxes);
         let n = tris.len() as f64;
         assert!(

@@ -31,7 +31,7 @@ const MAX_PRIMS: u32 = 3;
 /// One entry of the programme's table: what to do with a node given `i + 1` slots. Packed
 /// in a byte (`kind` in bits 6–7, the slot counts − 1 of the left and right child in bits
 /// 0–2 and 3–5), so the table costs 7 bytes per binary node.
-#[derive(Clone, Copy, Default, PartialEq, Eq, Debug)]
+#[derive(Clone, Copy, Default, PartialEq, Eq, Debug, bytemuck::Zeroable)]
 pub(crate) struct Choice(u8);
 
 const LEAF: u8 = 0;
@@ -295,7 +295,7 @@ mod tests {
                 })
                 .collect();
             let boxes: Vec<_> = tris.iter().map(Triangle::aabb).collect();
-            sah::build(&boxes, Some(&tris), sah::SPLIT_BUDGET)
+            sah::build(boxes.iter().copied(), Some(&tris), sah::SPLIT_BUDGET)
         })
         .collect()
     }
