@@ -516,7 +516,9 @@ impl Slots3 {
     #[inline(always)]
     fn of(&self, c: Vec3A) -> [usize; 3] {
         std::array::from_fn(|a| {
-            let x = ((c[a] - self.lo[a]) * self.scale[a]).max(0.0).min(self.last[a]);
+            let x = ((c[a] - self.lo[a]) * self.scale[a])
+                .max(0.0)
+                .min(self.last[a]);
             // SAFETY: `x` is in [0, last] (not NaN).
             unsafe { x.to_int_unchecked::<u32>() as usize }
         })
@@ -882,7 +884,18 @@ mod tests {
         // including the coordinate at `lo` under an infinite scale (NaN) and +∞.
         let old = |s: Slots, c: f32| (((c - s.lo) * s.scale) as usize).min(s.count - 1);
         let scales = [1.0, 16.0 * (1.0 - f32::EPSILON) / 3.0, 1e30, f32::INFINITY];
-        let cs = [0.0, 1e-30, 0.1, 0.5, 1.0, 2.999, 3.0, 7.0, 1e20, f32::MIN_POSITIVE];
+        let cs = [
+            0.0,
+            1e-30,
+            0.1,
+            0.5,
+            1.0,
+            2.999,
+            3.0,
+            7.0,
+            1e20,
+            f32::MIN_POSITIVE,
+        ];
         for count in [4, 8, BINS] {
             for &scale in &scales {
                 for lo in [0.0, -1.5, 2.0] {
@@ -924,7 +937,11 @@ mod tests {
         let written = pages.clone().filter(|p| !p.iter().all(zero)).count();
         let share = written as f64 / pages.len() as f64;
         let needed = (2 * tris.len() - 1) as f64 / b.bvh.nodes.len() as f64;
-        assert!(share < needed + 0.05, "{written} of {} pages written", pages.len());
+        assert!(
+            share < needed + 0.05,
+            "{written} of {} pages written",
+            pages.len()
+        );
     }
 
     #[test]
