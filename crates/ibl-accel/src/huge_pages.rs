@@ -29,6 +29,43 @@ unsafe impl<T: Copy + Sync> Sync for HugeSlice<T> {}
 impl<T: Copy> HugeSlice<T> {
     /// Builds the array from exactly `len` items of `items`.
     pub(crate) fn from_iter(len: usize, items: impl IntoIterator<Item = T>) -> Self {
+        let empty = HugeSlice::<T>::uninit(len);
+        let mut n = 0;
+        for item in items.into_iter().take(len) {
+            // SAFETY: n < len, inside the allocation.
+            unsafe { empty.ptr.as_ptr().add(n).write(item) };
+            n += 1;
+        }
+        assert_eq!(n, len, "HugeSlice::from_iter: iterator too short");
+        empty
+    }
+
+    /// Builds the array `[f(0), f(1), …, f(len − 1)]`, on the current rayon pool.
+    pub(crate) fn from_fn_par(len: usize, f: impl Fn(usize) -> T + Sync) -> Self
+    where
+        T: Send,
+    {
+        use rayon::prelude::*;
+        let empty = HugeSlice::<T>::uninit(len);
+        // SAFETY: the allocation holds `len` Ts; MaybeUninit needs no initialisation.
+        let slots: &mut [std::mem::MaybeUninit<T>] =
+            unsafe { std::slice::from_raw_parts_mut(empty.ptr.as_ptr().cast(), len) };
+        const CHUNK: usize = 4096;
+        slots
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (i, slot) in chunk.iter_mut().enumerate() {
+                    slot.write(f(c * CHUNK + i));
+                }
+            });
+        // Every slot was written above.
+        empty
+    }
+
+    /// The allocation for `len` elements, not yet written (callers write all of them before
+    /// the slice is read).
+    fn uninit(len: usize) -> Self {
         let size = len
             .checked_mul(size_of::<T>())
             .expect("array size overflows");
@@ -53,13 +90,6 @@ impl<T: Copy> HugeSlice<T> {
         if size >= HUGE_PAGE {
             advise_huge(ptr.as_ptr() as *mut u8, size);
         }
-        let mut n = 0;
-        for item in items.into_iter().take(len) {
-            // SAFETY: n < len, inside the allocation.
-            unsafe { ptr.as_ptr().add(n).write(item) };
-            n += 1;
-        }
-        assert_eq!(n, len, "HugeSlice::from_iter: iterator too short");
         HugeSlice {
             ptr,
             len,

@@ -77,8 +77,9 @@ pub use work::QueryWork;
 use bvh8::Node8;
 use glam::{Vec3, Vec3A};
 use huge_pages::HugeSlice;
-use obvhs::{aabb::Aabb, triangle::Triangle};
+use obvhs::aabb::Aabb;
 use query_ray::QueryRay;
+use rayon::prelude::*;
 use triangle::Tri4;
 
 /// Which input primitive a hit refers to: an index into the slices given to [`Accel::build`].
@@ -187,20 +188,29 @@ fn blas_from_parts<P: Copy>(
     }
 }
 
-/// The triangle BVH: flat for a few triangles, else the collapsed tree whose leaves share
-/// [`Tri4`] blocks ([`pack_leaves`]).
-fn triangle_blas(tris: &[Triangle], input_ids: &[u32], split_budget: f32) -> Blas<Tri4> {
-    let verts = |i: usize| [tris[i].v0, tris[i].v1, tris[i].v2];
-    if tris.len() <= FLAT {
+/// The triangle BVH over the `valid` valid triangles of `triangles` (the others are left
+/// out; primitives keep their input index): flat for a few triangles, else the collapsed
+/// tree whose leaves share [`Tri4`] blocks ([`pack_leaves`]).
+fn triangle_blas(triangles: &[[Vec3; 3]], valid: usize, split_budget: f32) -> Blas<Tri4> {
+    let verts = |i: usize| triangles[i].map(Vec3A::from);
+    let valid_ids = || {
+        (0u32..)
+            .zip(triangles)
+            .filter(|(_, t)| triangle::is_valid_triangle(t))
+            .map(|(i, _)| i)
+    };
+    if valid <= FLAT {
+        let ids: Vec<u32> = valid_ids().collect();
         return Blas {
             nodes: HugeSlice::from_iter(0, std::iter::empty()),
             prims: HugeSlice::from_iter(0, std::iter::empty()),
-            ids: input_ids.to_vec(),
-            flat_tris: (0..tris.len()).map(verts).collect(),
+            flat_tris: ids.iter().map(|&i| verts(i as usize)).collect(),
+            ids,
             stats: BuildStats::default(),
         };
     }
-    let (topo, refs, stats) = wide_tree(tris.iter().map(Triangle::aabb), Some(tris), split_budget);
+    let prims = valid_ids().map(|i| (i, spatial_split::triangle(&triangles[i as usize]).aabb()));
+    let (topo, refs, stats) = wide_tree(prims, Some(triangles), split_budget);
     let mut blocks = Vec::new();
     let (nodes, _, shape) = bvh8::build_tree(
         topo,
@@ -208,19 +218,21 @@ fn triangle_blas(tris: &[Triangle], input_ids: &[u32], split_budget: f32) -> Bla
         MAX_LEAF,
         |leaves, order| pack_leaves(leaves, order, &mut blocks),
     );
-    // Blocks hold references; their lanes test the referenced triangles.
-    let tri_of = |r: u32| refs[r as usize].prim as usize;
-    let prims = blocks.iter().map(|&(m, n)| {
-        let v = m.map(|r| verts(tri_of(r)));
+    // Blocks hold references; their lanes test the referenced triangles. (In parallel: a
+    // million triangles' blocks took 0.1 s on one thread.)
+    let tri_of = |r: u32| refs[r as usize].prim;
+    let prims = HugeSlice::from_fn_par(blocks.len(), |b| {
+        let (m, n) = blocks[b];
+        let v = m.map(|r| verts(tri_of(r) as usize));
         Tri4::new(&v[..n as usize])
     });
     let ids = blocks
-        .iter()
-        .flat_map(|(m, _)| m.map(|r| input_ids[tri_of(r)]))
+        .par_iter()
+        .flat_map_iter(|(m, _)| m.map(tri_of))
         .collect();
     Blas {
         nodes,
-        prims: HugeSlice::from_iter(blocks.len(), prims),
+        prims,
         ids,
         flat_tris: Vec::new(),
         stats: BuildStats::new(stats, shape),
@@ -290,7 +302,7 @@ fn sphere_blas(spheres: &[SphereData], boxes: &[Aabb], input_ids: &[u32]) -> Bla
         let (spheres, ids) = (spheres.to_vec(), input_ids.to_vec());
         return blas_from_parts(empty, spheres, ids, BuildStats::default());
     }
-    let (topo, refs, stats) = wide_tree(boxes.iter().copied(), None, 0.0);
+    let (topo, refs, stats) = wide_tree((0u32..).zip(boxes.iter().copied()), None, 0.0);
     let (nodes, order, shape) = bvh8::build_tree(
         topo,
         |j| ref_box(&refs[j]),
@@ -342,11 +354,11 @@ fn ref_box(r: &sah::Ref) -> (Vec3A, Vec3A) {
 /// instruction count on its rays), and its search is itself superlinear on overlapping
 /// boxes (2 s for 200 000 random coplanar triangles).
 fn wide_tree(
-    boxes: impl ExactSizeIterator<Item = Aabb>,
-    tris: Option<&[Triangle]>,
+    prims: impl Iterator<Item = (u32, Aabb)>,
+    tris: Option<&[[Vec3; 3]]>,
     split_budget: f32,
 ) -> (bvh8::Topology, Vec<sah::Ref>, sah::Stats) {
-    let b = sah::build(boxes, tris, split_budget);
+    let b = sah::build(prims, tris, split_budget);
     (wide::collapse(&b.bvh, &b.choices), b.refs, b.stats)
 }
 
@@ -437,23 +449,18 @@ impl Accel {
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
 
-        let mut tri_in = Vec::new();
-        let mut tri_ids = Vec::new();
-        for (i, t) in triangles.iter().enumerate() {
-            if triangle::is_valid_triangle(t) {
-                tri_in.push(Triangle {
-                    v0: t[0].into(),
-                    v1: t[1].into(),
-                    v2: t[2].into(),
-                });
-                tri_ids.push(i as u32);
-                for p in t {
-                    lo = lo.min(*p);
-                    hi = hi.max(*p);
-                }
-            }
-        }
-        let tris = (!tri_in.is_empty()).then(|| triangle_blas(&tri_in, &tri_ids, split_budget));
+        // The valid triangles' count and bounds (minima and maxima do not depend on the
+        // order they are taken in).
+        let (valid, tlo, thi) = triangles
+            .par_iter()
+            .filter(|t| triangle::is_valid_triangle(t))
+            .map(|t| (1usize, t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
+            .reduce(
+                || (0, lo, hi),
+                |(n, a, b), (m, c, d)| (n + m, a.min(c), b.max(d)),
+            );
+        (lo, hi) = (tlo, thi);
+        let tris = (valid > 0).then(|| triangle_blas(triangles, valid, split_budget));
 
         let mut sph_in = Vec::new();
         let mut sph_boxes = Vec::new();
@@ -590,6 +597,7 @@ impl Accel {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use obvhs::triangle::Triangle;
 
     /// Checks `pack_leaves` on `counts`: every leaf lies in one block, in lanes of its own,
     /// holding exactly its triangles; returns the number of blocks.
@@ -673,12 +681,12 @@ mod tests {
         seen
     }
 
-    fn pile(n: usize) -> Vec<Triangle> {
-        let t = Triangle {
-            v0: Vec3A::new(-1.0, 0.0, -1.0),
-            v1: Vec3A::new(1.0, 0.0, -1.0),
-            v2: Vec3A::new(0.0, 0.0, 1.0),
-        };
+    fn pile(n: usize) -> Vec<[Vec3; 3]> {
+        let t = [
+            Vec3::new(-1.0, 0.0, -1.0),
+            Vec3::new(1.0, 0.0, -1.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        ];
         vec![t; n]
     }
 
@@ -688,20 +696,19 @@ mod tests {
         // cutting the triangle in two pieces to halving the pile), so the tree is balanced
         // without the 8-wide fallback, and keeps every triangle, within the budget.
         let n = 2000;
-        let ids: Vec<u32> = (0..n).collect();
-        let b = triangle_blas(&pile(n as usize), &ids, sah::SPLIT_BUDGET);
+        let b = triangle_blas(&pile(n), n, sah::SPLIT_BUDGET);
         let stats = b.stats;
         let d = depth(&b.nodes);
         assert!(d <= 8 && !stats.balanced_fallback, "depth {d}, {stats:?}");
         assert_eq!(d, stats.depth);
         assert_eq!(b.nodes.len(), stats.nodes);
-        let counts = leaf_counts(&b, n as usize);
+        let counts = leaf_counts(&b, n);
         assert!(counts.iter().all(|&c| c >= 1));
         assert_eq!(
             counts.iter().map(|&c| u64::from(c)).sum::<u64>(),
             stats.references
         );
-        assert!(stats.references as f64 <= f64::from(n) * (1.0 + f64::from(sah::SPLIT_BUDGET)));
+        assert!(stats.references as f64 <= n as f64 * (1.0 + f64::from(sah::SPLIT_BUDGET)));
     }
 
     #[test]
@@ -709,7 +716,7 @@ mod tests {
         // obvhs' PLOC makes 2000 identical triangles a chain ~290 levels deep: the fallback
         // must take over (whatever tree it is given), and keep every triangle exactly once.
         let n = 2000;
-        let tris = pile(n);
+        let tris: Vec<Triangle> = pile(n).iter().map(spatial_split::triangle).collect();
         let cw = obvhs::cwbvh::builder::build_cwbvh_from_tris(
             &tris,
             obvhs::BvhBuildParams::medium_build(),

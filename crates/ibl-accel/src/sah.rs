@@ -25,7 +25,6 @@ use crate::wide::{self, Choices, Costs};
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::{Bvh2, DEFAULT_MAX_STACK_DEPTH, node::Bvh2Node};
-use obvhs::triangle::Triangle;
 
 /// Centroid slots per axis (pbrt-v4 takes 12, Embree 32). With 16 the bench mesh's tree
 /// costs 6 % fewer traversal instructions than obvhs' PLOC tree did (docs/accel.md).
@@ -141,27 +140,44 @@ pub(crate) struct Built {
     pub(crate) stats: Stats,
 }
 
+/// A triangle as the build takes it: its three corners.
+pub(crate) type Corners = [glam::Vec3; 3];
+
 /// What every node of one build shares.
 struct Ctx<'a> {
-    /// The triangles, when spatial splits are allowed (`boxes[i]` is `tris[i]`'s box).
-    tris: Option<&'a [Triangle]>,
+    /// The triangles, when spatial splits are allowed (primitive `i` is `tris[i]`).
+    tris: Option<&'a [Corners]>,
     /// Spatial splits are tried where the object split's children overlap by more than
     /// this half area ([`spatial_split::ALPHA`] of the root's).
     min_overlap: f32,
 }
 
-/// Builds a binary BVH over `boxes` (all finite), one reference per leaf, nodes root
-/// first and siblings adjacent after their parent ([`Built::bvh`]), with each node's
-/// entries of the collapse to 8 wide. With `tris` (the primitives are these triangles), nodes may be split spatially
-/// within the reference budget, so a triangle may have several
-/// references: at most `split_budget` more than there are triangles per triangle (0: no
-/// spatial splits). Deterministic: the same tree on any number of threads.
+/// Builds a binary BVH over `prims` (each primitive's index and box, all finite), one
+/// reference per leaf, nodes root first and siblings adjacent after their parent
+/// ([`Built::bvh`]), with each node's entries of the collapse to 8 wide. With `tris` (the
+/// primitives are these triangles: a primitive's index is its triangle's), nodes may be
+/// split spatially within the reference budget, so a triangle may have several references:
+/// at most `split_budget` more than there are triangles per triangle (0: no spatial
+/// splits). Deterministic: the same tree on any number of threads.
 pub(crate) fn build(
-    boxes: impl ExactSizeIterator<Item = Aabb>,
-    tris: Option<&[Triangle]>,
+    prims: impl Iterator<Item = (u32, Aabb)>,
+    tris: Option<&[Corners]>,
     split_budget: f32,
 ) -> Built {
-    let n = boxes.len();
+    let budget = match tris {
+        Some(_) => f64::from(split_budget.max(0.0)),
+        None => 0.0,
+    };
+    let room_for = |n: usize| n + (n as f64 * budget) as usize;
+    let most = prims.size_hint().1.unwrap_or(0);
+    let mut refs: Vec<Ref> = Vec::with_capacity(room_for(most));
+    refs.extend(prims.map(|(prim, b)| Ref {
+        lo: b.min.into(),
+        prim,
+        hi: b.max.into(),
+        _pad: 0,
+    }));
+    let n = refs.len();
     if n == 0 {
         return Built {
             bvh: Bvh2::default(),
@@ -170,17 +186,7 @@ pub(crate) fn build(
             stats: Stats::default(),
         };
     }
-    let cap = match tris {
-        Some(_) => n + (n as f64 * f64::from(split_budget.max(0.0))) as usize,
-        None => n,
-    };
-    let mut refs: Vec<Ref> = Vec::with_capacity(cap);
-    refs.extend((0u32..).zip(boxes).map(|(prim, b)| Ref {
-        lo: b.min.into(),
-        prim,
-        hi: b.max.into(),
-        _pad: 0,
-    }));
+    let cap = room_for(n);
     let all = bounds_of(&refs);
     refs.resize(cap, refs[0]);
     let ctx = Ctx {
@@ -729,6 +735,19 @@ fn partition(refs: &mut [Ref], left: impl Fn(&Ref) -> bool) -> (usize, Bounds, B
 #[cfg(test)]
 mod tests {
     use super::*;
+    use obvhs::triangle::Triangle;
+
+    /// Primitives `0..` with these boxes.
+    fn indexed(boxes: &[Aabb]) -> impl Iterator<Item = (u32, Aabb)> + '_ {
+        (0u32..).zip(boxes.iter().copied())
+    }
+
+    /// The triangles' corners, as the build takes them.
+    fn corners(tris: &[Triangle]) -> Vec<Corners> {
+        tris.iter()
+            .map(|t| [t.v0, t.v1, t.v2].map(glam::Vec3::from))
+            .collect()
+    }
 
     /// Checks the tree's structure: one reference per leaf, all of them used; siblings
     /// adjacent; each node's box the union of its children's; each leaf's box its
@@ -799,7 +818,7 @@ mod tests {
     #[test]
     fn identical_boxes_get_a_balanced_tree() {
         let boxes = vec![unit_box(Vec3A::ONE); 1000];
-        let b = build(boxes.iter().copied(), None, SPLIT_BUDGET);
+        let b = build(indexed(&boxes), None, SPLIT_BUDGET);
         check(&b, &boxes);
         let s = b.stats;
         // Cut in the middle every time: ⌈log₂ 1000⌉ + 1 levels, each passing over all 1000.
@@ -818,7 +837,7 @@ mod tests {
                 Aabb::new(c, c + 1e-9)
             })
             .collect();
-        let b = build(boxes.iter().copied(), None, SPLIT_BUDGET);
+        let b = build(indexed(&boxes), None, SPLIT_BUDGET);
         check(&b, &boxes);
         let s = b.stats;
         assert!(s.depth <= SAH_DEPTH + 13, "{s:?}");
@@ -854,11 +873,12 @@ mod tests {
     fn the_tree_does_not_depend_on_the_thread_count() {
         let tris = scattered_triangles();
         let boxes: Vec<Aabb> = tris.iter().map(tri_box).collect();
+        let tris = corners(&tris);
         for spatial in [None, Some(&tris[..])] {
             let build_on = |t| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build();
                 pool.expect("pool")
-                    .install(|| build(boxes.iter().copied(), spatial, SPLIT_BUDGET))
+                    .install(|| build(indexed(&boxes), spatial, SPLIT_BUDGET))
             };
             let (a, b) = (build_on(1), build_on(3));
             check_refs(&a, &boxes);
@@ -928,7 +948,7 @@ mod tests {
             })
             .collect();
         let boxes: Vec<Aabb> = tris.iter().map(tri_box).collect();
-        let b = build(boxes.iter().copied(), Some(&tris), SPLIT_BUDGET);
+        let b = build(indexed(&boxes), Some(&corners(&tris)), SPLIT_BUDGET);
         check(&b, &boxes);
         assert_eq!(b.stats.spatial_splits, 0);
         let per_page = 4096 / std::mem::size_of::<Bvh2Node>();
@@ -950,7 +970,7 @@ mod tests {
         // could miss it), and the references stay within the budget.
         let tris = scattered_triangles();
         let boxes: Vec<Aabb> = tris.iter().map(tri_box).collect();
-        let b = build(boxes.iter().copied(), Some(&tris), SPLIT_BUDGET);
+        let b = build(indexed(&boxes), Some(&corners(&tris)), SPLIT_BUDGET);
         let refs = check_refs(&b, &boxes);
         let n = tris.len() as f64;
         assert!(

@@ -16,7 +16,7 @@
 //! triangle in two leaves is tested from the same vertices there, so both give the same
 //! `t` and barycentrics: closest hits stay exact.
 
-use crate::sah::{Bounds, EMPTY_BOX, Ref};
+use crate::sah::{Bounds, Corners, EMPTY_BOX, Ref};
 use glam::Vec3A;
 use obvhs::aabb::Aabb;
 use obvhs::triangle::Triangle;
@@ -97,7 +97,7 @@ struct Slab {
 
 /// The cheapest spatial split of `refs` (a node with box `b`), if one exists whose two sides
 /// hold at most `n + room` references.
-pub(crate) fn plan(tris: &[Triangle], refs: &[Ref], b: &Bounds, room: usize) -> Option<Plan> {
+pub(crate) fn plan(tris: &[Corners], refs: &[Ref], b: &Bounds, room: usize) -> Option<Plan> {
     let ext = b.bounds.diagonal();
     let mut best: Option<Plan> = None;
     for axis in (0..3).filter(|&a| ext[a] > 0.0) {
@@ -119,7 +119,7 @@ pub(crate) fn plan(tris: &[Triangle], refs: &[Ref], b: &Bounds, room: usize) -> 
 
 /// Bins every reference's pieces into the slabs of `axis` (a reference spanning a few is
 /// clipped at each plane between them; a longer one counts with its box cut to each slab).
-fn bin(tris: &[Triangle], refs: &[Ref], axis: usize, slabs: Slabs) -> [Slab; SLABS] {
+fn bin(tris: &[Corners], refs: &[Ref], axis: usize, slabs: Slabs) -> [Slab; SLABS] {
     let mut tally = [Slab {
         bounds: EMPTY_BOX,
         enter: 0,
@@ -140,7 +140,12 @@ fn bin(tris: &[Triangle], refs: &[Ref], axis: usize, slabs: Slabs) -> [Slab; SLA
         }
         let mut rest = r.bounds();
         for (k, slab) in tally.iter_mut().enumerate().take(b1).skip(b0) {
-            let (l, right) = clip(&tris[r.prim as usize], &rest, axis, slabs.plane(k));
+            let (l, right) = clip(
+                &triangle(&tris[r.prim as usize]),
+                &rest,
+                axis,
+                slabs.plane(k),
+            );
             slab.bounds = slab.bounds.union(&l);
             rest = right;
         }
@@ -198,7 +203,7 @@ fn sweep(tally: &[Slab; SLABS], most: usize) -> Option<(f32, usize)> {
 /// out to lie on one side only (its box straddled, the triangle did not) goes there, with
 /// its box clipped. Returns both sides' sizes and bounds.
 pub(crate) fn apply(
-    tris: &[Triangle],
+    tris: &[Corners],
     refs: &mut [Ref],
     n: usize,
     plan: &Plan,
@@ -217,7 +222,7 @@ pub(crate) fn apply(
         } else if b0 > plan.last {
             Side::Right
         } else {
-            let (l, right) = clip(&tris[r.prim as usize], &r.bounds(), axis, plane);
+            let (l, right) = clip(&triangle(&tris[r.prim as usize]), &r.bounds(), axis, plane);
             match (l.valid(), right.valid()) {
                 (true, true) => {
                     refs[mid] = r.with_bounds(&l);
@@ -264,6 +269,13 @@ enum Side {
     Left,
     Right,
     Both,
+}
+
+/// A triangle given by its corners, as obvhs' type.
+#[inline(always)]
+pub(crate) fn triangle(c: &Corners) -> Triangle {
+    let [v0, v1, v2] = c.map(Vec3A::from);
+    Triangle { v0, v1, v2 }
 }
 
 /// The boxes of the parts of triangle `t` below and above the plane `x[axis] = pos`, each

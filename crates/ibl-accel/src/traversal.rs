@@ -695,15 +695,10 @@ mod tests {
         let tris: Vec<_> = (0..n)
             .map(|_| {
                 let c = v();
-                obvhs::triangle::Triangle {
-                    v0: c,
-                    v1: c + v() * 0.05,
-                    v2: c + v() * 0.05,
-                }
+                [c, c + v() * 0.05, c + v() * 0.05].map(glam::Vec3::from)
             })
             .collect();
-        let ids: Vec<u32> = (0..n as u32).collect();
-        crate::triangle_blas(&tris, &ids, crate::sah::SPLIT_BUDGET)
+        crate::triangle_blas(&tris, n, crate::sah::SPLIT_BUDGET)
     }
 
     use glam::Vec3A;
@@ -777,13 +772,8 @@ mod tests {
     fn nodes_keep_the_layout_the_walk_assumes() {
         // obvhs' tree (a soup) and the balanced fallback (a pile of identical triangles).
         let pile = {
-            let t = obvhs::triangle::Triangle {
-                v0: Vec3A::ZERO,
-                v1: Vec3A::X,
-                v2: Vec3A::Y,
-            };
-            let ids: Vec<u32> = (0..2000).collect();
-            crate::triangle_blas(&vec![t; 2000], &ids, crate::sah::SPLIT_BUDGET)
+            let t = [glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y];
+            crate::triangle_blas(&vec![t; 2000], 2000, crate::sah::SPLIT_BUDGET)
         };
         for (b, n) in [(random_blas(3000), 3000), (pile, 2000)] {
             let mut seen = vec![false; b.nodes.len()];

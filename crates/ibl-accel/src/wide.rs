@@ -107,16 +107,59 @@ pub(crate) fn inner(half_area: f32, prims: u32, l: &Costs, r: &Costs) -> (Costs,
 /// (`bvh.primitive_indices` in the order the leaves take them): what `bvh8::build_tree`
 /// takes.
 pub(crate) fn collapse(bvh: &Bvh2, choices: &[Choices]) -> Topology {
-    let mut c = Collapse {
-        bvh,
-        choices,
-        topo: vec![[None; 8]],
-        order: Vec::with_capacity(bvh.primitive_indices.len()),
-    };
-    if !bvh.nodes.is_empty() {
-        c.convert(0, 0);
+    use rayon::prelude::*;
+    let mut root = Collapse::new(bvh, choices);
+    if bvh.nodes.is_empty() {
+        return (root.topo, root.order);
     }
-    (c.topo, c.order)
+    // The root's inner children convert on tasks of their own, each numbered from 0, and
+    // are then renumbered into one tree: the root's inner children at 1..=m, then the
+    // first one's descendants, then the second's… (the numbering and leaf order of a
+    // serial `convert(0, 0)`).
+    let (out, inner) = root.slots(0);
+    let parts: Vec<Collapse> = inner
+        .par_iter()
+        .map(|&c| {
+            let mut part = Collapse::new(bvh, choices);
+            part.convert(0, c);
+            part
+        })
+        .collect();
+    let m = inner.len();
+    // Sized once: the parts are dropped as they are copied, so the peak is the tree and one
+    // part, not twice the tree.
+    let nodes = 1 + m + parts.iter().map(|p| p.topo.len() - 1).sum::<usize>();
+    let mut topo = Vec::with_capacity(nodes);
+    topo.resize(1 + m, [None; 8]);
+    topo[0] = renumber(out, 0, |i| 1 + i);
+    let mut order = root.order;
+    order.reserve_exact(parts.iter().map(|p| p.order.len()).sum());
+    let mut next = 1 + m;
+    for (i, part) in parts.into_iter().enumerate() {
+        let offset = order.len() as u32;
+        let at = |local: usize| if local == 0 { 1 + i } else { next + local - 1 };
+        for (local, kids) in part.topo.iter().enumerate() {
+            let kids = renumber(*kids, offset, at);
+            if local == 0 {
+                topo[1 + i] = kids;
+            } else {
+                topo.push(kids);
+            }
+        }
+        next += part.topo.len() - 1;
+        order.extend(part.order);
+    }
+    (topo, order)
+}
+
+/// `kids` with its node children numbered by `at` and its leaf ranges moved by `offset`.
+fn renumber(kids: Children, offset: u32, at: impl Fn(usize) -> usize) -> Children {
+    kids.map(|c| {
+        c.map(|c| match c {
+            Child::Leaf(first, count) => Child::Leaf(first + offset, count),
+            Child::Node(n) => Child::Node(at(n)),
+        })
+    })
 }
 
 struct Collapse<'a> {
@@ -126,15 +169,36 @@ struct Collapse<'a> {
     order: Vec<u32>,
 }
 
-impl Collapse<'_> {
+impl<'a> Collapse<'a> {
+    fn new(bvh: &'a Bvh2, choices: &'a [Choices]) -> Collapse<'a> {
+        Collapse {
+            bvh,
+            choices,
+            topo: vec![[None; 8]],
+            order: Vec::new(),
+        }
+    }
+
     /// Writes 8-wide node `at` for binary node `k` and recurses (obvhs'
     /// `convert_to_cwbvh_impl`).
     fn convert(&mut self, at: usize, k: usize) {
+        let (out, inner) = self.slots(k);
+        let first_inner = self.topo.len();
+        self.topo[at] = renumber(out, 0, |i| first_inner + i);
+        self.topo.resize(first_inner + inner.len(), [None; 8]);
+        for (i, c) in inner.into_iter().enumerate() {
+            self.convert(first_inner + i, c);
+        }
+    }
+
+    /// The children of the 8-wide node made of binary node `k`, by slot: leaves (their
+    /// primitives appended to the leaf order) and inner nodes, `Child::Node(i)` for the
+    /// `i`th of the binary nodes returned.
+    fn slots(&mut self, k: usize) -> (Children, Vec<usize>) {
         let mut kids = [u32::MAX; 8];
         let mut count = 0;
         self.children(k, 0, &mut kids, &mut count);
         let kids = self.ordered(k, kids, count);
-        let first_inner = self.topo.len();
         let mut out: Children = [None; 8];
         let mut inner = Vec::new();
         for (slot, &c) in kids.iter().enumerate() {
@@ -146,15 +210,11 @@ impl Collapse<'_> {
                 self.push_prims(c as usize);
                 out[slot] = Some(Child::Leaf(first, self.order.len() as u32 - first));
             } else {
-                out[slot] = Some(Child::Node(first_inner + inner.len()));
+                out[slot] = Some(Child::Node(inner.len()));
                 inner.push(c as usize);
             }
         }
-        self.topo[at] = out;
-        self.topo.resize(first_inner + inner.len(), [None; 8]);
-        for (i, c) in inner.into_iter().enumerate() {
-            self.convert(first_inner + i, c);
-        }
+        (out, inner)
     }
 
     /// The binary nodes that become node `k`'s children when it has `i + 1` slots (obvhs'
@@ -183,28 +243,31 @@ impl Collapse<'_> {
     fn ordered(&self, k: usize, kids: [u32; 8], count: usize) -> [u32; 8] {
         let centre = |n: u32| self.bvh.nodes[n as usize].aabb().center();
         let p = self.bvh.nodes[k].aabb().center();
-        let mut cost = [[f32::MAX; 8]; 8];
-        for (c, row) in cost.iter_mut().enumerate().take(count) {
+        // obvhs takes, pass after pass, the cheapest (child, slot) pair whose child and slot
+        // are both free, the first in child-then-slot order on ties. Sorting every pair once
+        // by (cost, child, slot) and taking each pair whose child and slot are still free
+        // picks the same pairs: a pair passed over stays taken.
+        let mut pairs = [u64::MAX; 64];
+        for c in 0..count {
             let v = centre(kids[c]) - p;
-            for (s, slot) in row.iter_mut().enumerate() {
-                *slot = octant(s).dot(v);
-            }
-        }
-        let mut slot_of = [usize::MAX; 8];
-        let mut filled = [false; 8];
-        loop {
-            let (mut min, mut pick) = (f32::MAX, None);
-            for c in (0..count).filter(|&c| slot_of[c] == usize::MAX) {
-                for s in (0..8).filter(|&s| !filled[s]) {
-                    if cost[c][s] < min {
-                        min = cost[c][s];
-                        pick = Some((c, s));
-                    }
+            for s in 0..8 {
+                let cost = octant(s).dot(v);
+                // (Never-taken costs, ≥ f32::MAX or NaN, are left out, as obvhs' `<` leaves them.)
+                if cost < f32::MAX {
+                    pairs[c * 8 + s] = u64::from(ordered_bits(cost)) << 32 | (c * 8 + s) as u64;
                 }
             }
-            let Some((c, s)) = pick else { break };
-            filled[s] = true;
-            slot_of[c] = s;
+        }
+        let pairs = &mut pairs[..count * 8];
+        pairs.sort_unstable();
+        let mut slot_of = [usize::MAX; 8];
+        let mut filled = [false; 8];
+        for &key in pairs.iter().take_while(|&&key| key != u64::MAX) {
+            let (c, s) = ((key as usize & 63) / 8, key as usize & 7);
+            if slot_of[c] == usize::MAX && !filled[s] {
+                filled[s] = true;
+                slot_of[c] = s;
+            }
         }
         let mut out = [u32::MAX; 8];
         for c in 0..count {
@@ -225,6 +288,13 @@ impl Collapse<'_> {
         self.push_prims(first);
         self.push_prims(first + 1);
     }
+}
+
+/// `x`'s bits, reordered so that unsigned integer order is float order; −0 and +0 are equal,
+/// as they compare (finite or infinite `x` only).
+fn ordered_bits(x: f32) -> u32 {
+    let b = (x + 0.0).to_bits();
+    if b >> 31 == 1 { !b } else { b | 1 << 31 }
 }
 
 /// The direction of octant `s` (bit 2: −x, bit 1: −y, bit 0: −z), as obvhs orders children.
@@ -295,7 +365,15 @@ mod tests {
                 })
                 .collect();
             let boxes: Vec<_> = tris.iter().map(Triangle::aabb).collect();
-            sah::build(boxes.iter().copied(), Some(&tris), sah::SPLIT_BUDGET)
+            let corners: Vec<_> = tris
+                .iter()
+                .map(|t| [t.v0, t.v1, t.v2].map(glam::Vec3::from))
+                .collect();
+            sah::build(
+                (0u32..).zip(boxes.iter().copied()),
+                Some(&corners),
+                sah::SPLIT_BUDGET,
+            )
         })
         .collect()
     }
