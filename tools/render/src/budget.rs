@@ -28,6 +28,20 @@ fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
+/// Makes the allocator hand blocks of 128 KiB or more back to the system when they are
+/// freed. glibc raises its mmap threshold to the size of every mmapped block freed (up to
+/// 32 MiB); from then on, blocks up to that size come from the heap and stay resident
+/// after they are freed. The loader's and the BVH build's temporaries are such blocks, and
+/// they raised the peak of a 1M-triangle render under a 4096×2048 EXR from 382 to 430
+/// MiB. A fixed threshold turns the raising off. Call it first thing, before any thread.
+pub fn return_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt sets one of the allocator's parameters; no other thread runs yet.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 128 << 10);
+    }
+}
+
 /// Refuses `--threads 0` and absurd thread counts before anything is loaded.
 pub fn check_threads(threads: usize) -> Result<()> {
     let cores = cores();

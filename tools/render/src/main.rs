@@ -489,6 +489,7 @@ fn peak_rss_mib() -> Option<f64> {
 
 fn main() -> ExitCode {
     let started = Instant::now();
+    budget::return_freed_memory();
     let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
     // `render merge …` and `render info …` are subcommands; any other first argument is a
     // scene (a scene file named `merge` is `./merge`).
