@@ -20,6 +20,11 @@ use ibl_image::{AttrValue, Attributes, EnvmapAttr, Image, Loaded};
 use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
+/// Maps with fewer bytes of texels are not prefetched ([`EnvMap::prefetch_lookups`]): a
+/// 512×256 map (2 MiB) and its tables stay in cache, and the prefetch's own direction to
+/// texel mapping was 7 % of a render's time under one; a 1024×512 map (8 MiB) gained 4–12 %.
+const PREFETCH_MIN_BYTES: usize = 4 << 20;
+
 /// A direction drawn by [`EnvMap::sample`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnvSample {
@@ -731,6 +736,9 @@ impl EnvMap {
             return;
         };
         let g = &map.grid;
+        if std::mem::size_of_val(&g.data[..]) < PREFETCH_MIN_BYTES {
+            return;
+        }
         for &dir in dirs {
             let uv = latlong::dir_to_uv(self.map_dir(dir));
             let x = map.placement.texel_coord(uv.x, g.w).max(0.0) as usize;

@@ -226,6 +226,39 @@ fn batched_lookups_are_the_scalar_lookups_bit_for_bit() {
 }
 
 #[test]
+fn the_prefetch_takes_any_direction_on_a_map_large_enough_to_prefetch() {
+    // 1024×512 texels (8 MiB): above the size under which the hint does nothing, so its
+    // direction-to-texel arithmetic runs, on poles, seams, zero and NaN directions alike,
+    // and no lookup changes after it.
+    let img = latlong_of(1024, lobes);
+    let env = EnvMap::from_image(&img, None, Mapping::LatLong, &Transform::default())
+        .unwrap()
+        .with_sampler(SamplerKind::Cdf, false);
+    let d: Vec<Vec3> = directions().into_iter().step_by(50).collect();
+    let before: Vec<_> = d.iter().map(|&d| env.eval_pdf(d)).collect();
+    let mut odd = d.clone();
+    odd.extend([
+        Vec3::NAN,
+        Vec3::INFINITY,
+        Vec3::ZERO,
+        Vec3::Y,
+        -Vec3::Y,
+        -Vec3::Z,
+    ]);
+    for pdf in [false, true] {
+        odd.chunks(7).for_each(|c| env.prefetch_lookups(c, pdf));
+    }
+    for (&d, (c, p)) in d.iter().zip(before) {
+        let (c2, p2) = env.eval_pdf(d);
+        assert_eq!(
+            (rgb_bits(c2), p2.to_bits()),
+            (rgb_bits(c), p.to_bits()),
+            "{d:?}"
+        );
+    }
+}
+
+#[test]
 fn the_default_batch_path_is_the_widest_the_batch_fills() {
     let l = Lanes::detect();
     assert!(l.supported());
