@@ -221,33 +221,40 @@ fn leaf_blocks(count: u32) -> u32 {
 /// Returns node `k`'s range when `k` itself is such a node. Recursive: trees are at most
 /// [`MAX_DEPTH`] levels here.
 fn collapse(k: usize, topo: &mut [Children], max_leaf: u32) -> Option<(u32, u32)> {
-    let mut candidates = Vec::new();
+    // Fixed arrays, not vectors: this runs once per node of the tree, serially.
+    let mut candidates = [(0u32, 0usize, 0u32); 8];
+    let mut n = 0;
     for slot in 0..8 {
         if let Some(Child::Node(c)) = topo[k][slot]
             && let Some((first, count)) = collapse(c, topo, max_leaf)
         {
-            candidates.push((count, slot, first));
+            candidates[n] = (count, slot, first);
+            n += 1;
         }
     }
+    let candidates = &mut candidates[..n];
     let blocks_of = |c: &Option<Child>| match c {
         Some(Child::Leaf(_, count)) => leaf_blocks(*count),
         _ => 0,
     };
     let mut used: u32 = topo[k].iter().map(blocks_of).sum();
     candidates.sort_unstable();
-    for (count, slot, first) in candidates {
+    for &mut (count, slot, first) in candidates {
         if used + leaf_blocks(count) <= NODE_BLOCKS {
             used += leaf_blocks(count);
             topo[k][slot] = Some(Child::Leaf(first, count));
         }
     }
-    let mut ranges = Vec::new();
+    let mut ranges = [(0u32, 0u32); 8];
+    let mut m = 0;
     for c in topo[k].iter().flatten() {
         match *c {
-            Child::Leaf(first, count) => ranges.push((first, count)),
+            Child::Leaf(first, count) => ranges[m] = (first, count),
             Child::Node(_) => return None,
         }
+        m += 1;
     }
+    let ranges = &mut ranges[..m];
     ranges.sort_unstable();
     let contiguous = ranges.windows(2).all(|w| w[0].0 + w[0].1 == w[1].0);
     let total: u32 = ranges.iter().map(|r| r.1).sum();
@@ -343,8 +350,9 @@ fn emit(
     let first_child = *next;
     *next += inner;
     out.first_child = first_child as u32;
-    let mut leaves = Vec::new();
-    let mut leaf_boxes = Vec::new();
+    let mut leaves = [(0u32, 0u32); 8];
+    let mut leaf_boxes = [(Vec3A::ZERO, Vec3A::ZERO); 8];
+    let mut n = 0;
     for c in topo[k].iter().flatten() {
         let b = match *c {
             Child::Leaf(first, count) => {
@@ -353,8 +361,8 @@ fn emit(
                     let (l, h) = prim_box(i as usize);
                     b = (b.0.min(l), b.1.max(h));
                 }
-                leaves.push((first, count));
-                leaf_boxes.push(b);
+                (leaves[n], leaf_boxes[n]) = ((first, count), b);
+                n += 1;
                 b
             }
             Child::Node(n) => {
@@ -366,9 +374,9 @@ fn emit(
         };
         all = (all.0.min(b.0), all.1.max(b.1));
     }
-    if !leaves.is_empty() {
+    if n > 0 {
         let first_leaf = slot;
-        let (refs, first_block) = pack(&leaves);
+        let (refs, first_block) = pack(&leaves[..n]);
         out.first_block = first_block;
         for (i, r) in refs {
             out.put(&mut slot, r, leaf_boxes[i]);

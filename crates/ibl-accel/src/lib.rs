@@ -261,12 +261,13 @@ fn pack_leaves(
 ) -> (Vec<(usize, u32)>, u32) {
     let first_block = blocks.len();
     assert!(first_block < u32::MAX as usize, "too many BVH leaves");
-    let mut by_size: Vec<usize> = (0..leaves.len()).collect();
+    let mut by_size: [usize; 8] = std::array::from_fn(|i| i);
+    let by_size = &mut by_size[..leaves.len()];
     by_size.sort_by_key(|&i| std::cmp::Reverse(leaves[i].1));
     // The node's blocks: leaf-order primitives per lane (u32::MAX: free) and lanes used.
     let mut bins: Vec<([u32; 4], u32)> = Vec::new();
     let mut refs = Vec::with_capacity(leaves.len());
-    for i in by_size {
+    for &mut i in by_size {
         let (first, count) = leaves[i];
         let fit = (count < 4)
             .then(|| bins.iter().position(|(_, used)| used + count <= 4))
