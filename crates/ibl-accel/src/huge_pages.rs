@@ -47,9 +47,9 @@ impl<T: Copy> HugeSlice<T> {
     {
         use rayon::prelude::*;
         let empty = HugeSlice::<T>::uninit(len);
+        let base: *mut std::mem::MaybeUninit<T> = empty.ptr.as_ptr().cast();
         // SAFETY: the allocation holds `len` Ts; MaybeUninit needs no initialisation.
-        let slots: &mut [std::mem::MaybeUninit<T>] =
-            unsafe { std::slice::from_raw_parts_mut(empty.ptr.as_ptr().cast(), len) };
+        let slots = unsafe { std::slice::from_raw_parts_mut(base, len) };
         const CHUNK: usize = 4096;
         slots
             .par_chunks_mut(CHUNK)
