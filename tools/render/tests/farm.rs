@@ -306,6 +306,36 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_or
     // unchecked file (and renders its task again).
     let stale = out.join("parts/.turntable_0003_s0.ckpt.incoming");
     std::fs::write(&stale, b"half a part").unwrap();
+    // A part of frame 3 rendered as its task would render it (unless the dead driver had it
+    // already), so that the rerun has at least one part to reuse.
+    let planted = out.join("parts/frame0003_shard002_64-96.ckpt");
+    if !planted.exists() {
+        let o = Command::new(env!("CARGO_BIN_EXE_render"))
+            .arg(repo().join("scenes/turntable.toml"))
+            .args([
+                "--frame",
+                "3",
+                "--samples",
+                "64..96",
+                "--width",
+                "40",
+                "--height",
+                "25",
+            ])
+            .args(["--quiet", "-o"])
+            .arg(&planted)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    // The parts the dead driver had checked and renamed, and the planted one, per frame: the
+    // rerun must reuse every one of them in the frames it does not skip, and render only the
+    // rest.
+    let checked: Vec<String> = std::fs::read_dir(out.join("parts"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.starts_with('.') && n.ends_with(".ckpt"))
+        .collect();
     let o = farm(&python, &out, 96, &[]).output().unwrap();
     let rerun = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{rerun}\n{}", stderr(&o));
@@ -320,10 +350,18 @@ fn the_farm_renders_frames_bit_identical_to_single_renders_even_when_a_worker_or
         !stale.exists() && rerun.contains("never checked"),
         "{rerun}"
     );
+    let to_reuse = (0..4)
+        .filter(|k| !rerun.contains(&format!("frame {k}: already merged -> ")))
+        .map(|k| {
+            let prefix = format!("frame{k:04}_shard");
+            checked.iter().filter(|n| n.starts_with(&prefix)).count()
+        })
+        .sum::<usize>();
+    let reused = rerun.matches(": reusing ").count();
+    assert!(reused >= 1 && reused == to_reuse, "{checked:?}\n{rerun}");
     assert_frames_equal_single_renders(&out, d, 96);
     eprintln!(
-        "farm with its driver killed, then rerun ({} parts reused): {:.1} s",
-        rerun.matches(": reusing ").count(),
+        "farm with its driver killed, then rerun ({reused} parts reused): {:.1} s",
         t.elapsed().as_secs_f64()
     );
 }
