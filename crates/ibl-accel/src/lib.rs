@@ -188,10 +188,11 @@ fn blas_from_parts<P: Copy>(
     }
 }
 
-/// The triangle BVH over the `valid` valid triangles of `triangles` (the others are left
-/// out; primitives keep their input index): flat for a few triangles, else the collapsed
-/// tree whose leaves share [`Tri4`] blocks ([`pack_leaves`]).
-fn triangle_blas(triangles: &[[Vec3; 3]], valid: usize, split_budget: f32) -> Blas<Tri4> {
+/// The triangle BVH over the valid triangles of `triangles` (the others are left out;
+/// primitives keep their input index), with those triangles' bounds; `None` without any.
+/// Flat for a few triangles, else the collapsed tree whose leaves share [`Tri4`] blocks
+/// ([`pack_leaves`]).
+fn triangle_blas(triangles: &[[Vec3; 3]], split_budget: f32) -> Option<(Blas<Tri4>, Bounds)> {
     let verts = |i: usize| triangles[i].map(Vec3A::from);
     let valid_ids = || {
         (0u32..)
@@ -199,17 +200,28 @@ fn triangle_blas(triangles: &[[Vec3; 3]], valid: usize, split_budget: f32) -> Bl
             .filter(|(_, t)| triangle::is_valid_triangle(t))
             .map(|(i, _)| i)
     };
-    if valid <= FLAT {
+    let mut bounds = (Vec3::INFINITY, Vec3::NEG_INFINITY);
+    let mut grow = |b: &Aabb| bounds = (bounds.0.min(b.min.into()), bounds.1.max(b.max.into()));
+    // Flat when at most FLAT are valid (looking no further than the first FLAT + 1).
+    if valid_ids().nth(FLAT).is_none() {
         let ids: Vec<u32> = valid_ids().collect();
-        return Blas {
+        let flat_tris: Vec<_> = ids.iter().map(|&i| verts(i as usize)).collect();
+        flat_tris.iter().for_each(|t| grow(&Aabb::from_points(t)));
+        let blas = Blas {
             nodes: HugeSlice::from_iter(0, std::iter::empty()),
             prims: HugeSlice::from_iter(0, std::iter::empty()),
-            flat_tris: ids.iter().map(|&i| verts(i as usize)).collect(),
+            flat_tris,
             ids,
             stats: BuildStats::default(),
         };
+        return (!blas.ids.is_empty()).then_some((blas, bounds));
     }
-    let prims = valid_ids().map(|i| (i, spatial_split::triangle(&triangles[i as usize]).aabb()));
+    // Each valid triangle is found, and its box made, once: for the tree and the bounds.
+    let prims = valid_ids().map(|i| {
+        let b = spatial_split::triangle(&triangles[i as usize]).aabb();
+        grow(&b);
+        (i, b)
+    });
     let (topo, refs, stats) = wide_tree(prims, Some(triangles), split_budget);
     let mut blocks = Vec::new();
     let (nodes, _, shape) = bvh8::build_tree(
@@ -230,14 +242,18 @@ fn triangle_blas(triangles: &[[Vec3; 3]], valid: usize, split_budget: f32) -> Bl
         .par_iter()
         .flat_map_iter(|(m, _)| m.map(tri_of))
         .collect();
-    Blas {
+    let blas = Blas {
         nodes,
         prims,
         ids,
         flat_tris: Vec::new(),
         stats: BuildStats::new(stats, shape),
-    }
+    };
+    Some((blas, bounds))
 }
+
+/// Smallest and largest corner of a box.
+type Bounds = (Vec3, Vec3);
 
 /// A block's triangles (input indices; unused lanes repeat lane 0) and how many lanes it uses.
 type BlockMembers = ([u32; 4], u32);
@@ -450,18 +466,10 @@ impl Accel {
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
 
-        // The valid triangles' count and bounds (minima and maxima do not depend on the
-        // order they are taken in).
-        let (valid, tlo, thi) = triangles
-            .par_iter()
-            .filter(|t| triangle::is_valid_triangle(t))
-            .map(|t| (1usize, t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])))
-            .reduce(
-                || (0, lo, hi),
-                |(n, a, b), (m, c, d)| (n + m, a.min(c), b.max(d)),
-            );
-        (lo, hi) = (tlo, thi);
-        let tris = (valid > 0).then(|| triangle_blas(triangles, valid, split_budget));
+        let tris = triangle_blas(triangles, split_budget).map(|(blas, (tlo, thi))| {
+            (lo, hi) = (tlo, thi);
+            blas
+        });
 
         let mut sph_in = Vec::new();
         let mut sph_boxes = Vec::new();
@@ -697,7 +705,7 @@ mod tests {
         // cutting the triangle in two pieces to halving the pile), so the tree is balanced
         // without the 8-wide fallback, and keeps every triangle, within the budget.
         let n = 2000;
-        let b = triangle_blas(&pile(n), n, sah::SPLIT_BUDGET);
+        let (b, _) = triangle_blas(&pile(n), sah::SPLIT_BUDGET).unwrap();
         let stats = b.stats;
         let d = depth(&b.nodes);
         assert!(d <= 8 && !stats.balanced_fallback, "depth {d}, {stats:?}");

@@ -470,14 +470,17 @@ struct Slots {
 impl Slots {
     #[inline(always)]
     fn of(self, c: f32) -> usize {
-        // The clamp in floats, then a plain truncation: the same slot as a saturating cast
-        // then `min`, without the cast's range tests (`f32::max` takes NaN to 0).
-        let x = ((c - self.lo) * self.scale)
-            .max(0.0)
-            .min((self.count - 1) as f32);
-        // SAFETY: `x` is in [0, count − 1] (not NaN), so it fits a u32.
-        unsafe { x.to_int_unchecked::<u32>() as usize }
+        slot((c - self.lo) * self.scale, (self.count - 1) as f32)
     }
+}
+
+/// Slot position `x` clamped to `0..=last` in floats, then truncated: the same slot as a
+/// saturating cast then `min`, without the cast's range tests (`f32::max` takes NaN to 0).
+#[inline(always)]
+fn slot(x: f32, last: f32) -> usize {
+    let x = x.max(0.0).min(last);
+    // SAFETY: `x` is in [0, last] (not NaN), and `last` is a slot count, so it fits a u32.
+    unsafe { x.to_int_unchecked::<u32>() as usize }
 }
 
 /// The three axes' [`Slots`] at once, for binning: one SIMD pass gives a centroid's three
@@ -521,13 +524,7 @@ impl Slots3 {
     #[cfg(not(target_arch = "x86_64"))]
     #[inline(always)]
     fn of(&self, c: Vec3A) -> [usize; 3] {
-        std::array::from_fn(|a| {
-            let x = ((c[a] - self.lo[a]) * self.scale[a])
-                .max(0.0)
-                .min(self.last[a]);
-            // SAFETY: `x` is in [0, last] (not NaN).
-            unsafe { x.to_int_unchecked::<u32>() as usize }
-        })
+        std::array::from_fn(|a| slot((c[a] - self.lo[a]) * self.scale[a], self.last[a]))
     }
 }
 

@@ -698,7 +698,9 @@ mod tests {
                 [c, c + v() * 0.05, c + v() * 0.05].map(glam::Vec3::from)
             })
             .collect();
-        crate::triangle_blas(&tris, n, crate::sah::SPLIT_BUDGET)
+        crate::triangle_blas(&tris, crate::sah::SPLIT_BUDGET)
+            .unwrap()
+            .0
     }
 
     use glam::Vec3A;
@@ -773,7 +775,9 @@ mod tests {
         // obvhs' tree (a soup) and the balanced fallback (a pile of identical triangles).
         let pile = {
             let t = [glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y];
-            crate::triangle_blas(&vec![t; 2000], 2000, crate::sah::SPLIT_BUDGET)
+            crate::triangle_blas(&vec![t; 2000], crate::sah::SPLIT_BUDGET)
+                .unwrap()
+                .0
         };
         for (b, n) in [(random_blas(3000), 3000), (pile, 2000)] {
             let mut seen = vec![false; b.nodes.len()];
