@@ -735,23 +735,12 @@ impl EnvMap {
         let Chart::LatLong(map) = &**chart else {
             return;
         };
-        let g = &map.grid;
-        if std::mem::size_of_val(&g.data[..]) < PREFETCH_MIN_BYTES {
+        if std::mem::size_of_val(&map.grid.data[..]) < PREFETCH_MIN_BYTES {
             return;
         }
         for &dir in dirs {
             let uv = latlong::dir_to_uv(self.map_dir(dir));
-            let x = map.placement.texel_coord(uv.x, g.w).max(0.0) as usize;
-            let y = map.placement.texel_coord(uv.y, g.h).max(0.0) as usize;
-            let k = y.min(g.h - 1) * g.w + x.min(g.w - 1);
-            for p in [k, k + g.w] {
-                #[cfg(target_arch = "x86_64")]
-                // SAFETY: prefetching is a hint and never faults, whatever the address.
-                unsafe {
-                    use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-                    _mm_prefetch::<_MM_HINT_T0>(g.data.as_ptr().wrapping_add(p).cast());
-                }
-            }
+            map.prefetch_uv(uv);
             if pdf {
                 s.prefetch_pdf(uv);
             }

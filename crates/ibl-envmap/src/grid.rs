@@ -163,6 +163,23 @@ impl Grid {
         Some((a * (1.0 - fy) + b * fy).truncate())
     }
 
+    /// Asks the CPU to bring the two texel rows that [`Self::bilinear_interior`]`(x, y)`
+    /// reads into cache (coordinates outside are clamped to the grid). A hint: it never
+    /// faults and changes no value.
+    #[inline]
+    pub fn prefetch_bilinear(&self, x: f32, y: f32) {
+        let (i, j) = (x.max(0.0) as usize, y.max(0.0) as usize);
+        let k = j.min(self.h - 1) * self.w + i.min(self.w - 1);
+        for p in [k, k + self.w] {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: prefetching is a hint and never faults, whatever the address.
+            unsafe {
+                use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+                _mm_prefetch::<_MM_HINT_T0>(self.data.as_ptr().wrapping_add(p).cast());
+            }
+        }
+    }
+
     /// Bilinear interpolation at continuous texel coordinates (texel centres at integers),
     /// with `fetch` resolving out-of-range neighbours (wrapping, clamping, other faces).
     #[inline]

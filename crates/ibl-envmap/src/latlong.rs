@@ -165,6 +165,14 @@ impl LatLong {
         self.lookup_uv(dir_to_uv(d))
     }
 
+    /// Asks the CPU to bring what [`Self::lookup_uv`]`(uv)` reads into cache (a hint).
+    #[inline]
+    pub fn prefetch_uv(&self, uv: Vec2) {
+        let x = self.placement.texel_coord(uv.x, self.grid.w);
+        let y = self.placement.texel_coord(uv.y, self.grid.h);
+        self.grid.prefetch_bilinear(x, y);
+    }
+
     /// Bilinearly filtered radiance at lat-long coordinates `uv`.
     #[inline]
     pub fn lookup_uv(&self, uv: Vec2) -> Vec3 {
