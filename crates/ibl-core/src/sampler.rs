@@ -141,6 +141,33 @@ impl PixelSeeds {
         }
     }
 
+    /// The 2D draws of dimension `dim` of the streams of samples `first`, `first + 1`, …
+    /// `first + N − 1` (wrapping): lane k is `self.stream(first + k)`'s `next_2d` after `dim`
+    /// draws, bit for bit. The lanes share the dimension's seeds and differ only in the index,
+    /// so the scrambles run as vector integer operations over the lanes; a renderer draws a
+    /// group's camera, BRDF and environment numbers this way and skips them in the streams.
+    #[inline]
+    pub fn lanes_2d<const N: usize>(&self, first: u32, dim: u32) -> [Vec2; N] {
+        let seeds = match self.dims.get(dim as usize) {
+            Some(d) => *d,
+            None => DimSeeds::new(self.pixel_seed, dim),
+        };
+        // Plain loops over arrays, one step for all lanes at a time, which the compiler
+        // turns into vector instructions (bit reversal included).
+        let mut i = [0u32; N];
+        for (k, i) in i.iter_mut().enumerate() {
+            let index_reversed = first.wrapping_add(k as u32).reverse_bits();
+            *i = owen_reversed(index_reversed, seeds.index).reverse_bits();
+        }
+        let mut out = [Vec2::ZERO; N];
+        for (o, &i) in out.iter_mut().zip(&i) {
+            let x = owen_reversed(i, seeds.x).reverse_bits();
+            let y = owen_reversed(sobol1_reversed(i), seeds.y).reverse_bits();
+            *o = Vec2::new(to_unit(x), to_unit(y));
+        }
+        out
+    }
+
     /// The stream of sample `index` of this pixel: [`SampleStream::new`] for it.
     #[inline]
     pub fn stream(&self, index: u32) -> SampleStream<'_> {
@@ -259,6 +286,26 @@ mod tests {
                 assert_eq!(skipped.dimension(), n);
                 assert_eq!(skipped.next_2d(), drawn.next_2d(), "index {i}, {n} skipped");
                 assert_eq!(skipped.next_1d(), drawn.next_1d());
+            }
+        }
+    }
+
+    #[test]
+    fn lane_draws_are_the_streams_draws() {
+        for (seed, x, y) in [(5u64, 17u32, 3u32), (0, 0, 0), (u64::MAX, 4095, 2047)] {
+            let pixel = PixelSeeds::new(seed, x, y);
+            // Past the cached dimensions, and first indices whose lanes wrap around.
+            for first in [0u32, 1, 8, 1000, u32::MAX - 3] {
+                for dim in 0..2 * CACHED_DIMS as u32 {
+                    let lanes: [Vec2; 8] = pixel.lanes_2d(first, dim);
+                    let four: [Vec2; 4] = pixel.lanes_2d(first, dim);
+                    for (k, u) in lanes.iter().enumerate() {
+                        let mut s = pixel.stream(first.wrapping_add(k as u32));
+                        s.skip(dim);
+                        assert_eq!(*u, s.next_2d(), "first {first}, lane {k}, dim {dim}");
+                    }
+                    assert_eq!(four[..], lanes[..4]);
+                }
             }
         }
     }

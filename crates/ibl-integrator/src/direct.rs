@@ -170,26 +170,23 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         }
     }
 
-    /// The numbers the strategy's one environment draw takes from stream `s` (as it stands
-    /// when `shade` starts), for a caller that draws several samples' environment at once
-    /// ([`EnvMap::sample_batch`]) and hands each its draw ([`Self::shade`]'s `drawn`);
-    /// `None` for strategies without exactly one environment draw.
+    /// How many of a stream's draws (as it stands when `shade` starts) come before the
+    /// strategy's one environment draw, for a caller that draws several samples'
+    /// environment at once ([`EnvMap::sample_batch`]) and hands each its draw
+    /// ([`Self::shade`]'s `drawn`); `None` for strategies without exactly one environment
+    /// draw.
     #[inline]
-    pub fn env_draw_u(&self, s: &SampleStream) -> Option<Vec2> {
-        let mut s = s.clone();
+    pub fn env_draw_ahead(&self) -> Option<u32> {
         match self.strategy {
-            Strategy::Env => Some(s.next_2d()),
-            Strategy::Mis => {
-                s.skip(1); // the BRDF draw's
-                Some(s.next_2d())
-            }
+            Strategy::Env => Some(0),
+            Strategy::Mis => Some(1), // after the BRDF draw's
             Strategy::Brdf | Strategy::Product => None,
         }
     }
 
     /// One estimate of Lo toward `wo` at `sp`; returns (radiance, shadow rays traced).
-    /// `drawn` is the environment draw of [`Self::env_draw_u`]'s numbers when the caller has
-    /// made it (`env.sample(u)`, bit for bit), else `None` and it is drawn here.
+    /// `drawn` is the environment draw of the numbers [`Self::env_draw_ahead`] names when the
+    /// caller has made it (`env.sample(u)`, bit for bit), else `None` and it is drawn here.
     pub fn shade(
         &self,
         sp: &SurfacePoint,
@@ -257,12 +254,14 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
     /// sample's terms. Every sample takes the same draws, rays and additions as alone, so
     /// each result is bit for bit `shade_terms`'s. `hits[k]`: sample k's surface point and
     /// the direction toward the viewer, `None` for a sample not shaded here (its result is
-    /// no light and no rays); `drawn[k]` as for `shade_terms`. Strategies
-    /// [`Self::shades_groups`] only.
+    /// no light and no rays); `next[k]`: stream k's next 2D draw, made for the group at once
+    /// (the BRDF draw's numbers; the stream passes over them); `drawn[k]` as for
+    /// `shade_terms`. Strategies [`Self::shades_groups`] only.
     pub fn shade_group<T: Terms, const G: usize>(
         &self,
         hits: [Option<(&SurfacePoint, Vec3)>; G],
         s: &mut [SampleStream; G],
+        next: &[Vec2; G],
         drawn: &[Option<EnvSample>; G],
     ) -> [(T, u32); G] {
         assert!(self.shades_groups(), "{:?} is shaded alone", self.strategy);
@@ -280,7 +279,8 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
                 continue; // facing away: nothing reflected, nothing drawn (as `shade_terms`)
             }
             let from = ShadowOrigin::new(sp);
-            let ub = s[k].next_2d();
+            let ub = next[k];
+            s[k].skip(1);
             // mis: the environment technique's draw, in the stream's order.
             let e = mis.then(|| draw_env(self.env, &mut s[k], drawn[k]));
             let lit = self.brdf_dir(&frame, &brdf, wo_l, ub);

@@ -185,14 +185,18 @@ impl<'a> Estimator<'a> {
     /// direction toward the viewer; `None` for a sample that is not added here) to `sum` and
     /// their passes to `px`, exactly as [`Self::add_hit_with`] adds each one: `brdf` and `mis`
     /// without stand-ins shade the group together ([`Direct::shade_group`], the same values),
-    /// everything else one sample at a time. `drawn`: the samples' environment draws, as for
-    /// `add_hit_with`. Returns the rays traced.
+    /// everything else one sample at a time. `next[k]`: stream k's next 2D draw, made for the
+    /// group at once (a lane the group does not shade draws it from its stream, as alone);
+    /// `drawn`: the samples' environment draws, as for `add_hit_with`. Returns the rays
+    /// traced.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn add_hits<const G: usize>(
         &self,
         shader: Option<&AovShader>,
         px: &mut [i128],
         hits: [Option<(&SurfacePoint, Vec3)>; G],
         s: &mut [SampleStream; G],
+        next: &[Vec2; G],
         drawn: &[Option<EnvSample>; G],
         sum: &mut PixelSum,
     ) -> u64 {
@@ -217,9 +221,9 @@ impl<'a> Estimator<'a> {
         }
         match shader {
             Some(a) if a.splits() => {
-                add_shaded::<Lobes, G>(d, hits, s, drawn, sum, |lobes| a.add_lobes(px, lobes))
+                add_shaded::<Lobes, G>(d, hits, s, next, drawn, sum, |lobes| a.add_lobes(px, lobes))
             }
-            _ => add_shaded::<Rgb, G>(d, hits, s, drawn, sum, |_| {}),
+            _ => add_shaded::<Rgb, G>(d, hits, s, next, drawn, sum, |_| {}),
         }
     }
 
@@ -230,7 +234,7 @@ impl<'a> Estimator<'a> {
     }
 
     /// [`Self::shade`] with the sample's environment draw already made (`drawn`: the
-    /// environment's `sample` of [`Self::env_draw_u`]'s numbers), or `None` to draw it here:
+    /// environment's `sample` of the numbers [`Self::env_draw_ahead`] names), or `None` to draw it here:
     /// the same value either way.
     #[inline]
     pub fn shade_drawn(
@@ -250,12 +254,13 @@ impl<'a> Estimator<'a> {
         }
     }
 
-    /// The numbers a direct-lighting sample's one environment draw takes from its stream `s`
-    /// (before shading), so that a caller can draw several samples' environment together
-    /// ([`Self::sample_env_batch`]); `None` when the mode or strategy has no such draw.
+    /// How many of a direct-lighting sample's draws (from where shading starts) come before
+    /// its one environment draw, so that a caller can draw several samples' environment
+    /// together ([`Self::sample_env_batch`]); `None` when the mode or strategy has no such
+    /// draw.
     #[inline]
-    pub fn env_draw_u(&self, s: &SampleStream) -> Option<Vec2> {
-        self.direct.as_ref()?.env_draw_u(s)
+    pub fn env_draw_ahead(&self) -> Option<u32> {
+        self.direct.as_ref()?.env_draw_ahead()
     }
 
     /// The environment draws of `u` into `out` ([`ibl_envmap::EnvMap::sample_batch`] of the render's
@@ -328,11 +333,12 @@ fn add_shaded<T: Terms, const G: usize>(
     d: &Direct,
     hits: [Option<(&SurfacePoint, Vec3)>; G],
     s: &mut [SampleStream; G],
+    next: &[Vec2; G],
     drawn: &[Option<EnvSample>; G],
     sum: &mut PixelSum,
     mut passes: impl FnMut(&T),
 ) -> u64 {
-    let shaded = d.shade_group::<T, G>(hits, s, drawn);
+    let shaded = d.shade_group::<T, G>(hits, s, next, drawn);
     let mut rays = 0;
     for (t, r) in (0..G).filter(|&k| hits[k].is_some()).map(|k| shaded[k]) {
         passes(&t);
@@ -443,12 +449,14 @@ mod tests {
             let rays: [Ray; G] = std::array::from_fn(|k| cam.ray(x, y, s[k].next_2d()));
             let hit: [Option<SurfacePoint>; G] = std::array::from_fn(|k| scene.intersect(&rays[k]));
             let mut alone = s.clone();
-            // The environment draws as the tile renderer makes them: one batch.
-            let drawn = crate::tiles::env_draws(est, &hit, &s, G as u32);
+            // The draws as the tile renderer makes them: a dimension for all lanes at once,
+            // the environment's as one batch.
+            let next = pixel.lanes_2d::<G>(0, 1);
+            let drawn = crate::tiles::env_draws(est, &hit, &pixel, 0, 1, G as u32);
             let (mut sum_g, mut sum_a) = (PixelSum::default(), PixelSum::default());
             let (mut px_g, mut px_a) = (vec![0i128; stride], vec![0i128; stride]);
             let hits = std::array::from_fn(|k| hit[k].as_ref().map(|sp| (sp, -rays[k].d)));
-            let rays_g = est.add_hits(shader, &mut px_g, hits, &mut s, &drawn, &mut sum_g);
+            let rays_g = est.add_hits(shader, &mut px_g, hits, &mut s, &next, &drawn, &mut sum_g);
             let mut rays_a = 0;
             for k in 0..G {
                 if let Some(sp) = &hit[k] {

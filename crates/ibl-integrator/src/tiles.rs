@@ -259,10 +259,14 @@ fn render_tile(
         let mut i = range.start;
         while i < range.end {
             let n = (range.end - i).min(GROUP);
-            let stream = |k: u32| pixel.stream(i.wrapping_add(k));
-            let mut s: [SampleStream; GROUP as usize] = std::array::from_fn(|k| stream(k as u32));
-            let rays: [Ray; GROUP as usize] =
-                std::array::from_fn(|k| cam.ray(x, y, s[k].next_2d()));
+            // The group's draws of a dimension are made for all lanes at once
+            // (`PixelSeeds::lanes_2d`), the camera rays too; each stream passes over them.
+            let mut s: [SampleStream; GROUP as usize] = std::array::from_fn(|k| {
+                let mut s = pixel.stream(i.wrapping_add(k as u32));
+                s.skip(1);
+                s
+            });
+            let rays = cam.rays(x, y, &pixel.lanes_2d::<{ GROUP as usize }>(i, 0));
             let mut hit: [Option<SurfacePoint>; GROUP as usize] = [None; GROUP as usize];
             for k in 0..n as usize {
                 hit[k] = scene.intersect(&rays[k]);
@@ -284,12 +288,13 @@ fn render_tile(
                 i += n;
                 continue;
             }
-            let drawn = env_draws(est, &hit, &s, n);
+            let drawn = env_draws(est, &hit, &pixel, i, 1, n);
             for k in (0..n as usize).filter(|&k| hit[k].is_none()) {
                 sum.add(est.miss(&rays[k]), false);
             }
             let hits = std::array::from_fn(|k| hit[k].as_ref().map(|sp| (sp, -rays[k].d)));
-            shadow_rays += est.add_hits(shader, px, hits, &mut s, &drawn, sum);
+            let next = pixel.lanes_2d(i, 1);
+            shadow_rays += est.add_hits(shader, px, hits, &mut s, &next, &drawn, sum);
             i += n;
         }
     }
@@ -299,23 +304,27 @@ fn render_tile(
 /// The environment draws of a group's hit samples, made as one batch (each draw is a chain of
 /// dependent table and texel loads; side by side in SIMD lanes they overlap: docs/speed.md),
 /// each from the numbers its own stream hands the environment technique
-/// ([`Estimator::env_draw_u`]), so that every sample shades exactly as it would alone.
-/// `None` for misses and strategies without a single environment draw.
+/// ([`Estimator::env_draw_ahead`]), so that every sample shades exactly as it would alone.
+/// Lane k is sample `first + k` of `pixel`, its stream standing at dimension `dim`; the
+/// numbers are drawn for all lanes at once ([`PixelSeeds::lanes_2d`]). `None` for misses and
+/// strategies without a single environment draw.
 pub(crate) fn env_draws<const G: usize>(
     est: &Estimator,
     hit: &[Option<SurfacePoint>; G],
-    s: &[SampleStream; G],
+    pixel: &PixelSeeds,
+    first: u32,
+    dim: u32,
     n: u32,
 ) -> [Option<EnvSample>; G] {
     let mut out = [None; G];
+    let Some(ahead) = est.env_draw_ahead() else {
+        return out;
+    };
+    let lanes: [Vec2; G] = pixel.lanes_2d(first, dim + ahead);
     let (mut u, mut at, mut m) = ([Vec2::ZERO; G], [0; G], 0);
-    for k in 0..n as usize {
-        if hit[k].is_some()
-            && let Some(uk) = est.env_draw_u(&s[k])
-        {
-            (u[m], at[m]) = (uk, k);
-            m += 1;
-        }
+    for k in (0..n as usize).filter(|&k| hit[k].is_some()) {
+        (u[m], at[m]) = (lanes[k], k);
+        m += 1;
     }
     if m > 0 {
         let mut e = [EnvSample::NONE; G];

@@ -285,6 +285,52 @@ impl Camera {
         }
     }
 
+    /// [`Camera::ray`] for each of `j` at pixel `(x, y)`, bit for bit, computed a step for all
+    /// lanes at a time (a renderer's group of camera samples: the arithmetic becomes vector
+    /// instructions over the lanes, the square root and division included).
+    #[inline]
+    pub fn rays<const N: usize>(&self, x: u32, y: u32, j: &[Vec2; N]) -> [Ray; N] {
+        let (mut sx, mut sy) = ([0.0f32; N], [0.0f32; N]);
+        for k in 0..N {
+            sx[k] = (x as f32 + j[k].x) * self.pixel_step.x - self.half_extent.x;
+            sy[k] = self.half_extent.y - (y as f32 + j[k].y) * self.pixel_step.y;
+        }
+        // `a + b * sx + c * sy` per axis, as Vec3's operators compute it.
+        let plane = |a: f32, b: f32, c: f32| -> [f32; N] {
+            std::array::from_fn(|k| a + b * sx[k] + c * sy[k])
+        };
+        let (f, r, u) = (self.forward, self.right, self.up);
+        match self.projection {
+            Projection::Perspective => {
+                let (dx, dy, dz) = (
+                    plane(f.x, r.x, u.x),
+                    plane(f.y, r.y, u.y),
+                    plane(f.z, r.z, u.z),
+                );
+                let mut inv = [0.0f32; N];
+                for k in 0..N {
+                    // Vec3::normalize: times the reciprocal of the length.
+                    inv[k] = 1.0 / (dx[k] * dx[k] + dy[k] * dy[k] + dz[k] * dz[k]).sqrt();
+                }
+                std::array::from_fn(|k| {
+                    let d = Vec3::new(dx[k] * inv[k], dy[k] * inv[k], dz[k] * inv[k]);
+                    Ray::new(self.from, d, f32::INFINITY)
+                })
+            }
+            Projection::Orthographic { .. } => {
+                let o = self.from;
+                let (ox, oy, oz) = (
+                    plane(o.x, r.x, u.x),
+                    plane(o.y, r.y, u.y),
+                    plane(o.z, r.z, u.z),
+                );
+                std::array::from_fn(|k| {
+                    Ray::new(Vec3::new(ox[k], oy[k], oz[k]), self.forward, f32::INFINITY)
+                })
+            }
+        }
+    }
+
     /// The automatic camera: looking along −Z at a bounding sphere, fitted in the field of
     /// view (vertical, or horizontal when the image is taller than wide).
     pub fn auto(
@@ -334,6 +380,38 @@ impl fmt::Display for FieldOfView {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lane_rays_are_the_rays() {
+        let from = Vec3::new(0.3, 1.2, 3.2);
+        let look = Camera::look_at(from, Vec3::new(0.0, 0.45, 0.1), Vec3::Y, 40.0, 256, 192);
+        let ortho = Camera::orthographic(from, Vec3::new(-0.2, -0.3, -1.0), Vec3::Y, 1.7, 64, 96);
+        for c in [look.unwrap(), ortho.unwrap()] {
+            let mut h = 0x1234_5678u32;
+            for (x, y) in [(0, 0), (255, 191), (63, 95), (17, 40)] {
+                let j: [Vec2; 8] = std::array::from_fn(|k| {
+                    h = ibl_core::hash::hash_u32(h ^ k as u32);
+                    let edge = [0.0, 0.999_999_94][k % 2];
+                    let v = (h >> 8) as f32 / 16_777_216.0;
+                    if k < 2 {
+                        Vec2::splat(edge)
+                    } else {
+                        Vec2::new(v, 1.0 - v)
+                    }
+                });
+                let rays = c.rays(x, y, &j);
+                for k in 0..8 {
+                    let r = c.ray(x, y, j[k]);
+                    assert_eq!(
+                        (rays[k].o, rays[k].d),
+                        (r.o, r.d),
+                        "pixel ({x}, {y}), lane {k}"
+                    );
+                    assert_eq!((rays[k].tmin, rays[k].tmax), (r.tmin, r.tmax));
+                }
+            }
+        }
+    }
 
     #[test]
     fn corners_and_centre() {
