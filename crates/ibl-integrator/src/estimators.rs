@@ -281,12 +281,28 @@ impl<'a> Estimator<'a> {
 
     /// The occlusion ray of an AO or RO sample at `sp`: the estimate is 1 when nothing blocks
     /// it, 0 otherwise, and 0 without a ray (a direction into the geometric surface, which
-    /// blocks it). Other modes have none. [`Estimator::shade`] is this ray traced.
+    /// blocks it). Other modes have none. [`Estimator::shade`] is this ray traced. `next`:
+    /// the stream's next 2D draw when the caller made it (for a group, all lanes at once;
+    /// the stream then passes over it), else `None` and it is drawn here: the same ray.
     #[inline]
-    pub fn occlusion_ray(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Option<Ray> {
+    pub fn occlusion_ray(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        s: &mut SampleStream,
+        next: Option<Vec2>,
+    ) -> Option<Ray> {
+        let mut next = next;
+        let mut u = || match next.take() {
+            Some(u) => {
+                s.skip(1);
+                u
+            }
+            None => s.next_2d(),
+        };
         let d = match self.mode {
-            Mode::Ao => self.ambient_occlusion_dir(sp, s),
-            Mode::Ro => self.reflection_occlusion_dir(sp, wo, s),
+            Mode::Ao => self.ambient_occlusion_dir(sp, u()),
+            Mode::Ro => self.reflection_occlusion_dir(sp, wo, u),
             Mode::Direct => return None,
         };
         if d.dot(sp.ng) <= 0.0 {
@@ -299,26 +315,32 @@ impl<'a> Estimator<'a> {
     /// AO and RO: V = 1 when nothing within `max_distance` blocks the sample's ray.
     #[inline]
     fn occlusion(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
-        match self.occlusion_ray(sp, wo, s) {
+        match self.occlusion_ray(sp, wo, s, None) {
             Some(r) => (occlusion_value(Some(self.scene.occluded(&r))), 1),
             None => (occlusion_value(None), 0),
         }
     }
 
     /// AO(x) = (1/π)∫ V cos θ dω: with cosine-weighted directions the estimate is just V.
-    fn ambient_occlusion_dir(&self, sp: &SurfacePoint, s: &mut SampleStream) -> Vec3 {
+    fn ambient_occlusion_dir(&self, sp: &SurfacePoint, u: Vec2) -> Vec3 {
         let f = Frame::from_normal(sp.ns);
-        f.to_world(warp::square_to_cosine_hemisphere(s.next_2d()))
+        f.to_world(warp::square_to_cosine_hemisphere(u))
     }
 
     /// RO(x) = ∫ V cosⁿ(R·ω) dω / ∫ cosⁿ(R·ω) dω over the upper hemisphere: drawing from the
-    /// lobe restricted to the hemisphere (rejection) makes the estimate just V.
-    fn reflection_occlusion_dir(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> Vec3 {
+    /// lobe restricted to the hemisphere (rejection, each attempt `u()`'s numbers) makes the
+    /// estimate just V.
+    fn reflection_occlusion_dir(
+        &self,
+        sp: &SurfacePoint,
+        wo: Vec3,
+        mut u: impl FnMut() -> Vec2,
+    ) -> Vec3 {
         let n = self.ro_exponents[sp.material as usize];
         let r = (2.0 * sp.ns.dot(wo) * sp.ns - wo).normalize();
         let f = Frame::from_normal(r);
         for _ in 0..MAX_LOBE_ATTEMPTS {
-            let c = f.to_world(warp::square_to_phong_lobe(s.next_2d(), n));
+            let c = f.to_world(warp::square_to_phong_lobe(u(), n));
             if c.dot(sp.ns) > 0.0 {
                 return c;
             }

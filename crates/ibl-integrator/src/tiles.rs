@@ -274,7 +274,8 @@ fn render_tile(
             if est.is_occlusion() {
                 // AO / RO: the group's occlusion rays are traced two at a time (measured:
                 // +12-17 % on the renderer's AO rays); the same values.
-                let (values, traced) = occlusion_group(est, scene, &hit, &rays, &mut s, n);
+                let next = pixel.lanes_2d(i, 1);
+                let (values, traced) = occlusion_group(est, scene, &hit, &rays, &mut s, &next, n);
                 for k in 0..n as usize {
                     match values[k] {
                         Some(v) => sum.add(v, true),
@@ -337,7 +338,8 @@ pub(crate) fn env_draws<const G: usize>(
 }
 
 /// AO / RO for a group of `n` camera samples: each hit sample's occlusion ray, drawn from its
-/// own stream exactly as [`Estimator::shade`] draws it, then traced two at a time
+/// own stream exactly as [`Estimator::shade`] draws it (its first numbers `next[k]`, drawn for
+/// the group at once), then traced two at a time
 /// (`Scene::occluded2`, which answers exactly as `occluded` does). Returns each sample's
 /// value (`None` where the camera ray missed) and the number of rays traced.
 fn occlusion_group(
@@ -346,12 +348,13 @@ fn occlusion_group(
     hit: &[Option<SurfacePoint>; GROUP as usize],
     cam: &[Ray; GROUP as usize],
     s: &mut [SampleStream; GROUP as usize],
+    next: &[Vec2; GROUP as usize],
     n: u32,
 ) -> ([Option<Rgb>; GROUP as usize], u64) {
     let mut occ: [Option<Ray>; GROUP as usize] = [None; GROUP as usize];
     for k in 0..n as usize {
         if let Some(sp) = &hit[k] {
-            occ[k] = est.occlusion_ray(sp, -cam[k].d, &mut s[k]);
+            occ[k] = est.occlusion_ray(sp, -cam[k].d, &mut s[k], Some(next[k]));
         }
     }
     let (mut traced, mut m) = ([0usize; GROUP as usize], 0);
