@@ -30,10 +30,17 @@ impl Diffuse {
     /// Cosine-weighted sample; `None` when ωo is below the surface or the draw is degenerate.
     #[inline]
     pub fn sample(&self, wo: Vec3, u: Vec2) -> Option<BrdfSample> {
+        self.sample_drawn(wo, warp::square_to_cosine_hemisphere(u))
+    }
+
+    /// [`Self::sample`] with its cosine-weighted direction already drawn:
+    /// `wi = warp::square_to_cosine_hemisphere(u)` (for a caller that draws a group's
+    /// directions together, `ibl_core::lanes::square_to_cosine_hemisphere`).
+    #[inline]
+    pub fn sample_drawn(&self, wo: Vec3, wi: Vec3) -> Option<BrdfSample> {
         if wo.z <= 0.0 {
             return None;
         }
-        let wi = warp::square_to_cosine_hemisphere(u);
         let pdf = warp::cosine_hemisphere_pdf(wi.z);
         if pdf <= 0.0 {
             return None;

@@ -33,6 +33,7 @@ pub mod color;
 pub mod distribution;
 pub mod frame;
 pub mod hash;
+pub mod lanes;
 pub mod ray;
 pub mod sampler;
 pub mod trig;

@@ -76,7 +76,7 @@ pub fn offset_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
 /// `NextFloatUp`/`NextFloatDown` for the finite coordinates of a hit point, written with
 /// selects instead of `f32::next_up`'s special-case branches (this runs once per shadow ray).
 #[inline(always)]
-fn step_away(v: f32, sign: f32) -> f32 {
+pub(crate) fn step_away(v: f32, sign: f32) -> f32 {
     // next_down(v) = −next_up(−v): flip into the "up" case and back.
     let flip = sign < 0.0;
     let w = if flip { -v } else { v } + 0.0; // + 0.0 turns −0 into +0

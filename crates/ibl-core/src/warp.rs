@@ -11,17 +11,22 @@ use glam::{Vec2, Vec3};
 #[inline]
 pub fn square_to_concentric_disk(u: Vec2) -> Vec2 {
     let a = 2.0 * u - Vec2::ONE;
-    if a.x == 0.0 && a.y == 0.0 {
-        return Vec2::ZERO;
-    }
     // θ = (π/4)·t in the first case and π/2 − (π/4)·t in the second, |t| ≤ 1: the sine and
-    // cosine of (π/4)·t, swapped for the second.
-    if a.x.abs() > a.y.abs() {
-        let (s, c) = trig::sin_cos_small((PI / 4.0) * (a.y / a.x));
-        Vec2::new(a.x * c, a.x * s)
+    // cosine of (π/4)·t, swapped for the second. Written as selects, without branches, so
+    // that random points cost no mispredictions and lanes of them vectorize
+    // (`lanes::square_to_cosine_hemisphere`); the centre's 0/0 is discarded by the last one.
+    let first = a.x.abs() > a.y.abs();
+    let (t, r) = if first { (a.y, a.x) } else { (a.x, a.y) };
+    let (s, c) = trig::sin_cos_small((PI / 4.0) * (t / r));
+    let d = if first {
+        Vec2::new(r * c, r * s)
     } else {
-        let (s, c) = trig::sin_cos_small((PI / 4.0) * (a.x / a.y));
-        Vec2::new(a.y * s, a.y * c)
+        Vec2::new(r * s, r * c)
+    };
+    if a.x == 0.0 && a.y == 0.0 {
+        Vec2::ZERO
+    } else {
+        d
     }
 }
 

@@ -14,6 +14,7 @@
 use crate::lighting::{AnalyticLight, Lighting};
 use crate::materials::Materials;
 use ibl_brdf::{Brdf, BrdfSample};
+use ibl_core::lanes::{self, Frames, Vec3s};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, luminance};
 use ibl_envmap::{EnvMap, EnvSample};
@@ -97,19 +98,6 @@ struct BrdfDraw {
     bs: BrdfSample,
     /// `bs.wi` in world space.
     dir: Vec3,
-}
-
-/// One sample of [`Direct::shade_group`] between its draws and its terms.
-struct GroupLane<'a> {
-    brdf: Cow<'a, Brdf>,
-    frame: Frame,
-    /// Toward the viewer, local.
-    wo: Vec3,
-    from: ShadowOrigin,
-    /// The environment technique's draw (`mis` only).
-    e: Option<EnvSample>,
-    /// The BRDF technique's draw, if it sees the environment.
-    lit: Option<BrdfDraw>,
 }
 
 /// The environment draw of the stream's next dimension: `drawn` when the caller made it from
@@ -267,35 +255,56 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         assert!(self.shades_groups(), "{:?} is shaded alone", self.strategy);
         let mis = self.strategy == Strategy::Mis;
         let mut out = [(T::ZERO, 0u32); G];
-        let mut lanes: [Option<GroupLane<'a>>; G] = std::array::from_fn(|_| None);
-        // The visible BRDF draws' directions, packed, and the samples they belong to.
-        let (mut dirs, mut owner, mut m) = ([Vec3::ZERO; G], [0usize; G], 0);
+        // The group's geometry in lanes, a step for all samples at a time (SIMD: the same
+        // values as one at a time, `ibl_core::lanes`): frames, the viewer in them, the
+        // shadow rays' origins, and the cosine-weighted draws diffuse BRDFs take. The lanes'
+        // state stays in arrays to the end: assembled into per-sample structs, its copies
+        // cost more than the arithmetic saved (failed store forwards; docs/speed.md).
+        let at = |f: fn(&SurfacePoint) -> Vec3| {
+            Vec3s::<G>::gather(|k| hits[k].map_or(Vec3::Z, |(sp, _)| f(sp)))
+        };
+        let ng = at(|sp| sp.ng);
+        let frames = Frames::from_normals(&at(|sp| sp.ns));
+        let wo = frames.to_local(&Vec3s::gather(|k| hits[k].map_or(Vec3::Z, |(_, wo)| wo)));
+        let origins = lanes::offset_origins(&at(|sp| sp.p), &at(|sp| sp.p_error), &ng, &ng);
+        let cosine = lanes::square_to_cosine_hemisphere(next);
+        let from = |k: usize| ShadowOrigin {
+            o: origins.lane(k),
+            ng: ng.lane(k),
+        };
+        // Per sample: its BRDF (None: not shaded), mis's environment draw, the BRDF draw.
+        let mut brdfs: [Option<Cow<'a, Brdf>>; G] = std::array::from_fn(|_| None);
+        let mut env = [EnvSample::NONE; G];
+        let (mut wi, mut weight, mut pdf) = (Vec3s::<G>::ZERO, [Rgb::ZERO; G], [0.0f32; G]);
+        let mut drew = [false; G];
         for k in 0..G {
-            let Some((sp, wo)) = hits[k] else { continue };
-            let brdf = self.materials.brdf(self.scene, sp.material, sp.uv);
-            let frame = Frame::from_normal(sp.ns);
-            let wo_l = frame.to_local(wo);
-            if wo_l.z <= 0.0 {
+            let Some((sp, _)) = hits[k] else { continue };
+            let wo = wo.lane(k);
+            if wo.z <= 0.0 {
                 continue; // facing away: nothing reflected, nothing drawn (as `shade_terms`)
             }
-            let from = ShadowOrigin::new(sp);
-            let ub = next[k];
+            let brdf = self.materials.brdf(self.scene, sp.material, sp.uv);
             s[k].skip(1);
             // mis: the environment technique's draw, in the stream's order.
-            let e = mis.then(|| draw_env(self.env, &mut s[k], drawn[k]));
-            let lit = self.brdf_dir(&frame, &brdf, wo_l, ub);
-            if let Some(l) = &lit {
-                (dirs[m], owner[m]) = (l.dir, k);
-                m += 1;
+            if mis {
+                env[k] = draw_env(self.env, &mut s[k], drawn[k]);
             }
-            lanes[k] = Some(GroupLane {
-                brdf,
-                frame,
-                wo: wo_l,
-                from,
-                e,
-                lit,
-            });
+            let bs = match &*brdf {
+                Brdf::Diffuse(d) => d.sample_drawn(wo, cosine.lane(k)),
+                b => b.sample(wo, next[k]),
+            };
+            if let Some(bs) = bs {
+                (wi.x[k], wi.y[k], wi.z[k]) = (bs.wi.x, bs.wi.y, bs.wi.z);
+                (weight[k], pdf[k], drew[k]) = (bs.weight, bs.pdf, true);
+            }
+            brdfs[k] = Some(brdf);
+        }
+        // The draws' world directions, in lanes; packed, with the samples they belong to.
+        let world = frames.to_world(&wi);
+        let (mut dirs, mut owner, mut m) = ([Vec3::ZERO; G], [0usize; G], 0);
+        for k in (0..G).filter(|&k| drew[k]) {
+            (dirs[m], owner[m]) = (world.lane(k), k);
+            m += 1;
         }
         // The lookups' texels (and densities) are fetched while the shadow rays are traced:
         // over a mesh the rays take long enough to hide the misses (measured: docs/speed.md).
@@ -304,36 +313,42 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         m = 0;
         for j in 0..n_drawn {
             let k = owner[j];
-            let l = lanes[k].as_mut().expect("a drawn lane");
-            if self.visible(&l.from, dirs[j], &mut out[k].1) {
+            if self.visible(&from(k), dirs[j], &mut out[k].1) {
                 (dirs[m], owner[m]) = (dirs[j], k);
                 m += 1;
-            } else {
-                l.lit = None;
             }
         }
         // The environment along the visible draws: radiance and, for mis, density.
         let looked = self.lookups::<G>(&dirs[..m], mis);
         let mut along = [None; G];
         (0..m).for_each(|j| along[owner[j]] = Some(looked[j]));
-        for (k, lane) in lanes.iter().enumerate() {
-            let (Some(l), Some((sp, _))) = (lane, hits[k]) else {
+        for k in 0..G {
+            let (Some(brdf), Some((sp, _))) = (&brdfs[k], hits[k]) else {
                 continue;
             };
-            let brdf: &Brdf = &l.brdf;
+            let brdf: &Brdf = brdf;
+            let (wo, frame, from) = (wo.lane(k), frames.lane(k), from(k));
             let rays = &mut out[k].1;
-            let mut lo: T = match (&l.lit, along[k]) {
-                (Some(lit), Some(env)) => {
-                    T::term(self.brdf_contribution(lit, env, mis), brdf, l.wo, || {
+            let mut lo: T = match along[k] {
+                Some(looked) => {
+                    let lit = BrdfDraw {
+                        bs: BrdfSample {
+                            wi: wi.lane(k),
+                            weight: weight[k],
+                            pdf: pdf[k],
+                        },
+                        dir: world.lane(k),
+                    };
+                    T::term(self.brdf_contribution(&lit, looked, mis), brdf, wo, || {
                         lit.bs.wi
                     })
                 }
-                _ => T::ZERO,
+                None => T::ZERO,
             };
-            if let Some(e) = l.e {
-                lo += self.sample_env(&l.from, &l.frame, brdf, l.wo, e, true, rays);
+            if mis {
+                lo += self.sample_env(&from, &frame, brdf, wo, env[k], true, rays);
             }
-            self.add_analytic_lights(&mut lo, sp, &l.frame, brdf, l.wo, &mut s[k], rays);
+            self.add_analytic_lights(&mut lo, sp, &frame, brdf, wo, &mut s[k], rays);
             out[k].0 = lo;
         }
         out
