@@ -174,13 +174,23 @@ impl LatLong {
     }
 
     /// Bilinearly filtered radiance at lat-long coordinates `uv`.
-    #[inline]
+    // Always inlined, with the edge case out of line: the interior lookup is a few loads and
+    // vector operations, which a batch's lanes then overlap (measured: docs/speed.md).
+    #[inline(always)]
     pub fn lookup_uv(&self, uv: Vec2) -> Vec3 {
         let x = self.placement.texel_coord(uv.x, self.grid.w);
         let y = self.placement.texel_coord(uv.y, self.grid.h);
-        self.grid
-            .bilinear_interior(x, y)
-            .unwrap_or_else(|| self.grid.bilinear(x, y, |i, j| self.fetch(i, j)))
+        match self.grid.bilinear_interior(x, y) {
+            Some(v) => v,
+            None => self.lookup_edge(x, y),
+        }
+    }
+
+    /// [`Self::lookup_uv`] at texel coordinates next to the map's edges or seams.
+    #[cold]
+    #[inline(never)]
+    fn lookup_edge(&self, x: f32, y: f32) -> Vec3 {
+        self.grid.bilinear(x, y, |i, j| self.fetch(i, j))
     }
 }
 
