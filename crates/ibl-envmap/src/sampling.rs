@@ -370,7 +370,7 @@ impl Sampler {
 
     /// [`Self::pdf`] of the direction at cell coordinates `st` of `sheet` with Jacobian
     /// `jac`, as [`Chart::dir_to_st_jacobian`] gives them.
-    #[inline]
+    #[inline(always)]
     pub fn pdf_st(&self, chart: &Chart, sheet: usize, st: Vec2, jac: f32) -> f32 {
         if self.uniform {
             return INV_4PI;

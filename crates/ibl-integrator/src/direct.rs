@@ -129,7 +129,9 @@ impl<'a> Direct<'a> {
 
 impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
     /// Whether the environment is visible from `from` along world `d`.
-    #[inline]
+    // Always inlined, as `brdf_contribution` and `suns_hit`: the group's phases had left
+    // these small functions out of line (sphere scene 0.973–0.978: docs/speed.md).
+    #[inline(always)]
     fn visible(&self, from: &ShadowOrigin, d: Vec3, rays: &mut u32) -> bool {
         if d.dot(from.ng) <= 0.0 {
             return false;
@@ -420,7 +422,7 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
     /// The contribution of a visible BRDF draw, given the environment's radiance and (for
     /// `mis`, MIS-weighted against environment sampling) its sampling density along it:
     /// `env.eval_pdf(lit.dir)`, or `(env.eval(lit.dir), _)` without `mis`.
-    #[inline]
+    #[inline(always)]
     fn brdf_contribution(&self, lit: &BrdfDraw, (le, pe): (Rgb, f32), mis: bool) -> Rgb {
         if mis {
             le * lit.bs.weight * power(lit.bs.pdf, pe) + self.suns_hit(lit)
@@ -446,7 +448,7 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
 
     /// What a visible BRDF draw gets from the suns whose cones it lands in (MIS against the
     /// suns' own cone sampling, in `analytic`).
-    #[inline]
+    #[inline(always)]
     fn suns_hit(&self, lit: &BrdfDraw) -> Rgb {
         self.lighting.suns_hit(lit.dir, lit.bs.pdf) * lit.bs.weight
     }
