@@ -160,6 +160,17 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         }
     }
 
+    /// [`Self::background`] along each of `dirs` into `out`, as one SIMD batch
+    /// ([`EnvMap::eval_batch`]: the same values).
+    #[inline]
+    pub fn backgrounds(&self, dirs: &[Vec3], out: &mut [Rgb]) {
+        if self.lighting.hide_env {
+            out.fill(Rgb::ZERO);
+        } else {
+            self.env.eval_batch(dirs, out);
+        }
+    }
+
     /// How many of a stream's draws (as it stands when `shade` starts) come before the
     /// strategy's one environment draw, for a caller that draws several samples'
     /// environment at once ([`EnvMap::sample_batch`]) and hands each its draw

@@ -128,6 +128,16 @@ impl<'a> Estimator<'a> {
         }
     }
 
+    /// [`Self::miss`] along each of `dirs` (camera rays' directions) into `out`, the
+    /// environment's lookups made as one SIMD batch: the same values.
+    #[inline]
+    pub fn misses(&self, dirs: &[Vec3], out: &mut [Rgb]) {
+        match &self.direct {
+            Some(d) if !self.compositing => d.backgrounds(dirs, out),
+            _ => out.fill(Rgb::ZERO),
+        }
+    }
+
     /// Adds one camera sample that hit `sp` to `sum`, by the role of what it hit: a synthetic
     /// object's estimate ([`Estimator::shade`]) as a hit; a catcher's lit and unshadowed light
     /// to its catcher sums; a holdout nothing (a cut-out). Returns the rays traced. The

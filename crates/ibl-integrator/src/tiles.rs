@@ -10,7 +10,7 @@ use crate::estimators::{Estimator, occlusion_value};
 use crate::film::{Accumulators, Crop, Film, TILE};
 use crate::{RenderOptions, World};
 use anyhow::{Context, Result, bail};
-use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec2};
+use ibl_core::{PixelSeeds, Ray, Rgb, SampleStream, Vec2, Vec3};
 use ibl_envmap::EnvSample;
 use ibl_scene::{Scene, SurfacePoint};
 use rayon::prelude::*;
@@ -290,9 +290,7 @@ fn render_tile(
                 continue;
             }
             let drawn = env_draws(est, &hit, &pixel, i, 1, n);
-            for k in (0..n as usize).filter(|&k| hit[k].is_none()) {
-                sum.add(est.miss(&rays[k]), false);
-            }
+            add_misses(est, &hit, &rays, n, sum);
             let hits = std::array::from_fn(|k| hit[k].as_ref().map(|sp| (sp, -rays[k].d)));
             let next = pixel.lanes_2d(i, 1);
             shadow_rays += est.add_hits(shader, px, hits, &mut s, &next, &drawn, sum);
@@ -300,6 +298,25 @@ fn render_tile(
         }
     }
     shadow_rays
+}
+
+/// Adds the background seen by each of the group's first `n` camera rays that missed, the
+/// environment looked up along them as one batch ([`Estimator::misses`]).
+fn add_misses<const G: usize>(
+    est: &Estimator,
+    hit: &[Option<SurfacePoint>; G],
+    rays: &[Ray; G],
+    n: u32,
+    sum: &mut PixelSum,
+) {
+    let (mut dirs, mut m) = ([Vec3::ZERO; G], 0);
+    for k in (0..n as usize).filter(|&k| hit[k].is_none()) {
+        dirs[m] = rays[k].d;
+        m += 1;
+    }
+    let mut seen = [Rgb::ZERO; G];
+    est.misses(&dirs[..m], &mut seen[..m]);
+    seen[..m].iter().for_each(|&v| sum.add(v, false));
 }
 
 /// The environment draws of a group's hit samples, made as one batch (each draw is a chain of
