@@ -738,11 +738,18 @@ impl EnvMap {
         if std::mem::size_of_val(&map.grid.data[..]) < PREFETCH_MIN_BYTES {
             return;
         }
-        for &dir in dirs {
-            let uv = latlong::dir_to_uv(self.map_dir(dir));
-            map.prefetch_uv(uv);
-            if pdf {
-                s.prefetch_pdf(uv);
+        // The directions' texel coordinates a lane step at a time (vector instructions, as
+        // in the batches), eight at a time: a renderer's group; the last chunk is padded.
+        const N: usize = 8;
+        for chunk in dirs.chunks(N) {
+            let d: [Vec3; N] = std::array::from_fn(|l| chunk[if l < chunk.len() { l } else { 0 }]);
+            let d = lanes::each(&d, |d| self.map_dir(d));
+            let uv = lanes::each(&d, latlong::dir_to_uv);
+            for &uv in &uv[..chunk.len()] {
+                map.prefetch_uv(uv);
+                if pdf {
+                    s.prefetch_pdf(uv);
+                }
             }
         }
     }
