@@ -62,7 +62,9 @@ impl Table {
         }
     }
 
-    #[inline]
+    // Always inlined: out of line it was 1.9 % of the sphere scene's profile (inlined: render
+    // time 0.976 and 0.984, docs/speed.md).
+    #[inline(always)]
     fn pmf(&self, r: usize, c: usize) -> f32 {
         match self {
             Table::Cdf { marginal, rows } => marginal.pmf(r) * rows[r].pmf(c),
