@@ -539,6 +539,7 @@ impl Accel {
     }
 
     /// The closest sphere hit (scalar node test: sphere BVHs are tiny).
+    #[inline(always)]
     pub(crate) fn closest_spheres(&self, r: &QueryRay) -> Option<Hit> {
         let b = self.spheres.as_ref()?;
         let mut best = None;
@@ -560,6 +561,7 @@ impl Accel {
     }
 
     /// Whether any sphere is hit (scalar node test: sphere BVHs are tiny).
+    #[inline(always)]
     pub(crate) fn occluded_spheres(&self, r: &QueryRay) -> bool {
         let Some(b) = &self.spheres else {
             return false;
