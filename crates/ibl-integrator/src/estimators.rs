@@ -8,6 +8,7 @@ use crate::aov::{AovShader, Lobes};
 use crate::catcher::shade_catcher;
 use crate::direct::{Direct, Terms};
 use crate::{RenderOptions, World};
+use ibl_core::lanes::{self, Frames, Vec3s};
 use ibl_core::ray::offset_origin;
 use ibl_core::{Frame, Ray, Rgb, SampleStream, Vec2, Vec3, warp};
 use ibl_envmap::EnvSample;
@@ -322,6 +323,45 @@ impl<'a> Estimator<'a> {
         Some(Ray::new(o, d, self.max_distance))
     }
 
+    /// [`Self::occlusion_ray`] of each of a group's first `n` samples that hit (`hits[k]`,
+    /// seen along `wo[k]`), the first numbers `next[k]` drawn for the group at once. AO's rays
+    /// are made in lanes, a step for all samples at a time (frames, cosine draws, world
+    /// directions, origins: `ibl_core::lanes`, the same values); RO's one at a time (its
+    /// rejection draws a varying count).
+    pub fn occlusion_rays<const G: usize>(
+        &self,
+        hits: &[Option<SurfacePoint>; G],
+        wo: &[Vec3; G],
+        s: &mut [SampleStream; G],
+        next: &[Vec2; G],
+        n: u32,
+    ) -> [Option<Ray>; G] {
+        let mut rays = [None; G];
+        if self.mode != Mode::Ao {
+            for k in 0..n as usize {
+                if let Some(sp) = &hits[k] {
+                    rays[k] = self.occlusion_ray(sp, wo[k], &mut s[k], Some(next[k]));
+                }
+            }
+            return rays;
+        }
+        let at = |f: fn(&SurfacePoint) -> Vec3| {
+            Vec3s::<G>::gather(|k| hits[k].as_ref().map_or(Vec3::Z, f))
+        };
+        let ng = at(|sp| sp.ng);
+        let frames = Frames::from_normals(&at(|sp| sp.ns));
+        let d = frames.to_world(&lanes::square_to_cosine_hemisphere(next));
+        let o = lanes::offset_origins(&at(|sp| sp.p), &at(|sp| sp.p_error), &ng, &d);
+        let side = d.dot(&ng);
+        for k in (0..n as usize).filter(|&k| hits[k].is_some()) {
+            s[k].skip(1);
+            if side[k] > 0.0 {
+                rays[k] = Some(Ray::new(o.lane(k), d.lane(k), self.max_distance));
+            }
+        }
+        rays
+    }
+
     /// AO and RO: V = 1 when nothing within `max_distance` blocks the sample's ray.
     #[inline]
     fn occlusion(&self, sp: &SurfacePoint, wo: Vec3, s: &mut SampleStream) -> (Rgb, u32) {
@@ -464,6 +504,55 @@ mod tests {
                 assert!(shaded > 500, "{strategy:?}: only {shaded} shaded samples");
             }
         }
+    }
+
+    /// A group's AO and RO rays made together ([`Estimator::occlusion_rays`], AO's in lanes)
+    /// are each sample's [`Estimator::occlusion_ray`], bit for bit, with the streams left at
+    /// the same dimension: over spheres, a plane and a tilted triangle, grazing views
+    /// included, and a partial group.
+    #[test]
+    fn a_groups_occlusion_rays_are_each_samples_own() {
+        let toml = "[camera]\nfrom = [0.0, 0.6, 4.0]\nto = [0.0, 0.4, 0.0]\nfov_y = 60.0\nwidth = 20\nheight = 14\n\
+             [render]\nmode = \"ao\"\nspp = 8\nro_exponent = 30\n\
+             [[object]]\nsphere = { center = [-0.7, 0.5, 0.0], radius = 0.5 }\n\
+             [[object]]\nsphere = { center = [0.8, 0.3, 0.4], radius = 0.3 }\n\
+             [[object]]\nplane = { point = [0.0, 0.0, 0.0], normal = [0.1, 1.0, 0.0], size = 8.0 }\n";
+        let scene = ibl_scene::Scene::from_toml_str(toml, std::path::Path::new(".")).unwrap();
+        let (world, _) = crate::World::builder(scene).build().unwrap();
+        const G: usize = 8;
+        let mut traced = 0;
+        for mode in [Mode::Ao, Mode::Ro] {
+            let opts = RenderOptions {
+                mode,
+                ..world.scene().settings.clone()
+            };
+            let est = Estimator::new(&world, &opts).unwrap();
+            let (scene, cam) = (est.scene(), &world.scene().camera);
+            for (x, y) in (0..cam.height).flat_map(|y| (0..cam.width).map(move |x| (x, y))) {
+                let pixel = PixelSeeds::new(opts.seed, x, y);
+                let n = if (x + y) % 3 == 0 { 5 } else { G as u32 };
+                let mut s: [SampleStream; G] = std::array::from_fn(|k| pixel.stream(k as u32));
+                let rays: [Ray; G] = std::array::from_fn(|k| cam.ray(x, y, s[k].next_2d()));
+                let hit: [Option<SurfacePoint>; G] =
+                    std::array::from_fn(|k| scene.intersect(&rays[k]));
+                let wo: [Vec3; G] = std::array::from_fn(|k| -rays[k].d);
+                let mut alone = s.clone();
+                let next = pixel.lanes_2d::<G>(0, 1);
+                let group = est.occlusion_rays(&hit, &wo, &mut s, &next, n);
+                for k in 0..G {
+                    let own = match &hit[k] {
+                        Some(sp) if k < n as usize => {
+                            est.occlusion_ray(sp, wo[k], &mut alone[k], None)
+                        }
+                        _ => None,
+                    };
+                    assert_eq!(group[k], own, "{mode:?}, pixel ({x}, {y}), lane {k}");
+                    assert_eq!(s[k].dimension(), alone[k].dimension());
+                    traced += usize::from(own.is_some());
+                }
+            }
+        }
+        assert!(traced > 1500, "only {traced} rays");
     }
 
     /// Shades every pixel's first 8 samples as one group and one at a time; asserts that

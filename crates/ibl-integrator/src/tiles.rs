@@ -368,12 +368,8 @@ fn occlusion_group(
     next: &[Vec2; GROUP as usize],
     n: u32,
 ) -> ([Option<Rgb>; GROUP as usize], u64) {
-    let mut occ: [Option<Ray>; GROUP as usize] = [None; GROUP as usize];
-    for k in 0..n as usize {
-        if let Some(sp) = &hit[k] {
-            occ[k] = est.occlusion_ray(sp, -cam[k].d, &mut s[k], Some(next[k]));
-        }
-    }
+    let wo: [Vec3; GROUP as usize] = std::array::from_fn(|k| -cam[k].d);
+    let occ = est.occlusion_rays(hit, &wo, s, next, n);
     let (mut traced, mut m) = ([0usize; GROUP as usize], 0);
     for k in (0..n as usize).filter(|&k| occ[k].is_some()) {
         traced[m] = k;
