@@ -742,8 +742,7 @@ impl EnvMap {
         // in the batches), eight at a time: a renderer's group; the last chunk is padded.
         const N: usize = 8;
         for chunk in dirs.chunks(N) {
-            let d: [Vec3; N] = std::array::from_fn(|l| chunk[if l < chunk.len() { l } else { 0 }]);
-            let d = lanes::each(&d, |d| self.map_dir(d));
+            let d = lanes::each(&lanes::padded::<N, Vec3>(chunk), |d| self.map_dir(d));
             let uv = lanes::each(&d, latlong::dir_to_uv);
             for &uv in &uv[..chunk.len()] {
                 map.prefetch_uv(uv);

@@ -130,24 +130,24 @@ pub(crate) fn chunked<const N: usize, I: Copy, O: Copy>(
         "a batch's inputs and outputs differ in length"
     );
     for (i, o) in input.chunks(N).zip(out.chunks_mut(N)) {
-        let lanes: [I; N] = std::array::from_fn(|l| i[if l < i.len() { l } else { 0 }]);
-        o.copy_from_slice(&f(lanes)[..o.len()]);
+        o.copy_from_slice(&f(padded(i))[..o.len()]);
     }
+}
+
+/// The `N` lanes of a chunk of at most `N` elements (and at least one), padded with copies of
+/// its first element.
+#[inline(always)]
+pub(crate) fn padded<const N: usize, T: Copy>(chunk: &[T]) -> [T; N] {
+    std::array::from_fn(|l| chunk[if l < chunk.len() { l } else { 0 }])
 }
 
 /// `a.map(f)` as a plain loop that is always inlined: `[T; N]::map` goes through an
 /// out-of-line `try_map` (5.7 % of a render's profile: a call per lane, outside the kernel's
 /// instruction set).
 #[inline(always)]
-// The loop indexes the input and output arrays in step.
-#[allow(clippy::needless_range_loop)]
 pub(crate) fn each<const N: usize, T: Copy, U: Copy + Default>(
     a: &[T; N],
     f: impl Fn(T) -> U,
 ) -> [U; N] {
-    let mut out = [U::default(); N];
-    for l in 0..N {
-        out[l] = f(a[l]);
-    }
-    out
+    ibl_core::lanes::each(|l| f(a[l]))
 }

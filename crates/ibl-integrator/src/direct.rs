@@ -150,18 +150,8 @@ impl<'a, const STAND_INS: bool> Direct<'a, STAND_INS> {
         }
     }
 
-    /// Radiance a camera ray that misses the scene sees.
-    #[inline]
-    pub fn background(&self, ray: &Ray) -> Rgb {
-        if self.lighting.hide_env {
-            Rgb::ZERO
-        } else {
-            self.env.eval(ray.d)
-        }
-    }
-
-    /// [`Self::background`] along each of `dirs` into `out`, as one SIMD batch
-    /// ([`EnvMap::eval_batch`]: the same values).
+    /// The radiance camera rays that miss the scene see, along each of `dirs` into `out`,
+    /// as one SIMD batch ([`EnvMap::eval_batch`]: the values of `eval`).
     #[inline]
     pub fn backgrounds(&self, dirs: &[Vec3], out: &mut [Rgb]) {
         if self.lighting.hide_env {

@@ -122,11 +122,9 @@ impl<'a> Estimator<'a> {
     /// direct mode, 0 for the occlusion modes).
     #[inline]
     pub fn miss(&self, ray: &Ray) -> Rgb {
-        match &self.direct {
-            Some(_) if self.compositing => Rgb::ZERO,
-            Some(d) => d.background(ray),
-            None => Rgb::ZERO,
-        }
+        let mut seen = [Rgb::ZERO];
+        self.misses(&[ray.d], &mut seen);
+        seen[0]
     }
 
     /// [`Self::miss`] along each of `dirs` (camera rays' directions) into `out`, the
