@@ -343,6 +343,8 @@ impl<'a> Estimator<'a> {
             }
             return rays;
         }
+        // The same gather as `Direct::shade_group`'s, restated: one struct of these lanes
+        // shared by both measured 5 % slower on the sphere scene (docs/speed.md).
         let at = |f: fn(&SurfacePoint) -> Vec3| {
             Vec3s::<G>::gather(|k| hits[k].as_ref().map_or(Vec3::Z, f))
         };
